@@ -1,0 +1,31 @@
+# Two commands on a fresh machine:  `make demo` (main job) and `make test` (test suite).
+# Both create .venv and install the pinned requirements on first use.
+PY ?= python3
+VENV := .venv
+BIN := $(VENV)/bin
+STAMP := $(VENV)/.installed
+OUT ?= out/demo
+
+.PHONY: venv demo test lint bench clean
+
+$(STAMP): requirements.txt setup.py
+	$(PY) -m venv $(VENV)
+	$(BIN)/pip install --quiet --upgrade pip
+	$(BIN)/pip install --quiet -r requirements.txt
+	$(BIN)/pip install --quiet --no-deps -e .
+	touch $(STAMP)
+
+venv: $(STAMP)
+
+demo: $(STAMP)
+	$(BIN)/quad experiment config/experiments/paper000_step.yaml --inprocess --out $(OUT)
+
+test: $(STAMP)
+	$(BIN)/ruff check quad_control quad_sim test
+	$(BIN)/python -m pytest -q test
+
+bench: $(STAMP)
+	$(BIN)/quad bench --inprocess
+
+clean:
+	rm -rf build install log out .pytest_cache

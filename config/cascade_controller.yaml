@@ -1,0 +1,15 @@
+# PX4-like position/attitude cascade of paper 000 (5)-(7) (position loop and attitude P).
+# Units: kp_pos [1/s]; kp_vel [N/(m/s)]; ki_vel [N/m]; kd_vel [N s/m]; n_vel [rad/s];
+# kp_att [1/s]. Axes: world x, y, z for position; body roll, pitch, yaw for attitude.
+# Tuning ("aggressive but stable", see README): chosen so that the paper-000 step saturates
+# the rotors of the x500 airframe.
+cascade_controller:
+  ros__parameters:
+    airframe: x500
+    rate_hz: 250.0
+    kp_pos: [1.5, 1.5, 1.5]
+    kp_vel: [6.0, 6.0, 8.0]
+    ki_vel: [1.0, 1.0, 4.0]
+    kd_vel: [0.3, 0.3, 0.3]
+    n_vel: [50.0, 50.0, 50.0]
+    kp_att: [8.0, 8.0, 4.0]

@@ -1,0 +1,13 @@
+# Rate loop. type selects a registered rate controller (quad_control/rate/).
+# pid: paper 000 (7), tau = PI(z)(omega_d - omega) - D(z) omega, per body axis (roll, pitch, yaw).
+# Units: kp [N m/(rad/s)]; ki [N m/rad]; kd [N m s/rad]; n_filter [rad/s].
+rate_controller:
+  ros__parameters:
+    airframe: x500
+    type: pid
+    rate_hz: 250.0
+    pid:
+      kp: [0.30, 0.30, 0.25]
+      ki: [0.30, 0.30, 0.10]
+      kd: [0.004, 0.004, 0.0]
+      n_filter: [100.0, 100.0, 100.0]

@@ -1,0 +1,99 @@
+"""Discrete PI and filtered-D blocks of paper 000, vectorised over axes.
+
+For each axis (sampling time t_s):
+
+    PI(z) = k_p + k_i t_s / (z - 1)             acts on the error e
+    D(z)  = k_d N (z - 1) / (z - 1 + N t_s)     acts on the measured signal y
+
+    u = PI(z) e - D(z) y
+
+State-space realisation used everywhere (nodes, in-process loop and the AW linearisation):
+
+    integ+ = integ + k_i t_s e                  (so u[k] uses the sum of e up to k-1)
+    filt+  = filt + N t_s (y - filt)            (first-order low-pass of y; requires N t_s <= 1)
+    u      = k_p e + integ - k_d N (y - filt)
+
+Check: filt = N t_s / (z - 1 + N t_s) y, hence y - filt = (z - 1)/(z - 1 + N t_s) y. The block
+state is ``[integ (n), filt (n)]``; an anti-windup filter adds its v_x to it after the update
+(x_c+ = A_c x_c + B_c y + v_x, paper 000 (15)).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.validation import InputError, check_range, check_vector
+
+
+class PIDBlock:
+    """PI on the error plus filtered D on the measurement, for ``n`` independent axes.
+
+    Parameters
+    ----------
+    kp, ki, kd : array_like (n,)
+        Proportional, integral and derivative gains (units: output per error unit, per
+        error unit-second, per measurement unit per second).
+    n_filter : array_like (n,)
+        Derivative filter bandwidth N [rad/s]; ``N * ts`` must lie in (0, 1].
+    ts : float
+        Sampling time [s].
+    name : str
+        Used in error messages.
+    """
+
+    def __init__(self, kp, ki, kd, n_filter, ts: float, name: str = "pid") -> None:
+        self.name = name
+        self.ts = check_range(f"{name}.ts", ts, 0.0, 1.0, lo_open=True)
+        self.kp = check_vector(f"{name}.kp", kp, None, 0.0, 1e6)
+        n = self.kp.size
+        self.ki = check_vector(f"{name}.ki", ki, n, 0.0, 1e6)
+        self.kd = check_vector(f"{name}.kd", kd, n, 0.0, 1e6)
+        self.n_filter = check_vector(f"{name}.n_filter", n_filter, n, 0.0, 1e9)
+        for i, N in enumerate(self.n_filter):
+            if not 0.0 < N * self.ts <= 1.0:
+                raise InputError(
+                    f"{name}.n_filter[{i}]: {N} gives N*ts = {N * self.ts:.4g}, allowed (0, 1] "
+                    f"(N in (0, {1.0 / self.ts:.6g}] at ts = {self.ts})"
+                )
+        self.n = n
+        self.integ = np.zeros(n)
+        self.filt = np.zeros(n)
+        self._kdN = self.kd * self.n_filter
+        self._Nts = self.n_filter * self.ts
+        self._kits = self.ki * self.ts
+
+    @property
+    def state(self) -> np.ndarray:
+        """Block state ``[integ, filt]`` (2n,)."""
+        return np.concatenate([self.integ, self.filt])
+
+    @state.setter
+    def state(self, value: np.ndarray) -> None:
+        v = np.asarray(value, dtype=float)
+        self.integ = v[: self.n].copy()
+        self.filt = v[self.n :].copy()
+
+    def reset(self, measurement: np.ndarray | None = None) -> None:
+        """Zero the integrators; the D filter starts at ``measurement`` (no initial kick)."""
+        self.integ = np.zeros(self.n)
+        self.filt = np.zeros(self.n) if measurement is None else np.array(measurement, float)
+
+    def output(self, error: np.ndarray, measurement: np.ndarray) -> np.ndarray:
+        """u[k] from the current state (no state change)."""
+        return self.kp * error + self.integ - self._kdN * (measurement - self.filt)
+
+    def advance(self, error: np.ndarray, measurement: np.ndarray,
+                v_x: np.ndarray | None = None) -> None:
+        """State update to k+1; ``v_x`` (2n,) is the anti-windup state injection."""
+        self.integ = self.integ + self._kits * error
+        self.filt = self.filt + self._Nts * (measurement - self.filt)
+        if v_x is not None:
+            self.integ = self.integ + v_x[: self.n]
+            self.filt = self.filt + v_x[self.n :]
+
+    def update(self, error: np.ndarray, measurement: np.ndarray,
+               v_x: np.ndarray | None = None) -> np.ndarray:
+        """u[k] = output(...), then advance the state. Returns u[k]."""
+        u = self.output(error, measurement)
+        self.advance(error, measurement, v_x)
+        return u

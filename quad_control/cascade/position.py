@@ -1,0 +1,119 @@
+"""Position loop of paper 000 (5)-(6): P on position, PI + filtered D on velocity.
+
+    e_v   = k_p^o (x^d - x) - v                            (sign as in (11): x^d - x)
+    f_c^d = PI_x(z) e_v - D_x(z) v + m g e3                [N, world ENU]
+    T_c^d = ||f_c^d||                                      [N]
+
+Construction of the attitude reference R_p (printed (6) is garbled; this is the construction
+that the legible parts of (6) and the text describe, the one of PX4 and Lee et al.):
+
+    b_p3 = f_c^d / ||f_c^d||
+    b_d1 = (cos psi^d, sin psi^d, 0)
+    b_p2 = (b_p3 x b_d1) / ||b_p3 x b_d1||
+    b_p1 = b_p2 x b_p3
+    R_p  = [b_p1  b_p2  b_p3]
+
+For b_p3 = e3 this gives R_p = Rz(psi^d). When b_p3 is parallel to b_d1 (90 deg tilt towards the
+heading) the cross product vanishes; R_p then keeps the previous b_p2 projected orthogonal to
+b_p3 (a measure-zero case, documented rather than hidden).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_control.cascade.discrete import PIDBlock
+from quad_control.validation import InputError, check_vector
+from quad_sim.rotation import rot_to_quat
+
+
+@dataclass(frozen=True)
+class PositionGains:
+    """Gains of (5). Units: kp_pos [1/s]; kp_vel [N/(m/s)]; ki_vel [N/m]; kd_vel [N s/m];
+    n_vel [rad/s] (derivative filter)."""
+
+    kp_pos: np.ndarray
+    kp_vel: np.ndarray
+    ki_vel: np.ndarray
+    kd_vel: np.ndarray
+    n_vel: np.ndarray
+
+
+@dataclass
+class PositionOutput:
+    """One position-loop sample."""
+
+    force: np.ndarray  # f_c^d [N], world ENU (without v_y)
+    thrust: float  # T_c^d [N] (with v_y,T added when an AW filter is active)
+    attitude: np.ndarray  # R_p as quaternion (x, y, z, w)
+    rotation: np.ndarray  # R_p (3x3)
+
+
+class PositionControl:
+    """Position/velocity loop (5) and attitude-reference construction (6).
+
+    Parameters
+    ----------
+    gains : PositionGains
+    mass : float
+        Vehicle mass [kg] used in the feed-forward m g e3.
+    gravity : float
+        [m/s^2]
+    ts : float
+        Sampling time [s].
+    """
+
+    def __init__(self, gains: PositionGains, mass: float, gravity: float, ts: float) -> None:
+        self.gains = gains
+        self.mass = mass
+        self.gravity = gravity
+        self.ts = ts
+        self.kp_pos = check_vector("position.kp_pos", gains.kp_pos, 3, 0.0, 1e3)
+        self.velocity_pid = PIDBlock(gains.kp_vel, gains.ki_vel, gains.kd_vel, gains.n_vel, ts,
+                                     name="position.velocity")
+        self._b2_prev = np.array([0.0, 1.0, 0.0])
+
+    @property
+    def state(self) -> np.ndarray:
+        """x_c,pos = [integ_v (3), filt_v (3)] (paper 000 (15) rows of the velocity PIDs)."""
+        return self.velocity_pid.state
+
+    def reset(self, velocity: np.ndarray | None = None) -> None:
+        self.velocity_pid.reset(velocity)
+
+    def update(self, position: np.ndarray, velocity: np.ndarray, position_sp: np.ndarray,
+               yaw_sp: float, v_x: np.ndarray | None = None, v_y_thrust: float = 0.0
+               ) -> PositionOutput:
+        """One sample of (5)-(6). Inputs in metres, m/s, rad; ``v_x`` (6,) and ``v_y_thrust`` [N]
+        are the anti-windup injections (zero for the baseline)."""
+        x = np.asarray(position, float)
+        v = np.asarray(velocity, float)
+        xd = np.asarray(position_sp, float)
+        if not (np.all(np.isfinite(xd)) and math.isfinite(yaw_sp)):
+            raise InputError(f"position setpoint: {xd.tolist()}, yaw {yaw_sp}: must be finite")
+        e_v = self.kp_pos * (xd - x) - v
+        f = self.velocity_pid.update(e_v, v, v_x)
+        f = f + np.array([0.0, 0.0, self.mass * self.gravity])
+        norm = float(np.linalg.norm(f))
+        R = self.attitude_reference(f, yaw_sp)
+        return PositionOutput(force=f, thrust=norm + v_y_thrust, attitude=rot_to_quat(R),
+                              rotation=R)
+
+    def attitude_reference(self, force: np.ndarray, yaw_sp: float) -> np.ndarray:
+        """R_p of (6) from the desired force [N] and heading [rad]."""
+        norm = float(np.linalg.norm(force))
+        b3 = force / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
+        b1d = np.array([math.cos(yaw_sp), math.sin(yaw_sp), 0.0])
+        c = np.cross(b3, b1d)
+        cn = float(np.linalg.norm(c))
+        if cn > 1e-9:
+            b2 = c / cn
+        else:
+            b2 = self._b2_prev - b3 * float(b3 @ self._b2_prev)
+            b2 /= np.linalg.norm(b2)
+        self._b2_prev = b2
+        b1 = np.cross(b2, b3)
+        return np.column_stack([b1, b2, b3])

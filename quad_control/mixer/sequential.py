@@ -1,0 +1,85 @@
+"""PX4-style sequential desaturation: roll/pitch first, then thrust, yaw last.
+
+After PX4's ``ControlAllocationSequentialDesaturation`` (airmode off), written anew:
+
+1. Roll, pitch and thrust: u = X^-1 (T, tau_x, tau_y, 0). If u leaves [0, T_max], shift all
+   rotors along the thrust direction t = X^-1 e1 (this changes the collective thrust, not the
+   torques). If the roll/pitch spread alone exceeds the range, the roll/pitch torques are scaled
+   down (keeping their direction) until they fit, and the thrust shift centres them.
+2. Yaw: add s X^-1 (0, 0, 0, tau_z) with the largest s in [0, 1] that keeps every rotor in range.
+
+The remaining mismatch is reported as q_X = y_c - X u, like the saturated inverse.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.mixer.base import Allocation, check_demand, register
+from quad_sim.airframe import Airframe
+
+
+def _shift_range(u: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
+                 ) -> tuple[float, float]:
+    """Interval of k such that lo <= u + k d <= hi (may be empty: kmin > kmax)."""
+    kmin, kmax = -np.inf, np.inf
+    for ui, di, l, h in zip(u, d, lo, hi, strict=True):
+        if abs(di) < 1e-12:
+            if ui < l - 1e-12 or ui > h + 1e-12:
+                return 1.0, -1.0
+            continue
+        a, b = (l - ui) / di, (h - ui) / di
+        if a > b:
+            a, b = b, a
+        kmin, kmax = max(kmin, a), min(kmax, b)
+    return kmin, kmax
+
+
+@register("sequential")
+class SequentialDesaturation:
+    """Roll/pitch over thrust over yaw."""
+
+    name = "sequential"
+
+    def __init__(self, airframe: Airframe) -> None:
+        self.effectiveness = airframe.effectiveness
+        self.inverse = airframe.effectiveness_inverse
+        self.upper = airframe.thrust_max
+        self.lower = np.zeros(airframe.n_rotors)
+        self._t = self.inverse[:, 0]
+        self._rp = self.inverse[:, 1:3]
+        self._yaw = self.inverse[:, 3]
+
+    def _fit_thrust(self, u: np.ndarray) -> np.ndarray | None:
+        kmin, kmax = _shift_range(u, self._t, self.lower, self.upper)
+        if kmin > kmax:
+            return None
+        k = min(max(0.0, kmin), kmax)  # smallest thrust change that fits
+        return u + k * self._t
+
+    def allocate(self, demand) -> Allocation:
+        y = check_demand(demand)
+        u0 = self.inverse @ y
+        base = self._t * y[0]
+        rp = self._rp @ y[1:3]
+        u = self._fit_thrust(base + rp)
+        if u is None:
+            # bisection on the roll/pitch scale: the largest that still fits after a thrust shift
+            lo, hi = 0.0, 1.0
+            for _ in range(50):
+                mid = 0.5 * (lo + hi)
+                if self._fit_thrust(base + mid * rp) is None:
+                    hi = mid
+                else:
+                    lo = mid
+            u = self._fit_thrust(base + lo * rp)
+            if u is None:  # even zero roll/pitch does not fit: clip the thrust itself
+                u = np.clip(base, self.lower, self.upper)
+        yaw = self._yaw * y[3]
+        kmin, kmax = _shift_range(u, yaw, self.lower, self.upper)
+        s = 0.0 if kmin > kmax else min(max(0.0, min(1.0, kmax)), 1.0) if kmin <= 0.0 else 0.0
+        u = np.clip(u + s * yaw, self.lower, self.upper)
+        clipped = np.abs(u - u0) > 1e-12
+        q = y - self.effectiveness @ u if clipped.any() else np.zeros(4)
+        sat = (u <= self.lower + 1e-12) | (u >= self.upper - 1e-12)
+        return Allocation(thrusts=u, q_x=q, saturated=sat, unsaturated=u0)

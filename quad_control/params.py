@@ -1,0 +1,50 @@
+"""ROS parameter files (``config/*.yaml``) read without ROS, for the core and the in-process loop.
+
+A file holds ``<node_name>: {ros__parameters: {...}}`` (the format of ``--ros-args --params-file``);
+nested mappings are flattened with dots, as ROS does (``pid: {kp: [...]}`` -> ``pid.kp``). The nodes
+read the same files through ROS; both paths then validate with :mod:`quad_control.validation`.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import yaml
+
+from quad_control.validation import InputError
+
+#: The shipped configuration folder.
+CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+
+
+def _flatten(prefix: str, d: dict, out: dict) -> None:
+    for k, v in d.items():
+        key = f"{prefix}.{k}" if prefix else str(k)
+        if isinstance(v, dict):
+            _flatten(key, v, out)
+        else:
+            out[key] = v
+
+
+def load_node_params(path: str | Path, node_name: str) -> dict:
+    """Flattened ``ros__parameters`` of ``node_name`` (or of ``/**``) from a ROS parameter file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"parameter file: no such file {p}")
+    with p.open() as fh:
+        data = yaml.safe_load(fh) or {}
+    section = None
+    for key in (node_name, "/" + node_name, "/**"):
+        if key in data:
+            section = data[key]
+            break
+    if section is None or "ros__parameters" not in section:
+        raise InputError(f"{p}: no '{node_name}: ros__parameters:' section")
+    out: dict = {}
+    _flatten("", section["ros__parameters"], out)
+    return out
+
+
+def default_params(node_name: str) -> dict:
+    """Parameters of ``node_name`` from the shipped ``config/<node_name>.yaml``."""
+    return load_node_params(CONFIG_DIR / f"{node_name}.yaml", node_name)

@@ -1,0 +1,46 @@
+"""PX4-like rate PID of paper 000 (7): tau_c^d = PI_R(z)(omega^d - omega) - D_R(z) omega.
+
+State layout: ``[integ_x, integ_y, integ_z, filt_x, filt_y, filt_z]`` (the x_c,att rows of
+paper 000 (15)); see :mod:`quad_control.cascade.discrete` for the realisation.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.cascade.discrete import PIDBlock
+from quad_control.rate.base import register
+
+
+@register("pid")
+class RatePID:
+    """Rate PID with gains per body axis.
+
+    Parameters
+    ----------
+    params : dict
+        ``kp`` [N m/(rad/s)], ``ki`` [N m/rad], ``kd`` [N m s/rad], ``n_filter`` [rad/s];
+        each a list of three (roll, pitch, yaw).
+    ts : float
+        Sampling time [s].
+    """
+
+    name = "pid"
+
+    def __init__(self, params: dict, ts: float, **_context) -> None:
+        self.ts = ts
+        self.params = dict(params)
+        self.pid = PIDBlock(params["kp"], params["ki"], params["kd"], params["n_filter"], ts,
+                            name="rate_controller.pid")
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.pid.state
+
+    def reset(self) -> None:
+        self.pid.reset()
+
+    def update(self, rate_sp: np.ndarray, rate: np.ndarray,
+               v_x: np.ndarray | None = None) -> np.ndarray:
+        w = np.asarray(rate, float)
+        return self.pid.update(np.asarray(rate_sp, float) - w, w, v_x)

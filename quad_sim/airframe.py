@@ -1,0 +1,231 @@
+"""Airframes as data: rigid-body and rotor geometry, and the effectiveness computed from it.
+
+An airframe file (``config/airframes/*.yaml``) lists the mass, the inertia and, per rotor,
+its position and thrust axis in the body frame (FLU), its spin direction, thrust coefficient,
+torque-to-thrust ratio sigma, thrust bound T_max and motor time constants. Nothing derived
+(the effectiveness matrix, the hover thrust) is ever typed in: it is computed here.
+
+Rotor torque model: rotor i with thrust T_i >= 0 along the unit axis a_i, placed at p_i,
+spinning with angular velocity of sign ``spin_i`` along a_i (+1: counter-clockwise seen from
+the tip of a_i), applies to the body
+
+    force   f_i   = T_i a_i
+    torque  tau_i = p_i x (T_i a_i) - spin_i sigma_i T_i a_i   (drag reaction opposes the spin)
+
+The full wrench matrix ``B`` (6 x n, rows f_x, f_y, f_z, tau_x, tau_y, tau_z in body axes) maps
+rotor thrusts to the body wrench. The control effectiveness ``X`` of paper 000 (3) keeps the rows
+(f_z, tau_x, tau_y, tau_z): for a flat X quad with rotors at beta_i = pi/4 + (i-1) pi/2 and
+spins (-1, +1, -1, +1) it is exactly the printed matrix.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from quad_control.validation import (
+    InputError,
+    check_keys,
+    check_positive,
+    check_range,
+    check_vector,
+)
+
+#: Directory of the shipped airframe files.
+AIRFRAME_DIR = Path(__file__).resolve().parent.parent / "config" / "airframes"
+
+_ROTOR_KEYS = (
+    "position_m",
+    "axis",
+    "spin",
+    "thrust_coefficient_n_s2",
+    "sigma_m",
+    "thrust_max_n",
+    "tau_up_s",
+    "tau_down_s",
+)
+_AIRFRAME_KEYS = ("name", "description", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "rotors")
+
+
+@dataclass(frozen=True)
+class Rotor:
+    """One rotor. Positions in metres (body FLU), thrusts in newtons, times in seconds."""
+
+    position: np.ndarray
+    axis: np.ndarray
+    spin: int
+    thrust_max: float
+    sigma: float
+    tau_up: float
+    tau_down: float
+    thrust_coefficient: float = 1.0e-5  # T = k omega^2 [N / (rad/s)^2]; only used for reporting
+
+
+@dataclass(frozen=True)
+class Airframe:
+    """Rigid body plus rotors. Build with :func:`load_airframe` or :meth:`from_dict`."""
+
+    name: str
+    mass: float
+    inertia: np.ndarray
+    rotors: tuple[Rotor, ...]
+    gravity: float = 9.81
+    wrench_matrix: np.ndarray = field(init=False, repr=False)
+    effectiveness: np.ndarray = field(init=False, repr=False)
+
+    def __post_init__(self) -> None:
+        B = np.zeros((6, len(self.rotors)))
+        for i, r in enumerate(self.rotors):
+            B[0:3, i] = r.axis
+            B[3:6, i] = np.cross(r.position, r.axis) - r.spin * r.sigma * r.axis
+        object.__setattr__(self, "wrench_matrix", B)
+        object.__setattr__(self, "effectiveness", B[2:6, :].copy())
+        self._check()
+
+    # ----------------------------------------------------------------- derived quantities
+    @property
+    def n_rotors(self) -> int:
+        return len(self.rotors)
+
+    @property
+    def thrust_max(self) -> np.ndarray:
+        """Per-rotor upper thrust bounds [N]."""
+        return np.array([r.thrust_max for r in self.rotors])
+
+    @property
+    def hover_thrusts(self) -> np.ndarray:
+        """Rotor thrusts [N] that hold the vehicle level and still: X u = (m g, 0, 0, 0)."""
+        y = np.array([self.mass * self.gravity, 0.0, 0.0, 0.0])
+        X = self.effectiveness
+        # Symmetric frames hover on an equal split; prefer it when it is a solution, since it is
+        # exact in floating point (a solver's answer is off by an ulp and drifts over minutes).
+        equal = np.full(self.n_rotors, y[0] / X[0].sum())
+        if np.allclose(X @ equal, y, rtol=0.0, atol=1e-12 * y[0]):
+            return equal
+        if X.shape[0] == X.shape[1]:
+            return np.linalg.solve(X, y)
+        return np.linalg.lstsq(X, y, rcond=None)[0]
+
+    @property
+    def effectiveness_inverse(self) -> np.ndarray:
+        """X^-1 (or the pseudo-inverse for more than four rotors)."""
+        return np.linalg.pinv(self.effectiveness)
+
+    # ----------------------------------------------------------------- validation
+    def _check(self) -> None:
+        J = self.inertia
+        if J.shape != (3, 3) or not np.allclose(J, J.T, atol=1e-12):
+            raise InputError(f"airframe {self.name}: inertia_kg_m2 must be a symmetric 3x3 matrix")
+        eig = np.linalg.eigvalsh(J)
+        if eig.min() <= 0.0:
+            raise InputError(
+                f"airframe {self.name}: inertia_kg_m2 has eigenvalue {eig.min():.3g}, "
+                "allowed: > 0 (positive definite)"
+            )
+        if self.n_rotors < 4:
+            raise InputError(f"airframe {self.name}: rotors: {self.n_rotors} given, need >= 4")
+        X = self.effectiveness
+        s = np.linalg.svd(X, compute_uv=False)
+        if s[-1] < 1e-9 * max(s[0], 1.0):
+            raise InputError(
+                f"airframe {self.name}: effectiveness matrix X is singular (smallest singular "
+                f"value {s[-1]:.3g}); the rotor geometry cannot produce independent thrust, "
+                "roll, pitch and yaw torques"
+            )
+        u = self.hover_thrusts
+        for i, (ui, r) in enumerate(zip(u, self.rotors, strict=True)):
+            if ui < 0.0 or ui > r.thrust_max:
+                raise InputError(
+                    f"airframe {self.name}: rotors[{i}] needs {ui:.4g} N to hover, outside "
+                    f"[0, thrust_max_n={r.thrust_max}]"
+                )
+
+    # ----------------------------------------------------------------- construction
+    @classmethod
+    def from_dict(cls, data: dict, source: str = "airframe") -> Airframe:
+        """Validate a mapping as read from an airframe YAML file and build the airframe."""
+        if not isinstance(data, dict):
+            raise InputError(f"{source}: expected a mapping at the top level")
+        check_keys(source, data.keys(), _AIRFRAME_KEYS)
+        for key in ("mass_kg", "inertia_kg_m2", "rotors"):
+            if key not in data:
+                raise InputError(f"{source}: missing key '{key}'")
+        name = str(data.get("name", Path(source).stem))
+        mass = check_range(f"{source}: mass_kg", data["mass_kg"], 0.0, 1000.0, lo_open=True)
+        gravity = check_range(f"{source}: gravity_m_s2", data.get("gravity_m_s2", 9.81), 0.0, 100.0)
+        J_raw = data["inertia_kg_m2"]
+        if isinstance(J_raw, (list, tuple)) and len(J_raw) == 3 and not isinstance(
+            J_raw[0], (list, tuple)
+        ):
+            J = np.diag(check_vector(f"{source}: inertia_kg_m2", J_raw, 3, 0.0, 1e3))
+        else:
+            J = check_vector(f"{source}: inertia_kg_m2", np.asarray(J_raw, float).ravel(), 9,
+                             -1e3, 1e3).reshape(3, 3)
+        rotors = []
+        if not isinstance(data["rotors"], list):
+            raise InputError(f"{source}: rotors must be a list")
+        for i, rd in enumerate(data["rotors"]):
+            f = f"{source}: rotors[{i}]"
+            if not isinstance(rd, dict):
+                raise InputError(f"{f}: expected a mapping")
+            check_keys(f, rd.keys(), _ROTOR_KEYS)
+            for key in ("position_m", "spin", "sigma_m", "thrust_max_n", "tau_up_s", "tau_down_s"):
+                if key not in rd:
+                    raise InputError(f"{f}: missing key '{key}'")
+            axis = check_vector(f"{f}.axis", rd.get("axis", [0.0, 0.0, 1.0]), 3, -1.0, 1.0)
+            n = float(np.linalg.norm(axis))
+            if abs(n - 1.0) > 1e-6:
+                raise InputError(f"{f}.axis: norm {n:.6g}, allowed: 1 (a unit vector)")
+            spin = rd["spin"]
+            if spin not in (-1, 1):
+                raise InputError(f"{f}.spin: {spin!r}, allowed: -1 or +1")
+            rotors.append(
+                Rotor(
+                    position=check_vector(f"{f}.position_m", rd["position_m"], 3, -100.0, 100.0),
+                    axis=axis / n,
+                    spin=int(spin),
+                    thrust_max=check_range(f"{f}.thrust_max_n", rd["thrust_max_n"], 0.0, 1e5,
+                                           lo_open=True),
+                    sigma=check_range(f"{f}.sigma_m", rd["sigma_m"], 0.0, 10.0),
+                    tau_up=check_positive(f"{f}.tau_up_s", rd["tau_up_s"]),
+                    tau_down=check_positive(f"{f}.tau_down_s", rd["tau_down_s"]),
+                    thrust_coefficient=check_positive(
+                        f"{f}.thrust_coefficient_n_s2", rd.get("thrust_coefficient_n_s2", 1e-5)
+                    ),
+                )
+            )
+        return cls(name=name, mass=mass, inertia=J, rotors=tuple(rotors), gravity=gravity)
+
+    def with_changes(self, *, mass_scale: float = 1.0, inertia_scale: float = 1.0,
+                     thrust_max_scale: float = 1.0) -> Airframe:
+        """A perturbed copy (for robustness studies): scaled mass, inertia and T_max."""
+        from dataclasses import replace
+
+        rotors = tuple(replace(r, thrust_max=r.thrust_max * thrust_max_scale) for r in self.rotors)
+        return Airframe(name=self.name, mass=self.mass * mass_scale,
+                        inertia=self.inertia * inertia_scale, rotors=rotors, gravity=self.gravity)
+
+
+def load_airframe(name_or_path: str | Path) -> Airframe:
+    """Load an airframe by file path or by the name of a shipped file (e.g. ``"x500"``)."""
+    p = Path(name_or_path)
+    if not p.suffix:
+        p = AIRFRAME_DIR / f"{name_or_path}.yaml"
+    if not p.is_file():
+        raise InputError(f"airframe: no such file {p}")
+    with p.open() as fh:
+        data = yaml.safe_load(fh)
+    return Airframe.from_dict(data, source=str(p))
+
+
+def x_quad_rotor_positions(arm_length: float) -> list[list[float]]:
+    """Rotor positions of paper 000's cross configuration, beta_i = pi/4 + (i-1) pi/2."""
+    out = []
+    for i in range(4):
+        beta = math.pi / 4 + i * math.pi / 2
+        out.append([arm_length * math.cos(beta), arm_length * math.sin(beta), 0.0])
+    return out

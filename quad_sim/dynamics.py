@@ -1,0 +1,236 @@
+"""6-DOF rigid-body dynamics on unit quaternions with first-order motor lag.
+
+Model (paper 000 (1)-(2), world ENU with e3 up, body FLU):
+
+    p' = v
+    m v' = -m g e3 + R(q) f_B + f_e            f_B = sum_i T_i a_i            (body force)
+    q' = 1/2 q (x) (omega, 0)                  (quaternion (x, y, z, w), body -> world)
+    J omega' = -omega x J omega + tau_B + tau_e tau_B = sum_i p_i x T_i a_i - spin_i sigma_i T_i a_i
+
+``f_e`` is expressed in the world frame, ``tau_e`` in the body frame (both SI).
+
+Motors: each rotor thrust follows its command (clipped to [0, T_max]) through a first-order lag
+with time constant ``tau_up`` when rising and ``tau_down`` when falling. Under a zero-order-hold
+command the lag has the closed form T(t) = c + (T0 - c) exp(-t / tau), used exactly inside the RK4
+stages, so thrusts never leave [0, T_max] whatever is commanded.
+
+Integration: classic RK4 at a fixed step (1 ms by default) with the quaternion renormalised
+after each step. The hot path uses plain floats (3-vectors in numpy cost more than they save).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_control.validation import InputError, check_range, check_vector
+from quad_sim.airframe import Airframe
+
+
+@dataclass
+class State:
+    """Rigid-body state. Units: m, m/s, quaternion (x, y, z, w), rad/s (body)."""
+
+    position: np.ndarray
+    velocity: np.ndarray
+    quaternion: np.ndarray
+    angular_velocity: np.ndarray
+
+    def as_vector(self) -> np.ndarray:
+        return np.concatenate([self.position, self.velocity, self.quaternion,
+                               self.angular_velocity])
+
+    @classmethod
+    def from_vector(cls, s: np.ndarray) -> State:
+        s = np.asarray(s, dtype=float)
+        return cls(s[0:3].copy(), s[3:6].copy(), s[6:10].copy(), s[10:13].copy())
+
+    @classmethod
+    def hover(cls, position=(0.0, 0.0, 0.0), yaw: float = 0.0) -> State:
+        return cls(np.asarray(position, float), np.zeros(3),
+                   np.array([0.0, 0.0, math.sin(yaw / 2), math.cos(yaw / 2)]), np.zeros(3))
+
+
+class QuadrotorDynamics:
+    """Rigid body plus motors of one airframe, advanced by :meth:`step`.
+
+    Parameters
+    ----------
+    airframe : Airframe
+        Mass, inertia and rotor geometry.
+    dt : float
+        Integration step [s] (default 1 ms = 1 kHz).
+    state : State, optional
+        Initial state; default hover at the origin.
+    motor_thrusts : array, optional
+        Initial rotor thrusts [N]; default the hover thrusts.
+    """
+
+    def __init__(self, airframe: Airframe, dt: float = 1e-3, state: State | None = None,
+                 motor_thrusts: np.ndarray | None = None) -> None:
+        self.airframe = airframe
+        self.dt = check_range("dynamics.dt", dt, 0.0, 0.05, lo_open=True)
+        self.time = 0.0
+        self.steps = 0
+        st = state if state is not None else State.hover()
+        self._s = [float(x) for x in st.as_vector()]
+        T0 = airframe.hover_thrusts if motor_thrusts is None else np.asarray(motor_thrusts, float)
+        self._T = [float(x) for x in np.clip(T0, 0.0, airframe.thrust_max)]
+        self._Tmax = [float(x) for x in airframe.thrust_max]
+        self._tau_up = [r.tau_up for r in airframe.rotors]
+        self._tau_dn = [r.tau_down for r in airframe.rotors]
+        self._B = [[float(x) for x in row] for row in airframe.wrench_matrix]
+        J = airframe.inertia
+        self._J = [[float(x) for x in row] for row in J]
+        self._Jinv = [[float(x) for x in row] for row in np.linalg.inv(J)]
+        self._m = airframe.mass
+        self._g = airframe.gravity
+        self._cmd = list(self._T)
+        self._fe = [0.0, 0.0, 0.0]
+        self._te = [0.0, 0.0, 0.0]
+
+    # ----------------------------------------------------------------- inputs
+    def set_motor_commands(self, thrusts) -> None:
+        """Set the rotor thrust commands [N] (held until the next call); clipped to [0, T_max]."""
+        cmd = check_vector("motor_commands", thrusts, self.airframe.n_rotors)
+        self._cmd = [min(max(c, 0.0), tm) for c, tm in zip(cmd.tolist(), self._Tmax, strict=True)]
+
+    def set_disturbance(self, force_world=(0.0, 0.0, 0.0), torque_body=(0.0, 0.0, 0.0)) -> None:
+        """External wrench: force [N] in world ENU, torque [N m] in body FLU."""
+        self._fe = check_vector("disturbance.force", force_world, 3, -1e4, 1e4).tolist()
+        self._te = check_vector("disturbance.torque", torque_body, 3, -1e4, 1e4).tolist()
+
+    # ----------------------------------------------------------------- outputs
+    @property
+    def state(self) -> State:
+        return State.from_vector(np.array(self._s))
+
+    @property
+    def motor_thrusts(self) -> np.ndarray:
+        """Actual rotor thrusts [N] (after the motor lag)."""
+        return np.array(self._T)
+
+    @property
+    def motor_commands(self) -> np.ndarray:
+        """Clipped rotor thrust commands [N] currently held."""
+        return np.array(self._cmd)
+
+    def linear_acceleration_body(self) -> np.ndarray:
+        """Specific force [m/s^2] in body axes (what an accelerometer measures, no noise)."""
+        T = self._T
+        B = self._B
+        f = [sum(B[r][i] * T[i] for i in range(len(T))) for r in range(3)]
+        m = self._m
+        # external force rotated into body axes
+        R = _rot(self._s[6:10])
+        fe = self._fe
+        feb = [R[0][k] * fe[0] + R[1][k] * fe[1] + R[2][k] * fe[2] for k in range(3)]
+        return np.array([(f[k] + feb[k]) / m for k in range(3)])
+
+    # ----------------------------------------------------------------- integration
+    def step(self, n: int = 1) -> None:
+        """Advance ``n`` steps of ``dt`` with the held commands and disturbance."""
+        for _ in range(n):
+            self._rk4()
+
+    def _thrusts_at(self, h: float) -> list[float]:
+        out = []
+        for T0, c, tu, td in zip(self._T, self._cmd, self._tau_up, self._tau_dn, strict=True):
+            tau = tu if c > T0 else td
+            out.append(c + (T0 - c) * math.exp(-h / tau))
+        return out
+
+    def _rk4(self) -> None:
+        dt = self.dt
+        s = self._s
+        T0 = self._T
+        Th = self._thrusts_at(0.5 * dt)
+        T1 = self._thrusts_at(dt)
+        k1 = self._deriv(s, T0)
+        s2 = [a + 0.5 * dt * b for a, b in zip(s, k1, strict=True)]
+        k2 = self._deriv(s2, Th)
+        s3 = [a + 0.5 * dt * b for a, b in zip(s, k2, strict=True)]
+        k3 = self._deriv(s3, Th)
+        s4 = [a + dt * b for a, b in zip(s, k3, strict=True)]
+        k4 = self._deriv(s4, T1)
+        c = dt / 6.0
+        new = [a + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+               for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4, strict=True)]
+        qx, qy, qz, qw = new[6:10]
+        n = math.sqrt(qx * qx + qy * qy + qz * qz + qw * qw)
+        if not math.isfinite(n) or n == 0.0:
+            raise FloatingPointError("dynamics: state became non-finite")
+        if qw < 0.0:  # keep the hemisphere w >= 0 (same rotation, continuous output)
+            n = -n
+        new[6] = qx / n
+        new[7] = qy / n
+        new[8] = qz / n
+        new[9] = qw / n
+        self._s = new
+        self._T = T1
+        self.steps += 1
+        self.time = self.steps * dt
+
+    def _deriv(self, s: list[float], T: list[float]) -> list[float]:
+        B = self._B
+        n = len(T)
+        fbx = fby = fbz = tbx = tby = tbz = 0.0
+        for i in range(n):
+            Ti = T[i]
+            fbx += B[0][i] * Ti
+            fby += B[1][i] * Ti
+            fbz += B[2][i] * Ti
+            tbx += B[3][i] * Ti
+            tby += B[4][i] * Ti
+            tbz += B[5][i] * Ti
+        qx, qy, qz, qw = s[6], s[7], s[8], s[9]
+        wx, wy, wz = s[10], s[11], s[12]
+        # R(q) f_B
+        xx, yy, zz = qx * qx, qy * qy, qz * qz
+        xy, xz, yz = qx * qy, qx * qz, qy * qz
+        wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
+        fwx = (1 - 2 * (yy + zz)) * fbx + 2 * (xy - wzq) * fby + 2 * (xz + wyq) * fbz
+        fwy = 2 * (xy + wzq) * fbx + (1 - 2 * (xx + zz)) * fby + 2 * (yz - wxq) * fbz
+        fwz = 2 * (xz - wyq) * fbx + 2 * (yz + wxq) * fby + (1 - 2 * (xx + yy)) * fbz
+        m = self._m
+        fe = self._fe
+        ax = (fwx + fe[0]) / m
+        ay = (fwy + fe[1]) / m
+        az = (fwz + fe[2]) / m - self._g
+        # quaternion kinematics q' = 1/2 q (x) (w, 0)
+        dqx = 0.5 * (qw * wx + qy * wz - qz * wy)
+        dqy = 0.5 * (qw * wy + qz * wx - qx * wz)
+        dqz = 0.5 * (qw * wz + qx * wy - qy * wx)
+        dqw = -0.5 * (qx * wx + qy * wy + qz * wz)
+        # Euler's equation
+        J = self._J
+        Jwx = J[0][0] * wx + J[0][1] * wy + J[0][2] * wz
+        Jwy = J[1][0] * wx + J[1][1] * wy + J[1][2] * wz
+        Jwz = J[2][0] * wx + J[2][1] * wy + J[2][2] * wz
+        te = self._te
+        rx = tbx + te[0] - (wy * Jwz - wz * Jwy)
+        ry = tby + te[1] - (wz * Jwx - wx * Jwz)
+        rz = tbz + te[2] - (wx * Jwy - wy * Jwx)
+        Ji = self._Jinv
+        return [
+            s[3], s[4], s[5],
+            ax, ay, az,
+            dqx, dqy, dqz, dqw,
+            Ji[0][0] * rx + Ji[0][1] * ry + Ji[0][2] * rz,
+            Ji[1][0] * rx + Ji[1][1] * ry + Ji[1][2] * rz,
+            Ji[2][0] * rx + Ji[2][1] * ry + Ji[2][2] * rz,
+        ]
+
+
+def _rot(q: list[float]) -> list[list[float]]:
+    x, y, z, w = q
+    return [
+        [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
+        [2 * (x * y + z * w), 1 - 2 * (x * x + z * z), 2 * (y * z - x * w)],
+        [2 * (x * z - y * w), 2 * (y * z + x * w), 1 - 2 * (x * x + y * y)],
+    ]
+
+
+__all__ = ["InputError", "QuadrotorDynamics", "State"]
