@@ -2,7 +2,8 @@
 
 Convention, the same on every topic and inside the code: a quaternion is stored as
 ``(x, y, z, w)`` (scalar last, as ROS and ``scipy.spatial.transform.Rotation`` order it) and
-represents the rotation from the body frame (FLU) to the world frame (ENU): ``v_world = R(q) v_body``.
+represents the rotation from the body frame (FLU) to the world frame (ENU):
+``v_world = R(q) v_body``.
 """
 
 from __future__ import annotations

@@ -23,12 +23,12 @@ def _shift_range(u: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
                  ) -> tuple[float, float]:
     """Interval of k such that lo <= u + k d <= hi (may be empty: kmin > kmax)."""
     kmin, kmax = -np.inf, np.inf
-    for ui, di, l, h in zip(u, d, lo, hi, strict=True):
+    for ui, di, lo_i, hi_i in zip(u, d, lo, hi, strict=True):
         if abs(di) < 1e-12:
-            if ui < l - 1e-12 or ui > h + 1e-12:
+            if ui < lo_i - 1e-12 or ui > hi_i + 1e-12:
                 return 1.0, -1.0
             continue
-        a, b = (l - ui) / di, (h - ui) / di
+        a, b = (lo_i - ui) / di, (hi_i - ui) / di
         if a > b:
             a, b = b, a
         kmin, kmax = max(kmin, a), min(kmax, b)
