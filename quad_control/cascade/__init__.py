@@ -1,7 +1,17 @@
 """PX4-like position and attitude loops of paper 000 (5)-(7)."""
 
 from quad_control.cascade.attitude import AttitudeControl
+from quad_control.cascade.cascade import Cascade, CascadeOutput, CascadeParams
 from quad_control.cascade.discrete import PIDBlock
 from quad_control.cascade.position import PositionControl, PositionGains, PositionOutput
 
-__all__ = ["AttitudeControl", "PIDBlock", "PositionControl", "PositionGains", "PositionOutput"]
+__all__ = [
+    "AttitudeControl",
+    "Cascade",
+    "CascadeOutput",
+    "CascadeParams",
+    "PIDBlock",
+    "PositionControl",
+    "PositionGains",
+    "PositionOutput",
+]

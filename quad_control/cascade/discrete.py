@@ -15,7 +15,9 @@ State-space realisation used everywhere (nodes, in-process loop and the AW linea
 
 Check: filt = N t_s / (z - 1 + N t_s) y, hence y - filt = (z - 1)/(z - 1 + N t_s) y. The block
 state is ``[integ (n), filt (n)]``; an anti-windup filter adds its v_x to it after the update
-(x_c+ = A_c x_c + B_c y + v_x, paper 000 (15)).
+(x_c+ = A_c x_c + B_c y + v_x, paper 000 (15)) with :meth:`PIDBlock.inject`, called after
+:meth:`PIDBlock.update` of the same sample (v_x depends on q_X, which the mixer computes from
+this sample's output).
 """
 
 from __future__ import annotations
@@ -82,18 +84,18 @@ class PIDBlock:
         """u[k] from the current state (no state change)."""
         return self.kp * error + self.integ - self._kdN * (measurement - self.filt)
 
-    def advance(self, error: np.ndarray, measurement: np.ndarray,
-                v_x: np.ndarray | None = None) -> None:
-        """State update to k+1; ``v_x`` (2n,) is the anti-windup state injection."""
+    def advance(self, error: np.ndarray, measurement: np.ndarray) -> None:
+        """State update to k+1 (without anti-windup injection)."""
         self.integ = self.integ + self._kits * error
         self.filt = self.filt + self._Nts * (measurement - self.filt)
-        if v_x is not None:
-            self.integ = self.integ + v_x[: self.n]
-            self.filt = self.filt + v_x[self.n :]
 
-    def update(self, error: np.ndarray, measurement: np.ndarray,
-               v_x: np.ndarray | None = None) -> np.ndarray:
+    def update(self, error: np.ndarray, measurement: np.ndarray) -> np.ndarray:
         """u[k] = output(...), then advance the state. Returns u[k]."""
         u = self.output(error, measurement)
-        self.advance(error, measurement, v_x)
+        self.advance(error, measurement)
         return u
+
+    def inject(self, v_x: np.ndarray) -> None:
+        """Add the anti-windup state correction v_x (2n,) = [d integ, d filt]."""
+        self.integ = self.integ + v_x[: self.n]
+        self.filt = self.filt + v_x[self.n :]

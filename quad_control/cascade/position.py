@@ -47,7 +47,7 @@ class PositionOutput:
     """One position-loop sample."""
 
     force: np.ndarray  # f_c^d [N], world ENU (without v_y)
-    thrust: float  # T_c^d [N] (with v_y,T added when an AW filter is active)
+    thrust: float  # T_c^d = ||f_c^d|| [N]
     attitude: np.ndarray  # R_p as quaternion (x, y, z, w)
     rotation: np.ndarray  # R_p (3x3)
 
@@ -84,23 +84,24 @@ class PositionControl:
     def reset(self, velocity: np.ndarray | None = None) -> None:
         self.velocity_pid.reset(velocity)
 
+    def inject(self, v_x: np.ndarray) -> None:
+        """Anti-windup state correction v_x,pos (6,), added after this sample's update."""
+        self.velocity_pid.inject(v_x)
+
     def update(self, position: np.ndarray, velocity: np.ndarray, position_sp: np.ndarray,
-               yaw_sp: float, v_x: np.ndarray | None = None, v_y_thrust: float = 0.0
-               ) -> PositionOutput:
-        """One sample of (5)-(6). Inputs in metres, m/s, rad; ``v_x`` (6,) and ``v_y_thrust`` [N]
-        are the anti-windup injections (zero for the baseline)."""
+               yaw_sp: float) -> PositionOutput:
+        """One sample of (5)-(6). Inputs in metres, m/s, rad."""
         x = np.asarray(position, float)
         v = np.asarray(velocity, float)
         xd = np.asarray(position_sp, float)
         if not (np.all(np.isfinite(xd)) and math.isfinite(yaw_sp)):
             raise InputError(f"position setpoint: {xd.tolist()}, yaw {yaw_sp}: must be finite")
         e_v = self.kp_pos * (xd - x) - v
-        f = self.velocity_pid.update(e_v, v, v_x)
+        f = self.velocity_pid.update(e_v, v)
         f = f + np.array([0.0, 0.0, self.mass * self.gravity])
         norm = float(np.linalg.norm(f))
         R = self.attitude_reference(f, yaw_sp)
-        return PositionOutput(force=f, thrust=norm + v_y_thrust, attitude=rot_to_quat(R),
-                              rotation=R)
+        return PositionOutput(force=f, thrust=norm, attitude=rot_to_quat(R), rotation=R)
 
     def attitude_reference(self, force: np.ndarray, yaw_sp: float) -> np.ndarray:
         """R_p of (6) from the desired force [N] and heading [rad]."""

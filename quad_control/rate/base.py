@@ -27,10 +27,14 @@ class RateController(Protocol):
     name: str
     ts: float
 
-    def update(self, rate_sp: np.ndarray, rate: np.ndarray,
-               v_x: np.ndarray | None = None) -> np.ndarray:
-        """One sample: torque demand tau_c^d [N m] (3,). ``v_x`` is the anti-windup injection
-        into the controller state (``None`` or zeros for no AW)."""
+    def update(self, rate_sp: np.ndarray, rate: np.ndarray) -> np.ndarray:
+        """One sample: torque demand tau_c^d [N m] (3,)."""
+        ...
+
+    def inject(self, v_x: np.ndarray) -> None:
+        """Add an anti-windup correction to the state after this sample's update
+        (x_c+ = A_c x_c + B_c y + v_x). Controllers whose state an AW design does not model
+        raise ``NotImplementedError``."""
         ...
 
     def reset(self) -> None:

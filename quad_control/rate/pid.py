@@ -40,7 +40,9 @@ class RatePID:
     def reset(self) -> None:
         self.pid.reset()
 
-    def update(self, rate_sp: np.ndarray, rate: np.ndarray,
-               v_x: np.ndarray | None = None) -> np.ndarray:
+    def update(self, rate_sp: np.ndarray, rate: np.ndarray) -> np.ndarray:
         w = np.asarray(rate, float)
-        return self.pid.update(np.asarray(rate_sp, float) - w, w, v_x)
+        return self.pid.update(np.asarray(rate_sp, float) - w, w)
+
+    def inject(self, v_x: np.ndarray) -> None:
+        self.pid.inject(v_x)

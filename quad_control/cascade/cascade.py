@@ -1,0 +1,75 @@
+"""Position loop plus attitude P: everything the ``cascade_controller`` node computes.
+
+Inputs per sample (ts): position [m], velocity [m/s], attitude quaternion (x, y, z, w), the
+setpoint (position [m], yaw [rad]). Outputs: collective thrust T_c^d [N], body-rate setpoint
+omega^d [rad/s], the attitude reference R_p (quaternion) and f_c^d [N].
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from quad_control.cascade.attitude import AttitudeControl
+from quad_control.cascade.position import PositionControl, PositionGains
+from quad_control.validation import check_range, check_vector
+from quad_sim.airframe import Airframe
+
+
+@dataclass
+class CascadeOutput:
+    thrust: float  # T_c^d [N]
+    rate_sp: np.ndarray  # omega^d [rad/s] body
+    attitude_sp: np.ndarray  # R_p quaternion (x, y, z, w)
+    force: np.ndarray  # f_c^d [N] world
+
+
+@dataclass(frozen=True)
+class CascadeParams:
+    """Validated cascade parameters (see ``config/cascade_controller.yaml`` for units)."""
+
+    rate_hz: float
+    gains: PositionGains
+    kp_att: np.ndarray
+
+    @property
+    def ts(self) -> float:
+        return 1.0 / self.rate_hz
+
+    @classmethod
+    def from_params(cls, p: dict) -> CascadeParams:
+        f = "cascade_controller"
+        rate = check_range(f"{f}.rate_hz", p["rate_hz"], 1.0, 10000.0)
+        v = {k: check_vector(f"{f}.{k}", p[k], 3, 0.0, 1e4)
+             for k in ("kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel", "kp_att")}
+        gains = PositionGains(v["kp_pos"], v["kp_vel"], v["ki_vel"], v["kd_vel"], v["n_vel"])
+        return cls(rate_hz=rate, gains=gains, kp_att=v["kp_att"])
+
+
+class Cascade:
+    """Paper 000 (5)-(6) and the attitude P of (7)."""
+
+    def __init__(self, params: CascadeParams, airframe: Airframe) -> None:
+        self.params = params
+        self.ts = params.ts
+        self.position = PositionControl(params.gains, airframe.mass, airframe.gravity, params.ts)
+        self.attitude = AttitudeControl(params.kp_att)
+
+    @property
+    def state(self) -> np.ndarray:
+        """x_c,pos (6,): velocity-PID integrators then D-filter states, world x, y, z."""
+        return self.position.state
+
+    def reset(self) -> None:
+        self.position.reset()
+
+    def inject(self, v_x: np.ndarray) -> None:
+        """Anti-windup state correction v_x,pos (6,)."""
+        self.position.inject(v_x)
+
+    def update(self, position, velocity, attitude, position_sp, yaw_sp: float) -> CascadeOutput:
+        out = self.position.update(position, velocity, position_sp, yaw_sp)
+        rate_sp = self.attitude.update(attitude, out.attitude)
+        return CascadeOutput(thrust=out.thrust, rate_sp=rate_sp, attitude_sp=out.attitude,
+                             force=out.force)

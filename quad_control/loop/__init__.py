@@ -1,0 +1,1 @@
+"""Scenarios, variants and the in-process closed loop."""

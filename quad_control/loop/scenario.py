@@ -1,0 +1,184 @@
+"""Experiment scenarios (``config/experiments/*.yaml``): setpoint and disturbance schedules.
+
+File format (all keys validated; unknown keys are refused)::
+
+    name: paper000_step
+    description: free text
+    duration_s: 8.0                 # (0, 3600]
+    physics_rate_hz: 1000.0         # integration rate
+    airframe: x500                  # shipped name or path
+    seed: 0                         # sensor-noise seed (when sensors are modelled)
+    initial: {position_m: [0, 0, 0], yaw_deg: 0}
+    setpoints:                      # piecewise constant, sorted by t_s, first at t_s = 0
+      - {t_s: 0.0, position_m: [0, 0, 0], yaw_deg: 0}
+      - {t_s: 1.0, position_m: [0, 4, 2], yaw_deg: 30}
+    disturbances:                   # optional wrench windows, world force / body torque
+      - {t_start_s: 3.0, t_end_s: 4.0, force_n: [1, 0, 0], torque_nm: [0, 0, 0]}
+    variants: [baseline]            # default variants to run
+    params: {}                      # optional per-node parameter overrides, e.g.
+                                    #   {rate_controller: {pid.kp: [..]}}
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from quad_control.validation import InputError, check_keys, check_range, check_vector
+
+_KEYS = ("name", "description", "duration_s", "physics_rate_hz", "airframe", "seed", "initial",
+         "setpoints", "disturbances", "variants", "params")
+_SP_KEYS = ("t_s", "position_m", "yaw_deg")
+_DIST_KEYS = ("t_start_s", "t_end_s", "force_n", "torque_nm")
+_POS_LIMIT = 1000.0  # [m] setpoints beyond this are refused
+
+
+@dataclass(frozen=True)
+class Setpoint:
+    t: float  # [s]
+    position: np.ndarray  # [m] world ENU
+    yaw: float  # [rad]
+
+
+@dataclass(frozen=True)
+class Disturbance:
+    t_start: float  # [s]
+    t_end: float  # [s]
+    force: np.ndarray  # [N] world
+    torque: np.ndarray  # [N m] body
+
+
+@dataclass(frozen=True)
+class Scenario:
+    name: str
+    duration: float
+    physics_rate_hz: float
+    airframe: str
+    setpoints: tuple[Setpoint, ...]
+    initial_position: np.ndarray
+    initial_yaw: float
+    disturbances: tuple[Disturbance, ...] = ()
+    variants: tuple[str, ...] = ("baseline",)
+    seed: int = 0
+    params: dict = field(default_factory=dict)
+    description: str = ""
+    source: str = ""
+
+    def setpoint_at(self, t: float) -> Setpoint:
+        """The setpoint in force at time t [s] (piecewise constant)."""
+        current = self.setpoints[0]
+        for sp in self.setpoints:
+            if sp.t <= t + 1e-12:
+                current = sp
+            else:
+                break
+        return current
+
+    def disturbance_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
+        """Sum of the active disturbance wrenches at t: (force world [N], torque body [N m])."""
+        f = np.zeros(3)
+        tau = np.zeros(3)
+        for d in self.disturbances:
+            if d.t_start <= t + 1e-12 < d.t_end:
+                f = f + d.force
+                tau = tau + d.torque
+        return f, tau
+
+    @property
+    def step_time(self) -> float:
+        """Time [s] of the first setpoint change (0 if none)."""
+        return self.setpoints[1].t if len(self.setpoints) > 1 else 0.0
+
+
+def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
+    """Validate a scenario mapping; every refusal names the field and the bound."""
+    if not isinstance(data, dict):
+        raise InputError(f"{source}: expected a mapping at the top level")
+    check_keys(source, data.keys(), _KEYS)
+    for k in ("duration_s", "setpoints"):
+        if k not in data:
+            raise InputError(f"{source}: missing key '{k}'")
+    duration = check_range(f"{source}: duration_s", data["duration_s"], 0.0, 3600.0, lo_open=True)
+    rate = check_range(f"{source}: physics_rate_hz", data.get("physics_rate_hz", 1000.0),
+                       10.0, 100000.0)
+    sps = []
+    raw = data["setpoints"]
+    if not isinstance(raw, list) or not raw:
+        raise InputError(f"{source}: setpoints must be a non-empty list")
+    for i, s in enumerate(raw):
+        f = f"{source}: setpoints[{i}]"
+        if not isinstance(s, dict):
+            raise InputError(f"{f}: expected a mapping")
+        check_keys(f, s.keys(), _SP_KEYS)
+        t = check_range(f"{f}.t_s", s.get("t_s", 0.0), 0.0, duration)
+        pos = check_vector(f"{f}.position_m", s.get("position_m", [0, 0, 0]), 3,
+                           -_POS_LIMIT, _POS_LIMIT)
+        yaw = check_range(f"{f}.yaw_deg", s.get("yaw_deg", 0.0), -360.0, 360.0)
+        sps.append(Setpoint(t, pos, math.radians(yaw)))
+    if sps[0].t != 0.0:
+        raise InputError(f"{source}: setpoints[0].t_s is {sps[0].t}, must be 0")
+    for i in range(1, len(sps)):
+        if sps[i].t <= sps[i - 1].t:
+            raise InputError(f"{source}: setpoints[{i}].t_s must increase")
+    dists = []
+    for i, d in enumerate(data.get("disturbances") or []):
+        f = f"{source}: disturbances[{i}]"
+        if not isinstance(d, dict):
+            raise InputError(f"{f}: expected a mapping")
+        check_keys(f, d.keys(), _DIST_KEYS)
+        t0 = check_range(f"{f}.t_start_s", d.get("t_start_s", 0.0), 0.0, duration)
+        t1 = check_range(f"{f}.t_end_s", d.get("t_end_s", duration), t0, math.inf)
+        dists.append(Disturbance(t0, t1,
+                                 check_vector(f"{f}.force_n", d.get("force_n", [0, 0, 0]), 3,
+                                              -1e4, 1e4),
+                                 check_vector(f"{f}.torque_nm", d.get("torque_nm", [0, 0, 0]), 3,
+                                              -1e3, 1e3)))
+    init = data.get("initial") or {}
+    if not isinstance(init, dict):
+        raise InputError(f"{source}: initial must be a mapping")
+    check_keys(f"{source}: initial", init.keys(), ("position_m", "yaw_deg"))
+    p0 = check_vector(f"{source}: initial.position_m", init.get("position_m", [0, 0, 0]), 3,
+                      -_POS_LIMIT, _POS_LIMIT)
+    y0 = math.radians(check_range(f"{source}: initial.yaw_deg", init.get("yaw_deg", 0.0),
+                                  -360.0, 360.0))
+    variants = data.get("variants") or ["baseline"]
+    if isinstance(variants, str):
+        variants = [variants]
+    seed = data.get("seed", 0)
+    if not isinstance(seed, int) or seed < 0:
+        raise InputError(f"{source}: seed {seed!r}, allowed: an integer >= 0")
+    params = data.get("params") or {}
+    if not isinstance(params, dict):
+        raise InputError(f"{source}: params must be a mapping node -> {{name: value}}")
+    return Scenario(
+        name=str(data.get("name", Path(source).stem)),
+        description=str(data.get("description", "")),
+        duration=duration,
+        physics_rate_hz=rate,
+        airframe=str(data.get("airframe", "x500")),
+        setpoints=tuple(sps),
+        initial_position=p0,
+        initial_yaw=y0,
+        disturbances=tuple(dists),
+        variants=tuple(str(v) for v in variants),
+        seed=seed,
+        params=params,
+        source=source,
+    )
+
+
+def load_scenario(path: str | Path) -> Scenario:
+    """Read and validate a scenario file."""
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"scenario: no such file {p}")
+    try:
+        with p.open() as fh:
+            data = yaml.safe_load(fh)
+    except yaml.YAMLError as exc:
+        raise InputError(f"scenario {p}: not valid YAML ({exc})") from None
+    return scenario_from_dict(data, source=str(p))
