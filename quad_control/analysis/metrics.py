@@ -93,7 +93,8 @@ def experiment_metrics(t, position, yaw, position_sp, yaw_sp, saturated, t_step:
         "saturation_fraction": float(np.mean(np.asarray(saturated, bool))),
     }
     # cross-axis peak: the largest excursion on axes whose setpoint does not step
-    cross = [axes[a]["peak_abs_error"] for a in ("x1", "x2", "x3") if axes[a]["step_amplitude"] == 0]
+    cross = [axes[a]["peak_abs_error"] for a in ("x1", "x2", "x3")
+             if axes[a]["step_amplitude"] == 0]
     out["cross_axis_peak_m"] = max(cross) if cross else 0.0
     return out
 
