@@ -1,0 +1,22 @@
+"""Pure-Python rosbag2 reading, writing and inspection (no rclpy).
+
+See ``quad_control/bag/README.md`` for the interface, the known empty-bag trap and what a
+writer killed with SIGKILL leaves behind.
+"""
+
+from __future__ import annotations
+
+from .info import bag_info, format_info
+from .reader import BagMessage, BagReader, TopicInfo, open_bag
+from .writer import BagWriter, to_qos
+
+__all__ = [
+    "BagMessage",
+    "BagReader",
+    "BagWriter",
+    "TopicInfo",
+    "bag_info",
+    "format_info",
+    "open_bag",
+    "to_qos",
+]

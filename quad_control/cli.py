@@ -1,0 +1,45 @@
+"""``quad``: the project's command line. Each tool module registers its own sub-commands."""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+
+from quad_control.validation import InputError
+
+# Modules that provide add_subcommands(subparsers); a missing optional one is skipped.
+_TOOLS = (
+    "quad_control.tools.experiment",
+    "quad_control.tools.bench",
+    "quad_control.tools.analyze",
+    "quad_control.bag.cli",
+    "quad_control.aw.cli",
+)
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(prog="quad", description="quad_control tools")
+    sub = parser.add_subparsers(dest="command", required=True)
+    for name in _TOOLS:
+        try:
+            mod = importlib.import_module(name)
+        except ModuleNotFoundError as exc:
+            if exc.name == name:
+                continue
+            raise
+        mod.add_subcommands(sub)
+    return parser
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = build_parser().parse_args(argv)
+    try:
+        return int(args.func(args) or 0)
+    except InputError as exc:
+        print(f"quad {args.command}: error: {exc}", file=sys.stderr)
+        return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,1 @@
+"""Command-line tools behind ``quad`` (experiment runner, benchmarks, ...)."""

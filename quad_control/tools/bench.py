@@ -1,0 +1,70 @@
+"""``quad bench --inprocess``: physics steps per second of the in-process closed loop.
+
+Prints, in the same run, a physics-only baseline (the dynamics with constant commands) so the
+controller's share of the cost is visible as a ratio.
+"""
+
+from __future__ import annotations
+
+import argparse
+import time
+
+from quad_control.loop.closed_loop import ClosedLoop, build_config
+from quad_control.loop.scenario import load_scenario
+from quad_control.params import CONFIG_DIR
+from quad_sim.airframe import load_airframe
+from quad_sim.dynamics import QuadrotorDynamics
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks that print figures (not timed tests)")
+    p.add_argument("--inprocess", action="store_true", help="in-process closed loop")
+    p.add_argument("--pipeline", action="store_true", help="ROS pipeline (five node processes)")
+    p.add_argument("--scenario", default=str(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
+    p.add_argument("--repeat", type=int, default=3)
+    p.set_defaults(func=run)
+
+
+def bench_inprocess(scenario_path: str, repeat: int = 3) -> dict:
+    sc = load_scenario(scenario_path)
+    cfg = build_config(sc)
+    n_steps = round(sc.duration * sc.physics_rate_hz)
+    best = float("inf")
+    for _ in range(repeat):
+        loop = ClosedLoop(cfg)
+        t0 = time.perf_counter()
+        loop.run(sc)
+        best = min(best, time.perf_counter() - t0)
+    dyn = QuadrotorDynamics(load_airframe(sc.airframe), 1.0 / sc.physics_rate_hz)
+    t0 = time.perf_counter()
+    dyn.step(n_steps)
+    phys = time.perf_counter() - t0
+    return {
+        "physics_steps": n_steps,
+        "closed_loop_steps_per_s": n_steps / best,
+        "real_time_factor": sc.duration / best,
+        "physics_only_steps_per_s": n_steps / phys,
+        "cascade_hz": cfg.cascade.rate_hz,
+        "rate_hz": cfg.rate_hz,
+    }
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (args.inprocess or args.pipeline):
+        args.inprocess = True
+    if args.inprocess:
+        r = bench_inprocess(args.scenario, args.repeat)
+        print(f"in-process closed loop ({r['physics_steps']} physics steps at 1 kHz, cascade "
+              f"{r['cascade_hz']:.0f} Hz, rate loop {r['rate_hz']:.0f} Hz, best of {args.repeat}):")
+        print(f"  closed loop : {r['closed_loop_steps_per_s']:10.0f} physics steps/s   "
+              f"real-time factor {r['real_time_factor']:.1f}")
+        print(f"  physics only: {r['physics_only_steps_per_s']:10.0f} steps/s   "
+              f"(closed loop / physics only = "
+              f"{r['closed_loop_steps_per_s'] / r['physics_only_steps_per_s']:.2f})")
+        print(f"  goal >= 6000 steps/s (10x RotorPy 3.0.0's ~600): "
+              f"{r['closed_loop_steps_per_s'] / 600.0:.1f}x of 600")
+    if args.pipeline:
+        from quad_control.tools import pipeline_bench
+
+        pipeline_bench.run(args)
+    return 0
