@@ -402,9 +402,9 @@ class SensorSuite:
 
     def __init__(self, mocap: MocapParams | None = None, imu: ImuParams | None = None,
                  physics_dt: float = 1e-3) -> None:
-        self.physics_dt = physics_dt
         self.mocap = MocapModel(mocap, physics_dt)
         self.imu = ImuModel(imu, physics_dt)
+        self.physics_dt = self.mocap.physics_dt
 
     def reset(self) -> None:
         """Reset both models (generators, queues, biases)."""

@@ -233,7 +233,10 @@ class Estimator:
         return self._output(c)
 
     def _output(self, c: _Core) -> EstimateState:
-        w = c.gyro.copy() if self._passthrough else c.gyro - c.bg if c.has_imu else np.zeros(3)
+        if self._passthrough:
+            w = c.gyro.copy()
+        else:
+            w = c.gyro - c.bg if c.has_imu else np.zeros(3)
         return EstimateState(position=c.p.copy(), velocity=c.v.copy(), quaternion=c.q.copy(),
                              angular_velocity=w, stamp=c.t if c.t > -math.inf else 0.0,
                              initialized=c.init)
@@ -252,38 +255,28 @@ class Estimator:
                 t = core.t
             self._apply(core, t, kind, payload)
             return
-        key = (t, kind)
-        i = bisect.bisect_right(self._keys, key)
-        if i == len(self._keys):
-            if t < core.t:  # only possible when the history is empty
-                self.stale_count += 1
-                t = core.t
-                key = (t, kind)
+        keys, hist = self._keys, self._hist
+        i = bisect.bisect_right(keys, (t, kind))
+        base = hist[i][2] if i < len(keys) else core
+        if base.t > t:  # older than the history: treat as current
+            self.stale_count += 1
+            t = core.t
+            i = bisect.bisect_right(keys, (t, kind))
+        if i == len(keys):  # in order: apply on top
             snap = core.copy()
             self._apply(core, t, kind, payload)
-            self._keys.append(key)
-            self._hist.append((kind, payload, snap))
-        else:
-            base = self._hist[i][2]
-            if base.t > t:  # older than the history: treat as current
-                self.stale_count += 1
-                t = core.t
-                key = (t, kind)
-                snap = core.copy()
-                self._apply(core, t, kind, payload)
-                self._keys.append(key)
-                self._hist.append((kind, payload, snap))
-            else:
-                self.replay_count += 1
-                c = base.copy()
-                new_hist = [(kind, payload, c.copy())]
-                self._apply(c, t, kind, payload)
-                for (tk, _), (kk, pk, _) in zip(self._keys[i:], self._hist[i:], strict=True):
-                    new_hist.append((kk, pk, c.copy()))
-                    self._apply(c, tk, kk, pk)
-                self._keys.insert(i, key)
-                self._hist[i:] = new_hist
-                self._core = c
+        else:  # restore the snapshot at t, apply, re-apply every later input
+            self.replay_count += 1
+            c = hist[i][2].copy()
+            snap = c.copy()
+            self._apply(c, t, kind, payload)
+            for j in range(i, len(keys)):
+                kk, pk, _ = hist[j]
+                hist[j] = (kk, pk, c.copy())
+                self._apply(c, keys[j][0], kk, pk)
+            self._core = c
+        keys.insert(i, (t, kind))
+        hist.insert(i, (kind, payload, snap))
         self._prune()
 
     def _prune(self) -> None:
