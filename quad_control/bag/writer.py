@@ -261,6 +261,8 @@ class BagWriter:
                 f"topic {name}: message type {msgtype!r} is not in the ROS 2 Jazzy type store; "
                 "pass msgdef= and rihs01= or a typestore that has it"
             )
+        if (msgdef is None) != (rihs01 is None):
+            raise InputError(f"topic {name}: msgdef= and rihs01= must be given together")
         qos = _qos_list(offered_qos)
         try:
             conn = self._writer.add_connection(
