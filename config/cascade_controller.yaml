@@ -13,3 +13,10 @@ cascade_controller:
     kd_vel: [0.3, 0.3, 0.3]
     n_vel: [50.0, 50.0, 50.0]
     kp_att: [8.0, 8.0, 4.0]
+    # State estimator (quad_control/estimation): mo-cap + IMU fusion feeding the cascade.
+    estimator:
+      mode: filter
+      mocap_position_std: 0.001
+      accel_noise_std: 2.0
+      attitude_gain: 0.2
+      history_length: 0.1

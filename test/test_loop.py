@@ -29,13 +29,20 @@ def test_baseline_shows_the_papers_directionality_problem(baseline):
     assert abs(baseline.yaw[-1] - np.radians(30)) < np.radians(1)
 
 
-@pytest.mark.parametrize("yaw_deg, x1_bound", [(0.0, 1e-12), (2.0, 5e-3)])
-def test_small_step_does_not_saturate(yaw_deg, x1_bound):
-    """Unsaturated: no cross coupling without yaw; with a yaw step only the (small) kinematic
-    coupling of a rotating tilted body remains."""
+IDEAL_SENSORS = {"sensor_emulator": {
+    "mocap.position_noise_std": 0.0, "mocap.attitude_noise_std": 0.0,
+    "mocap.dropout_probability": 0.0, "mocap.latency": 0.0,
+    "imu.gyro_noise_std": 0.0, "imu.accel_noise_std": 0.0}}
+
+
+@pytest.mark.parametrize("yaw_deg, sensors, x1_bound", [
+    (0.0, IDEAL_SENSORS, 1e-12), (2.0, IDEAL_SENSORS, 5e-3), (2.0, None, 5e-3)])
+def test_small_step_does_not_saturate(yaw_deg, sensors, x1_bound):
+    """Unsaturated: no cross coupling without yaw (ideal sensors); with a yaw step only the
+    small kinematic coupling of a rotating tilted body remains, and sensor noise adds < 1 mm."""
     sc = scenario_from_dict({"duration_s": 6.0, "setpoints": [
         {"t_s": 0.0}, {"t_s": 1.0, "position_m": [0.0, 0.1, 0.05], "yaw_deg": yaw_deg}]})
-    m = trajectory_metrics(run_inprocess(sc))
+    m = trajectory_metrics(run_inprocess(sc, overrides=sensors))
     assert m["saturation_fraction"] == 0.0
     assert m["x1_peak_abs_m"] < x1_bound
     assert m["x2_overshoot_pct"] < 15.0

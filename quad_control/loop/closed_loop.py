@@ -2,26 +2,29 @@
 
 Per physics step k (time t_k = k dt):
 
-1. on a cascade tick: the cascade reads the vehicle state and the setpoint in force at t_k and
-   computes T_c^d and omega^d;
-2. on a rate tick: the rate controller computes tau_c^d; y_c = (T_c^d + v_y,T, tau_c^d + v_y,tau)
-   goes to the mixer, which returns the rotor commands (held, zero-order) and q_X; an
-   anti-windup filter, if the variant has one, turns q_X into v_x (injected into the controller
-   states) and its next v_y;
+1. the sensor models sample the true state (mo-cap and IMU, with noise, latency, dropouts);
+2. on a control tick (the IMU grid): the estimator fuses the latest samples, the cascade (every
+   n-th tick) computes T_c^d and omega^d from the estimate and the setpoint in force, the rate
+   controller computes tau_c^d; y_c = (T_c^d + v_y,T, tau_c^d + v_y,tau) goes to the mixer,
+   which returns the rotor commands (held, zero-order) and q_X; an anti-windup filter, if the
+   variant has one, turns q_X into v_x (injected into the controller states) and its next v_y;
 3. the dynamics advance one step with the held commands and the scenario's disturbance.
+
+The controllers never see the true state: only sensor samples. See
+:mod:`quad_control.loop.stages` for the timing model.
 
 The ROS pipeline in lockstep executes the same sequence, message by message.
 """
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
 import numpy as np
 
 from quad_control.cascade import Cascade, CascadeParams
+from quad_control.estimation import EstimatorParams
 from quad_control.loop.scenario import Scenario
 from quad_control.mixer import make_mixer
 from quad_control.params import default_params
@@ -30,6 +33,7 @@ from quad_control.validation import InputError
 from quad_sim.airframe import Airframe, load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
 from quad_sim.rotation import yaw_from_quat
+from quad_sim.sensors import ImuParams, MocapParams
 
 
 class AntiWindup(Protocol):
@@ -54,10 +58,17 @@ class LoopConfig:
     rate_params: dict
     rate_hz: float
     mixer: str
+    mocap: MocapParams = field(default_factory=MocapParams)
+    imu: ImuParams = field(default_factory=ImuParams)
+    estimator: EstimatorParams = field(default_factory=EstimatorParams)
     physics_rate_hz: float = 1000.0
     variant: str = "baseline"
     aw_factory: object | None = None  # callable () -> AntiWindup, set by AW variants
     extra: dict = field(default_factory=dict)
+
+
+#: The parameter files the in-process loop reads (the nodes read the same ones).
+NODE_PARAM_FILES = ("cascade_controller", "rate_controller", "mixer", "sensor_emulator")
 
 
 def _sub(params: dict, prefix: str) -> dict:
@@ -65,12 +76,44 @@ def _sub(params: dict, prefix: str) -> dict:
     return {k[n:]: v for k, v in params.items() if k.startswith(prefix + ".")}
 
 
+def _tuple3(d: dict, key: str) -> None:
+    if key in d:
+        d[key] = tuple(float(x) for x in d[key])
+
+
+def sensor_params(p: dict, seed: int | None = None) -> tuple[MocapParams, ImuParams]:
+    """Mo-cap and IMU parameters from the ``sensor_emulator`` parameters; a scenario seed
+    (if given) sets mocap.seed = 2 seed + 1 and imu.seed = 2 seed + 2."""
+    m = _sub(p, "mocap")
+    i = _sub(p, "imu")
+    for k in ("gyro_bias", "accel_bias"):
+        _tuple3(i, k)
+    if seed is not None:
+        m["seed"] = 2 * seed + 1
+        i["seed"] = 2 * seed + 2
+    try:
+        return MocapParams(**m), ImuParams(**i)
+    except TypeError as exc:
+        raise InputError(f"sensor_emulator: {exc}") from None
+
+
+def estimator_params(p: dict, physics_rate_hz: float, gravity: float) -> EstimatorParams:
+    """Estimator parameters from the ``cascade_controller`` parameters (``estimator.*``)."""
+    e = _sub(p, "estimator")
+    for k in ("gyro_bias", "accel_bias"):
+        _tuple3(e, k)
+    try:
+        return EstimatorParams(**e, time_step=1.0 / physics_rate_hz, gravity=gravity)
+    except TypeError as exc:
+        raise InputError(f"cascade_controller.estimator: {exc}") from None
+
+
 def build_config(scenario: Scenario, variant: str = "baseline",
                  overrides: dict | None = None) -> LoopConfig:
     """Load the shipped node parameter files, apply the scenario's and the variant's overrides."""
     from quad_control.loop.variants import apply_variant
 
-    node_params = {n: default_params(n) for n in ("cascade_controller", "rate_controller", "mixer")}
+    node_params = {n: default_params(n) for n in NODE_PARAM_FILES}
     for src in (scenario.params, overrides or {}):
         for node, values in src.items():
             if node not in node_params:
@@ -83,6 +126,8 @@ def build_config(scenario: Scenario, variant: str = "baseline",
     airframe = load_airframe(scenario.airframe)
     cp = node_params["cascade_controller"]
     rp = node_params["rate_controller"]
+    sp = node_params["sensor_emulator"]
+    mocap, imu = sensor_params(sp, scenario.seed)
     cfg = LoopConfig(
         airframe=airframe,
         cascade=CascadeParams.from_params(cp),
@@ -90,6 +135,9 @@ def build_config(scenario: Scenario, variant: str = "baseline",
         rate_params=_sub(rp, str(rp["type"])),
         rate_hz=float(rp["rate_hz"]),
         mixer=str(node_params["mixer"]["strategy"]),
+        mocap=mocap,
+        imu=imu,
+        estimator=estimator_params(cp, scenario.physics_rate_hz, airframe.gravity),
         physics_rate_hz=scenario.physics_rate_hz,
         variant=variant,
     )
@@ -119,23 +167,22 @@ class Trajectory:
 
 
 class ClosedLoop:
-    """Runs one scenario with one configuration."""
+    """Runs one scenario with one configuration, composing the stages of
+    :mod:`quad_control.loop.stages` exactly as the ROS nodes do."""
 
     def __init__(self, config: LoopConfig) -> None:
         self.config = config
-        af = config.airframe
         self.dt = 1.0 / config.physics_rate_hz
-        self.n_cascade = self._ratio(config.physics_rate_hz, config.cascade.rate_hz, "cascade")
-        self.n_rate = self._ratio(config.physics_rate_hz, config.rate_hz, "rate_controller")
-        if self.n_cascade % self.n_rate:
-            raise InputError(f"cascade rate {config.cascade.rate_hz} Hz must divide the rate-loop "
-                             f"rate {config.rate_hz} Hz")
-        self.cascade = Cascade(config.cascade, af)
-        self.rate = make_rate_controller(config.rate_type, config.rate_params, 1.0 / config.rate_hz,
-                                         airframe=af)
-        self.mixer = make_mixer(config.mixer, af)
-        self.aw = config.aw_factory() if config.aw_factory is not None else None
-        if self.aw is not None and self.n_cascade != self.n_rate:
+        self.n_tick = self._ratio(config.physics_rate_hz, config.rate_hz, "rate_controller")
+        if abs(config.imu.rate_hz - config.rate_hz) > 1e-9:
+            raise InputError(f"imu.rate_hz {config.imu.rate_hz} must equal rate_controller."
+                             f"rate_hz {config.rate_hz}: the IMU sample is the control tick")
+        r = config.rate_hz / config.cascade.rate_hz
+        self.every = round(r)
+        if self.every < 1 or abs(r - self.every) > 1e-9:
+            raise InputError(f"cascade_controller.rate_hz {config.cascade.rate_hz} must divide "
+                             f"rate_controller.rate_hz {config.rate_hz}")
+        if config.aw_factory is not None and self.every != 1:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
 
     @staticmethod
@@ -146,54 +193,66 @@ class ClosedLoop:
             raise InputError(f"{name}.rate_hz: {rate} must divide physics_rate_hz {physics}")
         return n
 
+    def build_stages(self, scenario: Scenario):
+        """Fresh stage objects for one run (the same classes the nodes instantiate)."""
+        from quad_control.loop.stages import (
+            CascadeStage,
+            RateStage,
+            SensorStage,
+            SetpointSchedule,
+            WrenchSchedule,
+        )
+
+        c = self.config
+        af = c.airframe
+        sensors = SensorStage(c.mocap, c.imu, self.dt)
+        aw_c = c.aw_factory() if c.aw_factory is not None else None
+        aw_r = c.aw_factory() if c.aw_factory is not None else None
+        cascade = CascadeStage(Cascade(c.cascade, af), c.estimator, self.every, aw_c,
+                               SetpointSchedule.from_scenario(scenario))
+        rate = RateStage(make_rate_controller(c.rate_type, c.rate_params, 1.0 / c.rate_hz,
+                                              airframe=af), aw_r)
+        return sensors, cascade, rate, make_mixer(c.mixer, af), WrenchSchedule.from_scenario(
+            scenario)
+
     def run(self, scenario: Scenario) -> Trajectory:
         af = self.config.airframe
         dyn = QuadrotorDynamics(af, self.dt,
                                 State.hover(scenario.initial_position, scenario.initial_yaw))
+        sensors, cascade, rate, mixer, wrench = self.build_stages(scenario)
         n_steps = round(scenario.duration / self.dt)
-        n_log = n_steps // self.n_rate + 1
         log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
                                "sat")}
-        thrust = af.mass * af.gravity
-        rate_sp = np.zeros(3)
-        v_y = np.zeros(4)
+        has_dist = bool(scenario.disturbances)
         for k in range(n_steps + 1):
             t = k * self.dt
-            if k % self.n_rate == 0:
+            if sensors.step(t, lambda: (dyn.state, dyn.linear_acceleration_body())):
                 st = dyn.state
-                sp = scenario.setpoint_at(t)
-                if k % self.n_cascade == 0:
-                    out = self.cascade.update(st.position, st.velocity, st.quaternion,
-                                              sp.position, sp.yaw)
-                    thrust, rate_sp = out.thrust, out.rate_sp
-                tau = self.rate.update(rate_sp, st.angular_velocity)
-                if self.aw is not None:
-                    v_y = self.aw.output()
-                y_c = np.array([thrust, tau[0], tau[1], tau[2]]) + v_y
-                alloc = self.mixer.allocate(y_c)
-                if self.aw is not None:
-                    vx_pos, vx_att = self.aw.update(alloc.q_x)
-                    self.cascade.inject(vx_pos)
-                    self.rate.inject(vx_att)
+                imu, mocap = sensors.latest()
+                cmd = cascade.on_tick(imu, mocap)
+                demand = rate.on_tick(imu, cmd)
+                alloc = mixer.allocate(demand.values)
+                cascade.on_saturation(alloc.q_x)
+                rate.on_saturation(alloc.q_x)
                 dyn.set_motor_commands(alloc.thrusts)
+                sp = cascade.setpoints.at(imu.stamp)
                 log["t"].append(t)
                 log["p"].append(st.position)
                 log["v"].append(st.velocity)
                 log["q"].append(st.quaternion)
                 log["w"].append(st.angular_velocity)
-                log["psp"].append(sp.position)
-                log["ysp"].append(sp.yaw)
-                log["yc"].append(y_c)
+                log["psp"].append(sp[0] if sp else st.position)
+                log["ysp"].append(sp[1] if sp else 0.0)
+                log["yc"].append(demand.values)
                 log["cmd"].append(alloc.thrusts)
                 log["act"].append(dyn.motor_thrusts)
                 log["qx"].append(alloc.q_x)
                 log["sat"].append(alloc.any_saturated)
             if k == n_steps:
                 break
-            if scenario.disturbances:
-                dyn.set_disturbance(*scenario.disturbance_at(t))
+            if has_dist:
+                dyn.set_disturbance(*wrench.at(t))
             dyn.step()
-        assert len(log["t"]) == n_log
         q = np.array(log["q"])
         return Trajectory(
             variant=self.config.variant,
@@ -221,5 +280,5 @@ def run_inprocess(scenario: Scenario, variant: str = "baseline",
     return ClosedLoop(build_config(scenario, variant, overrides)).run(scenario)
 
 
-__all__ = ["AntiWindup", "ClosedLoop", "LoopConfig", "Trajectory", "build_config", "math",
+__all__ = ["AntiWindup", "ClosedLoop", "LoopConfig", "Trajectory", "build_config",
            "run_inprocess"]
