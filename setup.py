@@ -8,7 +8,11 @@ package_name = "quad_control"
 
 # Every node is its own executable, installed in lib/quad_control so that
 # `ros2 run quad_control <node>` finds it.  NODES is extended as nodes land.
-NODES: dict[str, str] = {}
+NODES = {
+    name: f"quad_control.nodes.{name}:main"
+    for name in ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
+                 "mixer")
+}
 
 setup(
     name=package_name,
@@ -28,7 +32,6 @@ setup(
     maintainer_email="quad_control@example.org",
     description="Quadrotor control research package (ROS 2 Jazzy, Python).",
     license="Apache-2.0",
-    tests_require=["pytest"],
     entry_points={
         "console_scripts": [f"{name} = {target}" for name, target in NODES.items()]
         + ["quad = quad_control.cli:main"],

@@ -7,6 +7,12 @@ cascade_controller:
   ros__parameters:
     airframe: x500
     rate_hz: 250.0
+    imu_rate_hz: 250.0   # control tick (the IMU rate); a multiple of rate_hz
+    aw_design: ""        # anti-windup design (config/aw/*.yaml), "" = none
+    use_ground_truth: false  # debug only: /sim/odom instead of the estimator (not lockstep)
+    # Setpoint schedule, [t [s], x, y, z [m], yaw [deg]] per entry (experiments fill it);
+    # /setpoint/pose adds entries at run time. Empty: hold the first estimated pose.
+    setpoints: [0.0, 0.0, 0.0, 0.0, 0.0]
     kp_pos: [1.5, 1.5, 1.5]
     kp_vel: [6.0, 6.0, 8.0]
     ki_vel: [1.0, 1.0, 4.0]

@@ -6,6 +6,7 @@ rate_controller:
     airframe: x500
     type: pid
     rate_hz: 250.0
+    aw_design: ""
     pid:
       kp: [0.30, 0.30, 0.25]
       ki: [0.30, 0.30, 0.10]

@@ -13,8 +13,23 @@ import yaml
 
 from quad_control.validation import InputError
 
+
+def _config_dir() -> Path:
+    """The shipped configuration: next to the sources (checkout, editable install), else the
+    package's share folder of a colcon/ament install (``share/quad_control/config``)."""
+    here = Path(__file__).resolve().parent.parent / "config"
+    if here.is_dir():
+        return here
+    try:
+        from ament_index_python.packages import get_package_share_directory
+
+        return Path(get_package_share_directory("quad_control")) / "config"
+    except Exception:  # no ament index: fall back to the source layout
+        return here
+
+
 #: The shipped configuration folder.
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "config"
+CONFIG_DIR = _config_dir()
 
 
 def _flatten(prefix: str, d: dict, out: dict) -> None:

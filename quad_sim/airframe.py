@@ -27,6 +27,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from quad_control.params import CONFIG_DIR
 from quad_control.validation import (
     InputError,
     check_keys,
@@ -36,7 +37,7 @@ from quad_control.validation import (
 )
 
 #: Directory of the shipped airframe files.
-AIRFRAME_DIR = Path(__file__).resolve().parent.parent / "config" / "airframes"
+AIRFRAME_DIR = CONFIG_DIR / "airframes"
 
 _ROTOR_KEYS = (
     "position_m",

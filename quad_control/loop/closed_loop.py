@@ -18,6 +18,7 @@ The ROS pipeline in lockstep executes the same sequence, message by message.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -63,12 +64,30 @@ class LoopConfig:
     estimator: EstimatorParams = field(default_factory=EstimatorParams)
     physics_rate_hz: float = 1000.0
     variant: str = "baseline"
-    aw_factory: object | None = None  # callable () -> AntiWindup, set by AW variants
-    extra: dict = field(default_factory=dict)
+    node_params: dict = field(default_factory=dict)  # the per-node parameters it came from
+
+    @property
+    def aw_design(self) -> str:
+        """The anti-windup design of this run ('' for none), as the nodes receive it."""
+        a = str(self.node_params.get("cascade_controller", {}).get("aw_design", "") or "")
+        b = str(self.node_params.get("rate_controller", {}).get("aw_design", "") or "")
+        if a != b:
+            raise InputError(f"aw_design: cascade_controller has {a!r}, rate_controller {b!r}; "
+                             "both slices of the filter must come from one design")
+        return a
+
+    def make_aw(self, node_name: str) -> AntiWindup | None:
+        """The AW filter slice holder for ``node_name`` (a fresh filter), or None."""
+        if not self.aw_design:
+            return None
+        from quad_control.aw.design_io import filter_for_node
+
+        return filter_for_node(self.aw_design, node_name, self.node_params[node_name])
 
 
 #: The parameter files the in-process loop reads (the nodes read the same ones).
-NODE_PARAM_FILES = ("cascade_controller", "rate_controller", "mixer", "sensor_emulator")
+NODE_PARAM_FILES = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
+                    "mixer")
 
 
 def _sub(params: dict, prefix: str) -> dict:
@@ -81,40 +100,43 @@ def _tuple3(d: dict, key: str) -> None:
         d[key] = tuple(float(x) for x in d[key])
 
 
-def sensor_params(p: dict, seed: int | None = None) -> tuple[MocapParams, ImuParams]:
-    """Mo-cap and IMU parameters from the ``sensor_emulator`` parameters; a scenario seed
-    (if given) sets mocap.seed = 2 seed + 1 and imu.seed = 2 seed + 2."""
+def sensor_params(p: dict) -> tuple[MocapParams, ImuParams]:
+    """Mo-cap and IMU parameters from the ``sensor_emulator`` parameters."""
     m = _sub(p, "mocap")
     i = _sub(p, "imu")
     for k in ("gyro_bias", "accel_bias"):
         _tuple3(i, k)
-    if seed is not None:
-        m["seed"] = 2 * seed + 1
-        i["seed"] = 2 * seed + 2
     try:
         return MocapParams(**m), ImuParams(**i)
     except TypeError as exc:
         raise InputError(f"sensor_emulator: {exc}") from None
 
 
-def estimator_params(p: dict, physics_rate_hz: float, gravity: float) -> EstimatorParams:
-    """Estimator parameters from the ``cascade_controller`` parameters (``estimator.*``)."""
+def estimator_params(p: dict, gravity: float) -> EstimatorParams:
+    """Estimator parameters from the ``cascade_controller`` parameters (``estimator.*``).
+
+    Stamp snapping is off (``time_step = 0``): stamps reach the estimator through the same
+    nanosecond round trip in both paths (:func:`quad_control.loop.stages.canonical_time`)."""
     e = _sub(p, "estimator")
     for k in ("gyro_bias", "accel_bias"):
         _tuple3(e, k)
     try:
-        return EstimatorParams(**e, time_step=1.0 / physics_rate_hz, gravity=gravity)
+        return EstimatorParams(**e, time_step=0.0, gravity=gravity)
     except TypeError as exc:
         raise InputError(f"cascade_controller.estimator: {exc}") from None
 
 
-def build_config(scenario: Scenario, variant: str = "baseline",
-                 overrides: dict | None = None) -> LoopConfig:
-    """Load the shipped node parameter files, apply the scenario's and the variant's overrides."""
-    from quad_control.loop.variants import apply_variant
+def node_parameters(scenario: Scenario, variant: str = "baseline",
+                    overrides: dict | None = None) -> dict[str, dict]:
+    """The flat parameter set of every node for one run: the shipped ``config/<node>.yaml``,
+    then the variant's overrides, the scenario's ``params`` and ``overrides``; the scenario also
+    fixes the airframe, rates, duration, initial pose and sensor seeds. The in-process loop and
+    the ROS pipeline are both built from this one mapping."""
+    from quad_control.loop.stages import disturbances_to_flat, setpoints_to_flat
+    from quad_control.loop.variants import variant_overrides
 
     node_params = {n: default_params(n) for n in NODE_PARAM_FILES}
-    for src in (scenario.params, overrides or {}):
+    for src in (variant_overrides(variant), scenario.params, overrides or {}):
         for node, values in src.items():
             if node not in node_params:
                 raise InputError(f"params: unknown node {node!r}, allowed {sorted(node_params)}")
@@ -123,12 +145,36 @@ def build_config(scenario: Scenario, variant: str = "baseline",
                     raise InputError(f"params.{node}: unknown parameter {k!r}, allowed "
                                      f"{sorted(node_params[node])}")
                 node_params[node][k] = v
+    for n in ("cascade_controller", "rate_controller", "mixer", "dynamics_sim"):
+        node_params[n]["airframe"] = scenario.airframe
+    se = node_params["sensor_emulator"]
+    se["physics_rate_hz"] = scenario.physics_rate_hz
+    se["mocap.seed"] = 2 * scenario.seed + 1
+    se["imu.seed"] = 2 * scenario.seed + 2
+    ds = node_params["dynamics_sim"]
+    ds["physics_rate_hz"] = scenario.physics_rate_hz
+    ds["control_rate_hz"] = float(se["imu.rate_hz"])
+    ds["duration_s"] = scenario.duration
+    ds["initial_position"] = [float(x) for x in scenario.initial_position]
+    ds["initial_yaw_deg"] = math.degrees(scenario.initial_yaw)
+    ds["disturbances"] = disturbances_to_flat(scenario)
+    node_params["cascade_controller"]["imu_rate_hz"] = float(se["imu.rate_hz"])
+    node_params["cascade_controller"]["setpoints"] = setpoints_to_flat(scenario)
+    return node_params
+
+
+def build_config(scenario: Scenario, variant: str = "baseline",
+                 overrides: dict | None = None) -> LoopConfig:
+    """The in-process configuration of :func:`node_parameters`."""
+    from quad_control.loop.variants import check_variant
+
+    check_variant(variant)
+    node_params = node_parameters(scenario, variant, overrides)
     airframe = load_airframe(scenario.airframe)
     cp = node_params["cascade_controller"]
     rp = node_params["rate_controller"]
-    sp = node_params["sensor_emulator"]
-    mocap, imu = sensor_params(sp, scenario.seed)
-    cfg = LoopConfig(
+    mocap, imu = sensor_params(node_params["sensor_emulator"])
+    return LoopConfig(
         airframe=airframe,
         cascade=CascadeParams.from_params(cp),
         rate_type=str(rp["type"]),
@@ -137,11 +183,11 @@ def build_config(scenario: Scenario, variant: str = "baseline",
         mixer=str(node_params["mixer"]["strategy"]),
         mocap=mocap,
         imu=imu,
-        estimator=estimator_params(cp, scenario.physics_rate_hz, airframe.gravity),
+        estimator=estimator_params(cp, airframe.gravity),
         physics_rate_hz=scenario.physics_rate_hz,
         variant=variant,
+        node_params=node_params,
     )
-    return apply_variant(cfg, variant)
 
 
 @dataclass
@@ -182,7 +228,7 @@ class ClosedLoop:
         if self.every < 1 or abs(r - self.every) > 1e-9:
             raise InputError(f"cascade_controller.rate_hz {config.cascade.rate_hz} must divide "
                              f"rate_controller.rate_hz {config.rate_hz}")
-        if config.aw_factory is not None and self.every != 1:
+        if config.aw_design and self.every != 1:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
 
     @staticmethod
@@ -206,14 +252,18 @@ class ClosedLoop:
         c = self.config
         af = c.airframe
         sensors = SensorStage(c.mocap, c.imu, self.dt)
-        aw_c = c.aw_factory() if c.aw_factory is not None else None
-        aw_r = c.aw_factory() if c.aw_factory is not None else None
-        cascade = CascadeStage(Cascade(c.cascade, af), c.estimator, self.every, aw_c,
-                               SetpointSchedule.from_scenario(scenario))
+        aw_c = c.make_aw("cascade_controller")
+        aw_r = c.make_aw("rate_controller")
+        cp = c.node_params.get("cascade_controller", {})
+        schedule = (SetpointSchedule.from_flat(cp["setpoints"]) if cp.get("setpoints")
+                    else SetpointSchedule.from_scenario(scenario))
+        cascade = CascadeStage(Cascade(c.cascade, af), c.estimator, self.every, aw_c, schedule)
         rate = RateStage(make_rate_controller(c.rate_type, c.rate_params, 1.0 / c.rate_hz,
                                               airframe=af), aw_r)
-        return sensors, cascade, rate, make_mixer(c.mixer, af), WrenchSchedule.from_scenario(
-            scenario)
+        ds = c.node_params.get("dynamics_sim", {})
+        wrench = (WrenchSchedule.from_flat(ds["disturbances"]) if ds.get("disturbances")
+                  else WrenchSchedule.from_scenario(scenario))
+        return sensors, cascade, rate, make_mixer(c.mixer, af), wrench
 
     def run(self, scenario: Scenario) -> Trajectory:
         af = self.config.airframe

@@ -126,10 +126,39 @@ class SetpointSchedule:
 
     @classmethod
     def from_scenario(cls, scenario) -> SetpointSchedule:
+        return cls.from_flat(setpoints_to_flat(scenario))
+
+    @classmethod
+    def from_flat(cls, flat) -> SetpointSchedule:
+        """From the ``setpoints`` parameter: [t [s], x, y, z [m], yaw [deg]] per entry."""
+        v = check_vector("setpoints", [] if flat is None else flat, None, -1e6, 1e6)
+        if v.size % 5:
+            raise InputError(f"setpoints: {v.size} numbers, need groups of 5 "
+                             "(t [s], x, y, z [m], yaw [deg])")
         s = cls()
-        for sp in scenario.setpoints:
-            s.add(canonical_time(sp.t), sp.position, quat_from_yaw(sp.yaw))
+        for i in range(0, v.size, 5):
+            s.add(canonical_time(v[i]), v[i + 1:i + 4], quat_from_yaw(math.radians(v[i + 4])))
         return s
+
+
+def setpoints_to_flat(scenario) -> list[float]:
+    """A scenario's setpoints as the cascade's ``setpoints`` parameter."""
+    out: list[float] = []
+    for sp in scenario.setpoints:
+        out += [float(sp.t), *(float(x) for x in sp.position), math.degrees(sp.yaw)]
+    return out
+
+
+def disturbances_to_flat(scenario) -> list[float]:
+    """A scenario's disturbance windows as the simulator's ``disturbances`` parameter:
+    [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per change point."""
+    out: list[float] = []
+    cuts = sorted({d.t_start for d in scenario.disturbances}
+                  | {d.t_end for d in scenario.disturbances})
+    for c in cuts:
+        f, tq = scenario.disturbance_at(c)
+        out += [float(c), *(float(x) for x in f), *(float(x) for x in tq)]
+    return out
 
 
 @dataclass
@@ -153,12 +182,17 @@ class WrenchSchedule:
     @classmethod
     def from_scenario(cls, scenario) -> WrenchSchedule:
         """Windows [t_start, t_end) become (t_start, sum of active) change points."""
+        return cls.from_flat(disturbances_to_flat(scenario))
+
+    @classmethod
+    def from_flat(cls, flat) -> WrenchSchedule:
+        v = check_vector("disturbances", [] if flat is None else flat, None, -1e6, 1e6)
+        if v.size % 7:
+            raise InputError(f"disturbances: {v.size} numbers, need groups of 7 "
+                             "(t [s], force xyz [N] world, torque xyz [N m] body)")
         s = cls()
-        cuts = sorted({d.t_start for d in scenario.disturbances}
-                      | {d.t_end for d in scenario.disturbances})
-        for c in cuts:
-            f, tq = scenario.disturbance_at(c)
-            s.add(canonical_time(c), f, tq)
+        for i in range(0, v.size, 7):
+            s.add(canonical_time(v[i]), v[i + 1:i + 4], v[i + 4:i + 7])
         return s
 
 
@@ -227,6 +261,7 @@ class CascadeStage:
         self._cmd: CascadeCommand | None = None
         self._raw: tuple[float, np.ndarray, np.ndarray] | None = None
         self.estimate = None
+        self.setpoint: tuple[np.ndarray, float] | None = None  # (position [m], yaw [rad]) in use
 
     def on_tick(self, imu: ImuSample, mocap: MocapSample) -> CascadeCommand:
         if mocap.stamp != self._last_mocap:
@@ -243,6 +278,7 @@ class CascadeStage:
                 if self._hold is None:
                     self._hold = (est.position.copy(), yaw_from_quat(est.quaternion))
                 sp = self._hold
+            self.setpoint = sp
             out = self.cascade.update(est.position, est.velocity, est.quaternion, sp[0], sp[1])
             self._raw = (out.thrust, out.rate_sp, out.attitude_sp)
         self._ticks += 1

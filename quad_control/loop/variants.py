@@ -1,56 +1,46 @@
-"""Experiment variants: named modifications of the loop configuration.
+"""Experiment variants: named node-parameter overrides, the same for the in-process loop and the
+ROS pipeline (``quad experiment --variant NAME``).
 
-``baseline`` is the PX4-like cascade with the saturated-inverse mixer (paper 000's saturated
-controller). ``sequential_mixer`` swaps in PX4-style sequential desaturation. Anti-windup
-variants (``aw_position``, ``aw_yaw``, ``aw_equal``) are registered by :mod:`quad_control.aw`.
+A variant is data: ``{node_name: {parameter: value}}`` applied on top of ``config/<node>.yaml``.
+To add one, add an entry to :data:`VARIANTS` (or call :func:`register_variant`).
 """
 
 from __future__ import annotations
 
-from collections.abc import Callable
-from dataclasses import replace
-
 from quad_control.validation import InputError
 
-_VARIANTS: dict[str, Callable] = {}
+_AW = "anti-windup filter of paper 000 (17)-(18), design config/aw/{}.yaml"
+
+#: name -> (description, overrides)
+VARIANTS: dict[str, tuple[str, dict]] = {
+    "baseline": ("PX4-like cascade (5)-(7), saturated inverse mixer (16)", {}),
+    "sequential_mixer": ("baseline with PX4-style sequential desaturation",
+                         {"mixer": {"strategy": "sequential"}}),
+    "aw_position": ("position priority W = diag(1,1,1,0): " + _AW.format("position"),
+                    {"cascade_controller": {"aw_design": "position"},
+                     "rate_controller": {"aw_design": "position"}}),
+    "aw_yaw": ("yaw and altitude priority W = diag(0,0,1,1): " + _AW.format("yaw"),
+               {"cascade_controller": {"aw_design": "yaw"},
+                "rate_controller": {"aw_design": "yaw"}}),
+    "aw_equal": ("equal weights W = diag(1,1,1,1): " + _AW.format("equal"),
+                 {"cascade_controller": {"aw_design": "equal"},
+                  "rate_controller": {"aw_design": "equal"}}),
+}
 
 
-def register_variant(name: str, description: str = ""):
-    """Decorator for ``f(config) -> config``."""
-
-    def deco(fn):
-        fn.description = description
-        _VARIANTS[name] = fn
-        return fn
-
-    return deco
+def register_variant(name: str, description: str, overrides: dict) -> None:
+    VARIANTS[name] = (description, overrides)
 
 
 def available_variants() -> list[str]:
-    _load_plugins()
-    return sorted(_VARIANTS)
+    return sorted(VARIANTS)
 
 
-def _load_plugins() -> None:
-    try:  # AW variants live with the AW code; absent until it exists
-        import quad_control.aw.variants  # noqa: F401
-    except ModuleNotFoundError as exc:
-        if exc.name not in ("quad_control.aw", "quad_control.aw.variants"):
-            raise
+def check_variant(name: str) -> None:
+    if name not in VARIANTS:
+        raise InputError(f"--variant: {name!r} unknown, allowed: {available_variants()}")
 
 
-def apply_variant(config, name: str):
-    _load_plugins()
-    if name not in _VARIANTS:
-        raise InputError(f"--variant: {name!r} unknown, allowed: {sorted(_VARIANTS)}")
-    return _VARIANTS[name](replace(config, variant=name))
-
-
-@register_variant("baseline", "PX4-like cascade (5)-(7), saturated inverse mixer (16)")
-def _baseline(config):
-    return config
-
-
-@register_variant("sequential_mixer", "baseline with PX4-style sequential desaturation")
-def _sequential(config):
-    return replace(config, mixer="sequential")
+def variant_overrides(name: str) -> dict:
+    check_variant(name)
+    return VARIANTS[name][1]

@@ -1,0 +1,98 @@
+"""Trajectories from recorded topic messages (rclpy messages or rosbags-deserialised ones: the
+field names are the same, so this module needs neither).
+
+Inputs: lists of messages per topic. ``/sim/odom`` (truth, REP-105: twist in body axes) is
+sampled at the control ticks, i.e. at the stamps of ``/motors/command``.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.loop.closed_loop import Trajectory
+from quad_control.validation import InputError
+from quad_sim.rotation import quat_to_rot, yaw_from_quat
+
+
+def stamp_ns(msg) -> int:
+    s = msg.header.stamp
+    return int(s.sec) * 1_000_000_000 + int(s.nanosec)
+
+
+def _v3(v) -> list[float]:
+    return [v.x, v.y, v.z]
+
+
+def _q(q) -> list[float]:
+    return [q.x, q.y, q.z, q.w]
+
+
+def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "run",
+                           step_time: float | None = None) -> Trajectory:
+    """Build a :class:`Trajectory` (one row per control tick) from topic message lists.
+
+    Needs ``/sim/odom`` and ``/motors/command``; uses ``/control/position_setpoint``,
+    ``/mixer/saturation`` and ``/control/wrench_demand`` when present.
+    """
+    for t in ("/sim/odom", "/motors/command"):
+        if not topics.get(t):
+            raise InputError(f"analysis: topic {t} is missing or empty")
+    odom = {stamp_ns(m): m for m in topics["/sim/odom"]}
+    motors = sorted(topics["/motors/command"], key=stamp_ns)
+    ticks = [stamp_ns(m) for m in motors if stamp_ns(m) in odom]
+    if not ticks:
+        raise InputError("analysis: no /motors/command stamp matches a /sim/odom stamp")
+    by_stamp = {stamp_ns(m): m for m in motors}
+    sat = {stamp_ns(m): m for m in topics.get("/mixer/saturation", [])}
+    dem = {stamp_ns(m): m for m in topics.get("/control/wrench_demand", [])}
+    sps = sorted(((stamp_ns(m), m) for m in topics.get("/control/position_setpoint", [])),
+                 key=lambda x: x[0])
+    tmax = np.asarray(thrust_max, float)
+    rows = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "qx", "sat")}
+    j = -1
+    for ns in ticks:
+        o = odom[ns]
+        q = np.array(_q(o.pose.pose.orientation))
+        rows["t"].append(ns / 1e9)
+        rows["p"].append(_v3(o.pose.pose.position))
+        rows["v"].append(quat_to_rot(q) @ np.array(_v3(o.twist.twist.linear)))
+        rows["q"].append(q)
+        rows["w"].append(_v3(o.twist.twist.angular))
+        while j + 1 < len(sps) and sps[j + 1][0] <= ns:
+            j += 1
+        if j >= 0:
+            sp = sps[j][1].pose
+            rows["psp"].append(_v3(sp.position))
+            rows["ysp"].append(yaw_from_quat(np.array(_q(sp.orientation))))
+        else:
+            rows["psp"].append(rows["p"][0])
+            rows["ysp"].append(0.0)
+        u = np.array(by_stamp[ns].effort, float)
+        rows["cmd"].append(u)
+        rows["sat"].append(bool(np.any(u <= 0.0) or np.any(u >= tmax)))
+        w = sat.get(ns)
+        rows["qx"].append([w.wrench.force.z, *_v3(w.wrench.torque)] if w else [np.nan] * 4)
+        d = dem.get(ns)
+        rows["yc"].append([d.wrench.force.z, *_v3(d.wrench.torque)] if d else [np.nan] * 4)
+    if step_time is None:
+        step_time = sps[1][0] / 1e9 if len(sps) > 1 else 0.0
+    q = np.array(rows["q"])
+    cmd = np.array(rows["cmd"])
+    return Trajectory(
+        variant=variant,
+        t=np.array(rows["t"]),
+        position=np.array(rows["p"]),
+        velocity=np.array(rows["v"]),
+        quaternion=q,
+        angular_velocity=np.array(rows["w"]),
+        yaw=np.unwrap(np.array([yaw_from_quat(x) for x in q])),
+        position_sp=np.array(rows["psp"]),
+        yaw_sp=np.array(rows["ysp"]),
+        demand=np.array(rows["yc"]),
+        thrust_cmd=cmd,
+        thrust_actual=np.full_like(cmd, np.nan),
+        q_x=np.array(rows["qx"]),
+        saturated=np.array(rows["sat"], dtype=bool),
+        thrust_max=tmax,
+        step_time=step_time,
+    )

@@ -1,0 +1,1 @@
+"""Thin rclpy nodes: message conversion, parameters, callbacks. Algorithms live in the core."""

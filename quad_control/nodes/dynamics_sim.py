@@ -1,0 +1,206 @@
+"""``dynamics_sim`` node: the plant. Publishes /clock, /sim/odom (ground truth) and /sim/imu
+(noiseless specific force and body rate) at every physics step; takes /motors/command
+(rotor thrusts [N]) and /sim/disturbance (wrench schedule: force world [N], torque body [N m],
+each effective from its stamp on).
+
+Lockstep: after each control tick's truth it waits for that tick's motor command (the n-th
+command for the n-th tick), so a run is deterministic and as fast as the chain allows.
+Realtime: a wall-clock timer advances one tick per period with the latest command.
+
+Core: :class:`quad_sim.dynamics.QuadrotorDynamics` and
+:class:`quad_control.loop.stages.WrenchSchedule`.
+"""
+
+from __future__ import annotations
+
+import math
+from collections import deque
+
+from geometry_msgs.msg import WrenchStamped
+from nav_msgs.msg import Odometry
+from rosgraph_msgs.msg import Clock
+from sensor_msgs.msg import Imu, JointState
+
+from quad_control.loop.stages import WrenchSchedule
+from quad_control.nodes import convert
+from quad_control.nodes.common import CLOCK_QOS, CONTROL_QOS, SCHEDULE_QOS, QuadNode, main_for
+from quad_control.validation import InputError, check_range, check_vector
+from quad_sim.airframe import load_airframe
+from quad_sim.dynamics import QuadrotorDynamics, State
+
+
+class DynamicsSimNode(QuadNode):
+    NODE_NAME = "dynamics_sim"
+    DESCRIPTIONS = {
+        "airframe": "airframe name (config/airframes) or path; read-only",
+        "mode": "lockstep or realtime; read-only",
+        "physics_rate_hz": "integration rate [Hz]; read-only",
+        "control_rate_hz": "motor-command tick [Hz] (= IMU rate); read-only",
+        "real_time_factor": "realtime mode: simulated seconds per wall second",
+        "duration_s": "stop advancing at this simulated time [s] (0: never)",
+        "initial_position": "initial position [m] world ENU; read-only",
+        "initial_yaw_deg": "initial heading [deg]; read-only",
+        "publish_clock": "publish /clock (simulated time)",
+        "disturbances": "schedule [t [s], force xyz [N] world, torque xyz [N m] body] per entry",
+        "wait_for_graph": "lockstep: start only when every node of the chain is connected",
+    }
+    RANGES = {"physics_rate_hz": (10.0, 100000.0), "control_rate_hz": (1.0, 100000.0),
+              "real_time_factor": (0.01, 100.0), "duration_s": (0.0, 1e6),
+              "initial_yaw_deg": (-360.0, 360.0)}
+    READ_ONLY = frozenset({"airframe", "mode", "physics_rate_hz", "control_rate_hz",
+                           "initial_position", "initial_yaw_deg", "disturbances"})
+
+    #: lockstep start condition: (topic, publishers >=, subscribers >=), the whole chain
+    GRAPH = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1), ("/mocap/pose", 1, 1),
+             ("/imu/data", 1, 2), ("/control/thrust_setpoint", 1, 1),
+             ("/control/rate_setpoint", 1, 1), ("/control/wrench_demand", 1, 1),
+             ("/motors/command", 1, 1))
+
+    def __init__(self) -> None:
+        super().__init__()
+        p = self.params
+        self.validate(p)
+        self.airframe = load_airframe(p["airframe"])
+        self.dt = 1.0 / float(p["physics_rate_hz"])
+        self.n_tick = round(float(p["physics_rate_hz"]) / float(p["control_rate_hz"]))
+        pos = check_vector("initial_position", p["initial_position"], 3, -1000, 1000)
+        self.dyn = QuadrotorDynamics(self.airframe, self.dt,
+                                     State.hover(pos, math.radians(float(p["initial_yaw_deg"]))))
+        self.lockstep = p["mode"] == "lockstep"
+        self.duration = float(p["duration_s"])
+        self.wrench = WrenchSchedule.from_flat(p["disturbances"])
+        self.commands: deque = deque()
+        self.started = False
+        self.finished = False
+        self._graph_seen = None
+        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        self.pub_odom = self.create_publisher(Odometry, "/sim/odom", CONTROL_QOS)
+        self.pub_imu = self.create_publisher(Imu, "/sim/imu", CONTROL_QOS)
+        self.pub_motors = self.create_publisher(JointState, "/sim/motors", CONTROL_QOS)
+        self.create_subscription(JointState, "/motors/command", self._on_command, CONTROL_QOS)
+        self.create_subscription(WrenchStamped, "/sim/disturbance", self._on_disturbance,
+                                 SCHEDULE_QOS)
+        self.create_timer(0.05, self._try_start)
+        if not self.lockstep:
+            period = 1.0 / float(p["control_rate_hz"]) / float(p["real_time_factor"])
+            self.create_timer(period, self._realtime_tick)
+        self.waiting_log(self._waiting)
+
+    def validate(self, params: dict):
+        if params["mode"] not in ("lockstep", "realtime"):
+            raise InputError(f"mode: {params['mode']!r}, allowed: lockstep, realtime")
+        phys = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
+        ctrl = check_range("control_rate_hz", params["control_rate_hz"], 1.0, phys)
+        r = phys / ctrl
+        if abs(r - round(r)) > 1e-9:
+            raise InputError(f"control_rate_hz: {ctrl} must divide physics_rate_hz {phys}")
+        check_range("real_time_factor", params["real_time_factor"], 0.01, 100.0)
+        check_range("duration_s", params["duration_s"], 0.0, 1e6)
+        check_vector("initial_position", params["initial_position"], 3, -1000.0, 1000.0)
+        check_range("initial_yaw_deg", params["initial_yaw_deg"], -360.0, 360.0)
+        load_airframe(params["airframe"])
+        WrenchSchedule.from_flat(params["disturbances"])
+        return params
+
+    def apply(self, params: dict, validated) -> None:
+        self.duration = float(params["duration_s"])
+
+    # ------------------------------------------------------------------ start-up
+    def _waiting(self) -> list[str]:
+        if not self.started:
+            return self._missing_peers()
+        if self.finished:
+            return []
+        if self.lockstep and not self.commands:
+            return [f"/motors/command for t = {self.dyn.time:.3f} s"]
+        return []
+
+    def _missing_peers(self) -> list[str]:
+        """What the chain still lacks: sensor_emulator, cascade_controller, rate_controller and
+        mixer connect these topics; messages published before a peer exists would wait for
+        DDS's late-joiner repair (seconds), so lockstep starts only on a complete graph."""
+        if not self.params["wait_for_graph"]:
+            return []
+        out = []
+        for topic, npub, nsub in self.GRAPH:
+            if self.count_publishers(topic) < npub:
+                out.append(self.topic_state(topic, publisher=True))
+            elif self.count_subscribers(topic) < nsub:
+                out.append(self.topic_state(topic, publisher=False))
+        return out
+
+    def _try_start(self) -> None:
+        if self.started:
+            return
+        if self.lockstep and self._missing_peers():
+            return
+        if self.lockstep and self._graph_seen is None:  # let endpoint matching settle
+            self._graph_seen = self.get_clock().now()
+            return
+        if self.lockstep and (self.get_clock().now() - self._graph_seen).nanoseconds < 2e8:
+            return
+        self.started = True
+        self.get_logger().info(f"starting ({'lockstep' if self.lockstep else 'realtime'}, "
+                               f"{1 / self.dt:.0f} Hz physics, tick every {self.n_tick} steps)")
+        self._publish_truth()
+
+    # ------------------------------------------------------------------ inputs
+    def _on_command(self, msg: JointState) -> None:
+        try:
+            cmd = check_vector("/motors/command.effort", convert.motor_thrusts(msg),
+                               self.airframe.n_rotors)
+        except InputError as exc:
+            self.get_logger().error(f"{exc}; keeping the previous command")
+            cmd = None
+        if self.lockstep:
+            self.commands.append(cmd)
+            self._advance()
+        elif cmd is not None:
+            self.dyn.set_motor_commands(cmd)
+
+    def _on_disturbance(self, msg: WrenchStamped) -> None:
+        w = msg.wrench
+        try:
+            self.wrench.add(convert.seconds(msg.header.stamp), [w.force.x, w.force.y, w.force.z],
+                            [w.torque.x, w.torque.y, w.torque.z])
+        except InputError as exc:
+            self.get_logger().error(f"/sim/disturbance refused: {exc}")
+
+    # ------------------------------------------------------------------ stepping
+    def _advance(self) -> None:
+        while self.started and self.commands and not self.finished:
+            self.progressed()
+            cmd = self.commands.popleft()
+            if cmd is not None:
+                self.dyn.set_motor_commands(cmd)
+            self._step_tick()
+
+    def _realtime_tick(self) -> None:
+        if self.started and not self.finished:
+            self.progressed()
+            self._step_tick()
+
+    def _step_tick(self) -> None:
+        self.pub_motors.publish(convert.motor_msg(self.dyn.time, self.dyn.motor_thrusts))
+        for _ in range(self.n_tick):
+            if self.wrench.times:
+                self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
+            self.dyn.step()
+            self._publish_truth()
+        if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
+            self.finished = True
+            self.get_logger().info(f"duration reached at t = {self.dyn.time:.3f} s; holding")
+
+    def _publish_truth(self) -> None:
+        t = self.dyn.time
+        s = self.dyn.state
+        if self.params["publish_clock"]:
+            self.pub_clock.publish(Clock(clock=convert.stamp(t)))
+        self.pub_odom.publish(convert.odometry(t, s))
+        self.pub_imu.publish(convert.truth_imu(t, s, self.dyn.linear_acceleration_body()))
+
+
+main = main_for(DynamicsSimNode)
+
+if __name__ == "__main__":
+    main()

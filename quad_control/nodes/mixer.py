@@ -1,0 +1,60 @@
+"""``mixer`` node: /control/wrench_demand -> /motors/command and /mixer/saturation (q_X).
+
+Core: :mod:`quad_control.mixer` (one allocation per demand message).
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import WrenchStamped
+from sensor_msgs.msg import JointState
+
+from quad_control.mixer import make_mixer
+from quad_control.nodes import convert
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.validation import InputError
+from quad_sim.airframe import load_airframe
+
+
+class MixerNode(QuadNode):
+    NODE_NAME = "mixer"
+    DESCRIPTIONS = {
+        "airframe": "airframe name (config/airframes) or path; read-only",
+        "strategy": "inverse (paper 000 (16)) or sequential (PX4-style desaturation)",
+    }
+    READ_ONLY = frozenset({"airframe"})
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.mixer = self.validate(self.params)
+        self.pub_motor = self.create_publisher(JointState, "/motors/command", CONTROL_QOS)
+        self.pub_q = self.create_publisher(WrenchStamped, "/mixer/saturation", CONTROL_QOS)
+        self.create_subscription(WrenchStamped, "/control/wrench_demand", self._on_demand,
+                                 CONTROL_QOS)
+        self.waiting_log(lambda: [self.topic_state("/control/wrench_demand")])
+        self.count = 0
+
+    def validate(self, params: dict):
+        self._airframe = load_airframe(params["airframe"])
+        return make_mixer(str(params["strategy"]), self._airframe)
+
+    def apply(self, params: dict, validated) -> None:
+        self.mixer = validated
+
+    def _on_demand(self, msg: WrenchStamped) -> None:
+        self.progressed()
+        try:
+            d = convert.demand_from(msg)
+            alloc = self.mixer.allocate(d.values)
+        except InputError as exc:
+            self.get_logger().error(f"/control/wrench_demand refused: {exc}; motors keep the "
+                                    "previous command")
+            return
+        self.pub_q.publish(convert.wrench_msg(d.stamp, alloc.q_x))
+        self.pub_motor.publish(convert.motor_msg(d.stamp, alloc.thrusts))
+        self.count += 1
+
+
+main = main_for(MixerNode)
+
+if __name__ == "__main__":
+    main()

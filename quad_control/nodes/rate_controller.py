@@ -1,0 +1,95 @@
+"""``rate_controller`` node: /imu/data + /control/thrust_setpoint + /control/rate_setpoint
+-> /control/wrench_demand (y_c = T_c^d, tau_c^d). With an AW design it also reads
+/mixer/saturation and applies the v_x,att / v_y,tau slice of the filter.
+
+Core: :class:`quad_control.loop.stages.RateStage` around a registered rate controller.
+"""
+
+from __future__ import annotations
+
+from geometry_msgs.msg import TwistStamped, WrenchStamped
+from sensor_msgs.msg import Imu
+
+from quad_control.loop.stages import RateStage
+from quad_control.nodes import convert
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.sync import TickSync
+from quad_control.rate import make_rate_controller
+from quad_control.validation import InputError
+from quad_sim.airframe import load_airframe
+
+
+class RateControllerNode(QuadNode):
+    NODE_NAME = "rate_controller"
+    DESCRIPTIONS = {
+        "airframe": "airframe name or path; read-only",
+        "type": "registered rate controller (quad_control/rate); read-only",
+        "rate_hz": "rate-loop frequency [Hz] = IMU rate; read-only",
+        "aw_design": "anti-windup design file (config/aw/*.yaml) or '' for none; read-only",
+    }
+    RANGES = {"rate_hz": (1.0, 10000.0)}
+    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "aw_design"})
+
+    def __init__(self) -> None:
+        super().__init__()
+        self.stage = RateStage(self.validate(self.params), self._make_aw(self.params))
+        aw = self.stage.aw is not None
+        self.sync = TickSync(["imu", "thrust", "rate"], credit=["q_x"] if aw else None)
+        self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
+        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), CONTROL_QOS)
+        self.create_subscription(WrenchStamped, "/control/thrust_setpoint",
+                                 lambda m: self._push("thrust", m), CONTROL_QOS)
+        self.create_subscription(TwistStamped, "/control/rate_setpoint",
+                                 lambda m: self._push("rate", m), CONTROL_QOS)
+        if aw:
+            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, CONTROL_QOS)
+        topics = {"imu": "/imu/data", "thrust": "/control/thrust_setpoint",
+                  "rate": "/control/rate_setpoint", "q_x": "/mixer/saturation"}
+        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+
+    def validate(self, params: dict):
+        prefix = str(params["type"]) + "."
+        sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
+        return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
+                                    airframe=load_airframe(params["airframe"]))
+
+    def apply(self, params: dict, validated) -> None:
+        old = self.stage.controller
+        if hasattr(validated, "pid") and hasattr(old, "pid"):  # new gains, same state
+            validated.pid.state = old.pid.state
+        self.stage.controller = validated
+
+    def _make_aw(self, params: dict):
+        path = str(params.get("aw_design", "") or "")
+        if not path:
+            return None
+        from quad_control.aw.design_io import filter_for_node
+
+        return filter_for_node(path, "rate_controller", params)
+
+    def _push(self, stream: str, msg) -> None:
+        self.sync.push(stream, msg)
+        self._run()
+
+    def _on_q(self, msg: WrenchStamped) -> None:
+        self.stage.on_saturation(convert.wrench_values(msg))
+        self.sync.add_credit("q_x")
+        self._run()
+
+    def _run(self) -> None:
+        while (item := self.sync.pop()) is not None:
+            self.progressed()
+            try:
+                imu = convert.imu_sample(item["imu"])
+                cmd = convert.command_from(item["thrust"], item["rate"])
+                d = self.stage.on_tick(imu, cmd)
+            except InputError as exc:
+                self.get_logger().error(f"tick refused: {exc}")
+                continue
+            self.pub.publish(convert.wrench_msg(d.stamp, d.values))
+
+
+main = main_for(RateControllerNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,44 @@
+"""FIFO pairing of input streams (pure Python): the lockstep rule of every controller node.
+
+Each node consumes exactly one message per control tick from each of its tick inputs; a
+reliable, ordered topic keeps each stream in order, so pairing the n-th message of every
+stream is deterministic whatever the relative arrival order across topics.
+"""
+
+from __future__ import annotations
+
+from collections import deque
+
+
+class TickSync:
+    """Named FIFO queues; :meth:`pop` returns one item of each when all are non-empty.
+
+    ``credit`` streams (e.g. q_X for the anti-windup) are not consumed per tick but must have
+    delivered at least as many messages as ticks already processed.
+    """
+
+    def __init__(self, streams: list[str], credit: list[str] | None = None) -> None:
+        self.queues: dict[str, deque] = {s: deque() for s in streams}
+        self.credit: dict[str, int] = dict.fromkeys(credit or [], 0)
+        self.ticks = 0
+
+    def push(self, stream: str, item) -> None:
+        self.queues[stream].append(item)
+
+    def add_credit(self, stream: str) -> None:
+        self.credit[stream] += 1
+
+    def ready(self) -> bool:
+        return all(self.queues.values()) and all(c >= self.ticks for c in self.credit.values())
+
+    def pop(self) -> dict | None:
+        if not self.ready():
+            return None
+        self.ticks += 1
+        return {s: q.popleft() for s, q in self.queues.items()}
+
+    def waiting_for(self) -> list[str]:
+        """Names of the streams that block the next tick."""
+        out = [s for s, q in self.queues.items() if not q]
+        out += [s for s, c in self.credit.items() if c < self.ticks]
+        return out

@@ -1,0 +1,26 @@
+"""Helpers for topic-level integration tests against the real node processes.
+
+Example (pytest)::
+
+    from geometry_msgs.msg import WrenchStamped
+    from sensor_msgs.msg import JointState
+    from quad_control.testing import RosGraph
+
+    def test_mixer_hover():
+        with RosGraph() as g:                      # unique ROS_DOMAIN_ID, localhost only
+            g.start("mixer")                       # a node process, as `ros2 run` would
+            motors = g.subscribe("/motors/command", JointState)
+            g.wait_for_subscriber("/control/wrench_demand")
+            msg = WrenchStamped(); msg.wrench.force.z = 19.62
+            g.publish("/control/wrench_demand", msg)
+            out = motors.wait_for(1, timeout=10.0)
+            assert out[0].effort == [4.905] * 4
+        # every process is stopped (SIGINT, then SIGKILL) even if the test failed
+
+Each started node's output goes to a log file; :meth:`NodeProcess.log_tail` returns its last
+lines, and a failing test prints them.
+"""
+
+from quad_control.testing.graph import NodeProcess, RosGraph, Subscription, free_domain_id
+
+__all__ = ["NodeProcess", "RosGraph", "Subscription", "free_domain_id"]
