@@ -1,5 +1,6 @@
 # Mo-cap and IMU emulation (quad_sim/sensors.py). The IMU rate is the control tick: it must
-# equal rate_controller.rate_hz. Latencies are whole physics steps. The scenario's seed
+# equal rate_controller.rate_hz. Sensors sample the truth stream (dynamics_sim.truth_rate_hz):
+# every sample instant must lie on it (the defaults: truth and IMU 250 Hz, mo-cap 125 Hz). Latencies are whole physics steps. The scenario's seed
 # (default 0) sets mocap.seed = 2 seed + 1 and imu.seed = 2 seed + 2 in experiments.
 # Units: rates [Hz]; position noise [m]; attitude noise [rad]; gyro [rad/s]; accel [m/s^2];
 # bias walks [unit/sqrt(s)]; latency [s].
@@ -7,10 +8,10 @@ sensor_emulator:
   ros__parameters:
     physics_rate_hz: 1000.0
     mocap:
-      rate_hz: 200.0
+      rate_hz: 125.0
       position_noise_std: 0.0005
       attitude_noise_std: 0.001
-      latency: 0.005
+      latency: 0.008
       dropout_probability: 0.01
       seed: 1
     imu:

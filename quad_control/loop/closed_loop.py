@@ -231,6 +231,19 @@ class ClosedLoop:
         if config.aw_design and self.every != 1:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
 
+    def truth_every(self, scenario: Scenario) -> int:
+        """Physics steps between truth samples (dynamics_sim.truth_rate_hz); every sensor sample
+        instant must lie on that grid, as in the pipeline where sensors see only those."""
+        c = self.config
+        rate = float(c.node_params.get("dynamics_sim", {}).get("truth_rate_hz", c.physics_rate_hz))
+        n = self._ratio(c.physics_rate_hz, rate, "dynamics_sim.truth_rate")
+        for name, r in (("mocap", c.mocap.rate_hz), ("imu", c.imu.rate_hz)):
+            ratio = rate / r
+            if abs(ratio - round(ratio)) > 1e-9:
+                raise InputError(f"{name}.rate_hz {r}: its samples must lie on the truth grid "
+                                 f"(dynamics_sim.truth_rate_hz {rate} must be a multiple)")
+        return n
+
     @staticmethod
     def _ratio(physics: float, rate: float, name: str) -> int:
         r = physics / rate
@@ -271,12 +284,14 @@ class ClosedLoop:
                                 State.hover(scenario.initial_position, scenario.initial_yaw))
         sensors, cascade, rate, mixer, wrench = self.build_stages(scenario)
         n_steps = round(scenario.duration / self.dt)
+        n_truth = self.truth_every(scenario)
         log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
                                "sat")}
         has_dist = bool(scenario.disturbances)
         for k in range(n_steps + 1):
             t = k * self.dt
-            if sensors.step(t, lambda: (dyn.state, dyn.linear_acceleration_body())):
+            if k % n_truth == 0 and sensors.step(
+                    t, lambda: (dyn.state, dyn.linear_acceleration_body())):
                 st = dyn.state
                 imu, mocap = sensors.latest()
                 cmd = cascade.on_tick(imu, mocap)

@@ -1,5 +1,5 @@
 """``dynamics_sim`` node: the plant. Publishes /clock, /sim/odom (ground truth) and /sim/imu
-(noiseless specific force and body rate) at every physics step; takes /motors/command
+(noiseless specific force and body rate) at ``truth_rate_hz``; takes /motors/command
 (rotor thrusts [N]) and /sim/disturbance (wrench schedule: force world [N], torque body [N m],
 each effective from its stamp on).
 
@@ -36,6 +36,8 @@ class DynamicsSimNode(QuadNode):
         "mode": "lockstep or realtime; read-only",
         "physics_rate_hz": "integration rate [Hz]; read-only",
         "control_rate_hz": "motor-command tick [Hz] (= IMU rate); read-only",
+        "truth_rate_hz": "rate of /sim/odom, /sim/imu, /clock [Hz]: a multiple of "
+                         "control_rate_hz covering every sensor sample instant; read-only",
         "real_time_factor": "realtime mode: simulated seconds per wall second",
         "duration_s": "stop advancing at this simulated time [s] (0: never)",
         "initial_position": "initial position [m] world ENU; read-only",
@@ -48,6 +50,7 @@ class DynamicsSimNode(QuadNode):
               "real_time_factor": (0.01, 100.0), "duration_s": (0.0, 1e6),
               "initial_yaw_deg": (-360.0, 360.0)}
     READ_ONLY = frozenset({"airframe", "mode", "physics_rate_hz", "control_rate_hz",
+                           "truth_rate_hz",
                            "initial_position", "initial_yaw_deg", "disturbances"})
 
     #: lockstep start condition: (topic, publishers >=, subscribers >=), the whole chain
@@ -63,6 +66,7 @@ class DynamicsSimNode(QuadNode):
         self.airframe = load_airframe(p["airframe"])
         self.dt = 1.0 / float(p["physics_rate_hz"])
         self.n_tick = round(float(p["physics_rate_hz"]) / float(p["control_rate_hz"]))
+        self.n_truth = round(float(p["physics_rate_hz"]) / float(p["truth_rate_hz"]))
         pos = check_vector("initial_position", p["initial_position"], 3, -1000, 1000)
         self.dyn = QuadrotorDynamics(self.airframe, self.dt,
                                      State.hover(pos, math.radians(float(p["initial_yaw_deg"]))))
@@ -94,6 +98,11 @@ class DynamicsSimNode(QuadNode):
         r = phys / ctrl
         if abs(r - round(r)) > 1e-9:
             raise InputError(f"control_rate_hz: {ctrl} must divide physics_rate_hz {phys}")
+        truth = check_range("truth_rate_hz", params["truth_rate_hz"], ctrl, phys)
+        if abs(truth / ctrl - round(truth / ctrl)) > 1e-9 or abs(
+                phys / truth - round(phys / truth)) > 1e-9:
+            raise InputError(f"truth_rate_hz: {truth} must be a multiple of control_rate_hz "
+                             f"{ctrl} and divide physics_rate_hz {phys}")
         check_range("real_time_factor", params["real_time_factor"], 0.01, 100.0)
         check_range("duration_s", params["duration_s"], 0.0, 1e6)
         check_vector("initial_position", params["initial_position"], 3, -1000.0, 1000.0)
@@ -186,7 +195,8 @@ class DynamicsSimNode(QuadNode):
             if self.wrench.times:
                 self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
             self.dyn.step()
-            self._publish_truth()
+            if self.dyn.steps % self.n_truth == 0:
+                self._publish_truth()
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             self.get_logger().info(f"duration reached at t = {self.dyn.time:.3f} s; holding")
