@@ -16,6 +16,7 @@ dynamics_sim:
     initial_yaw_deg: 0.0
     publish_clock: true
     wait_for_graph: true
+    extra_subscribers: 0     # recorders/collectors to wait for on every chain topic
     # Disturbance schedule, [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per change
     # point (experiments fill it); /sim/disturbance adds entries at run time.
     disturbances: [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]

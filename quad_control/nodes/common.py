@@ -134,6 +134,11 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f"[{getattr(factory, 'NODE_NAME', 'node')}] error: {exc}", file=sys.stderr,
               flush=True)
         code = 2
+    except Exception:
+        # a callback that was running when SIGINT/SIGTERM shut the context down fails to
+        # publish ("context is invalid"): that is the shutdown itself, not an error
+        if rclpy.ok():
+            raise
     finally:
         if node is not None:
             try:

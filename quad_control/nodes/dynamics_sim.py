@@ -45,6 +45,8 @@ class DynamicsSimNode(QuadNode):
         "publish_clock": "publish /clock (simulated time)",
         "disturbances": "schedule [t [s], force xyz [N] world, torque xyz [N m] body] per entry",
         "wait_for_graph": "lockstep: start only when every node of the chain is connected",
+        "extra_subscribers": "lockstep: also wait for this many more subscribers on every chain "
+                             "topic (a recorder or a test collector)",
     }
     RANGES = {"physics_rate_hz": (10.0, 100000.0), "control_rate_hz": (1.0, 100000.0),
               "real_time_factor": (0.01, 100.0), "duration_s": (0.0, 1e6),
@@ -57,7 +59,7 @@ class DynamicsSimNode(QuadNode):
     GRAPH = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1), ("/mocap/pose", 1, 1),
              ("/imu/data", 1, 2), ("/control/thrust_setpoint", 1, 1),
              ("/control/rate_setpoint", 1, 1), ("/control/wrench_demand", 1, 1),
-             ("/motors/command", 1, 1))
+             ("/motors/command", 1, 1), ("/mixer/saturation", 1, 0))
 
     def __init__(self) -> None:
         super().__init__()
@@ -131,10 +133,11 @@ class DynamicsSimNode(QuadNode):
         if not self.params["wait_for_graph"]:
             return []
         out = []
+        extra = int(self.params["extra_subscribers"])
         for topic, npub, nsub in self.GRAPH:
             if self.count_publishers(topic) < npub:
                 out.append(self.topic_state(topic, publisher=True))
-            elif self.count_subscribers(topic) < nsub:
+            elif self.count_subscribers(topic) < nsub + extra:
                 out.append(self.topic_state(topic, publisher=False))
         return out
 

@@ -1,0 +1,266 @@
+"""``bag_recorder`` node: record topics to a rosbag2 bag (like ``ros2 bag record``).
+
+Every message is stored as the serialized CDR it arrived in (``raw=True`` subscriptions, no
+deserialize/serialize round trip) through :class:`quad_control.bag.BagWriter`: MCAP (default)
+or sqlite3, metadata version 9, ROS 2 Jazzy type store.
+
+- **Topics**: ``topics`` lists them (``[]`` = every topic discovered, minus ``exclude_topics``).
+  The graph is polled every ``discovery_period_s`` s; a topic is subscribed once a publisher of
+  it exists (its type comes from the graph).
+- **QoS**: the subscription matches the publishers: reliable if every publisher is reliable
+  (else best effort), transient local if every publisher is transient local (else volatile,
+  so that the publishers' history is fetched at a late start), keep-last ``queue_depth``. The
+  bag stores the publishers' *offered* profiles as the graph reports them when the topic's
+  first message arrives.
+- **Log time** (the bag timestamp) of a message, in this order: the header stamp (simulated
+  time of the sample) when the type begins with ``std_msgs/Header``, the clock value for
+  ``rosgraph_msgs/Clock``; else the ``/clock`` value last received; before any ``/clock``
+  message, the wall clock. A stamped message never gets wall time, so a lockstep run records
+  the same messages with the same timestamps on every run.
+- **Shutdown**: SIGINT/SIGTERM finalize the bag (MCAP summary/footer, ``metadata.yaml``) in
+  :meth:`BagRecorderNode.destroy_node` and the node exits 0. The node logs the per-topic
+  counts; they are also the counts in ``metadata.yaml``.
+- **SIGKILL**: a wall-clock timer flushes every ``flush_period_s`` s (BagWriter.flush: the
+  pending MCAP chunk is closed and written to the OS, sqlite3 commits). After a SIGKILL every
+  message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
+  (it streams an MCAP file without footer); at most ``flush_period_s`` s of messages are lost.
+
+The recorder publishes nothing but its log and parameter events.
+"""
+
+from __future__ import annotations
+
+import importlib
+import struct
+import time
+from collections.abc import Callable
+from datetime import UTC, datetime
+from pathlib import Path
+from typing import Any
+
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rosgraph_msgs.msg import Clock
+
+from quad_control.bag import BagWriter
+from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
+from quad_control.validation import InputError, check_range
+
+STORAGES = ("mcap", "sqlite3")
+#: Header-less types whose first field is the stamp (simulated time).
+_STAMP_FIRST = {"rosgraph_msgs/msg/Clock"}
+
+
+def stamp_offset(msgtype: str, fielddefs: dict) -> bool:
+    """True when a CDR message of ``msgtype`` starts with a stamp (sec, nanosec).
+
+    That is the case when the first field is a ``std_msgs/msg/Header`` or the type is
+    ``rosgraph_msgs/msg/Clock``. ``fielddefs`` is a rosbags type store's ``fielddefs``.
+    """
+    if msgtype in _STAMP_FIRST:
+        return True
+    fields = fielddefs.get(msgtype)
+    if not fields or not fields[1]:
+        return False
+    _, (_, first_type) = fields[1][0]
+    return first_type == "std_msgs/msg/Header"
+
+
+def cdr_stamp_ns(raw: bytes) -> int | None:
+    """The leading ``builtin_interfaces/Time`` of a CDR message as ns (None if too short).
+
+    The 4-byte encapsulation header says the byte order (``raw[1]`` 1 = little endian); the
+    stamp is ``int32 sec, uint32 nanosec`` at offset 4.
+    """
+    if len(raw) < 12:
+        return None
+    order = "<" if raw[1] & 1 else ">"
+    sec, nsec = struct.unpack_from(order + "iI", raw, 4)
+    ns = sec * 1_000_000_000 + nsec
+    return ns if ns >= 0 else None
+
+
+def str_list(value: Any) -> list[str]:
+    """A string-list parameter: ``None`` and ``[]`` (an empty YAML list reaches rclpy as an
+    unset or byte-array parameter) are the empty list."""
+    if value is None or isinstance(value, str | bytes):
+        return [] if not value else [str(value)]
+    return [str(v) for v in value]
+
+
+def import_msg_type(msgtype: str) -> Any:
+    """The rclpy message class of ``pkg/msg/Type`` (InputError if it is not installed)."""
+    try:
+        pkg, kind, name = msgtype.split("/")
+        return getattr(importlib.import_module(f"{pkg}.{kind}"), name)
+    except (ValueError, ImportError, AttributeError):
+        raise InputError(f"message type {msgtype!r} is not installed (no Python module "
+                         f"{msgtype.rsplit('/', 1)[0].replace('/', '.')})") from None
+
+
+def matching_qos(profiles: list[Any], depth: int) -> QoSProfile:
+    """Subscription QoS compatible with every offered profile (see the module docstring)."""
+    reliable = bool(profiles) and all(
+        p.reliability == ReliabilityPolicy.RELIABLE for p in profiles)
+    transient = bool(profiles) and all(
+        p.durability == DurabilityPolicy.TRANSIENT_LOCAL for p in profiles)
+    return QoSProfile(
+        history=HistoryPolicy.KEEP_LAST, depth=depth,
+        reliability=ReliabilityPolicy.RELIABLE if reliable else ReliabilityPolicy.BEST_EFFORT,
+        durability=DurabilityPolicy.TRANSIENT_LOCAL if transient else DurabilityPolicy.VOLATILE)
+
+
+class BagRecorderNode(QuadNode):
+    """Record topics to a bag; see the module docstring."""
+
+    NODE_NAME = "bag_recorder"
+    DESCRIPTIONS = {
+        "output": "bag folder to create (must not exist); '' = bag_<UTC date-time>; read-only",
+        "storage": "mcap or sqlite3; read-only",
+        "topics": "topics to record; [] = all discovered minus exclude_topics; read-only",
+        "exclude_topics": "topics never recorded when topics is []; read-only",
+        "discovery_period_s": "graph polling period [s] (wall time); read-only",
+        "flush_period_s": "flush to the file every this many seconds [s] (wall time); "
+                          "read-only",
+        "queue_depth": "keep-last depth of each subscription [messages]; read-only",
+    }
+    RANGES = {"discovery_period_s": (0.01, 60.0), "flush_period_s": (0.01, 60.0)}
+    READ_ONLY = frozenset(DESCRIPTIONS)
+
+    def __init__(self) -> None:
+        super().__init__()
+        p = self.params
+        self.validate(p)
+        out = str(p["output"]) or datetime.now(UTC).strftime("bag_%Y_%m_%d-%H_%M_%S")
+        self.wanted = str_list(p["topics"])
+        self.exclude = set(str_list(p["exclude_topics"]))
+        self.depth = int(p["queue_depth"])
+        self.writer: BagWriter | None = BagWriter(Path(out), storage=str(p["storage"]),
+                                                  flush_interval=float(p["flush_period_s"]))
+        self.path = self.writer.path
+        self.clock_ns: int | None = None
+        self.subscribed: dict[str, str] = {}   # topic -> type
+        self.added: set[str] = set()
+        self.counts: dict[str, int] = {}
+        self._stamped: dict[str, bool] = {}
+        self._warned: set[str] = set()
+        self._subs: list[Any] = []
+        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        self.create_timer(float(p["discovery_period_s"]), self._discover)
+        self.create_timer(float(p["flush_period_s"]), self._flush)
+        self.get_logger().info(
+            f"recording {'all topics' if not self.wanted else ', '.join(self.wanted)} to "
+            f"{self.path} ({p['storage']})")
+        self._discover()
+
+    # ------------------------------------------------------------------ parameters
+    def validate(self, params: dict) -> dict:
+        """Check storage, topic lists, periods and depth (InputError names the parameter)."""
+        if params["storage"] not in STORAGES:
+            raise InputError(f"storage: {params['storage']!r}, allowed: {', '.join(STORAGES)}")
+        for key in ("topics", "exclude_topics"):
+            for t in str_list(params[key]):
+                if not t.startswith("/") or t == "/":
+                    raise InputError(f"{key}: {t!r} is not an absolute topic name like '/imu'")
+        check_range("discovery_period_s", params["discovery_period_s"], 0.01, 60.0)
+        check_range("flush_period_s", params["flush_period_s"], 0.01, 60.0)
+        d = params["queue_depth"]
+        if isinstance(d, bool) or not isinstance(d, int) or not 1 <= d <= 1_000_000:
+            raise InputError(f"queue_depth: {d!r} is not an integer in [1, 1000000]")
+        return params
+
+    # ------------------------------------------------------------------ discovery
+    def _discover(self) -> None:
+        """Subscribe to every wanted topic that has a publisher now."""
+        if self.writer is None:
+            return
+        for topic, types in self.get_topic_names_and_types():
+            if topic in self.subscribed:
+                continue
+            if self.wanted and topic not in self.wanted:
+                continue
+            if not self.wanted and topic in self.exclude:
+                continue
+            infos = self.get_publishers_info_by_topic(topic)
+            if not infos:
+                continue  # only subscribers so far: the type of the data is not known yet
+            msgtype = infos[0].topic_type if infos else types[0]
+            try:
+                cls = import_msg_type(msgtype)
+            except InputError as exc:
+                if topic not in self._warned:
+                    self._warned.add(topic)
+                    self.get_logger().warning(f"not recording {topic}: {exc}")
+                continue
+            if msgtype not in self.writer.typestore.fielddefs:
+                if topic not in self._warned:
+                    self._warned.add(topic)
+                    self.get_logger().warning(f"not recording {topic}: {msgtype} is not in the "
+                                              "ROS 2 Jazzy type store")
+                continue
+            qos = matching_qos([i.qos_profile for i in infos], self.depth)
+            self.subscribed[topic] = msgtype
+            self._stamped[topic] = stamp_offset(msgtype, self.writer.typestore.fielddefs)
+            self._subs.append(self.create_subscription(cls, topic, self._callback(topic), qos,
+                                                       raw=True))
+            self.get_logger().info(f"subscribed {topic} ({msgtype}, "
+                                   f"{qos.reliability.name.lower()}, "
+                                   f"{qos.durability.name.lower()})")
+
+    def _callback(self, topic: str) -> Callable[[bytes], None]:
+        def cb(raw: bytes) -> None:
+            self._record(topic, raw)
+
+        return cb
+
+    # ------------------------------------------------------------------ recording
+    def _on_clock(self, msg: Clock) -> None:
+        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+
+    def _log_time(self, topic: str, raw: bytes) -> int:
+        """Bag timestamp [ns]: header stamp, else last /clock, else wall clock."""
+        if self._stamped[topic]:
+            ns = cdr_stamp_ns(raw)
+            if ns is not None:
+                return ns
+        if self.clock_ns is not None:
+            return self.clock_ns
+        return time.time_ns()
+
+    def _record(self, topic: str, raw: bytes) -> None:
+        if self.writer is None:
+            return
+        if topic not in self.added:
+            infos = self.get_publishers_info_by_topic(topic)
+            self.writer.add_topic(topic, self.subscribed[topic],
+                                  [i.qos_profile for i in infos] or None)
+            self.added.add(topic)
+            self.counts[topic] = 0
+        self.writer.write(topic, self._log_time(topic, raw), raw)
+        self.counts[topic] += 1
+
+    def _flush(self) -> None:
+        if self.writer is not None:
+            self.writer.flush()
+
+    def close(self) -> None:
+        """Finalize the bag (idempotent) and log the per-topic counts."""
+        writer, self.writer = self.writer, None
+        if writer is None:
+            return
+        writer.close()
+        counts = ", ".join(f"{t}: {n}" for t, n in sorted(self.counts.items())) or "none"
+        print(f"[bag_recorder] bag {self.path} closed, {sum(self.counts.values())} messages "
+              f"({counts})", flush=True)
+
+    def destroy_node(self) -> None:
+        """Close the bag, then destroy the node (run_node calls this on SIGINT/SIGTERM)."""
+        try:
+            self.close()
+        finally:
+            super().destroy_node()
+
+
+main = main_for(BagRecorderNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,183 @@
+"""Topic-level integration tests: real node processes on an isolated, localhost-only domain."""
+
+from __future__ import annotations
+
+import math
+import signal
+import time
+
+import numpy as np
+import pytest
+import yaml
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from sensor_msgs.msg import JointState
+
+from quad_control.analysis.topics import trajectory_from_topics
+from quad_control.loop.closed_loop import build_config, run_inprocess
+from quad_control.loop.scenario import scenario_from_dict
+from quad_control.nodes import convert
+from quad_control.nodes.common import SCHEDULE_QOS
+from quad_control.params import CONFIG_DIR
+from quad_control.testing import RosGraph
+from quad_control.testing.graph import NODES
+from quad_control.tools.pipeline import run_pipeline
+from quad_sim.airframe import load_airframe
+
+pytestmark = pytest.mark.integration
+
+STEP = yaml.safe_load((CONFIG_DIR / "experiments" / "paper000_step.yaml").read_text())
+
+
+def short_step(duration: float = 2.0) -> dict:
+    d = dict(STEP)
+    d["duration_s"] = duration
+    d["setpoints"] = [{"t_s": 0.0}, {"t_s": 0.5, "position_m": [0.0, 4.0, 2.0], "yaw_deg": 30.0}]
+    return d
+
+
+@pytest.fixture(scope="module")
+def step_runs():
+    """The same lockstep pipeline run twice, and the in-process loop on the same scenario."""
+    sc = scenario_from_dict(short_step(), source="short_step")
+    a = run_pipeline(sc, progress=False)
+    b = run_pipeline(sc, progress=False)
+    return sc, a, b, run_inprocess(sc)
+
+
+def test_mixer_node_allocates_and_reports_saturation_excess():
+    x500 = load_airframe("x500")
+    X, tmax = x500.effectiveness, x500.thrust_max
+    demands = [np.array([19.62, 0.0, 0.0, 0.0]), np.array([19.62, 0.05, -0.03, 0.01]),
+               np.array([19.62, 4.0, 0.0, 0.0]), np.array([40.0, 0.0, 0.0, 0.4])]
+    with RosGraph() as g:
+        g.start("mixer")
+        motors = g.subscribe("/motors/command", JointState)
+        q = g.subscribe("/mixer/saturation", WrenchStamped)
+        g.wait_for_subscriber("/control/wrench_demand")
+        g.wait_for_publisher("/motors/command")
+        for i, y in enumerate(demands):
+            g.publish("/control/wrench_demand", convert.wrench_msg(0.004 * i, y))
+        m = motors.wait_for(len(demands), timeout=20)
+        qx = q.wait_for(len(demands), timeout=20)
+    for i, y in enumerate(demands):
+        u = np.clip(np.linalg.solve(X, y), 0.0, tmax)
+        np.testing.assert_allclose(m[i].effort, u, atol=1e-12)
+        assert convert.seconds(m[i].header.stamp) == pytest.approx(0.004 * i)
+        np.testing.assert_allclose(convert.wrench_values(qx[i]), y - X @ u, atol=1e-12)
+    assert np.all(convert.wrench_values(qx[0]) == 0.0)  # no saturation: q_X exactly zero
+    assert np.abs(convert.wrench_values(qx[2])).max() > 0.1  # saturated roll demand
+
+
+def test_five_node_loop_hovers_then_holds_the_step(step_runs):
+    sc, a, _, _ = step_runs
+    assert set(a.exit_codes.values()) == {0}, a.exit_codes
+    tr = trajectory_from_topics(a.topics, load_airframe("x500").thrust_max)
+    before = tr.t < 0.5
+    assert np.abs(tr.position[before]).max() < 0.01  # hover within 1 cm before the step
+    final = tr.t > sc.duration - 0.1
+    # 1.5 s after a 4 m / 2 m step the vehicle is on its way: within 0.6 m of the setpoint
+    # laterally and 0.3 m vertically (the full 8 s scenario settles within 5 cm, see test_loop)
+    err = np.abs(tr.position[final] - [0.0, 4.0, 2.0]).max(axis=0)
+    assert err[1] < 0.6 and err[2] < 0.3, err
+    assert tr.saturated.any()
+
+
+def test_lockstep_pipeline_reproduces_inprocess_loop(step_runs):
+    """Tolerance reached: 0 (bit for bit) on every logged tick."""
+    sc, a, _, ref = step_runs
+    tr = trajectory_from_topics(a.topics, build_config(sc).airframe.thrust_max)
+    assert len(tr.t) == len(ref.t) == round(sc.duration * 250) + 1
+    np.testing.assert_allclose(tr.t, ref.t, rtol=0, atol=1e-12)  # ns stamps vs k * dt
+    assert np.abs(tr.position - ref.position).max() <= 1e-9
+    np.testing.assert_array_equal(tr.position, ref.position)
+    np.testing.assert_array_equal(tr.thrust_cmd, ref.thrust_cmd)
+    np.testing.assert_array_equal(tr.q_x, ref.q_x)
+
+
+def test_same_lockstep_run_twice_is_identical(step_runs):
+    _, a, b, _ = step_runs
+    for topic in a.topics:
+        assert len(a.topics[topic]) == len(b.topics[topic]), topic
+        for ma, mb in zip(a.topics[topic], b.topics[topic], strict=True):
+            assert ma == mb, topic
+
+
+def _start_loop(g: RosGraph, duration: float = 0.0) -> dict:
+    sc = scenario_from_dict({**short_step(30.0), "setpoints": [{"t_s": 0.0}]})
+    from quad_control.loop.closed_loop import node_parameters
+
+    params = node_parameters(sc)
+    params["dynamics_sim"]["duration_s"] = duration
+    procs = {n: g.start(n, params=params[n]) for n in
+             ("mixer", "rate_controller", "cascade_controller", "sensor_emulator",
+              "dynamics_sim")}
+    return procs
+
+
+def test_refused_parameter_and_nonfinite_setpoint_keep_hover():
+    from nav_msgs.msg import Odometry
+
+    with RosGraph() as g:
+        procs = _start_loop(g)
+        odom = g.subscribe("/sim/odom", Odometry)
+        odom.wait_for(200, timeout=30)  # flying (lockstep, unbounded duration)
+        res = g.set_parameters("cascade_controller", {"kp_vel": [6.0, float("nan"), 8.0]})
+        assert not res[0].successful
+        assert "kp_vel[1]" in res[0].reason and "nan" in res[0].reason
+        res = g.set_parameters("rate_controller", {"pid.kp": [0.3, 0.3, -1.0]})
+        assert not res[0].successful and "[0.0" in res[0].reason
+        res = g.set_parameters("cascade_controller", {"rate_hz": 100.0})
+        assert not res[0].successful  # read-only
+        bad = PoseStamped()
+        bad.header.stamp = convert.stamp(0.0)
+        bad.pose.position.x = float("nan")
+        bad.pose.orientation.w = 1.0
+        g.publish("/setpoint/pose", bad, SCHEDULE_QOS)
+        far = convert.pose_msg(0.0, [0.0, 1e6, 0.0], [0, 0, 0, 1.0])
+        g.publish("/setpoint/pose", far, SCHEDULE_QOS)
+        n0 = len(odom.messages)
+        odom.wait_for(n0 + 250, timeout=30)  # one more simulated second
+        p = [m.pose.pose.position for m in odom.messages[-250:]]
+        assert max(abs(v.x) + abs(v.y) + abs(v.z) for v in p) < 0.05  # still hovering
+        log = procs["cascade_controller"].log_text()
+        assert "refused" in log and "setpoint.position[0]" in log and "nan" in log
+        assert "setpoint.position[1]" in log and "1000.0" in log
+        assert "refused parameter change kp_vel" in log
+        codes = g.close()
+    assert set(codes.values()) == {0}, codes
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM])
+def test_every_node_stops_cleanly(sig):
+    with RosGraph() as g:
+        procs = {n: g.start(n) for n in NODES}
+        g.wait_for_publisher("/motors/command")
+        g.wait_for_publisher("/sim/odom")
+        time.sleep(1.0)
+        codes = {n: p.stop(sig) for n, p in procs.items()}
+        logs = {n: p.log_text() for n, p in procs.items()}
+    assert set(codes.values()) == {0}, codes
+    for n, text in logs.items():
+        assert "Traceback" not in text, (n, text)
+
+
+def test_node_started_alone_says_what_it_waits_for():
+    with RosGraph() as g:
+        sim = g.start("dynamics_sim")
+        ctrl = g.start("rate_controller")
+        time.sleep(3.5)
+        assert "waiting for" in sim.log_text() and "/imu/data" in sim.log_text()
+        assert "waiting for /imu/data" in ctrl.log_text()
+        codes = g.close()
+    assert set(codes.values()) == {0}
+
+
+def test_invalid_parameter_file_stops_node_with_message(tmp_path):
+    f = tmp_path / "bad.yaml"
+    f.write_text(yaml.safe_dump({"cascade_controller": {"ros__parameters": {
+        "kp_pos": [1.0, 1.0, math.inf]}}}))
+    with RosGraph() as g:
+        p = g.start("cascade_controller", params_file=f)
+        p.popen.wait(30)
+        assert p.returncode == 2
+        assert "kp_pos[2]" in p.log_text() and "inf" in p.log_text()
