@@ -62,6 +62,9 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     """
     params = node_parameters(scenario, variant, overrides)
     record = RECORDED if record is None else record
+    # the simulator waits until this process's collector has subscribed too (else the first
+    # messages reach it only after DDS's late-joiner repair, seconds later)
+    params["dynamics_sim"]["extra_subscribers"] = 1 if record else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
