@@ -26,7 +26,7 @@ filt+ = filt + N t_s (y - filt); out = k_p e + integ - k_d N (y - filt)), state 
 
     e_v     = k_p,pos (x^d - x) - v                 (world axes)
     f       = PID_v(e_v, v)                          (f_c^d - m g e3)
-    b_p3 = f_c^d / ||f_c^d|| = e3 + (f_1, f_2, 0)/(m g) + O(2) and R_p e3 = e3 + (theta_p, -phi_p, 0)
+    b_p3 = e3 + (f_1, f_2, 0)/(m g) + O(2),  R_p e3 = e3 + (theta_p, -phi_p, 0)
     =>  phi_p = -f_2 / (m g),  theta_p = +f_1 / (m g),  psi_p = psi^d
     omega^d = K_att (alpha_p - alpha)               (2 K q_e,vec with q_e = q^-1 q_p)
     tau     = PID_w(omega^d - omega, omega)

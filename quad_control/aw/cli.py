@@ -1,0 +1,97 @@
+"""``quad synth-aw``: solve the LMI (28) for the running configuration and write a design."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from quad_control.validation import InputError
+
+NAMES = {(1.0, 1.0, 1.0, 0.0): "position", (0.0, 0.0, 1.0, 1.0): "yaw",
+         (1.0, 1.0, 1.0, 1.0): "equal"}
+
+
+def _weights(text: str) -> np.ndarray:
+    try:
+        w = np.array([float(x) for x in text.split(",")])
+    except ValueError:
+        raise InputError(f"--weights: {text!r}, expected four numbers w1,w2,w3,w4") from None
+    if w.shape != (4,) or (w < 0).any() or not (w > 0).any():
+        raise InputError(f"--weights: {text!r}, need four values >= 0, not all zero")
+    return w
+
+
+def _vertices(path: str | None):
+    from quad_control.aw.synthesis import PAPER_VERTICES
+
+    if path is None:
+        return PAPER_VERTICES
+    p = Path(path)
+    if not p.is_file():
+        raise InputError(f"--vertices: no such file {p}")
+    data = yaml.safe_load(p.read_text())
+    if isinstance(data, dict):
+        data = data.get("vertices")
+    v = np.atleast_2d(np.asarray(data, float))
+    if v.ndim != 2 or v.shape[1] != 4 or not np.all(np.isfinite(v)):
+        raise InputError(f"--vertices {p}: need a list of [x1 m, x2 m, x3 m, psi rad] rows")
+    return v
+
+
+def run(args) -> int:
+    from quad_control.aw.augmented import build_augmented
+    from quad_control.aw.design_io import AW_DIR, save_design
+    from quad_control.aw.linearize import linearize
+    from quad_control.aw.synthesis import SynthesisError, synthesize
+    from quad_control.loop.closed_loop import build_config
+    from quad_control.loop.scenario import load_scenario
+
+    w = _weights(args.weights)
+    verts = _vertices(args.vertices)
+    cfg = build_config(load_scenario(args.scenario))
+    print(f"[synth-aw] linearising {cfg.airframe.name} at ts = {cfg.cascade.ts * 1e3:g} ms",
+          flush=True)
+    aug = build_augmented(linearize(cfg), eps=args.eps)
+    try:
+        res = synthesize(aug, w, verts, structure=args.structure,
+                         progress=lambda m: print(f"[synth-aw] {m}", flush=True))
+    except SynthesisError as exc:
+        print(f"[synth-aw] INFEASIBLE / FAILED, nothing written: {exc}", file=sys.stderr)
+        return 2
+    out = args.out or AW_DIR / f"{NAMES.get(tuple(w.tolist()), 'custom')}.yaml"
+    save_design(out, res, cfg, extra={"eps": args.eps})
+    print(f"[synth-aw] wrote {out} (gamma {res.gamma:.6g}, {res.solve_time:.1f} s)")
+    return 0
+
+
+def add_subcommands(subparsers) -> None:
+    p = subparsers.add_parser("synth-aw", help="LMI anti-windup synthesis (paper 000 (28))")
+    p.add_argument("--weights", default="1,1,1,0", help="diag(W): w1,w2,w3,w4 (x1,x2,x3,yaw)")
+    p.add_argument("--vertices", default=None,
+                   help="YAML list of [x1, x2, x3, psi_rad] steps (default: paper's eight)")
+    p.add_argument("--out", default=None, help="output YAML (default config/aw/<name>.yaml)")
+    p.add_argument("--scenario", default="config/experiments/paper000_step.yaml",
+                   help="scenario whose configuration (airframe, params) is designed for")
+    p.add_argument("--structure", default="block", choices=("block", "full"))
+    p.add_argument("--eps", type=float, default=0.002, help="step-filter epsilon (21)")
+    p.set_defaults(func=run)
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(prog="quad")
+    sub = ap.add_subparsers(dest="cmd", required=True)
+    add_subcommands(sub)
+    args = ap.parse_args(argv)
+    try:
+        return args.func(args)
+    except InputError as exc:
+        print(f"error: {exc}", file=sys.stderr)
+        return 1
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,51 @@
+"""Runtime AW filter (17)-(18) of paper 000, implementing the loop's ``AntiWindup`` protocol.
+
+    x_aw+ = B_aw q_X
+    v_x   = D_bar q_X            (12,) = [v_x,pos (6): velocity-PID integ x,y,z, filt x,y,z;
+                                           v_x,att (6): rate-PID integ r,p,y, filt r,p,y]
+    v_y   = x_aw                 (4,)  = added to (T_c^d, tau_c^d) of the next sample
+
+One object holds the whole filter. Split for the ROS nodes: the **cascade node** applies
+``v_x[0:6]`` (``update`` first return value) to its velocity PID and ``v_y[0]`` (thrust row) to
+T_c^d; the **rate node** applies ``v_x[6:12]`` to its rate PID and ``v_y[1:4]`` (torque rows) to
+tau_c^d. Both need the same q_X (from the mixer) and the same x_aw, so either node may run the
+filter and publish x_aw, or each node runs its own copy fed by the same q_X (the state update
+x_aw+ = B_aw q_X is memoryless in x_aw, so two copies cannot drift apart).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class LmiAntiWindup:
+    """Static full-authority AW with delayed v_y (17)."""
+
+    def __init__(self, B_aw: np.ndarray, D_bar: np.ndarray, name: str = "aw") -> None:
+        self.B_aw = np.asarray(B_aw, float).reshape(4, 4)
+        self.D_bar = np.asarray(D_bar, float).reshape(12, 4)
+        self.name = name
+        self.x_aw = np.zeros(4)
+
+    def reset(self) -> None:
+        self.x_aw = np.zeros(4)
+
+    def output(self) -> np.ndarray:
+        """v_y (4,) = x_aw [N, N m, N m, N m]."""
+        return self.x_aw.copy()
+
+    def update(self, q_x: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Consume q_X of this sample; return (v_x,pos, v_x,att) and advance x_aw."""
+        q = np.asarray(q_x, float)
+        v_x = self.D_bar @ q
+        self.x_aw = self.B_aw @ q
+        return v_x[:6].copy(), v_x[6:].copy()
+
+    # slices for the nodes
+    @staticmethod
+    def cascade_slice(v_x: np.ndarray, v_y: np.ndarray) -> tuple[np.ndarray, float]:
+        return np.asarray(v_x)[:6], float(np.asarray(v_y)[0])
+
+    @staticmethod
+    def rate_slice(v_x: np.ndarray, v_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        return np.asarray(v_x)[6:], np.asarray(v_y)[1:4]

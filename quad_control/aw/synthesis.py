@@ -1,0 +1,258 @@
+"""LMI synthesis of the AW filter (17): Theorem 1 / problem (28) of paper 000.
+
+See ``docs/aw_derivation.md`` for the derivation. In the (scaled) augmented coordinates, with
+G = X U X^T (U diagonal > 0), Y = G~ Q, B^ = B_aw G, D^ = D_bar G:
+
+    [ -Q        *          *        *  ]
+    [ C_y Q - X Y   -2 G       *        *  ]
+    [ W C_z Q      W D_zq G   -gamma I   *  ]   < 0                 (D_zq = 0 here)
+    [ A Q      B_q0 G + E_c D^ + E_aw B^   0   -Q ]
+
+    [ u_i^2  Y_i ; Y_i^T  Q ] >= 0 (each motor),  [ Q  xi_h ; xi_h^T  1 ] >= 0 (each vertex),
+
+minimise gamma; B_aw = B^ G^-1, D_bar = D^ G^-1 (25)-(26). The zero block of D_aw (the v_y rows)
+is structural: v_y = x_aw only.
+
+Structure option ``"block"``: Q block-diagonal over the four decoupled subsystems (altitude,
+x2-roll, x1-pitch, yaw; 12 + 20 + 20 + 12 states), everything else full. ``"full"``: Q full.
+"""
+
+from __future__ import annotations
+
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quad_control.aw.augmented import (
+    N_P,
+    OFF_AW,
+    OFF_C,
+    OFF_RM,
+    Augmented,
+    subsystem_blocks,
+)
+
+PI6 = float(np.pi / 6)
+#: the paper's eight vertices (x1, x2, x3, psi) [m, m, m, rad]
+PAPER_VERTICES = np.array(
+    [[sx * 4.0, 0.0, 2.0, sy * PI6] for sx in (1, -1) for sy in (1, -1)]
+    + [[0.0, sx * 4.0, 2.0, sy * PI6] for sx in (1, -1) for sy in (1, -1)]
+)
+
+
+_ELLIPSOID = True  # debugging switch (False drops the ellipsoid constraints)
+
+
+class SynthesisError(RuntimeError):
+    """The LMI problem is infeasible or the solver failed."""
+
+
+@dataclass
+class SynthesisResult:
+    B_aw: np.ndarray  # (4, 4)
+    D_bar: np.ndarray  # (12, 4)
+    gamma: float
+    Q: np.ndarray  # (n_xi, n_xi) in the unscaled coordinates of the augmented system
+    status: str
+    solve_time: float
+    structure: str
+    weights: np.ndarray
+    vertices: np.ndarray
+    check: dict = field(default_factory=dict)
+
+    @property
+    def D_aw(self) -> np.ndarray:
+        return np.vstack([self.D_bar, np.zeros((4, 4))])
+
+
+def state_scaling(aug: Augmented, vertices: np.ndarray, n: int = 2500) -> tuple[np.ndarray,
+                                                                                   np.ndarray]:
+    """Diagonal scalings S (states) and Sigma (y_c / q channels).
+
+    S_i = peak |xi_i| of the unconstrained augmented loop over the vertex steps; x_aw and
+    Sigma use the largest y_c excess the rotors can cause, sum_i |X_ji| u_i.
+    """
+    peak = np.zeros(aug.n)
+    for r in vertices:
+        xi = aug.vertex_state(r)
+        for _ in range(n):
+            peak = np.maximum(peak, np.abs(xi))
+            xi = aug.A @ xi
+    sig = np.abs(aug.X) @ aug.bounds
+    peak[OFF_AW:OFF_AW + 4] = sig
+    if aug.coords == "error":  # e = x - x_rm is zero without saturation: use x_rm's peaks
+        peak[:OFF_AW] = peak[OFF_RM:OFF_RM + OFF_AW]
+    floor = 1e-9 * max(peak.max(), 1.0)
+    return np.maximum(peak, floor), sig
+
+
+def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
+               margin: float = 1e-7, gamma_scale: float = 1.0, scale_vertices=None,
+               verbose: bool = False, progress=None,
+               solver_opts: dict | None = None) -> SynthesisResult:
+    """Solve (28). Raises :class:`SynthesisError` when infeasible (nothing is returned)."""
+    import cvxpy as cp
+
+    say = progress or (lambda msg: None)
+    w = np.asarray(weights, float)
+    vertices = np.atleast_2d(np.asarray(vertices, float))
+    if w.shape != (4,) or (w < 0).any() or not (w > 0).any():
+        raise ValueError(f"weights: {w.tolist()}, need four values >= 0, not all zero")
+    n = aug.n
+    say("scaling the augmented system")
+    s, sig = state_scaling(aug, PAPER_VERTICES if scale_vertices is None else scale_vertices)
+    if structure == "block":
+        blocks = subsystem_blocks()
+        perm = np.concatenate(blocks)
+        sizes = [len(b) for b in blocks]
+    elif structure == "full":
+        perm = np.arange(n)
+        sizes = [n]
+    else:
+        raise ValueError(f"structure: {structure!r}, allowed 'block' or 'full'")
+    S = s[perm]
+    A = aug.A[np.ix_(perm, perm)] * (1.0 / S)[:, None] * S[None, :]
+    Bq0 = aug.Bq0[perm] / S[:, None] * sig[None, :]
+    Ec = aug.Ec[perm] / S[:, None] * s[OFF_C:OFF_AW][None, :]
+    Eaw = aug.Eaw[perm] / S[:, None] * s[OFF_AW:OFF_RM][None, :]
+    Cy = aug.Cy[:, perm] / sig[:, None] * S[None, :]
+    Cz = aug.Cz[:, perm] * S[None, :]
+    Xs = aug.X / sig[:, None]
+    rows = np.nonzero(w > 0)[0]
+    WCz = (w[:, None] * Cz)[rows]
+    nz = len(rows)
+    say(f"building the LMI: n_xi = {n}, Q {structure} {sizes}, {len(vertices)} vertices, "
+        f"W = diag({', '.join(f'{x:g}' for x in w)})")
+
+    qb = [cp.Variable((k, k), symmetric=True) for k in sizes]
+    if len(qb) == 1:
+        Q = qb[0]
+    else:
+        grid = []
+        for i, ki in enumerate(sizes):
+            grid.append([qb[i] if i == j else np.zeros((ki, kj)) for j, kj in enumerate(sizes)])
+        Q = cp.bmat(grid)
+    Y = cp.Variable((4, n))
+    u = cp.Variable(4)
+    Bh = cp.Variable((4, 4))
+    Dh = cp.Variable((12, 4))
+    gam = cp.Variable()
+    G = Xs @ cp.diag(u) @ Xs.T
+    M21 = Cy @ Q - Xs @ Y
+    M41 = A @ Q
+    M42 = Bq0 @ G + Ec @ Dh + Eaw @ Bh
+    Z = np.zeros
+    lmi = cp.bmat([
+        [-Q, M21.T, (WCz @ Q).T, M41.T],
+        [M21, -2 * G, Z((4, nz)), M42.T],
+        [WCz @ Q, Z((nz, 4)), -gamma_scale * gam * np.eye(nz), Z((nz, n))],
+        [M41, M42, Z((n, nz)), -Q],
+    ])
+    N = lmi.shape[0]
+    lmi_sym = 0.5 * (lmi + lmi.T)
+    cons = [lmi_sym << -margin * np.eye(N), u >= 1e-6]
+    # ellipsoid and vertex conditions: y Q^-1 y^T <= c. With Q block-diagonal this splits
+    # exactly into sum_b y_b Q_b^-1 y_b^T <= c (one small cone per block and a linear sum).
+    offs = np.concatenate([[0], np.cumsum(sizes)])
+
+    def quad_le(vec_blocks, c):
+        ts_ = []
+        for b, vb in enumerate(vec_blocks):
+            if vb is None:
+                continue
+            t = cp.Variable((1, 1))
+            e = cp.bmat([[t, vb], [vb.T, qb[b]]])
+            cons.append(0.5 * (e + e.T) >> 0)
+            ts_.append(t[0, 0])
+        cons.append(cp.sum(cp.hstack(ts_)) <= c)
+
+    for i in range(4 if _ELLIPSOID else 0):
+        quad_le([Y[i:i + 1, offs[b]:offs[b + 1]] for b in range(len(sizes))], aug.bounds[i] ** 2)
+    for r in vertices:
+        xi = aug.vertex_state(r)[perm] / S
+        segs = [(b, xi[offs[b]:offs[b + 1]]) for b in range(len(sizes))]
+        segs = [(b, sg) for b, sg in segs if np.any(sg)]
+        for b, sg in segs:  # sum_b xi_b Q_b^-1 xi_b <= 1 with an equal share per block
+            e = cp.bmat([[np.array([[1.0 / len(segs)]]), sg[None, :]], [sg[:, None], qb[b]]])
+            cons.append(0.5 * (e + e.T) >> 0)
+    prob = cp.Problem(cp.Minimize(gam), cons)
+    say(f"solving with Clarabel (LMI {N} x {N}, {sum(k * (k + 1) // 2 for k in sizes)} Q "
+        "unknowns)")
+    t0 = time.perf_counter()
+    try:
+        opts = {"chordal_decomposition_merge_method": "none"}
+        opts.update(solver_opts or {})
+        prob.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
+    except cp.error.SolverError as exc:
+        raise SynthesisError(f"solver failed: {exc}") from None
+    dt = time.perf_counter() - t0
+    status = str(prob.status)
+    say(f"solver status {status} after {dt:.1f} s")
+    if status not in ("optimal", "optimal_inaccurate") or gam.value is None:
+        raise SynthesisError(
+            f"LMI problem (28) is {status}: no AW filter meets Theorem 1 for these vertices and "
+            "weights. Likely causes: vertices too large for the rotor margin (bounds u_i = "
+            f"{np.round(aug.bounds, 3).tolist()} N), an unstable or badly damped baseline loop, "
+            "or a too small step-filter epsilon")
+    Gv = Xs @ np.diag(u.value) @ Xs.T
+    Gi = np.linalg.inv(Gv)
+    Bt = Bh.value @ Gi
+    Dt = Dh.value @ Gi
+    B_aw = s[OFF_AW:OFF_RM][:, None] * Bt / sig[None, :]
+    D_bar = s[OFF_C:OFF_AW][:, None] * Dt / sig[None, :]
+    # numpy check of the LMI in the scaled coordinates (with the recovered matrices)
+    Qv = Q.value if len(qb) == 1 else _block_diag([b.value for b in qb])
+    Qv = 0.5 * (Qv + Qv.T)
+    Mv = lmi_sym.value
+    check = {
+        "lmi_max_eig": float(np.linalg.eigvalsh(0.5 * (Mv + Mv.T)).max()),
+        "Q_min_eig": float(np.linalg.eigvalsh(Qv).min()),
+        "u": u.value.tolist(),
+    }
+    inv = np.argsort(perm)
+    Qs = Qv[np.ix_(inv, inv)]
+    Q_orig = s[:, None] * Qs * s[None, :]
+    say(f"gamma = {float(gamma_scale * gam.value):.6g}, "
+        f"LMI max eigenvalue {check['lmi_max_eig']:.3g}")
+    return SynthesisResult(B_aw=B_aw, D_bar=D_bar, gamma=float(gamma_scale * gam.value), Q=Q_orig,
+                           status=status, solve_time=dt, structure=structure, weights=w,
+                           vertices=vertices, check=check)
+
+
+def _block_diag(mats):
+    n = sum(m.shape[0] for m in mats)
+    out = np.zeros((n, n))
+    i = 0
+    for m in mats:
+        k = m.shape[0]
+        out[i:i + k, i:i + k] = m
+        i += k
+    return out
+
+
+def offdiag_ratio(B_aw: np.ndarray, D_bar: np.ndarray, X: np.ndarray | None = None) -> float:
+    """Decentralisation measure: the largest cross-subsystem entry over the largest entry of the
+    same matrix, after normalising columns by the y_c scale (|X| 1). 0 = block-diagonal."""
+    from quad_control.aw.linearize import CTRL_IDX, INPUT, SUBSYSTEMS
+
+    own_c = np.zeros((12, 4), bool)
+    for sname in SUBSYSTEMS:
+        own_c[CTRL_IDX[sname], INPUT[sname]] = True
+    own_b = np.eye(4, dtype=bool)
+    out = 0.0
+    for M, own in ((B_aw, own_b), (D_bar, own_c)):
+        Mn = np.abs(M)
+        ref = Mn.max()
+        if ref == 0:
+            continue
+        # compare each entry with the diagonal (own-channel) entries of its row
+        for i in range(M.shape[0]):
+            d = Mn[i][own[i]].max() if own[i].any() else ref
+            off = Mn[i][~own[i]].max()
+            out = max(out, off / max(d, 1e-12 * ref))
+    return out
+
+
+__all__ = ["N_P", "PAPER_VERTICES", "SynthesisError", "SynthesisResult", "offdiag_ratio",
+           "state_scaling", "synthesize"]
