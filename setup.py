@@ -11,7 +11,7 @@ package_name = "quad_control"
 NODES = {
     name: f"quad_control.nodes.{name}:main"
     for name in ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
-                 "mixer")
+                 "mixer", "bag_recorder", "bag_player")
 }
 
 setup(

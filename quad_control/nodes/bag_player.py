@@ -55,6 +55,11 @@ def parse_remap(entries: list[str]) -> dict[str, str]:
     return out
 
 
+def _value(policy: Any) -> int:
+    """The rmw number of a policy (rosbags enums are not ints; the numbering is rmw's)."""
+    return int(getattr(policy, "value", policy))
+
+
 def qos_from_bag(profiles: list[Any]) -> QoSProfile:
     """rclpy QoS offered on playback from the rosbags profiles stored for a topic."""
     if not profiles:
@@ -62,9 +67,9 @@ def qos_from_bag(profiles: list[Any]) -> QoSProfile:
                           reliability=ReliabilityPolicy.RELIABLE,
                           durability=DurabilityPolicy.VOLATILE)
     p = profiles[0]
-    rel = ReliabilityPolicy.BEST_EFFORT if int(p.reliability) == 2 else \
+    rel = ReliabilityPolicy.BEST_EFFORT if _value(p.reliability) == 2 else \
         ReliabilityPolicy.RELIABLE
-    dur = DurabilityPolicy.TRANSIENT_LOCAL if int(p.durability) == 1 else \
+    dur = DurabilityPolicy.TRANSIENT_LOCAL if _value(p.durability) == 1 else \
         DurabilityPolicy.VOLATILE
     return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=max(int(p.depth), 1000),
                       reliability=rel, durability=dur)

@@ -11,7 +11,8 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
   (else best effort), transient local if every publisher is transient local (else volatile,
   so that the publishers' history is fetched at a late start), keep-last ``queue_depth``. The
   bag stores the publishers' *offered* profiles as the graph reports them when the topic's
-  first message arrives.
+  first message arrives. ``/clock`` is subscribed at start-up (reliable, volatile, as
+  rosgraph publishes it), so that a simulator started after the recorder loses no tick of it.
 - **Log time** (the bag timestamp) of a message, in this order: the header stamp (simulated
   time of the sample) when the type begins with ``std_msgs/Header``, the clock value for
   ``rosgraph_msgs/Clock``; else the ``/clock`` value last received; before any ``/clock``
@@ -144,7 +145,18 @@ class BagRecorderNode(QuadNode):
         self._stamped: dict[str, bool] = {}
         self._warned: set[str] = set()
         self._subs: list[Any] = []
-        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, CLOCK_QOS)
+        # /clock is subscribed from the start (not on discovery): its value is the log time of
+        # header-less messages, and a volatile /clock publisher has no history to fetch later.
+        self._record_clock = "/clock" in self.wanted or (not self.wanted
+                                                          and "/clock" not in self.exclude)
+        if self._record_clock:
+            self.subscribed["/clock"] = "rosgraph_msgs/msg/Clock"
+            self._stamped["/clock"] = True
+        clock_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
+                               reliability=CLOCK_QOS.reliability,
+                               durability=CLOCK_QOS.durability)
+        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, clock_qos,
+                                                   raw=True)
         self.create_timer(float(p["discovery_period_s"]), self._discover)
         self.create_timer(float(p["flush_period_s"]), self._flush)
         self.get_logger().info(
@@ -213,8 +225,12 @@ class BagRecorderNode(QuadNode):
         return cb
 
     # ------------------------------------------------------------------ recording
-    def _on_clock(self, msg: Clock) -> None:
-        self.clock_ns = msg.clock.sec * 1_000_000_000 + msg.clock.nanosec
+    def _on_clock(self, raw: bytes) -> None:
+        ns = cdr_stamp_ns(raw)
+        if ns is not None:
+            self.clock_ns = ns
+        if self._record_clock:
+            self._record("/clock", raw)
 
     def _log_time(self, topic: str, raw: bytes) -> int:
         """Bag timestamp [ns]: header stamp, else last /clock, else wall clock."""

@@ -16,6 +16,8 @@ from pathlib import Path
 import yaml
 
 NODES = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller", "mixer")
+#: Bag nodes (not part of the control chain started from :data:`NODES`).
+BAG_NODES = ("bag_recorder", "bag_player")
 
 _used_ids: set[int] = set()
 

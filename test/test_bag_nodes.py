@@ -1,0 +1,377 @@
+"""bag_recorder and bag_player nodes: real processes on an isolated domain.
+
+Recorder: counts and bit-identical raw CDR after SIGINT, sqlite3 and MCAP, SIGKILL recovery,
+an independent reader (``mcap`` + ``mcap_ros2``) on a recorder-made bag. Player: the talker
+fixtures (the zero-message trap), remapping, and a cascade_controller fed by the player
+reproducing the recorded thrust setpoints bit for bit.
+"""
+
+from __future__ import annotations
+
+import os
+import signal
+import time
+from collections import Counter
+from pathlib import Path
+
+import pytest
+
+from quad_control.bag import open_bag
+from quad_control.nodes.bag_player import parse_remap
+from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
+from quad_control.validation import InputError
+
+FIXTURES = Path(os.environ.get(
+    "QUAD_FIXTURES", Path(__file__).resolve().parents[1].parent / "shared" / "fixtures"))
+ROSBAG2 = FIXTURES / "rosbag2"
+needs_fixtures = pytest.mark.skipif(not ROSBAG2.is_dir(),
+                                    reason=f"rosbag2 fixtures not found at {ROSBAG2}")
+
+
+# ---------------------------------------------------------------------------- pure helpers
+def test_stamp_from_cdr_and_header_detection() -> None:
+    from rosbags.typesys import Stores, get_typestore
+
+    ts = get_typestore(Stores.ROS2_JAZZY)
+    Header = ts.types["std_msgs/msg/Header"]
+    Time = ts.types["builtin_interfaces/msg/Time"]
+    String = ts.types["std_msgs/msg/String"]
+    raw = ts.serialize_cdr(Header(stamp=Time(sec=3, nanosec=4000), frame_id="w"),
+                           "std_msgs/msg/Header")
+    assert cdr_stamp_ns(bytes(raw)) == 3_000_004_000
+    assert stamp_offset("nav_msgs/msg/Odometry", ts.fielddefs)
+    assert stamp_offset("rosgraph_msgs/msg/Clock", ts.fielddefs)
+    assert not stamp_offset("std_msgs/msg/String", ts.fielddefs)
+    assert not stamp_offset("rcl_interfaces/msg/Log", ts.fielddefs)
+    assert cdr_stamp_ns(bytes(ts.serialize_cdr(String(data=""), "std_msgs/msg/String"))) is None
+
+
+def test_parse_remap() -> None:
+    assert parse_remap(["/a:=/b", "/c:=/d/e"]) == {"/a": "/b", "/c": "/d/e"}
+    for bad in ("/a", "a:=/b", "/a:=", "/a:=b"):
+        with pytest.raises(InputError, match="remap"):
+            parse_remap([bad])
+
+
+# ---------------------------------------------------------------------------- recorder
+def _pose(i: int):
+    from geometry_msgs.msg import PoseStamped
+
+    m = PoseStamped()
+    m.header.stamp.sec, m.header.stamp.nanosec = 10 + i // 4, (i % 4) * 250_000_000
+    m.header.frame_id = "world"
+    m.pose.position.x = float(i)
+    return m
+
+
+def _pad4(raw: bytes) -> bytes:
+    """The payload as DDS delivers it: zero-padded to a multiple of 4 bytes."""
+    return bytes(raw) + b"\0" * (-len(raw) % 4)
+
+
+def _publish_known(g, n_pose: int = 30, n_str: int = 7, recorders: int = 1
+                   ) -> dict[str, list[bytes]]:
+    """Publish PoseStamped on /rec/pose (transient local) and String on /rec/chat (best effort
+    volatile) after /clock; returns the serialized bytes per topic.
+
+    The messages go out pre-serialized (``publish(bytes)``): rclpy's own serializer leaves
+    uninitialised padding bytes, so only raw publishing fixes every byte on the wire. DDS
+    pads the payload with zeros to a multiple of 4 bytes (what a subscriber, hence the bag,
+    receives): the returned bytes include that padding."""
+    from rclpy.qos import QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+    from rosgraph_msgs.msg import Clock
+    from std_msgs.msg import String
+
+    from quad_control.nodes.common import CLOCK_QOS, CONTROL_QOS
+
+    best = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
+    pose_pub = g.publisher("/rec/pose", type(_pose(0)), CONTROL_QOS)
+    chat_pub = g.publisher("/rec/chat", String, best)
+    clock_pub = g.publisher("/clock", Clock, CLOCK_QOS)
+    # a recorder subscribes once it has discovered the publisher: wait for all of them
+    for topic in ("/rec/pose", "/rec/chat", "/clock"):
+        g.wait_for_subscriber(topic, recorders, timeout=30)
+    time.sleep(0.5)  # let the matching settle (best effort has no repair)
+    sent: dict[str, list[bytes]] = {"/rec/pose": [], "/rec/chat": []}
+    c = Clock()
+    c.clock.sec = 42
+    clock_pub.publish(c)
+    time.sleep(0.2)
+    for i in range(n_pose):
+        raw = serialize_message(_pose(i))
+        pose_pub.publish(raw)
+        sent["/rec/pose"].append(_pad4(raw))
+    for i in range(n_str):
+        raw = serialize_message(String(data="x" * i))
+        chat_pub.publish(raw)
+        sent["/rec/chat"].append(_pad4(raw))
+        time.sleep(0.01)
+    return sent
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_recorder_sigint_counts_raw_qos(tmp_path: Path, storage: str) -> None:
+    from quad_control.testing.graph import RosGraph
+
+    bag = tmp_path / "rec"
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        rec = g.start("bag_recorder", params={
+            "output": str(bag), "storage": storage, "topics": ["/rec/pose", "/rec/chat"]})
+        sent = _publish_known(g)
+        time.sleep(0.5)
+        code = rec.stop(signal.SIGINT)
+        log = rec.log_text()
+    assert code == 0, log
+    assert "closed, 37 messages" in log
+    with open_bag(bag) as b:
+        assert b.storage_id == storage and b.metadata_version == 9 and b.mode == "folder"
+        assert {t: i.count for t, i in b.topics.items()} == {"/rec/pose": 30, "/rec/chat": 7}
+        got: dict[str, list[tuple[int, bytes]]] = {"/rec/pose": [], "/rec/chat": []}
+        for topic, _t, ns, raw in b.messages():
+            got[topic].append((ns, bytes(raw)))
+        # raw CDR exactly as published, in order
+        assert [r for _, r in got["/rec/pose"]] == sent["/rec/pose"]
+        assert [r for _, r in got["/rec/chat"]] == sent["/rec/chat"]
+        # log time: header stamp for PoseStamped, the last /clock (42 s) for String
+        assert [ns for ns, _ in got["/rec/pose"]] == [
+            (10 + i // 4) * 10**9 + (i % 4) * 250_000_000 for i in range(30)]
+        assert {ns for ns, _ in got["/rec/chat"]} == {42 * 10**9}
+        qp = b.topics["/rec/pose"].offered_qos_profiles
+        qc = b.topics["/rec/chat"].offered_qos_profiles
+        assert len(qp) == len(qc) == 1
+        assert qp[0].reliability.name == "RELIABLE"
+        assert qp[0].durability.name == "TRANSIENT_LOCAL"
+        assert qc[0].reliability.name == "BEST_EFFORT"
+        assert qc[0].durability.name == "VOLATILE"
+
+
+@pytest.mark.integration
+def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> None:
+    """SIGKILL: everything received before the last timer flush (flush_period_s = 0.2 s) is
+    recovered from the footer-less MCAP; here all 30 + 7 messages, which were flushed > 0.2 s
+    before the kill. Then a cleanly closed recorder bag read by mcap + mcap_ros2."""
+    from mcap.reader import make_reader
+    from mcap_ros2.decoder import DecoderFactory
+
+    from quad_control.testing.graph import RosGraph
+
+    killed, clean = tmp_path / "killed", tmp_path / "clean"
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        rec_k = g.start("bag_recorder", params={"output": str(killed), "flush_period_s": 0.2,
+                                                "topics": ["/rec/pose", "/rec/chat"]})
+        rec_c = g.start("bag_recorder", params={"output": str(clean), "topics": []})
+        sent = _publish_known(g, recorders=2)
+        time.sleep(1.0)
+        assert rec_k.stop(signal.SIGKILL) == -signal.SIGKILL
+        assert rec_c.stop(signal.SIGTERM) == 0, rec_c.log_text()
+    assert not (killed / "metadata.yaml").exists()
+    with open_bag(killed) as b:
+        assert b.mode == "recovered"
+        assert b.recovered_messages == 37
+        got = Counter(t for t, *_ in b.messages())
+        assert got == {"/rec/pose": 30, "/rec/chat": 7}
+        raws = [bytes(r) for t, _, _, r in b.messages("/rec/pose")]
+        assert raws == sent["/rec/pose"]
+    # independent reader on the cleanly closed bag ("all topics" mode: /clock too)
+    with open_bag(clean) as b:
+        expected = {t: i.count for t, i in b.topics.items()}
+    assert expected["/rec/pose"] == 30 and expected["/rec/chat"] == 7
+    assert "/rosout" not in expected and "/parameter_events" not in expected
+    counts: Counter[str] = Counter()
+    (mcap_file,) = clean.glob("*.mcap")
+    with mcap_file.open("rb") as fh:
+        reader = make_reader(fh, decoder_factories=[DecoderFactory()])
+        for _schema, channel, _msg, decoded in reader.iter_decoded_messages():
+            counts[channel.topic] += 1
+            assert "offered_qos_profiles" in channel.metadata
+            if channel.topic == "/rec/pose":
+                assert decoded.header.frame_id == "world"
+    assert dict(counts) == expected
+
+
+@pytest.mark.integration
+def test_recorder_refuses_bad_parameters(tmp_path: Path) -> None:
+    from quad_control.testing.graph import RosGraph
+
+    (tmp_path / "exists").mkdir()
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        bad = [g.start("bag_recorder", params={"output": str(tmp_path / "a"),
+                                               "storage": "rosbag"}),
+               g.start("bag_recorder", params={"output": str(tmp_path / "exists")})]
+        for p in bad:
+            p.popen.wait(20)
+        logs = [p.log_text() for p in bad]
+        codes = [p.returncode for p in bad]
+    assert codes == [2, 2], logs
+    assert "storage" in logs[0] and "exists already" in logs[1]
+    assert not (tmp_path / "a").exists()
+
+
+# ---------------------------------------------------------------------------- player
+@needs_fixtures
+@pytest.mark.integration
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_player_talker_fixture_trap(tmp_path: Path, storage: str) -> None:
+    """The talker bags: rosbags' folder reader yields 0 of their 20 messages; the player must
+    still publish all 10 /topic strings, in order, remapped to /chatter."""
+    from rclpy.qos import QoSProfile
+    from std_msgs.msg import String
+
+    from quad_control.testing.graph import RosGraph
+
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        sub = g.subscribe("/chatter", String, QoSProfile(depth=100))  # reliable, volatile
+        player = g.start("bag_player", params={
+            "bag": str(ROSBAG2 / storage / "talker"), "topics": ["/topic"],
+            "remap": ["/topic:=/chatter"], "as_fast_as_possible": True,
+            "wait_for_subscribers": 1, "start_delay_s": 0.3})
+        msgs = sub.wait_for(10, timeout=20)
+        assert player.popen.wait(20) == 0, player.log_text()
+    assert [m.data for m in msgs] == [f"Hello, world! {i}" for i in range(10)]
+
+
+@needs_fixtures
+@pytest.mark.integration
+def test_player_refuses_unplayable_and_missing(tmp_path: Path) -> None:
+    """cdr_test holds only test_msgs types (not installed): a clear refusal naming them;
+    a missing bag and an unknown topic: refused with exit 2."""
+    from quad_control.testing.graph import RosGraph
+
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        ps = [g.start("bag_player", params={"bag": str(ROSBAG2 / "mcap" / "cdr_test")}),
+              g.start("bag_player", params={"bag": str(tmp_path / "nope")}),
+              g.start("bag_player", params={"bag": str(ROSBAG2 / "sqlite3" / "talker"),
+                                            "topics": ["/nothing"]})]
+        for p in ps:
+            p.popen.wait(20)
+        logs = [p.log_text() for p in ps]
+        codes = [p.returncode for p in ps]
+    assert codes == [2, 2, 2], logs
+    assert "test_msgs/msg/BasicTypes" in logs[0]
+    assert "nope" in logs[1]
+    assert "/nothing" in logs[2]
+
+
+
+# ---------------------------------------------------------------------------- pipeline bags
+DURATION = 1.5  # [s] simulated: 376 messages per tick topic
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _short_scenario():
+    import dataclasses
+
+    from quad_control.loop.scenario import load_scenario
+
+    sc = load_scenario(ROOT / "config" / "experiments" / "paper000_step.yaml")
+    return dataclasses.replace(sc, duration=DURATION)
+
+
+def _contents(bag: Path) -> dict[str, list[tuple[int, str]]]:
+    """Per topic: (log time [ns], repr of the deserialized message), in bag order."""
+    out: dict[str, list[tuple[int, str]]] = {}
+    with open_bag(bag) as b:
+        for topic, msgtype, ns, raw in b.messages():
+            out.setdefault(topic, []).append((ns, repr(b.deserialize(raw, msgtype))))
+    return out
+
+
+@pytest.fixture(scope="module")
+def pipeline_bags(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
+    """The same lockstep pipeline run (1.5 s) recorded twice."""
+    from quad_control.tools.pipeline import run_pipeline
+
+    base = tmp_path_factory.mktemp("pipeline")
+    bags = []
+    for k in range(2):
+        bag = base / f"run{k}"
+        r = run_pipeline(_short_scenario(), bag=bag, log_dir=base / f"logs{k}", progress=False)
+        assert set(r.exit_codes.values()) == {0}, r.exit_codes
+        bags.append(bag)
+    return bags
+
+
+@pytest.mark.integration
+def test_pipeline_bag_complete_and_deterministic(pipeline_bags: list[Path]) -> None:
+    """Nothing lost at full rate (counts = the tick count), and two runs give the same
+    messages with the same log times on every topic."""
+    from quad_control.tools.pipeline import BAG_TOPICS, check_counts, expected_counts
+
+    a, b = (_contents(p) for p in pipeline_bags)
+    assert set(a) == set(BAG_TOPICS)
+    check_counts({t: len(m) for t, m in a.items()}, expected_counts(DURATION))
+    for topic in BAG_TOPICS:
+        assert a[topic] == b[topic], topic
+    with open_bag(pipeline_bags[0]) as bag:
+        assert bag.metadata_version == 9 and bag.storage_id == "mcap"
+        qos = bag.topics["/imu/data"].offered_qos_profiles[0]
+        assert qos.durability.name == "TRANSIENT_LOCAL" and qos.reliability.name == "RELIABLE"
+        assert bag.topics["/clock"].offered_qos_profiles[0].durability.name == "VOLATILE"
+
+
+@pytest.mark.integration
+def test_player_feeds_cascade_same_outputs(pipeline_bags: list[Path], tmp_path: Path) -> None:
+    """/imu/data + /mocap/pose of a recorded run replayed (as fast as possible) into a fresh
+    cascade_controller with the same parameters: its /control/thrust_setpoint equals the
+    recorded one message for message (stamps and values, bit for bit)."""
+    from geometry_msgs.msg import WrenchStamped
+
+    from quad_control.loop.closed_loop import node_parameters
+    from quad_control.nodes.common import CONTROL_QOS
+    from quad_control.testing.graph import RosGraph
+
+    bag = pipeline_bags[0]
+    with open_bag(bag) as b:
+        recorded = [b.deserialize(r, t) for _, t, _, r in b.messages("/control/thrust_setpoint")]
+    params = node_parameters(_short_scenario())["cascade_controller"]
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        sub = g.subscribe("/control/thrust_setpoint", WrenchStamped, CONTROL_QOS)
+        casc = g.start("cascade_controller", params=params)
+        g.wait_for_publisher("/control/thrust_setpoint", timeout=30)
+        player = g.start("bag_player", params={
+            "bag": str(bag), "topics": ["/imu/data", "/mocap/pose"],
+            "as_fast_as_possible": True, "publish_clock": False,
+            "wait_for_subscribers": 1, "start_delay_s": 0.3})
+        got = sub.wait_for(len(recorded), timeout=60)
+        assert player.popen.wait(30) == 0, player.log_text()
+        assert casc.alive(), casc.log_text()
+    assert len(got) == len(recorded) == round(DURATION * 250) + 1
+    for m, r in zip(got, recorded, strict=True):
+        assert (m.header.stamp.sec, m.header.stamp.nanosec) == (r.header.stamp.sec,
+                                                                r.header.stamp.nanosec)
+        assert m.wrench.force.z == r.wrench.force.z
+
+
+@pytest.mark.integration
+def test_node_death_names_node_and_bag_finalized(tmp_path: Path) -> None:
+    """The cascade is killed mid-run: PipelineError names it and quotes its log; the recorder
+    got SIGINT, so the bag so far is finalized (metadata.yaml, readable as a folder)."""
+    import threading
+
+    from quad_control.tools.pipeline import PipelineError, run_pipeline
+
+    def kill_cascade_later(g) -> None:
+        casc = next(p for p in g.processes if p.name == "cascade_controller")
+
+        def kill() -> None:
+            deadline = time.monotonic() + 60
+            while time.monotonic() < deadline and not g.node.count_publishers("/clock"):
+                time.sleep(0.05)
+            time.sleep(1.0)
+            casc.popen.kill()
+
+        threading.Thread(target=kill, daemon=True).start()
+
+    bag = tmp_path / "bag"
+    sc = _short_scenario()
+    import dataclasses
+
+    with pytest.raises(PipelineError, match="cascade_controller") as err:
+        run_pipeline(dataclasses.replace(sc, duration=30.0), bag=bag, log_dir=tmp_path / "logs",
+                     progress=False, extra_nodes=kill_cascade_later)
+    assert "last lines" in str(err.value)
+    assert (bag / "metadata.yaml").is_file()
+    with open_bag(bag) as b:
+        assert b.mode == "folder" and b.message_count > 0
