@@ -12,15 +12,17 @@ import yaml
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import JointState
 
+from quad_control.analysis.bag import load_topics
 from quad_control.analysis.topics import trajectory_from_topics
-from quad_control.loop.closed_loop import build_config, run_inprocess
+from quad_control.bag import open_bag
+from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.scenario import scenario_from_dict
 from quad_control.nodes import convert
 from quad_control.nodes.common import SCHEDULE_QOS
 from quad_control.params import CONFIG_DIR
 from quad_control.testing import RosGraph
 from quad_control.testing.graph import NODES
-from quad_control.tools.pipeline import run_pipeline
+from quad_control.tools.pipeline import BAG_TOPICS, run_pipeline
 from quad_sim.airframe import load_airframe
 
 pytestmark = pytest.mark.integration
@@ -36,12 +38,27 @@ def short_step(duration: float = 2.0) -> dict:
 
 
 @pytest.fixture(scope="module")
-def step_runs():
-    """The same lockstep pipeline run twice, and the in-process loop on the same scenario."""
+def step_runs(tmp_path_factory):
+    """The same lockstep pipeline run twice (each recorded to a bag), and the in-process loop
+    on the same scenario."""
     sc = scenario_from_dict(short_step(), source="short_step")
-    a = run_pipeline(sc, progress=False)
-    b = run_pipeline(sc, progress=False)
+    root = tmp_path_factory.mktemp("step_runs")
+    a = run_pipeline(sc, progress=False, bag=root / "a")
+    b = run_pipeline(sc, progress=False, bag=root / "b")
     return sc, a, b, run_inprocess(sc)
+
+
+def _trajectory(run):
+    topics, _, _ = load_topics(run.bag)
+    return trajectory_from_topics(topics, load_airframe("x500").thrust_max)
+
+
+def _raw(bag) -> dict[str, list[tuple[int, bytes]]]:
+    out: dict[str, list[tuple[int, bytes]]] = {}
+    with open_bag(bag) as b:
+        for topic, _type, ns, raw in b.messages():
+            out.setdefault(topic, []).append((ns, bytes(raw)))
+    return out
 
 
 def test_mixer_node_allocates_and_reports_saturation_excess():
@@ -71,7 +88,7 @@ def test_mixer_node_allocates_and_reports_saturation_excess():
 def test_five_node_loop_hovers_then_holds_the_step(step_runs):
     sc, a, _, _ = step_runs
     assert set(a.exit_codes.values()) == {0}, a.exit_codes
-    tr = trajectory_from_topics(a.topics, load_airframe("x500").thrust_max)
+    tr = _trajectory(a)
     before = tr.t < 0.5
     assert np.abs(tr.position[before]).max() < 0.01  # hover within 1 cm before the step
     final = tr.t > sc.duration - 0.1
@@ -85,7 +102,7 @@ def test_five_node_loop_hovers_then_holds_the_step(step_runs):
 def test_lockstep_pipeline_reproduces_inprocess_loop(step_runs):
     """Tolerance reached: 0 (bit for bit) on every logged tick."""
     sc, a, _, ref = step_runs
-    tr = trajectory_from_topics(a.topics, build_config(sc).airframe.thrust_max)
+    tr = _trajectory(a)
     assert len(tr.t) == len(ref.t) == round(sc.duration * 250) + 1
     np.testing.assert_allclose(tr.t, ref.t, rtol=0, atol=1e-12)  # ns stamps vs k * dt
     assert np.abs(tr.position - ref.position).max() <= 1e-9
@@ -95,11 +112,14 @@ def test_lockstep_pipeline_reproduces_inprocess_loop(step_runs):
 
 
 def test_same_lockstep_run_twice_is_identical(step_runs):
+    """Byte for byte: every message (serialized CDR) and its log time, on every topic."""
     _, a, b, _ = step_runs
-    for topic in a.topics:
-        assert len(a.topics[topic]) == len(b.topics[topic]), topic
-        for ma, mb in zip(a.topics[topic], b.topics[topic], strict=True):
-            assert ma == mb, topic
+    ra, rb = _raw(a.bag), _raw(b.bag)
+    assert set(ra) == set(BAG_TOPICS)
+    assert ra.keys() == rb.keys()
+    for topic in ra:
+        assert len(ra[topic]) == len(rb[topic]), topic
+        assert ra[topic] == rb[topic], topic
 
 
 def _start_loop(g: RosGraph, duration: float = 0.0) -> dict:

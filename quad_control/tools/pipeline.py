@@ -2,9 +2,15 @@
 
 The node parameters come from :func:`quad_control.loop.closed_loop.node_parameters`, the same
 mapping the in-process loop is built from (setpoint and disturbance schedules included, as
-parameters of the cascade and the simulator). The runner starts the simulator last,
-shows progress, stops everything with SIGINT when the simulated time reaches the duration, and
-returns what it observed on the topics.
+parameters of the cascade and the simulator). The runner starts the ``bag_recorder`` first
+(with ``bag=``), then the consumers, the simulator last; it shows progress, and when the
+simulated time reaches the duration it stops the five nodes with SIGINT, lets the recorder
+drain, and stops the recorder with SIGINT (which finalizes the bag). If a node dies, the
+recorder is still stopped with SIGINT (the bag so far is finalized) and
+:class:`PipelineError` names the node and its last log lines.
+
+:func:`expected_counts` gives the number of messages a lockstep run publishes per topic (from
+the tick count); :func:`check_counts` compares them with the bag's.
 """
 
 from __future__ import annotations
@@ -23,13 +29,19 @@ from quad_control.testing.graph import RosGraph
 START_ORDER = ("mixer", "rate_controller", "cascade_controller", "sensor_emulator",
                "dynamics_sim")
 
+#: Topics the bag of an experiment holds (every topic of the pipeline, standard types).
+BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "/imu/data",
+              "/control/thrust_setpoint", "/control/rate_setpoint", "/control/attitude_setpoint",
+              "/control/position_setpoint", "/estimate/odom", "/control/wrench_demand",
+              "/mixer/saturation", "/motors/command")
+
+#: In-process subscriptions by default: only what progress needs (the report comes from the bag).
 RECORDED = {
     "/sim/odom": ("nav_msgs.msg", "Odometry"),
-    "/motors/command": ("sensor_msgs.msg", "JointState"),
-    "/mixer/saturation": ("geometry_msgs.msg", "WrenchStamped"),
-    "/control/wrench_demand": ("geometry_msgs.msg", "WrenchStamped"),
-    "/control/position_setpoint": ("geometry_msgs.msg", "PoseStamped"),
 }
+
+#: Wall time [s] the recorder gets after the last tick before its SIGINT.
+DRAIN_S = 1.0
 
 
 class PipelineError(RuntimeError):
@@ -38,11 +50,49 @@ class PipelineError(RuntimeError):
 
 @dataclass
 class PipelineRun:
+    """What a pipeline run produced: in-process topics, exit codes, times [s], logs, bag."""
+
     topics: dict[str, list]
     exit_codes: dict[str, int]
     wall_time_s: float
     sim_time_s: float
     node_logs: dict[str, str] = field(default_factory=dict)
+    bag: Path | None = None
+
+
+def expected_counts(duration_s: float, tick_hz: float = 250.0, truth_hz: float = 250.0,
+                    topics: tuple[str, ...] = BAG_TOPICS) -> dict[str, int]:
+    """Messages per topic of a lockstep run of ``duration_s`` [s].
+
+    The simulator publishes truth (``/clock``, ``/sim/odom``, ``/sim/imu``) at t = 0 and after
+    every truth step up to the duration: ``duration * truth_hz + 1``; every truth sample at a
+    control tick produces one message on each control-chain topic (the command of the last
+    one is not applied): ``duration * tick_hz + 1``; ``/sim/motors`` is published once per
+    applied command: ``duration * tick_hz``.
+    """
+    n_tick = round(duration_s * tick_hz)
+    n_truth = round(duration_s * truth_hz)
+    out = {}
+    for t in topics:
+        if t in ("/clock", "/sim/odom", "/sim/imu"):
+            out[t] = n_truth + 1
+        elif t == "/sim/motors":
+            out[t] = n_tick
+        else:
+            out[t] = n_tick + 1
+    return out
+
+
+def check_counts(recorded: dict[str, int], expected: dict[str, int]) -> dict[str, dict]:
+    """Per topic ``{expected, recorded, lost}``; raises :class:`PipelineError` on any loss."""
+    table = {t: {"expected": n, "recorded": recorded.get(t, 0), "lost": n - recorded.get(t, 0)}
+             for t, n in expected.items()}
+    bad = {t: v for t, v in table.items() if v["lost"] != 0}
+    if bad:
+        lines = "\n".join(f"  {t}: published {v['expected']}, recorded {v['recorded']}"
+                          for t, v in bad.items())
+        raise PipelineError(f"the bag does not hold every published message:\n{lines}")
+    return table
 
 
 def _msg_type(module: str, name: str):
@@ -51,57 +101,84 @@ def _msg_type(module: str, name: str):
     return getattr(importlib.import_module(module), name)
 
 
+def _fail(procs: dict, name: str, what: str) -> PipelineError:
+    p = procs[name]
+    return PipelineError(f"node {name} {what}; last lines of its log:\n{p.log_tail(15)}")
+
+
 def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict | None = None,
                  record: dict | None = None, timeout_s: float = 600.0, progress: bool = True,
-                 log_dir: Path | None = None, extra_nodes=None) -> PipelineRun:
+                 log_dir: Path | None = None, extra_nodes=None, bag: Path | None = None,
+                 storage: str = "mcap") -> PipelineRun:
     """Run one variant of a scenario through the five node processes.
 
     ``record`` maps topic -> (module, type) to collect in this process (default
-    :data:`RECORDED`); ``extra_nodes(graph)`` may start more processes (e.g. a recorder)
-    before the simulator.
+    :data:`RECORDED`); ``bag`` (a folder that must not exist) starts a ``bag_recorder`` of
+    :data:`BAG_TOPICS` before the other nodes; ``extra_nodes(graph)`` may start more processes
+    before the simulator. Raises :class:`PipelineError` if a node dies or the run stalls; the
+    recorder is stopped with SIGINT first, so the bag so far is finalized.
     """
     params = node_parameters(scenario, variant, overrides)
     record = RECORDED if record is None else record
-    # the simulator waits until this process's collector has subscribed too (else the first
+    if "/sim/odom" not in record:
+        record = {**record, "/sim/odom": RECORDED["/sim/odom"]}
+    # the recorder subscribes to every chain topic: the simulator waits for it (else the first
     # messages reach it only after DDS's late-joiner repair, seconds later)
-    params["dynamics_sim"]["extra_subscribers"] = 1 if record else 0
+    params["dynamics_sim"]["extra_subscribers"] = 1 if bag is not None else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
-        procs = {}
-        for name in START_ORDER:
-            if name == "dynamics_sim" and extra_nodes is not None:
-                extra_nodes(g)
-            procs[name] = g.start(name, params=params[name])
-        odom = subs.get("/sim/odom")
-        deadline = time.monotonic() + timeout_s
-        last_print = 0.0
-        sim_t = 0.0
-        while True:
-            for name, p in procs.items():
-                if not p.alive():
-                    raise PipelineError(f"node {name} exited with code {p.returncode} at "
-                                        f"t = {sim_t:.3f} s; last lines:\n{p.log_tail(15)}")
-            if odom is not None and odom.messages:
-                st = odom.messages[-1].header.stamp
-                sim_t = st.sec + st.nanosec * 1e-9
-            if sim_t >= scenario.duration - 1e-9:
-                break
-            if time.monotonic() > deadline:
-                raise PipelineError(f"timed out at t = {sim_t:.3f} s; simulator log:\n"
-                                    f"{procs['dynamics_sim'].log_tail(15)}")
-            if progress and time.monotonic() - last_print > 1.0:
-                last_print = time.monotonic()
-                print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s",
-                      end="", file=sys.stderr, flush=True)
-            time.sleep(0.02)
-        wall = time.monotonic() - t0
-        if progress:
-            print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
-                  f"({wall:.1f} s wall)", file=sys.stderr, flush=True)
-        time.sleep(0.2)  # let the last messages arrive
-        codes = {n: procs[n].stop(signal.SIGINT) for n in reversed(START_ORDER)}
+        procs: dict = {}
+        recorder = None
+        try:
+            if bag is not None:
+                recorder = g.start("bag_recorder", params={
+                    "output": str(bag), "storage": storage, "topics": list(BAG_TOPICS)})
+                procs["bag_recorder"] = recorder
+            for name in START_ORDER:
+                if name == "dynamics_sim" and extra_nodes is not None:
+                    extra_nodes(g)
+                procs[name] = g.start(name, params=params[name])
+            sim_t = _wait_done(scenario, procs, subs["/sim/odom"], timeout_s, progress)
+            wall = time.monotonic() - t0
+            if progress:
+                print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
+                      f"({wall:.1f} s wall)", file=sys.stderr, flush=True)
+            time.sleep(0.2)  # let the last messages arrive
+            codes = {n: procs[n].stop(signal.SIGINT) for n in reversed(START_ORDER)}
+            if recorder is not None:
+                time.sleep(DRAIN_S)
+                codes["bag_recorder"] = recorder.stop(signal.SIGINT)
+                if codes["bag_recorder"] != 0:
+                    raise _fail(procs, "bag_recorder",
+                                f"exited with code {codes['bag_recorder']} on SIGINT")
+        finally:
+            if recorder is not None and recorder.alive():
+                recorder.stop(signal.SIGINT)  # finalize the bag so far
         logs = {n: p.log_text() for n, p in procs.items()}
         topics = {t: list(s.messages) for t, s in subs.items()}
     return PipelineRun(topics=topics, exit_codes=codes, wall_time_s=wall, sim_time_s=sim_t,
-                       node_logs=logs)
+                       node_logs=logs, bag=bag)
+
+
+def _wait_done(scenario: Scenario, procs: dict, odom, timeout_s: float, progress: bool) -> float:
+    """Poll until the simulated time reaches the duration; returns it [s]."""
+    deadline = time.monotonic() + timeout_s
+    last_print = 0.0
+    sim_t = 0.0
+    while True:
+        for name, p in procs.items():
+            if not p.alive():
+                raise _fail(procs, name, f"exited with code {p.returncode} at t = {sim_t:.3f} s")
+        if odom.messages:
+            st = odom.messages[-1].header.stamp
+            sim_t = st.sec + st.nanosec * 1e-9
+        if sim_t >= scenario.duration - 1e-9:
+            return sim_t
+        if time.monotonic() > deadline:
+            raise _fail(procs, "dynamics_sim", f"stalled: timed out at t = {sim_t:.3f} s")
+        if progress and time.monotonic() - last_print > 1.0:
+            last_print = time.monotonic()
+            print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s",
+                  end="", file=sys.stderr, flush=True)
+        time.sleep(0.02)

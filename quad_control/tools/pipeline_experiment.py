@@ -1,36 +1,92 @@
-"""``quad experiment SCENARIO`` without ``--inprocess``: the ROS pipeline, variant by variant."""
+"""``quad experiment SCENARIO`` without ``--inprocess``: the ROS pipeline, variant by variant.
+
+Per variant: the five nodes as processes on an isolated domain plus a ``bag_recorder`` (MCAP,
+metadata version 9) writing ``DIR/bags/<variant>/``; node logs in ``DIR/logs/<variant>/``.
+After all variants ran, the report is written from the bags alone
+(:mod:`quad_control.analysis.bag`, :func:`quad_control.tools.analyze.write_bag_report`): one
+``metrics.json`` comparing the variants, ``position_yaw.png`` (overlaid),
+``thrusts_<variant>.png``, ``attitude_error.png``.
+
+The recorder's per-topic counts (the bag's) are compared with what a lockstep run publishes
+(:func:`quad_control.tools.pipeline.expected_counts`, from the tick count) and reported in
+``metrics.json`` under ``runs.<variant>.messages``; any loss fails the command (exit 1) after
+the report is written. A node that dies stops the command with exit 1 and an error naming the
+node and its last log lines; the bag so far is finalized.
+"""
 
 from __future__ import annotations
 
 import argparse
+import shutil
+import sys
 import time
 from pathlib import Path
 
-from quad_control.analysis.topics import trajectory_from_topics
-from quad_control.loop.closed_loop import build_config
+from quad_control.loop.closed_loop import build_config, node_parameters
 from quad_control.loop.scenario import Scenario
-from quad_control.tools.pipeline import run_pipeline
+from quad_control.tools.pipeline import PipelineError, check_counts, expected_counts, run_pipeline
+
+
+def _bag_counts(bag: Path) -> dict[str, int]:
+    from quad_control.bag import open_bag
+
+    with open_bag(bag) as b:
+        return {t: i.count for t, i in b.topics.items()}
 
 
 def run(args: argparse.Namespace, scenario: Scenario, variants: list[str], out: Path) -> int:
-    from quad_control.tools.experiment import print_table, write_report
+    """Run every variant through the pipeline, then write the report from the bags."""
+    from quad_control.analysis.bag import analyse_bag
+    from quad_control.tools.analyze import print_tables, write_bag_report
 
-    runs = []
-    extra: dict = {"mode": "pipeline", "runs": {}}
+    if out.exists() and not out.is_dir():
+        print(f"quad experiment: error: --out {out} exists and is not a folder", file=sys.stderr)
+        return 2
+    cfgs = {v: build_config(scenario, v) for v in variants}  # validate before running
+    bags: dict[str, Path] = {}
+    runs_info: dict[str, dict] = {}
+    lost: list[str] = []
     for v in variants:
-        cfg = build_config(scenario, v)
+        bag = out / "bags" / v
+        if bag.exists():
+            print(f"[quad experiment] replacing the previous bag {bag}", flush=True)
+            shutil.rmtree(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
         print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, lockstep, five "
-              "node processes) ...", flush=True)
+              f"node processes + bag_recorder -> {bag}) ...", flush=True)
         t0 = time.perf_counter()
-        r = run_pipeline(scenario, v, log_dir=out / "logs" / v)
-        tr = trajectory_from_topics(r.topics, cfg.airframe.thrust_max, v, scenario.step_time)
-        runs.append(tr)
-        extra["runs"][v] = {"wall_time_s": r.wall_time_s, "sim_time_s": r.sim_time_s,
-                            "exit_codes": r.exit_codes,
-                            "messages": {t: len(m) for t, m in r.topics.items()}}
+        try:
+            r = run_pipeline(scenario, v, log_dir=out / "logs" / v, bag=bag)
+        except PipelineError as exc:
+            print(f"\nquad experiment: error: variant {v}: {exc}", file=sys.stderr)
+            if bag.exists():
+                print(f"quad experiment: the bag so far: {bag}", file=sys.stderr)
+            return 1
+        sim = node_parameters(scenario, v)["dynamics_sim"]
+        expected = expected_counts(scenario.duration, float(sim.get("control_rate_hz", 250.0)),
+                                   float(sim.get("truth_rate_hz", 250.0)))
+        counts = _bag_counts(bag)
+        try:
+            table = check_counts(counts, expected)
+        except PipelineError as exc:
+            lost.append(f"variant {v}: {exc}")
+            table = {t: {"expected": n, "recorded": counts.get(t, 0),
+                         "lost": n - counts.get(t, 0)} for t, n in expected.items()}
+        bags[v] = bag
+        runs_info[v] = {"wall_time_s": r.wall_time_s, "sim_time_s": r.sim_time_s,
+                        "exit_codes": r.exit_codes, "bag": str(bag), "messages": table,
+                        "messages_lost": sum(x["lost"] for x in table.values())}
         print(f"[quad experiment]   done in {time.perf_counter() - t0:.1f} s, exit codes "
-              f"{r.exit_codes}", flush=True)
-    metrics = write_report(out, scenario, runs, extra)
-    print_table(metrics)
+              f"{r.exit_codes}, {sum(counts.values())} messages recorded, "
+              f"{runs_info[v]['messages_lost']} lost", flush=True)
+    runs = [analyse_bag(b, cfgs[v].airframe.thrust_max, v, scenario.step_time)
+            for v, b in bags.items()]
+    extra = {"scenario": scenario.name, "scenario_file": scenario.source, "mode": "pipeline",
+             "runs": runs_info}
+    metrics = write_bag_report(out, runs, scenario.name, extra)
+    print_tables(metrics)
     print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
+    if lost:
+        print("quad experiment: error: messages lost:\n" + "\n".join(lost), file=sys.stderr)
+        return 1
     return 0
