@@ -18,7 +18,7 @@ $(STAMP): requirements.txt setup.py
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/quad experiment config/experiments/paper000_step.yaml --inprocess --out $(OUT)
+	$(BIN)/quad experiment config/experiments/paper000_step.yaml --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/ruff check quad_control quad_sim test

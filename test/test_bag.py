@@ -18,11 +18,9 @@ from quad_control.bag.cli import main
 from quad_control.bag.writer import DURATION_INFINITE
 from quad_control.validation import InputError
 
-FIXTURES = Path(
-    os.environ.get(
-        "QUAD_FIXTURES", Path(__file__).resolve().parents[1].parent / "shared" / "fixtures"
-    )
-)
+# Real bags written by ROS 2 itself (copied from the project's shared fixtures; see
+# test/fixtures/README.md). QUAD_FIXTURES may point to another copy.
+FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
 ROSBAG2 = FIXTURES / "rosbag2"
 needs_fixtures = pytest.mark.skipif(
     not ROSBAG2.is_dir(), reason=f"rosbag2 fixtures not found at {ROSBAG2} (set QUAD_FIXTURES)"

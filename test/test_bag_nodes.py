@@ -15,14 +15,15 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
+from conftest import DURATION
+from conftest import short_scenario as _short_scenario
 
 from quad_control.bag import open_bag
 from quad_control.nodes.bag_player import parse_remap
 from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
 from quad_control.validation import InputError
 
-FIXTURES = Path(os.environ.get(
-    "QUAD_FIXTURES", Path(__file__).resolve().parents[1].parent / "shared" / "fixtures"))
+FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
 ROSBAG2 = FIXTURES / "rosbag2"
 needs_fixtures = pytest.mark.skipif(not ROSBAG2.is_dir(),
                                     reason=f"rosbag2 fixtures not found at {ROSBAG2}")
@@ -256,17 +257,7 @@ def test_player_refuses_unplayable_and_missing(tmp_path: Path) -> None:
 
 
 # ---------------------------------------------------------------------------- pipeline bags
-DURATION = 1.5  # [s] simulated: 376 messages per tick topic
-ROOT = Path(__file__).resolve().parents[1]
-
-
-def _short_scenario():
-    import dataclasses
-
-    from quad_control.loop.scenario import load_scenario
-
-    sc = load_scenario(ROOT / "config" / "experiments" / "paper000_step.yaml")
-    return dataclasses.replace(sc, duration=DURATION)
+# ``pipeline_bags`` (the same 1.5 s lockstep run recorded twice) lives in conftest.py.
 
 
 def _contents(bag: Path) -> dict[str, list[tuple[int, str]]]:
@@ -276,21 +267,6 @@ def _contents(bag: Path) -> dict[str, list[tuple[int, str]]]:
         for topic, msgtype, ns, raw in b.messages():
             out.setdefault(topic, []).append((ns, repr(b.deserialize(raw, msgtype))))
     return out
-
-
-@pytest.fixture(scope="module")
-def pipeline_bags(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
-    """The same lockstep pipeline run (1.5 s) recorded twice."""
-    from quad_control.tools.pipeline import run_pipeline
-
-    base = tmp_path_factory.mktemp("pipeline")
-    bags = []
-    for k in range(2):
-        bag = base / f"run{k}"
-        r = run_pipeline(_short_scenario(), bag=bag, log_dir=base / f"logs{k}", progress=False)
-        assert set(r.exit_codes.values()) == {0}, r.exit_codes
-        bags.append(bag)
-    return bags
 
 
 @pytest.mark.integration

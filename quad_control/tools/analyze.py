@@ -97,8 +97,9 @@ def _fmt(v: Any, width: int) -> str:
     return f"{'-' if v is None else v!s:>{width}}"
 
 
-def print_axis_table(metrics: dict, file: Any = sys.stdout) -> None:
+def print_axis_table(metrics: dict, file: Any = None) -> None:
     """Per-axis rise/settling/overshoot/steady-state and attitude-error RMS/std per bag."""
+    file = file or sys.stdout
     print(f"{'run':<14}{'axis':>6}{'rise [s]':>11}{'settle [s]':>12}{'overshoot %':>13}"
           f"{'ss error':>11}{'peak err':>11}", file=file)
     for name, m in metrics["variants"].items():
@@ -116,8 +117,9 @@ def print_axis_table(metrics: dict, file: Any = sys.stdout) -> None:
                   + _fmt(m["saturation_fraction"], 11), file=file)
 
 
-def print_tables(metrics: dict, file: Any = sys.stdout) -> None:
+def print_tables(metrics: dict, file: Any = None) -> None:
     """The headline table of ``quad experiment`` and the per-axis table."""
+    file = file or sys.stdout
     from quad_control.tools.experiment import print_table
 
     print_table(metrics, file=file)

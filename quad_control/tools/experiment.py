@@ -55,8 +55,9 @@ def write_report(out: Path, scenario, runs: list[Trajectory], extra: dict | None
     return metrics
 
 
-def print_table(metrics: dict, file=sys.stdout) -> None:
-    """A terminal table of the headline metrics."""
+def print_table(metrics: dict, file=None) -> None:
+    """A terminal table of the headline metrics (to ``file``, default stdout)."""
+    file = file or sys.stdout
     cols = ["x1_peak_abs_m", "x2_overshoot_pct", "x3_overshoot_pct", "yaw_overshoot_pct",
             "saturation_fraction"]
     head = f"{'variant':<18}" + "".join(f"{c:>20}" for c in cols) + f"{'settle yaw [s]':>16}"
