@@ -25,6 +25,7 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from quad_control.nodes import timing
 from quad_control.params import default_params
 from quad_control.validation import InputError
 
@@ -41,6 +42,16 @@ CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPo
                        depth=10)
 
 
+def _show(value) -> str:
+    """A parameter value as the user wrote it (lists, not array('d', ...))."""
+    if isinstance(value, str | bytes | bool | int | float) or value is None:
+        return repr(value)
+    try:
+        return repr(list(value))
+    except TypeError:
+        return repr(value)
+
+
 class QuadNode(Node):
     """Base class: parameters from ``config/<node_name>.yaml`` validated by ``validate``.
 
@@ -55,6 +66,8 @@ class QuadNode(Node):
     READ_ONLY: frozenset[str] = frozenset()
 
     def __init__(self) -> None:
+        #: opt-in callback timing (QUAD_CALLBACK_TIMING=1), printed by destroy_node
+        self._cb_timer = timing.CallbackTimer(self.NODE_NAME) if timing.enabled() else None
         super().__init__(self.NODE_NAME)
         defaults = default_params(self.NODE_NAME)
         for name, value in defaults.items():
@@ -71,6 +84,17 @@ class QuadNode(Node):
         self.validate(self.params)  # raises InputError: main() reports and exits 2
         self.add_on_set_parameters_callback(self._on_set)
 
+    def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        if getattr(self, "_cb_timer", None) is not None:
+            callback = self._cb_timer.wrap(topic, callback)
+        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+
+    def destroy_node(self) -> None:
+        if getattr(self, "_cb_timer", None) is not None:
+            print(self._cb_timer.line(), flush=True)
+            self._cb_timer = None
+        super().destroy_node()
+
     # -- to override
     def validate(self, params: dict) -> object:
         return params
@@ -86,14 +110,14 @@ class QuadNode(Node):
         try:
             validated = self.validate(candidate)
         except (InputError, KeyError, TypeError, ValueError) as exc:
-            names = ", ".join(f"{p.name}={p.value!r}" for p in changes)
+            names = ", ".join(f"{p.name} = {_show(p.value)}" for p in changes)
             self.get_logger().error(f"refused parameter change {names}: {exc}; keeping the old "
                                     "value")
             return SetParametersResult(successful=False, reason=str(exc))
         self.params = candidate
         self.apply(candidate, validated)
         self.get_logger().info("parameters changed: " +
-                               ", ".join(f"{p.name}={p.value!r}" for p in changes))
+                               ", ".join(f"{p.name} = {_show(p.value)}" for p in changes))
         return SetParametersResult(successful=True)
 
     def waiting_log(self, what: Callable[[], list[str]], period: float = 2.0) -> None:
