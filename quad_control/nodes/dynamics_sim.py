@@ -14,6 +14,7 @@ Core: :class:`quad_sim.dynamics.QuadrotorDynamics` and
 from __future__ import annotations
 
 import math
+import time
 from collections import deque
 
 from geometry_msgs.msg import WrenchStamped
@@ -87,6 +88,8 @@ class DynamicsSimNode(QuadNode):
         self.create_subscription(WrenchStamped, "/sim/disturbance", self._on_disturbance,
                                  SCHEDULE_QOS)
         self.create_timer(0.05, self._try_start)
+        self._wall0: float | None = None
+        self.rtf = float(p["real_time_factor"])
         if not self.lockstep:
             period = 1.0 / float(p["control_rate_hz"]) / float(p["real_time_factor"])
             self.create_timer(period, self._realtime_tick)
@@ -144,12 +147,14 @@ class DynamicsSimNode(QuadNode):
     def _try_start(self) -> None:
         if self.started:
             return
-        if self.lockstep and self._missing_peers():
+        # both modes wait for the chain: in realtime a consumer that joined late would first
+        # work through the transient-local backlog and command the vehicle seconds late
+        if self._missing_peers():
             return
-        if self.lockstep and self._graph_seen is None:  # let endpoint matching settle
+        if self._graph_seen is None:  # let endpoint matching settle
             self._graph_seen = self.get_clock().now()
             return
-        if self.lockstep and (self.get_clock().now() - self._graph_seen).nanoseconds < 2e8:
+        if (self.get_clock().now() - self._graph_seen).nanoseconds < 2e8:
             return
         self.started = True
         self.get_logger().info(f"starting ({'lockstep' if self.lockstep else 'realtime'}, "
@@ -188,9 +193,21 @@ class DynamicsSimNode(QuadNode):
             self._step_tick()
 
     def _realtime_tick(self) -> None:
-        if self.started and not self.finished:
+        """Step as many ticks as the wall clock asks for (at most 5 at once): the simulated
+        time follows real_time_factor x wall time on average, whatever the timer's jitter."""
+        if not self.started or self.finished:
+            return
+        now = time.monotonic()
+        if self._wall0 is None:
+            self._wall0 = now - self.dyn.time / self.rtf
+        due = (now - self._wall0) * self.rtf
+        n = 0
+        while self.dyn.time + 0.5 * self.dt * self.n_tick <= due and n < 5 and not self.finished:
             self.progressed()
             self._step_tick()
+            n += 1
+        if n == 5:  # fell behind by more than 5 ticks: do not try to catch up
+            self._wall0 = now - self.dyn.time / self.rtf
 
     def _step_tick(self) -> None:
         self.pub_motors.publish(convert.motor_msg(self.dyn.time, self.dyn.motor_thrusts))

@@ -3,6 +3,13 @@
 Each node consumes exactly one message per control tick from each of its tick inputs; a
 reliable, ordered topic keeps each stream in order, so pairing the n-th message of every
 stream is deterministic whatever the relative arrival order across topics.
+
+**Backlog.** In lockstep every queue holds at most one tick's message when it is popped (the
+simulator publishes tick k + 1 only after the command of tick k). If *every* queue holds two or
+more, the node is behind a free-running producer (``dynamics_sim`` in ``realtime`` mode, or a
+late start into transient-local history): then only the newest message of each stream is
+used and the older ones are dropped (counted in :attr:`TickSync.dropped`), so the node never
+commands the vehicle from stale samples. Credits are forgiven on a drop.
 """
 
 from __future__ import annotations
@@ -21,6 +28,7 @@ class TickSync:
         self.queues: dict[str, deque] = {s: deque() for s in streams}
         self.credit: dict[str, int] = dict.fromkeys(credit or [], 0)
         self.ticks = 0
+        self.dropped = 0
 
     def push(self, stream: str, item) -> None:
         self.queues[stream].append(item)
@@ -32,6 +40,15 @@ class TickSync:
         return all(self.queues.values()) and all(c >= self.ticks for c in self.credit.values())
 
     def pop(self) -> dict | None:
+        """One item per stream (the oldest; the newest when every queue has a backlog)."""
+        if self.queues and all(len(q) >= 2 for q in self.queues.values()):
+            n = min(len(q) for q in self.queues.values()) - 1
+            for q in self.queues.values():
+                for _ in range(n):
+                    q.popleft()
+            self.dropped += n
+            for c in self.credit:
+                self.credit[c] = max(self.credit[c], self.ticks)
         if not self.ready():
             return None
         self.ticks += 1
