@@ -75,6 +75,7 @@ def test_step_metrics_closed_form():
      ["setpoints[0].position_m[1]", "1000000000.0", "[-1000.0, 1000.0]"]),
     ({"duration_s": 5, "setpoints": [{"t_s": 1}]}, ["t_s is 1.0, must be 0"]),
     ({"duration_s": 5}, ["missing key 'setpoints'"]),
+    ({"duration_s": 5, "setpoints": [{"t_s": 0}], "seed": True}, ["seed True"]),
 ])
 def test_bad_scenarios_refused(data, words):
     with pytest.raises(InputError) as err:

@@ -149,7 +149,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     if isinstance(variants, str):
         variants = [variants]
     seed = data.get("seed", 0)
-    if not isinstance(seed, int) or seed < 0:
+    if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
         raise InputError(f"{source}: seed {seed!r}, allowed: an integer >= 0")
     params = data.get("params") or {}
     if not isinstance(params, dict):

@@ -1,6 +1,17 @@
-"""Control allocation: saturated inverse (paper 000) and PX4-style sequential desaturation."""
+"""Control allocation: saturated inverse (paper 000) and PX4-style sequential desaturation.
 
-from quad_control.mixer import inverse, sequential  # noqa: F401  (registers the mixers)
+Every module of this package is imported here, so a module that registers a plug-in with
+``@register("name")`` is found without editing this file: a new plug-in is one new file
+(plus its test).
+"""
+
+import importlib
+import pkgutil
+
 from quad_control.mixer.base import Allocation, Mixer, available, make_mixer, register
 
-__all__ = ["Allocation", "Mixer", "available", "make_mixer", "register"]
+for _m in pkgutil.iter_modules(__path__):
+    if _m.name != "base" and not _m.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_m.name}")
+
+__all__ = ['Allocation', 'Mixer', 'available', 'make_mixer', 'register']

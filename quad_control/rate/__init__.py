@@ -1,6 +1,17 @@
-"""Rate controllers behind one interface (:class:`RateController`)."""
+"""Rate controllers behind one interface (:class:`RateController`).
 
-from quad_control.rate import pid  # noqa: F401  (registers "pid")
+Every module of this package is imported here, so a module that registers a plug-in with
+``@register("name")`` is found without editing this file: a new plug-in is one new file
+(plus its test, and its parameter section in config/rate_controller.yaml).
+"""
+
+import importlib
+import pkgutil
+
 from quad_control.rate.base import RateController, available, make_rate_controller, register
 
-__all__ = ["RateController", "available", "make_rate_controller", "register"]
+for _m in pkgutil.iter_modules(__path__):
+    if _m.name != "base" and not _m.name.startswith("_"):
+        importlib.import_module(f"{__name__}.{_m.name}")
+
+__all__ = ['RateController', 'available', 'make_rate_controller', 'register']

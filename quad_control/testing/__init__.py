@@ -14,7 +14,7 @@ Example (pytest)::
             msg = WrenchStamped(); msg.wrench.force.z = 19.62
             g.publish("/control/wrench_demand", msg)
             out = motors.wait_for(1, timeout=10.0)
-            assert out[0].effort == [4.905] * 4
+            assert max(abs(e - 4.905) for e in out[0].effort) < 1e-12
         # every process is stopped (SIGINT, then SIGKILL) even if the test failed
 
 Each started node's output goes to a log file; :meth:`NodeProcess.log_tail` returns its last
