@@ -76,11 +76,25 @@ class RateControllerNode(QuadNode):
         self.sync.add_credit("q_x")
         self._run()
 
+    def _check_period(self, t: float) -> None:
+        """Log once if the IMU period differs from the rate_hz the controller is discretised
+        for (the controller would then run with a wrong t_s)."""
+        last, self._last_imu_t = getattr(self, "_last_imu_t", None), t
+        if last is None or getattr(self, "_period_warned", False):
+            return
+        ts = 1.0 / float(self.params["rate_hz"])
+        if abs((t - last) - ts) > 1e-6:
+            self._period_warned = True
+            self.get_logger().error(
+                f"/imu/data period {t - last:.6f} s differs from 1/rate_hz = {ts:.6f} s: set "
+                "rate_controller.rate_hz to the IMU rate (sensor_emulator imu.rate_hz)")
+
     def _run(self) -> None:
         while (item := self.sync.pop()) is not None:
             self.progressed()
             try:
                 imu = convert.imu_sample(item["imu"])
+                self._check_period(imu.stamp)
                 cmd = convert.command_from(item["thrust"], item["rate"])
                 d = self.stage.on_tick(imu, cmd)
             except InputError as exc:
