@@ -81,7 +81,10 @@ def experiment_metrics(t, position, yaw, position_sp, yaw_sp, saturated, t_step:
            "x3": (position[:, 2], position_sp[:, 2]), "yaw": (np.asarray(yaw), np.asarray(yaw_sp))}
     amps = [abs(float(position_sp[-1, i] - position_sp[0, i])) for i in range(3)]
     band_ref = max(amps) if max(amps) > 0 else 1.0
-    axes = {a: step_metrics(t, y, ysp, t_step, band_ref) for a, (y, ysp) in sig.items()}
+    # 2 % band of an axis without a step: 2 % of the largest position step [m] for x1..x3,
+    # 2 % of 1 rad for yaw (units must not mix)
+    axes = {a: step_metrics(t, y, ysp, t_step, 1.0 if a == "yaw" else band_ref)
+            for a, (y, ysp) in sig.items()}
     out = {
         "axes": axes,
         "x1_peak_abs_m": axes["x1"]["peak_abs_error"],
