@@ -22,6 +22,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--pipeline", action="store_true", help="ROS pipeline (five node processes)")
     p.add_argument("--scenario", default=str(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
     p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--ring-cycles", type=int, default=3000,
+                   help="--pipeline: timed cycles of the bare ring (after 500 warm-up ones)")
     p.set_defaults(func=run)
 
 

@@ -1,0 +1,198 @@
+"""``quad bench --pipeline``: the five-node lockstep pipeline against its two references.
+
+In one run it prints
+
+- the in-process closed loop (:func:`quad_control.tools.bench.bench_inprocess`);
+- the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
+  (:mod:`quad_control.tools.ring_bench`): the floor of the architecture;
+- the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
+  on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
+  IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
+  time over the wall time between the first and the last ``/sim/odom`` arrival in this
+  process) and including it (duration over the wall time from the first process start), the
+  control cycles per second (IMU ticks per wall second) and their ratio to the ring's, and
+  each node's callback time (median, p99; ``QUAD_CALLBACK_TIMING=1``, see
+  :mod:`quad_control.nodes.timing`).
+
+Figures, not tests: nothing here asserts a time.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import os
+import threading
+import time
+
+from quad_control.loop.scenario import load_scenario
+from quad_control.nodes.timing import ENV as TIMING_ENV
+from quad_control.nodes.timing import parse_timing
+
+#: Rates of the two pipeline runs: name -> node-parameter overrides.
+RATE_CASES = {
+    "250 Hz": {},
+    "500 Hz": {"sensor_emulator": {"imu.rate_hz": 500.0},
+               "rate_controller": {"rate_hz": 500.0},
+               "dynamics_sim": {"truth_rate_hz": 500.0}},
+}
+NODE_ORDER = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
+              "mixer")
+#: Goals of the issue.
+RATIO_GOAL = 0.70
+RTF_GOAL = 1.0
+
+
+class _Arrivals:
+    """Wall arrival time [s] (perf_counter) and simulated stamp [s] of every /sim/odom."""
+
+    def __init__(self) -> None:
+        self.wall: list[float] = []
+        self.sim: list[float] = []
+        self._lock = threading.Lock()
+
+    def attach(self, graph) -> None:
+        from nav_msgs.msg import Odometry
+
+        from quad_control.nodes.common import CONTROL_QOS
+
+        self._sub = graph.node.create_subscription(Odometry, "/sim/odom", self._on, CONTROL_QOS)
+
+    def _on(self, msg) -> None:
+        t = time.perf_counter()
+        with self._lock:
+            self.wall.append(t)
+            self.sim.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+
+
+def pipeline_figures(sc, run, arrivals: _Arrivals, control_hz: float) -> dict:
+    """RTF excluding / including start-up, control cycles/s, per-node callback summaries."""
+    wall = arrivals.wall[-1] - arrivals.wall[0] if len(arrivals.wall) > 1 else float("nan")
+    sim = arrivals.sim[-1] - arrivals.sim[0] if len(arrivals.sim) > 1 else float("nan")
+    return {
+        "odom_messages": len(arrivals.wall),
+        "sim_s": sim,
+        "wall_s": wall,
+        "rtf": sim / wall,
+        "wall_incl_s": run.wall_time_s,
+        "rtf_incl": sc.duration / run.wall_time_s,
+        "cycles_per_s": sim * control_hz / wall,
+        "control_hz": control_hz,
+        "timing": {n: parse_timing(run.node_logs.get(n, "")) for n in NODE_ORDER},
+        "exit_codes": run.exit_codes,
+    }
+
+
+def bench_pipeline(scenario_path: str, overrides: dict | None = None) -> dict:
+    from quad_control.loop.closed_loop import node_parameters
+    from quad_control.tools.pipeline import run_pipeline
+
+    sc = load_scenario(scenario_path)
+    params = node_parameters(sc, "baseline", overrides)
+    control_hz = float(params["dynamics_sim"]["control_rate_hz"])
+    arrivals = _Arrivals()
+    old = os.environ.get(TIMING_ENV)
+    os.environ[TIMING_ENV] = "1"
+    try:
+        run = run_pipeline(sc, overrides=overrides, progress=False, extra_nodes=arrivals.attach)
+    finally:
+        if old is None:
+            os.environ.pop(TIMING_ENV, None)
+        else:
+            os.environ[TIMING_ENV] = old
+    out = pipeline_figures(sc, run, arrivals, control_hz)
+    out["cascade_hz"] = float(params["cascade_controller"]["rate_hz"])
+    return out
+
+
+def _fmt_us(x) -> str:
+    return f"{x:9.0f}" if x == x else "        -"
+
+
+def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name: str,
+                 verbose: bool = True) -> None:
+    line = "-" * 78
+    print(line)
+    load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
+    print(f"pipeline benchmark, scenario {scenario_name}, {os.cpu_count()} CPU(s), "
+          f"load average {load} (1/5/15 min, at the end)")
+    print(line)
+    print(f"in-process closed loop   : {inproc['closed_loop_steps_per_s']:8.0f} physics steps/s"
+          f"   RTF {inproc['real_time_factor']:6.2f}   (cascade {inproc['cascade_hz']:.0f} Hz, "
+          f"rate loop {inproc['rate_hz']:.0f} Hz)")
+    print(f"bare ring, 4 processes   : {ring['cycles_per_s']:8.0f} cycles/s"
+          f"   {ring['hop_ms']:.3f} ms per hop   ({ring['cycles']} cycles after warm-up)")
+    print(line)
+    print(f"{'five-node lockstep pipeline':28s}" + "".join(f"{k:>16s}" for k in pipes))
+    rows = [
+        ("IMU / rate loop [Hz]", lambda p: f"{p['control_hz']:.0f}"),
+        ("cascade [Hz]", lambda p: f"{p.get('cascade_hz', math.nan):.0f}"),
+        ("/sim/odom messages", lambda p: f"{p['odom_messages']}"),
+        ("sim time, first-last [s]", lambda p: f"{p['sim_s']:.3f}"),
+        ("wall time, first-last [s]", lambda p: f"{p['wall_s']:.2f}"),
+        ("RTF (excl. start-up)", lambda p: f"{p['rtf']:.3f}"),
+        ("wall incl. start-up [s]", lambda p: f"{p['wall_incl_s']:.2f}"),
+        ("RTF (incl. start-up)", lambda p: f"{p['rtf_incl']:.3f}"),
+        ("control cycles/s", lambda p: f"{p['cycles_per_s']:.0f}"),
+        ("cycles/s / ring", lambda p: f"{p['cycles_per_s'] / ring['cycles_per_s']:.1%}"),
+        ("exit codes all 0", lambda p: "yes" if all(c == 0 for c in p["exit_codes"].values())
+         else str(p["exit_codes"])),
+    ]
+    for label, f in rows:
+        print(f"  {label:26s}" + "".join(f"{f(p):>16s}" for p in pipes.values()))
+    for case, p in pipes.items():
+        print(line)
+        print(f"callback time per node, {case} (all subscription callbacks of the node; "
+              "per tick = busy / ticks)")
+        print(f"  {'node':28s}{'callbacks':>10s}{'median us':>11s}{'p99 us':>10s}"
+              f"{'max us':>10s}{'busy s':>9s}{'busy/wall':>10s}{'us/tick':>9s}")
+        ticks = round(p["sim_s"] * p["control_hz"])
+        total_tick = 0.0
+        for n in NODE_ORDER:
+            t = p["timing"].get(n)
+            if t is None:
+                print(f"  {n:28s}   (no timing line in its log)")
+                continue
+            a = t["all"]
+            busy = a["total_s"] / p["wall_incl_s"] if p["wall_incl_s"] else float("nan")
+            per_tick = a["total_s"] / ticks * 1e6 if ticks else float("nan")
+            total_tick += per_tick
+            print(f"  {n:28s}{a['n']:10d}{_fmt_us(a['median_us']):>11s}"
+                  f"{_fmt_us(a['p99_us']):>10s}{_fmt_us(a['max_us']):>10s}"
+                  f"{a['total_s']:9.2f}{busy:10.1%}{per_tick:9.0f}")
+            if verbose:
+                for topic, b in t["topics"].items():
+                    print(f"    {topic:26s}{b['n']:10d}{_fmt_us(b['median_us']):>11s}"
+                          f"{_fmt_us(b['p99_us']):>10s}{_fmt_us(b['max_us']):>10s}"
+                          f"{b['total_s']:9.2f}")
+        print(f"  {'sum over the nodes (serial callback time per tick)':79s}{total_tick:9.0f}   "
+              f"(1 / cycles/s = {1e6 / p['cycles_per_s']:.0f} us)")
+    print(line)
+    p500 = pipes.get("500 Hz")
+    p250 = pipes.get("250 Hz")
+    ratio = p250["cycles_per_s"] / ring["cycles_per_s"] if p250 else float("nan")
+    print(f"goal: pipeline cycles >= {RATIO_GOAL:.0%} of the ring's: {ratio:.1%} at 250 Hz "
+          f"-> {'met' if ratio >= RATIO_GOAL else 'NOT met'}")
+    if p500:
+        print(f"goal: RTF >= {RTF_GOAL:.1f} with the rate loop at 500 Hz: {p500['rtf']:.3f} "
+              f"-> {'met' if p500['rtf'] >= RTF_GOAL else 'NOT met'}"
+              f" (RTF at 250 Hz: {p250['rtf']:.3f})" if p250 else "")
+    print(line)
+
+
+def run(args: argparse.Namespace) -> int:
+    from quad_control.tools.bench import bench_inprocess
+    from quad_control.tools.ring_bench import run_ring
+
+    sc = load_scenario(args.scenario)
+    cycles = getattr(args, "ring_cycles", 3000)
+    print("[quad bench] in-process loop ...", flush=True)
+    inproc = bench_inprocess(args.scenario, args.repeat)
+    print(f"[quad bench] bare ring ({cycles} cycles) ...", flush=True)
+    ring = run_ring(cycles=cycles, warmup=500)
+    pipes = {}
+    for case, ov in RATE_CASES.items():
+        print(f"[quad bench] pipeline at {case} ...", flush=True)
+        pipes[case] = bench_pipeline(args.scenario, ov)
+    print_report(inproc, ring, pipes, sc.name)
+    return 0

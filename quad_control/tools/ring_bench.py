@@ -1,0 +1,142 @@
+"""The floor of the node architecture: a bare ring of four rclpy processes passing one
+``sensor_msgs/Imu`` around (sim -> sensors -> rate -> mixer -> sim), no computation.
+
+Each hop is its own process (``python -m quad_control.tools.ring_bench <hop> ...``) with a
+:class:`rclpy.executors.SingleThreadedExecutor`, as the nodes; every topic uses the control
+path's QoS (:data:`quad_control.nodes.common.CONTROL_QOS`); the graph is isolated and
+localhost-only (:class:`quad_control.testing.graph.RosGraph`). The ``sim`` hop waits until the
+whole ring is matched, sends the message, and times ``cycles`` round trips after ``warmup``
+ones; it prints ``RING_RESULT {json}`` and exits 0. :func:`run_ring` starts the four processes
+and returns the figures.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+#: The ring, in message order: hop -> (subscribed topic, published topic).
+HOPS = {
+    "sim": ("/ring/mixer_out", "/ring/sim_out"),
+    "sensors": ("/ring/sim_out", "/ring/sensors_out"),
+    "rate": ("/ring/sensors_out", "/ring/rate_out"),
+    "mixer": ("/ring/rate_out", "/ring/mixer_out"),
+}
+TAG = "RING_RESULT"
+
+
+def _hop_main(argv: list[str]) -> int:
+    import rclpy
+    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from sensor_msgs.msg import Imu
+
+    from quad_control.nodes.common import CONTROL_QOS
+
+    rclpy.init(args=argv)
+    args_only = rclpy.utilities.remove_ros_args(argv)[1:]
+    ap = argparse.ArgumentParser(prog="ring_bench")
+    ap.add_argument("hop", choices=list(HOPS))
+    ap.add_argument("--cycles", type=int, default=3000)
+    ap.add_argument("--warmup", type=int, default=500)
+    a = ap.parse_args(args_only)
+    sub_topic, pub_topic = HOPS[a.hop]
+    node = rclpy.create_node(f"ring_{a.hop}")
+    pub = node.create_publisher(Imu, pub_topic, CONTROL_QOS)
+    state = {"n": 0, "t0": None, "done": False, "started": False, "seen": None}
+    executor = SingleThreadedExecutor()
+
+    if a.hop == "sim":
+        def on_msg(msg: Imu) -> None:
+            if state["done"]:
+                return
+            state["n"] += 1
+            if state["n"] == a.warmup:
+                state["t0"] = time.perf_counter()
+            if state["n"] == a.warmup + a.cycles:
+                dt = time.perf_counter() - state["t0"]
+                state["done"] = True
+                print(f"{TAG} " + json.dumps({"cycles": a.cycles, "wall_s": dt,
+                                              "cycles_per_s": a.cycles / dt,
+                                              "hop_ms": dt / a.cycles / len(HOPS) * 1e3}),
+                      flush=True)
+                executor.create_task(lambda: rclpy.try_shutdown())
+                return
+            msg.header.stamp.nanosec = state["n"] % 1_000_000_000
+            pub.publish(msg)
+
+        def try_start() -> None:
+            if state["started"]:
+                return
+            ok = all(node.count_publishers(s) >= 1 and node.count_subscribers(p) >= 1
+                     for s, p in HOPS.values())
+            if not ok:
+                state["seen"] = None
+                return
+            now = time.monotonic()
+            if state["seen"] is None:
+                state["seen"] = now
+                return
+            if now - state["seen"] < 0.5:  # let endpoint matching settle
+                return
+            state["started"] = True
+            pub.publish(Imu())
+
+        node.create_timer(0.05, try_start)
+    else:
+        def on_msg(msg: Imu) -> None:
+            pub.publish(msg)
+
+    node.create_subscription(Imu, sub_topic, on_msg, CONTROL_QOS)
+    executor.add_node(node)
+    try:
+        executor.spin()
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        node.destroy_node()
+        rclpy.try_shutdown()
+    return 0
+
+
+def parse_result(log_text: str) -> dict | None:
+    """The ``RING_RESULT`` of the ``sim`` hop's log, or None."""
+    for line in log_text.splitlines():
+        i = line.find(TAG + " {")
+        if i >= 0:
+            return json.loads(line[i + len(TAG) + 1:])
+    return None
+
+
+def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
+             log_dir: Path | None = None) -> dict:
+    """Start the four hops on an isolated domain; ``{cycles, wall_s, cycles_per_s, hop_ms}``."""
+    from quad_control.testing.graph import RosGraph
+
+    with RosGraph(log_dir=log_dir) as g:
+        procs = {}
+        for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last
+            cmd = [sys.executable, "-m", "quad_control.tools.ring_bench", hop,
+                   "--cycles", str(cycles), "--warmup", str(warmup)]
+            procs[hop] = g.start(f"ring_{hop}", command=cmd)
+        deadline = time.monotonic() + timeout_s
+        sim = procs["sim"]
+        while sim.alive():
+            for name, p in procs.items():
+                if not p.alive() and p.returncode != 0:
+                    raise RuntimeError(f"ring hop {name} exited with {p.returncode}:\n"
+                                       f"{p.log_tail()}")
+            if time.monotonic() > deadline:
+                raise RuntimeError(f"ring stalled; sim log:\n{sim.log_tail()}")
+            time.sleep(0.05)
+        result = parse_result(sim.log_text())
+        if result is None:
+            raise RuntimeError(f"ring: no result (exit {sim.returncode}):\n{sim.log_tail()}")
+        g.close()
+    return result
+
+
+if __name__ == "__main__":
+    sys.exit(_hop_main(sys.argv))
