@@ -44,7 +44,8 @@ class CascadeControllerNode(QuadNode):
         "setpoints": "schedule [t [s], x, y, z [m], yaw [deg]] per entry; read-only",
     }
     RANGES = {"rate_hz": (1.0, 10000.0), "imu_rate_hz": (1.0, 10000.0)}
-    READ_ONLY = frozenset({"airframe", "rate_hz", "imu_rate_hz", "aw_design", "setpoints"})
+    READ_ONLY = frozenset({"airframe", "rate_hz", "imu_rate_hz", "aw_design", "setpoints",
+                           "use_ground_truth"})
 
     def __init__(self) -> None:
         super().__init__()
@@ -70,7 +71,8 @@ class CascadeControllerNode(QuadNode):
                                  CONTROL_QOS)
         self.create_subscription(PoseStamped, "/setpoint/pose", self._on_setpoint, SCHEDULE_QOS)
         self._truth: State | None = None
-        self.create_subscription(Odometry, "/sim/odom", self._on_truth, CONTROL_QOS)
+        if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
+            self.create_subscription(Odometry, "/sim/odom", self._on_truth, CONTROL_QOS)
         if aw:
             self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, CONTROL_QOS)
         topics = {"imu": "/imu/data", "mocap": "/mocap/pose", "q_x": "/mixer/saturation"}
@@ -142,11 +144,12 @@ class CascadeControllerNode(QuadNode):
             except InputError as exc:
                 self.get_logger().error(f"tick refused: {exc}")
                 continue
+            # the rate loop's inputs first: it can start while the records are sent
+            self.pub_thrust.publish(convert.thrust_msg(cmd))
+            self.pub_rate.publish(convert.rate_msg(cmd))
             sp = self.stage.setpoint
             if sp is not None:
                 self.pub_sp.publish(convert.pose_msg(cmd.stamp, sp[0], quat_from_yaw(sp[1])))
-            self.pub_thrust.publish(convert.thrust_msg(cmd))
-            self.pub_rate.publish(convert.rate_msg(cmd))
             self.pub_att.publish(convert.pose_msg(cmd.stamp, [0.0, 0.0, 0.0], cmd.attitude_sp))
             e = self.stage.estimate
             self.pub_est.publish(convert.odometry(cmd.stamp, State(

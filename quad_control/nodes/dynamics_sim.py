@@ -210,13 +210,14 @@ class DynamicsSimNode(QuadNode):
             self._wall0 = now - self.dyn.time / self.rtf
 
     def _step_tick(self) -> None:
-        self.pub_motors.publish(convert.motor_msg(self.dyn.time, self.dyn.motor_thrusts))
+        applied = convert.motor_msg(self.dyn.time, self.dyn.motor_thrusts)
         for _ in range(self.n_tick):
             if self.wrench.times:
                 self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
             self.dyn.step()
             if self.dyn.steps % self.n_truth == 0:
                 self._publish_truth()
+        self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             self.get_logger().info(f"duration reached at t = {self.dyn.time:.3f} s; holding")
@@ -224,10 +225,10 @@ class DynamicsSimNode(QuadNode):
     def _publish_truth(self) -> None:
         t = self.dyn.time
         s = self.dyn.state
-        if self.params["publish_clock"]:
-            self.pub_clock.publish(Clock(clock=convert.stamp(t)))
         self.pub_odom.publish(convert.odometry(t, s))
         self.pub_imu.publish(convert.truth_imu(t, s, self.dyn.linear_acceleration_body()))
+        if self.params["publish_clock"]:
+            self.pub_clock.publish(Clock(clock=convert.stamp(t)))
 
 
 main = main_for(DynamicsSimNode)

@@ -49,8 +49,9 @@ class MixerNode(QuadNode):
             self.get_logger().error(f"/control/wrench_demand refused: {exc}; motors keep the "
                                     "previous command")
             return
-        self.pub_q.publish(convert.wrench_msg(d.stamp, alloc.q_x))
+        # the simulator's input first (q_X is counted as a credit, its arrival order is free)
         self.pub_motor.publish(convert.motor_msg(d.stamp, alloc.thrusts))
+        self.pub_q.publish(convert.wrench_msg(d.stamp, alloc.q_x))
         self.count += 1
 
 

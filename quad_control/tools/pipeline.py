@@ -35,10 +35,9 @@ BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "
               "/control/position_setpoint", "/estimate/odom", "/control/wrench_demand",
               "/mixer/saturation", "/motors/command")
 
-#: In-process subscriptions by default: only what progress needs (the report comes from the bag).
-RECORDED = {
-    "/sim/odom": ("nav_msgs.msg", "Odometry"),
-}
+#: In-process subscriptions by default: none (the report comes from the bag). Progress is read
+#: from /clock, which the simulator publishes after each tick's truth (off the critical path).
+RECORDED: dict[str, tuple[str, str]] = {}
 
 #: Wall time [s] the recorder gets after the last tick before its SIGINT.
 DRAIN_S = 1.0
@@ -120,14 +119,17 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     """
     params = node_parameters(scenario, variant, overrides)
     record = RECORDED if record is None else record
-    if "/sim/odom" not in record:
-        record = {**record, "/sim/odom": RECORDED["/sim/odom"]}
     # the recorder subscribes to every chain topic: the simulator waits for it (else the first
     # messages reach it only after DDS's late-joiner repair, seconds later)
     params["dynamics_sim"]["extra_subscribers"] = 1 if bag is not None else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
+        from rosgraph_msgs.msg import Clock
+
+        from quad_control.nodes.common import CLOCK_QOS
+
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
+        clock = g.subscribe("/clock", Clock, CLOCK_QOS)
         procs: dict = {}
         recorder = None
         try:
@@ -139,7 +141,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)
                 procs[name] = g.start(name, params=params[name])
-            sim_t = _wait_done(scenario, procs, subs["/sim/odom"], timeout_s, progress)
+            sim_t = _wait_done(scenario, procs, clock, timeout_s, progress)
             wall = time.monotonic() - t0
             if progress:
                 print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
@@ -161,7 +163,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        node_logs=logs, bag=bag)
 
 
-def _wait_done(scenario: Scenario, procs: dict, odom, timeout_s: float, progress: bool) -> float:
+def _wait_done(scenario: Scenario, procs: dict, clock, timeout_s: float, progress: bool) -> float:
     """Poll until the simulated time reaches the duration; returns it [s]."""
     deadline = time.monotonic() + timeout_s
     last_print = 0.0
@@ -170,8 +172,8 @@ def _wait_done(scenario: Scenario, procs: dict, odom, timeout_s: float, progress
         for name, p in procs.items():
             if not p.alive():
                 raise _fail(procs, name, f"exited with code {p.returncode} at t = {sim_t:.3f} s")
-        if odom.messages:
-            st = odom.messages[-1].header.stamp
+        if clock.messages:
+            st = clock.messages[-1].clock
             sim_t = st.sec + st.nanosec * 1e-9
         if sim_t >= scenario.duration - 1e-9:
             return sim_t

@@ -8,7 +8,7 @@ In one run it prints
 - the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
   IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
-  time over the wall time between the first and the last ``/sim/odom`` arrival in this
+  time over the wall time between the first and the last ``/clock`` arrival in this
   process) and including it (duration over the wall time from the first process start), the
   control cycles per second (IMU ticks per wall second) and their ratio to the ring's, and
   each node's callback time (median, p99; ``QUAD_CALLBACK_TIMING=1``, see
@@ -44,7 +44,8 @@ RTF_GOAL = 1.0
 
 
 class _Arrivals:
-    """Wall arrival time [s] (perf_counter) and simulated stamp [s] of every /sim/odom."""
+    """Wall arrival time [s] (perf_counter) and simulated time [s] of every /clock (published
+    by the simulator after the truth of each tick, so this reader is off the critical path)."""
 
     def __init__(self) -> None:
         self.wall: list[float] = []
@@ -52,17 +53,17 @@ class _Arrivals:
         self._lock = threading.Lock()
 
     def attach(self, graph) -> None:
-        from nav_msgs.msg import Odometry
+        from rosgraph_msgs.msg import Clock
 
-        from quad_control.nodes.common import CONTROL_QOS
+        from quad_control.nodes.common import CLOCK_QOS
 
-        self._sub = graph.node.create_subscription(Odometry, "/sim/odom", self._on, CONTROL_QOS)
+        self._sub = graph.node.create_subscription(Clock, "/clock", self._on, CLOCK_QOS)
 
     def _on(self, msg) -> None:
         t = time.perf_counter()
         with self._lock:
             self.wall.append(t)
-            self.sim.append(msg.header.stamp.sec + msg.header.stamp.nanosec * 1e-9)
+            self.sim.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
 
 
 def pipeline_figures(sc, run, arrivals: _Arrivals, control_hz: float) -> dict:
@@ -127,7 +128,7 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
     rows = [
         ("IMU / rate loop [Hz]", lambda p: f"{p['control_hz']:.0f}"),
         ("cascade [Hz]", lambda p: f"{p.get('cascade_hz', math.nan):.0f}"),
-        ("/sim/odom messages", lambda p: f"{p['odom_messages']}"),
+        ("/clock messages", lambda p: f"{p['odom_messages']}"),
         ("sim time, first-last [s]", lambda p: f"{p['sim_s']:.3f}"),
         ("wall time, first-last [s]", lambda p: f"{p['wall_s']:.2f}"),
         ("RTF (excl. start-up)", lambda p: f"{p['rtf']:.3f}"),
