@@ -13,9 +13,9 @@ cascade_controller:
     # Setpoint schedule, [t [s], x, y, z [m], yaw [deg]] per entry (experiments fill it);
     # /setpoint/pose adds entries at run time. Empty: hold the first estimated pose.
     setpoints: [0.0, 0.0, 0.0, 0.0, 0.0]
-    kp_pos: [1.5, 1.5, 1.5]
-    kp_vel: [6.0, 6.0, 8.0]
-    ki_vel: [1.0, 1.0, 4.0]
+    kp_pos: [1.1, 1.1, 1.1]
+    kp_vel: [4.0, 4.0, 8.0]
+    ki_vel: [0.8, 0.8, 4.0]
     kd_vel: [0.3, 0.3, 0.3]
     n_vel: [50.0, 50.0, 50.0]
     kp_att: [8.0, 8.0, 4.0]

@@ -41,7 +41,7 @@ def short_step(duration: float = 2.0) -> dict:
 def step_runs(tmp_path_factory):
     """The same lockstep pipeline run twice (each recorded to a bag), and the in-process loop
     on the same scenario."""
-    sc = scenario_from_dict(short_step(), source="short_step")
+    sc = scenario_from_dict(short_step(2.5), source="short_step")
     root = tmp_path_factory.mktemp("step_runs")
     a = run_pipeline(sc, progress=False, bag=root / "a")
     b = run_pipeline(sc, progress=False, bag=root / "b")
@@ -92,10 +92,10 @@ def test_five_node_loop_hovers_then_holds_the_step(step_runs):
     before = tr.t < 0.5
     assert np.abs(tr.position[before]).max() < 0.01  # hover within 1 cm before the step
     final = tr.t > sc.duration - 0.1
-    # 1.5 s after a 4 m / 2 m step the vehicle is on its way: within 0.6 m of the setpoint
-    # laterally and 0.3 m vertically (the full 8 s scenario settles within 5 cm, see test_loop)
+    # 2 s after a 4 m / 2 m step the vehicle is near the setpoint: within 0.5 m laterally
+    # (in-process: 0.27 m, rising to its 19 % overshoot) and 0.1 m vertically (0.02 m)
     err = np.abs(tr.position[final] - [0.0, 4.0, 2.0]).max(axis=0)
-    assert err[1] < 0.6 and err[2] < 0.3, err
+    assert err[1] < 0.5 and err[2] < 0.1, err
     assert tr.saturated.any()
 
 
