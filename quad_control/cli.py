@@ -15,6 +15,7 @@ _TOOLS = (
     "quad_control.tools.analyze",
     "quad_control.bag.cli",
     "quad_control.aw.cli",
+    "quad_control.tools.montecarlo",
 )
 
 

@@ -57,14 +57,17 @@ def run(args) -> int:
           flush=True)
     aug = build_augmented(linearize(cfg), eps=args.eps)
     try:
-        res = synthesize(aug, w, verts, structure=args.structure,
+        res = synthesize(aug, w, verts, structure=args.structure, form=args.form,
+                         inject=args.inject, vertex_split=args.vertex_split,
                          progress=lambda m: print(f"[synth-aw] {m}", flush=True))
     except SynthesisError as exc:
         print(f"[synth-aw] INFEASIBLE / FAILED, nothing written: {exc}", file=sys.stderr)
         return 2
     out = args.out or AW_DIR / f"{NAMES.get(tuple(w.tolist()), 'custom')}.yaml"
-    save_design(out, res, cfg, extra={"eps": args.eps})
-    print(f"[synth-aw] wrote {out} (gamma {res.gamma:.6g}, {res.solve_time:.1f} s)")
+    save_design(out, res, cfg, extra={"eps": args.eps, "inject": args.inject,
+                                      "vertex_split": args.vertex_split})
+    print(f"[synth-aw] wrote {out} (gamma {res.gamma:.6g}, status {res.status}, solver time "
+          f"{res.solve_time:.1f} s, LMI max eigenvalue {res.check['lmi_max_eig']:.3g})")
     return 0
 
 
@@ -78,6 +81,15 @@ def add_subcommands(subparsers) -> None:
                    help="scenario whose configuration (airframe, params) is designed for")
     p.add_argument("--structure", default="block", choices=("block", "full"))
     p.add_argument("--eps", type=float, default=0.002, help="step-filter epsilon (21)")
+    p.add_argument("--inject", default="pos,att",
+                   help="which controller states receive v_x: 'pos,att' (paper, Fig. 1), 'pos' "
+                        "(velocity PID only), 'att' (rate PID only) or 'none'")
+    p.add_argument("--vertex-split", default="exact", choices=("exact", "equal"),
+                   help="vertex condition with block-diagonal Q: exact (default) or a fixed "
+                        "equal share per block (conservative)")
+    p.add_argument("--form", default="delta", choices=("delta", "discrete"),
+                   help="LMI (24) as printed ('discrete') or after the exact delta-operator "
+                        "congruence ('delta', default; the printed form fails numerically)")
     p.set_defaults(func=run)
 
 

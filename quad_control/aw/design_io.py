@@ -65,8 +65,14 @@ def save_design(path, result, config, extra: dict | None = None) -> Path:
         "structure": result.structure,
         "solver": {"name": "CLARABEL", "status": result.status,
                    "time_s": round(float(result.solve_time), 3), **(result.check or {})},
+        "coords": "xi = [x_p - x_rm (16), x_c - x_rm,c (12), x_aw (4), x_rm (28), w (4)]",
         "B_aw": np.asarray(result.B_aw).tolist(),
         "D_aw": np.asarray(result.D_aw).tolist(),
+        # Lyapunov certificate: E = {xi : xi^T Q^-1 xi <= 1}, Q = S Q~ S (for the checks)
+        "Q_scaled": None if getattr(result, "Q_scaled", None) is None
+        else [[float(f"{x:.10g}") for x in row] for row in np.asarray(result.Q_scaled)],
+        "state_scale": None if getattr(result, "scale", None) is None
+        else [float(f"{x:.10g}") for x in np.asarray(result.scale)],
         "params_sha256": params_hash(p),
         "params": p,
     }

@@ -41,6 +41,23 @@ class LmiAntiWindup:
         self.x_aw = self.B_aw @ q
         return v_x[:6].copy(), v_x[6:].copy()
 
+    @staticmethod
+    def heading_to_world(v_x_pos: np.ndarray, yaw: float) -> np.ndarray:
+        """v_x,pos of the design (heading frame) -> the world-frame velocity-PID states.
+
+        The linear model (8)-(15) is derived at psi = 0, where the world x1/x2 axes are the
+        heading axes that pitch/roll torques act along. The hover model is the same at any
+        heading when written in the heading frame, so at yaw psi the horizontal rows
+        [integ_vx, integ_vy] and [filt_vx, filt_vy] of v_x,pos are rotated by R_z(psi) before
+        they are added to the world-frame velocity PID (identity at psi = 0). Without it a
+        roll-torque excess at psi = 150 deg winds the world-y integrator the wrong way."""
+        v = np.array(v_x_pos, float)
+        c, s = np.cos(yaw), np.sin(yaw)
+        R = np.array([[c, -s], [s, c]])
+        v[0:2] = R @ v[0:2]
+        v[3:5] = R @ v[3:5]
+        return v
+
     # slices for the nodes
     @staticmethod
     def cascade_slice(v_x: np.ndarray, v_y: np.ndarray) -> tuple[np.ndarray, float]:

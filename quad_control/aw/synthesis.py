@@ -60,6 +60,8 @@ class SynthesisResult:
     weights: np.ndarray
     vertices: np.ndarray
     check: dict = field(default_factory=dict)
+    Q_scaled: np.ndarray | None = None  # Q in the scaled coordinates xi = S xi~ (Q = S Q~ S)
+    scale: np.ndarray | None = None  # diag(S) (n_xi,)
 
     @property
     def D_aw(self) -> np.ndarray:
@@ -87,14 +89,66 @@ def state_scaling(aug: Augmented, vertices: np.ndarray, n: int = 2500) -> tuple[
     return np.maximum(peak, floor), sig
 
 
-def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
-               margin: float = 1e-7, gamma_scale: float = 1.0, scale_vertices=None,
-               verbose: bool = False, progress=None,
-               solver_opts: dict | None = None) -> SynthesisResult:
-    """Solve (28). Raises :class:`SynthesisError` when infeasible (nothing is returned)."""
-    import cvxpy as cp
+#: gamma_scale values tried in turn when none is given (delta form). gamma' = t_s gamma is
+#: 570 (W = diag(1,1,1,0)) and 20 (diag(0,0,1,1)) for the paper's vertices; Clarabel stops with
+#: NumericalError for some of them and not for others, so a failed solve is retried.
+GAMMA_SCALES = (1e3, 1e2, 1e4, 10.0)
 
+
+def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
+               margin: float = 1e-7, gamma_scale: float | None = None, scale_vertices=None,
+               verbose: bool = False, progress=None,
+               solver_opts: dict | None = None, form: str = "delta",
+               no_aw: bool = False, inject: str = "pos,att",
+               vertex_split: str = "exact") -> SynthesisResult:
+    """Solve (28). Raises :class:`SynthesisError` when infeasible (nothing is returned).
+
+    ``vertex_split``: with Q block-diagonal a vertex condition [[Q, xi_h], [xi_h^T, 1]] >= 0 is
+    exactly sum_b xi_h,b^T Q_b^-1 xi_h,b <= 1; ``"exact"`` (default) imposes that with one
+    epigraph variable per block, ``"equal"`` (the earlier attempt) gives each block a fixed
+    share 1/n_blocks, which is sufficient but conservative (position design: gamma 1.42e5 vs
+    3.10e4, and a much worse filter).
+
+    Without ``gamma_scale`` the solve is retried with each of :data:`GAMMA_SCALES` (delta form)
+    until one succeeds; ``solve_time`` is the sum over the attempts."""
     say = progress or (lambda msg: None)
+    scales = ([gamma_scale] if gamma_scale is not None
+              else list(GAMMA_SCALES) if form == "delta" else [1.0])
+    spent = 0.0
+    errors = []
+    for i, gs in enumerate(scales):
+        t0 = time.perf_counter()
+        try:
+            res = _synthesize_once(aug, weights, vertices, structure, margin, gs, scale_vertices,
+                                   verbose, say, solver_opts, form, no_aw, inject,
+                                   vertex_split)
+        except SynthesisError as exc:
+            spent += time.perf_counter() - t0
+            errors.append(f"gamma_scale {gs:g}: {exc}")
+            if i + 1 < len(scales):
+                say(f"attempt with gamma_scale {gs:g} failed ({exc}); retrying")
+            continue
+        res.solve_time += spent
+        res.check["gamma_scale"] = gs
+        res.check["attempts"] = i + 1
+        return res
+    raise SynthesisError("; ".join(errors))
+
+
+def _vx_rows(inject: str) -> list[int]:
+    """Controller-state rows of D_bar that are free: 'pos' = velocity PID (v_x,pos, rows 0-5),
+    'att' = rate PID (v_x,att, rows 6-11); 'none' = v_x = 0 (only v_y = x_aw)."""
+    parts = {p.strip() for p in str(inject).split(",") if p.strip()}
+    if not parts <= {"pos", "att", "none"}:
+        raise ValueError(f"inject: {inject!r}, allowed a comma list of 'pos', 'att' or 'none'")
+    return ([*range(0, 6)] if "pos" in parts else []) + ([*range(6, 12)] if "att" in parts
+                                                          else [])
+
+
+def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, scale_vertices,
+                     verbose, say, solver_opts, form, no_aw, inject,
+                     vertex_split="equal") -> SynthesisResult:
+    import cvxpy as cp
     w = np.asarray(weights, float)
     vertices = np.atleast_2d(np.asarray(vertices, float))
     if w.shape != (4,) or (w < 0).any() or not (w > 0).any():
@@ -136,19 +190,51 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
     Y = cp.Variable((4, n))
     u = cp.Variable(4)
     Bh = cp.Variable((4, 4))
-    Dh = cp.Variable((12, 4))
+    free = _vx_rows(inject)
+    if len(free) == 12:
+        Dh = cp.Variable((12, 4))
+    elif free:  # structural zeros: only the listed controller states receive v_x
+        sel = np.zeros((12, len(free)))
+        sel[free, np.arange(len(free))] = 1.0
+        Dh = sel @ cp.Variable((len(free), 4))
+    else:
+        Dh = cp.Constant(np.zeros((12, 4)))
+    if no_aw:  # certificate of the loop without AW (B_aw = D_bar = 0), for comparison
+        Bh, Dh = cp.Constant(np.zeros((4, 4))), cp.Constant(np.zeros((12, 4)))
     gam = cp.Variable()
     G = Xs @ cp.diag(u) @ Xs.T
     M21 = Cy @ Q - Xs @ Y
-    M41 = A @ Q
-    M42 = Bq0 @ G + Ec @ Dh + Eaw @ Bh
     Z = np.zeros
-    lmi = cp.bmat([
-        [-Q, M21.T, (WCz @ Q).T, M41.T],
-        [M21, -2 * G, Z((4, nz)), M42.T],
-        [WCz @ Q, Z((nz, 4)), -gamma_scale * gam * np.eye(nz), Z((nz, n))],
-        [M41, M42, Z((n, nz)), -Q],
-    ])
+    if form == "discrete":  # (24) as printed: [-Q, *, *, *; ...; A Q, B_q G, 0, -Q]
+        M41 = A @ Q
+        M42 = Bq0 @ G + Ec @ Dh + Eaw @ Bh
+        lmi = cp.bmat([
+            [-Q, M21.T, (WCz @ Q).T, M41.T],
+            [M21, -2 * G, Z((4, nz)), M42.T],
+            [WCz @ Q, Z((nz, 4)), -gamma_scale * gam * np.eye(nz), Z((nz, n))],
+            [M41, M42, Z((n, nz)), -Q],
+        ])
+        gam_factor = 1.0
+    elif form == "delta":
+        # Exact congruence of (24) (docs/aw_derivation.md, section 3b): with the variables
+        # G = G'/t_s, gamma = gamma'/t_s, B^ = B^'/t_s, D^ = D^'/t_s, add block row/column 1 to
+        # block row/column 4, then scale the block rows by (1, sqrt t_s, sqrt t_s, 1/sqrt t_s).
+        # A_d = (A - I)/t_s; blocks 2-4 become the continuous-time LMI, block 1 (-Q) couples
+        # through O(sqrt t_s) terms. Recovery B_aw = B^' G'^-1, D_bar = D^' G'^-1 is unchanged.
+        ts = aug.ts
+        rt = float(np.sqrt(ts))
+        Ad = (A - np.eye(n)) / ts
+        K = (Bq0 @ G + Ec @ Dh + Eaw @ Bh) / ts
+        AdQ = Ad @ Q
+        lmi = cp.bmat([
+            [-Q, rt * M21.T, rt * (WCz @ Q).T, rt * AdQ.T],
+            [rt * M21, -2 * G, Z((4, nz)), K.T + M21],
+            [rt * (WCz @ Q), Z((nz, 4)), -gamma_scale * gam * np.eye(nz), WCz @ Q],
+            [rt * AdQ, K + M21.T, (WCz @ Q).T, AdQ + AdQ.T],
+        ])
+        gam_factor = 1.0 / ts
+    else:
+        raise ValueError(f"form: {form!r}, allowed 'delta' or 'discrete'")
     N = lmi.shape[0]
     lmi_sym = 0.5 * (lmi + lmi.T)
     cons = [lmi_sym << -margin * np.eye(N), u >= 1e-6]
@@ -173,9 +259,16 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
         xi = aug.vertex_state(r)[perm] / S
         segs = [(b, xi[offs[b]:offs[b + 1]]) for b in range(len(sizes))]
         segs = [(b, sg) for b, sg in segs if np.any(sg)]
-        for b, sg in segs:  # sum_b xi_b Q_b^-1 xi_b <= 1 with an equal share per block
-            e = cp.bmat([[np.array([[1.0 / len(segs)]]), sg[None, :]], [sg[:, None], qb[b]]])
-            cons.append(0.5 * (e + e.T) >> 0)
+        if vertex_split == "equal" or len(segs) == 1:
+            for b, sg in segs:  # sum_b xi_b Q_b^-1 xi_b <= 1 with an equal share per block
+                e = cp.bmat([[np.array([[1.0 / len(segs)]]), sg[None, :]],
+                             [sg[:, None], qb[b]]])
+                cons.append(0.5 * (e + e.T) >> 0)
+        else:  # exact: one epigraph variable per block, shares summing to 1
+            vecs = [None] * len(sizes)
+            for b, sg in segs:
+                vecs[b] = sg[None, :]
+            quad_le(vecs, 1.0)
     prob = cp.Problem(cp.Minimize(gam), cons)
     say(f"solving with Clarabel (LMI {N} x {N}, {sum(k * (k + 1) // 2 for k in sizes)} Q "
         "unknowns)")
@@ -210,14 +303,22 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
         "Q_min_eig": float(np.linalg.eigvalsh(Qv).min()),
         "u": u.value.tolist(),
     }
+    if check["lmi_max_eig"] >= 0 or check["Q_min_eig"] <= 0:
+        # an inaccurate solve whose point violates the strict LMI certifies nothing
+        raise SynthesisError(
+            f"solver returned {status} but the LMI's largest eigenvalue is "
+            f"{check['lmi_max_eig']:.3g} (must be < 0) and min eig(Q) {check['Q_min_eig']:.3g}: "
+            "no certificate")
     inv = np.argsort(perm)
     Qs = Qv[np.ix_(inv, inv)]
     Q_orig = s[:, None] * Qs * s[None, :]
-    say(f"gamma = {float(gamma_scale * gam.value):.6g}, "
+    gamma_val = float(gamma_scale * gam.value) * gam_factor
+    check["form"] = form
+    say(f"gamma = {gamma_val:.6g}, "
         f"LMI max eigenvalue {check['lmi_max_eig']:.3g}")
-    return SynthesisResult(B_aw=B_aw, D_bar=D_bar, gamma=float(gamma_scale * gam.value), Q=Q_orig,
+    return SynthesisResult(B_aw=B_aw, D_bar=D_bar, gamma=gamma_val, Q=Q_orig,
                            status=status, solve_time=dt, structure=structure, weights=w,
-                           vertices=vertices, check=check)
+                           vertices=vertices, check=check, Q_scaled=Qs, scale=s)
 
 
 def _block_diag(mats):

@@ -65,6 +65,9 @@ class LoopConfig:
     physics_rate_hz: float = 1000.0
     variant: str = "baseline"
     node_params: dict = field(default_factory=dict)  # the per-node parameters it came from
+    #: the simulated vehicle if it differs from ``airframe`` (what the controllers, the mixer
+    #: and an AW design assume); used by ``quad montecarlo`` to perturb the plant only
+    plant_airframe: Airframe | None = None
 
     @property
     def aw_design(self) -> str:
@@ -280,7 +283,8 @@ class ClosedLoop:
 
     def run(self, scenario: Scenario) -> Trajectory:
         af = self.config.airframe
-        dyn = QuadrotorDynamics(af, self.dt,
+        plant = self.config.plant_airframe or af
+        dyn = QuadrotorDynamics(plant, self.dt,
                                 State.hover(scenario.initial_position, scenario.initial_yaw))
         sensors, cascade, rate, mixer, wrench = self.build_stages(scenario)
         n_steps = round(scenario.duration / self.dt)

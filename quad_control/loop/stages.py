@@ -291,6 +291,9 @@ class CascadeStage:
         """q_X of the tick just computed: advance the AW filter, inject v_x,pos."""
         if self.aw is not None:
             vx_pos, _ = self.aw.update(q_x)
+            rotate = getattr(self.aw, "heading_to_world", None)
+            if rotate is not None and self.estimate is not None:  # heading frame -> world
+                vx_pos = rotate(vx_pos, yaw_from_quat(self.estimate.quaternion))
             self.cascade.inject(vx_pos)
 
 
