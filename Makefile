@@ -18,14 +18,14 @@ $(STAMP): requirements.txt setup.py
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/quad experiment config/experiments/paper000_step.yaml --out $(OUT)
+	$(BIN)/quad experiment config/experiments/paper000_step.yaml --variant baseline --variant aw_position --out $(OUT)
 
 test: $(STAMP)
 	$(BIN)/ruff check quad_control quad_sim test
 	$(BIN)/python -m pytest -q test
 
 bench: $(STAMP)
-	$(BIN)/quad bench --inprocess
+	$(BIN)/quad bench --pipeline
 
 clean:
 	rm -rf build install log out .pytest_cache

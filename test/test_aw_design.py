@@ -13,6 +13,7 @@ from quad_control.aw.linearize import linearize
 from quad_control.aw.synthesis import PAPER_VERTICES, offdiag_ratio
 from quad_control.loop.closed_loop import build_config
 from quad_control.loop.scenario import load_scenario
+from quad_control.params import CONFIG_DIR
 from quad_control.validation import InputError
 
 DESIGNS = ("position", "yaw", "equal")
@@ -23,7 +24,7 @@ OFFDIAG_TOL = 1e-3
 
 @pytest.fixture(scope="module")
 def config():
-    return build_config(load_scenario("config/experiments/paper000_step.yaml"))
+    return build_config(load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
 
 
 @pytest.fixture(scope="module")

@@ -8,11 +8,12 @@ from quad_control.aw.linearize import linearize
 from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, synthesize
 from quad_control.loop.closed_loop import build_config
 from quad_control.loop.scenario import load_scenario
+from quad_control.params import CONFIG_DIR
 
 
 @pytest.fixture(scope="module")
 def small():
-    cfg = build_config(load_scenario("config/experiments/paper000_step.yaml"))
+    cfg = build_config(load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
     aug = build_augmented(linearize(cfg))
     verts = PAPER_VERTICES[[0, 4]] * 0.1
     try:
