@@ -185,9 +185,15 @@ def test_node_started_alone_says_what_it_waits_for():
     with RosGraph() as g:
         sim = g.start("dynamics_sim")
         ctrl = g.start("rate_controller")
-        time.sleep(3.5)
-        assert "waiting for" in sim.log_text() and "/imu/data" in sim.log_text()
-        assert "waiting for /imu/data" in ctrl.log_text()
+        deadline = time.monotonic() + 20.0  # the nodes log what they wait for every 2 s
+
+        def said() -> bool:
+            return ("waiting for" in sim.log_text() and "/imu/data" in sim.log_text()
+                    and "waiting for /imu/data" in ctrl.log_text())
+
+        while not said() and time.monotonic() < deadline:
+            time.sleep(0.2)
+        assert said(), (sim.log_tail(5), ctrl.log_tail(5))
         codes = g.close()
     assert set(codes.values()) == {0}
 
