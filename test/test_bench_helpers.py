@@ -50,7 +50,7 @@ def test_timer_wraps_and_round_trips_through_a_log() -> None:
 
 
 def test_ring_result_parsing() -> None:
-    from quad_control.tools.ring_bench import parse_result
+    from quad_control.testing.ring import parse_result
 
     assert parse_result('x\nRING_RESULT {"cycles": 3, "cycles_per_s": 2.0}\n')["cycles"] == 3
     assert parse_result("") is None

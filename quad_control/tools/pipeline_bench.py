@@ -4,7 +4,7 @@ In one run it prints
 
 - the in-process closed loop (:func:`quad_control.tools.bench.bench_inprocess`);
 - the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
-  (:mod:`quad_control.tools.ring_bench`): the floor of the architecture;
+  (:mod:`quad_control.testing.ring`): the floor of the architecture;
 - the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
   IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
@@ -182,8 +182,8 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
 
 
 def run(args: argparse.Namespace) -> int:
+    from quad_control.testing.ring import run_ring
     from quad_control.tools.bench import bench_inprocess
-    from quad_control.tools.ring_bench import run_ring
 
     sc = load_scenario(args.scenario)
     cycles = getattr(args, "ring_cycles", 3000)

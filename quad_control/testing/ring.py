@@ -1,7 +1,7 @@
 """The floor of the node architecture: a bare ring of four rclpy processes passing one
 ``sensor_msgs/Imu`` around (sim -> sensors -> rate -> mixer -> sim), no computation.
 
-Each hop is its own process (``python -m quad_control.tools.ring_bench <hop> ...``) with a
+Each hop is its own process (``python -m quad_control.testing.ring <hop> ...``) with a
 :class:`rclpy.executors.SingleThreadedExecutor`, as the nodes; every topic uses the control
 path's QoS (:data:`quad_control.nodes.common.CONTROL_QOS`); the graph is isolated and
 localhost-only (:class:`quad_control.testing.graph.RosGraph`). The ``sim`` hop waits until the
@@ -118,7 +118,7 @@ def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
     with RosGraph(log_dir=log_dir) as g:
         procs = {}
         for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last
-            cmd = [sys.executable, "-m", "quad_control.tools.ring_bench", hop,
+            cmd = [sys.executable, "-m", "quad_control.testing.ring", hop,
                    "--cycles", str(cycles), "--warmup", str(warmup)]
             procs[hop] = g.start(f"ring_{hop}", command=cmd)
         deadline = time.monotonic() + timeout_s
