@@ -329,14 +329,18 @@ def test_node_death_names_node_and_bag_finalized(tmp_path: Path) -> None:
     from quad_control.tools.pipeline import PipelineError, run_pipeline
 
     def kill_cascade_later(g) -> None:
-        casc = next(p for p in g.processes if p.name == "cascade_controller")
+        from rosgraph_msgs.msg import Clock
 
-        def kill() -> None:
-            deadline = time.monotonic() + 60
-            while time.monotonic() < deadline and not g.node.count_publishers("/clock"):
-                time.sleep(0.05)
-            time.sleep(1.0)
-            casc.popen.kill()
+        from quad_control.nodes.common import CLOCK_QOS
+
+        casc = next(p for p in g.processes if p.name == "cascade_controller")
+        clock = g.subscribe("/clock", Clock, CLOCK_QOS)
+
+        def kill() -> None:  # once the run has made progress (0.2 s simulated)
+            try:
+                clock.wait_for(50, timeout=60)
+            finally:
+                casc.popen.kill()
 
         threading.Thread(target=kill, daemon=True).start()
 
