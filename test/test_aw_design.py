@@ -39,12 +39,16 @@ def _design(name, config):
     return load_design(path, config)
 
 
-@pytest.mark.parametrize("name", DESIGNS)
-def test_ellipsoid_contains_vertices(name, config, model):
+def _certificate(name, config, model):
+    """A shipped design, its augmented system, and its Q and state scale (xi = S xi~)."""
     d = _design(name, config)
     aug = build_augmented(model, eps=float(d.get("eps", 0.002)))
-    Qs = np.asarray(d["Q_scaled"], float)
-    S = np.asarray(d["state_scale"], float)
+    return d, aug, np.asarray(d["Q_scaled"], float), np.asarray(d["state_scale"], float)
+
+
+@pytest.mark.parametrize("name", DESIGNS)
+def test_ellipsoid_contains_vertices(name, config, model):
+    d, aug, Qs, S = _certificate(name, config, model)
     assert np.linalg.eigvalsh(0.5 * (Qs + Qs.T)).min() > 0
     verts = np.asarray(d["vertices"], float)
     assert len(verts) == len(PAPER_VERTICES) and np.allclose(verts, PAPER_VERTICES)
@@ -55,10 +59,7 @@ def test_ellipsoid_contains_vertices(name, config, model):
 
 @pytest.mark.parametrize("name", DESIGNS)
 def test_saturated_linear_loop_converges_and_l2_bound(name, config, model):
-    d = _design(name, config)
-    aug = build_augmented(model, eps=float(d.get("eps", 0.002)))
-    Qs = np.asarray(d["Q_scaled"], float)
-    S = np.asarray(d["state_scale"], float)
+    d, aug, Qs, S = _certificate(name, config, model)
     Pinv = np.linalg.inv(Qs)
     W = np.asarray(d["weights"], float)
     D_bar = d["D_aw"][:12]
