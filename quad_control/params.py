@@ -18,7 +18,7 @@ def _config_dir() -> Path:
     """The shipped configuration: next to the sources (checkout, editable install), else the
     package's share folder of a colcon/ament install (``share/quad_control/config``)."""
     here = Path(__file__).resolve().parent.parent / "config"
-    if here.is_dir():
+    if (here / "mixer.yaml").is_file():  # this package's config, not any folder named config
         return here
     try:
         from ament_index_python.packages import get_package_share_directory

@@ -43,6 +43,7 @@ def bench_inprocess(scenario_path: str, repeat: int = 3) -> dict:
     phys = time.perf_counter() - t0
     return {
         "physics_steps": n_steps,
+        "physics_hz": sc.physics_rate_hz,
         "closed_loop_steps_per_s": n_steps / best,
         "real_time_factor": sc.duration / best,
         "physics_only_steps_per_s": n_steps / phys,
@@ -56,7 +57,8 @@ def run(args: argparse.Namespace) -> int:
         args.inprocess = True
     if args.inprocess:
         r = bench_inprocess(args.scenario, args.repeat)
-        print(f"in-process closed loop ({r['physics_steps']} physics steps at 1 kHz, cascade "
+        print(f"in-process closed loop ({r['physics_steps']} physics steps at "
+              f"{r['physics_hz']:.0f} Hz, cascade "
               f"{r['cascade_hz']:.0f} Hz, rate loop {r['rate_hz']:.0f} Hz, best of {args.repeat}):")
         print(f"  closed loop : {r['closed_loop_steps_per_s']:10.0f} physics steps/s   "
               f"real-time factor {r['real_time_factor']:.1f}")
