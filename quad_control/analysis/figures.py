@@ -72,3 +72,14 @@ def plot_thrusts(run: Series, path: Path, title: str = "") -> Path:
     fig.savefig(path, dpi=110)
     plt.close(fig)
     return path
+
+
+def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "") -> list[Path]:
+    """The report figures of several labelled trajectories (objects with the fields of
+    :class:`quad_control.loop.closed_loop.Trajectory`): ``position_yaw.png`` (overlaid) and
+    ``thrusts_<label>.png`` each ('#' in a label becomes '_'). Returns the paths."""
+    series = [Series(label, tr.t, tr.position, tr.yaw, tr.position_sp, tr.yaw_sp,
+                     tr.thrust_cmd, tr.thrust_max) for label, tr in runs]
+    paths = [plot_position_yaw(series, out / "position_yaw.png", title=title)]
+    paths += [plot_thrusts(s, out / f"thrusts_{s.label.replace('#', '_')}.png") for s in series]
+    return paths

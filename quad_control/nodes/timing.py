@@ -20,6 +20,8 @@ import os
 import time
 from collections.abc import Callable
 
+import numpy as np
+
 ENV = "QUAD_CALLBACK_TIMING"
 TAG = "QUAD_CALLBACK_TIMING"
 
@@ -29,14 +31,8 @@ def enabled() -> bool:
 
 
 def percentile(values: list[float], q: float) -> float:
-    """The ``q``-th percentile (0..100) with linear interpolation (numpy's default)."""
-    if not values:
-        return math.nan
-    s = sorted(values)
-    pos = (len(s) - 1) * q / 100.0
-    lo = math.floor(pos)
-    hi = min(lo + 1, len(s) - 1)
-    return s[lo] + (s[hi] - s[lo]) * (pos - lo)
+    """The ``q``-th percentile (0..100), numpy's linear interpolation; nan if empty."""
+    return float(np.percentile(values, q)) if len(values) else math.nan
 
 
 def summarize(durations_s: list[float]) -> dict:

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 from quad_control.analysis.bag import BagRun, analyse_bag, bag_metrics, plot_attitude_errors
-from quad_control.analysis.figures import Series, plot_position_yaw, plot_thrusts
+from quad_control.analysis.figures import plot_runs
 from quad_control.validation import InputError
 
 
@@ -79,11 +79,7 @@ def write_bag_report(out: Path, runs: list[BagRun], title: str = "",
     }
     if extra:
         metrics.update(extra)
-    series = [Series(r.label, r.trajectory.t, r.trajectory.position, r.trajectory.yaw,
-                     r.trajectory.position_sp, r.trajectory.yaw_sp, r.trajectory.thrust_cmd,
-                     r.trajectory.thrust_max) for r in runs]
-    figs = [plot_position_yaw(series, out / "position_yaw.png", title=title)]
-    figs += [plot_thrusts(s, out / f"thrusts_{s.label.replace('#', '_')}.png") for s in series]
+    figs = plot_runs(out, [(r.label, r.trajectory) for r in runs], title)
     figs.append(plot_attitude_errors(runs, out / "attitude_error.png", title=title))
     metrics["figures"] = [f.name for f in figs]
     with (out / "metrics.json").open("w") as fh:

@@ -13,7 +13,7 @@ import sys
 import time
 from pathlib import Path
 
-from quad_control.analysis.figures import Series, plot_position_yaw, plot_thrusts
+from quad_control.analysis.figures import plot_runs
 from quad_control.analysis.metrics import trajectory_metrics
 from quad_control.loop.closed_loop import Trajectory, run_inprocess
 from quad_control.loop.scenario import load_scenario
@@ -44,11 +44,7 @@ def write_report(out: Path, scenario, runs: list[Trajectory], extra: dict | None
     }
     if extra:
         metrics.update(extra)
-    series = [Series(tr.variant, tr.t, tr.position, tr.yaw, tr.position_sp, tr.yaw_sp,
-                     tr.thrust_cmd, tr.thrust_max) for tr in runs]
-    figs = [plot_position_yaw(series, out / "position_yaw.png", title=scenario.name)]
-    for s in series:
-        figs.append(plot_thrusts(s, out / f"thrusts_{s.label}.png"))
+    figs = plot_runs(out, [(tr.variant, tr) for tr in runs], scenario.name)
     metrics["figures"] = [f.name for f in figs]
     with (out / "metrics.json").open("w") as fh:
         json.dump(metrics, fh, indent=2)
