@@ -36,7 +36,9 @@ BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "
               "/mixer/saturation", "/motors/command")
 
 #: In-process subscriptions by default: none (the report comes from the bag). Progress is read
-#: from /clock, which the simulator publishes after each tick's truth (off the critical path).
+#: from /sim/motors, which the simulator publishes after each tick's truth (off the critical
+#: path) and transient-local, so a collector that matches late still gets the last ticks.
+#: (/clock is volatile: a collector matched only after a short run had ended saw nothing.)
 RECORDED: dict[str, tuple[str, str]] = {}
 
 #: Wall time [s] the recorder gets after the last tick before its SIGINT.
@@ -124,12 +126,11 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     params["dynamics_sim"]["extra_subscribers"] = 1 if bag is not None else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
-        from rosgraph_msgs.msg import Clock
-
-        from quad_control.nodes.common import CLOCK_QOS
+        from sensor_msgs.msg import JointState
 
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
-        clock = g.subscribe("/clock", Clock, CLOCK_QOS)
+        applied = g.subscribe("/sim/motors", JointState)
+        tick = 1.0 / float(params["dynamics_sim"].get("control_rate_hz", 250.0))
         procs: dict = {}
         recorder = None
         try:
@@ -141,7 +142,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)
                 procs[name] = g.start(name, params=params[name])
-            sim_t = _wait_done(scenario, procs, clock, timeout_s, progress)
+            sim_t = _wait_done(scenario, procs, applied, tick, timeout_s, progress)
             wall = time.monotonic() - t0
             if progress:
                 print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
@@ -163,7 +164,8 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        node_logs=logs, bag=bag)
 
 
-def _wait_done(scenario: Scenario, procs: dict, clock, timeout_s: float, progress: bool) -> float:
+def _wait_done(scenario: Scenario, procs: dict, applied, tick: float, timeout_s: float,
+               progress: bool) -> float:
     """Poll until the simulated time reaches the duration; returns it [s]."""
     deadline = time.monotonic() + timeout_s
     last_print = 0.0
@@ -172,9 +174,9 @@ def _wait_done(scenario: Scenario, procs: dict, clock, timeout_s: float, progres
         for name, p in procs.items():
             if not p.alive():
                 raise _fail(procs, name, f"exited with code {p.returncode} at t = {sim_t:.3f} s")
-        if clock.messages:
-            st = clock.messages[-1].clock
-            sim_t = st.sec + st.nanosec * 1e-9
+        if applied.messages:  # a /sim/motors stamp is the start of the tick it was applied over
+            st = applied.messages[-1].header.stamp
+            sim_t = st.sec + st.nanosec * 1e-9 + tick
         if sim_t >= scenario.duration - 1e-9:
             return sim_t
         if time.monotonic() > deadline:
