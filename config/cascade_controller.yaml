@@ -5,6 +5,9 @@
 # the rotors of the x500 airframe.
 cascade_controller:
   ros__parameters:
+    # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest
+    # sample, others held (set it with dynamics_sim.mode: realtime). read-only
+    sync: lockstep
     airframe: x500
     rate_hz: 250.0
     imu_rate_hz: 250.0   # control tick (the IMU rate); a multiple of rate_hz

@@ -3,6 +3,9 @@
 # Units: kp [N m/(rad/s)]; ki [N m/rad]; kd [N m s/rad]; n_filter [rad/s].
 rate_controller:
   ros__parameters:
+    # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest
+    # sample, others held (set it with dynamics_sim.mode: realtime). read-only
+    sync: lockstep
     airframe: x500
     type: pid
     rate_hz: 250.0

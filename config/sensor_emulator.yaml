@@ -6,6 +6,9 @@
 # bias walks [unit/sqrt(s)]; latency [s].
 sensor_emulator:
   ros__parameters:
+    # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest
+    # sample, others held (set it with dynamics_sim.mode: realtime). read-only
+    sync: lockstep
     physics_rate_hz: 1000.0
     mocap:
       rate_hz: 125.0

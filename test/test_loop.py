@@ -92,6 +92,33 @@ def test_unknown_variant_and_override_refused():
         run_inprocess(sc, overrides={"rate_controller": {"pid.kq": [1, 1, 1]}})
 
 
+@pytest.mark.parametrize("node, key, field", [
+    ("dynamics_sim", "duration_s", "duration_s"),
+    ("sensor_emulator", "imu.seed", "seed"),
+    ("cascade_controller", "setpoints", "setpoints"),
+    ("mixer", "sync", "dynamics_sim.mode"),
+])
+def test_scenario_params_that_the_scenario_sets_are_refused(node, key, field):
+    """They would be silently overwritten: the error names the scenario field to use."""
+    import dataclasses
+
+    from quad_control.loop.closed_loop import node_parameters
+
+    sc = dataclasses.replace(load_scenario(STEP), params={node: {key: 1.0}})
+    with pytest.raises(InputError, match=rf"params\.{node}\.{key}: set by the scenario "
+                                         rf"\({field}\)"):
+        node_parameters(sc)
+
+
+def test_realtime_scenario_switches_every_chain_node_to_latest():
+    from quad_control.loop.closed_loop import SYNC_NODES, node_parameters
+
+    rt = node_parameters(load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml"))
+    assert rt["dynamics_sim"]["mode"] == "realtime"
+    assert {rt[n]["sync"] for n in SYNC_NODES} == {"latest"}
+    assert {node_parameters(load_scenario(STEP))[n]["sync"] for n in SYNC_NODES} == {"lockstep"}
+
+
 def test_experiment_cli_writes_report(tmp_path):
     from quad_control.cli import main
 

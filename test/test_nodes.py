@@ -122,6 +122,26 @@ def test_same_lockstep_run_twice_is_identical(step_runs):
         assert ra[topic] == rb[topic], topic
 
 
+def test_realtime_mode_at_real_time_factor_1_flies_the_step(tmp_path):
+    """dynamics_sim paced by the wall clock, every node with sync: latest (set by the scenario's
+    mode). The chain cannot process every 250 Hz tick on this machine; it skips samples instead
+    of falling behind, so the vehicle hovers and follows the step. Not deterministic: loose
+    bounds (measured: hover within 3 mm, 2.5 cm from the setpoint 4 s after the step)."""
+    from quad_control.loop.scenario import load_scenario
+
+    sc = load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml")
+    run = run_pipeline(sc, progress=False, bag=tmp_path / "rt")
+    assert set(run.exit_codes.values()) == {0}, run.exit_codes
+    tr = _trajectory(run)
+    assert tr.t[-1] >= sc.duration - 0.01
+    hover = tr.t < 2.0
+    assert np.abs(tr.position[hover]).max() < 0.05
+    final = tr.t > sc.duration - 0.2
+    err = np.abs(tr.position[final] - [1.0, 0.0, 0.0]).max(axis=0)
+    assert err.max() < 0.15, err
+    assert "realtime:" in run.node_logs["dynamics_sim"]  # commands per tick and their age
+
+
 def _start_loop(g: RosGraph, duration: float = 0.0) -> dict:
     sc = scenario_from_dict({**short_step(30.0), "setpoints": [{"t_s": 0.0}]})
     from quad_control.loop.closed_loop import node_parameters

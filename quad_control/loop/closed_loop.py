@@ -139,6 +139,12 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     from quad_control.loop.variants import variant_overrides
 
     node_params = {n: default_params(n) for n in NODE_PARAM_FILES}
+    for node, values in scenario.params.items():
+        for k in values or {}:
+            if (node, k) in SCENARIO_FIXED or (node, k) in SCENARIO_FIXED_ALL:
+                field_ = SCENARIO_FIXED.get((node, k), "dynamics_sim.mode")
+                raise InputError(f"params.{node}.{k}: set by the scenario ({field_}), not "
+                                 "here; the value would be overwritten")
     for src in (variant_overrides(variant), scenario.params, overrides or {}):
         for node, values in src.items():
             if node not in node_params:
@@ -163,7 +169,32 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     ds["disturbances"] = disturbances_to_flat(scenario)
     node_params["cascade_controller"]["imu_rate_hz"] = float(se["imu.rate_hz"])
     node_params["cascade_controller"]["setpoints"] = setpoints_to_flat(scenario)
+    # realtime simulator: the chain samples and holds instead of pairing in order
+    sync = "latest" if ds.get("mode") == "realtime" else "lockstep"
+    for n in SYNC_NODES:
+        node_params[n]["sync"] = sync
     return node_params
+
+
+#: nodes with a ``sync`` parameter (lockstep or latest), set from ``dynamics_sim.mode``
+SYNC_NODES = ("sensor_emulator", "cascade_controller", "rate_controller", "mixer")
+#: (node, parameter) -> the scenario field that sets it (a scenario's ``params`` may not)
+SCENARIO_FIXED = {
+    **{(n, "airframe"): "airframe" for n in ("cascade_controller", "rate_controller", "mixer",
+                                             "dynamics_sim")},
+    ("sensor_emulator", "physics_rate_hz"): "physics_rate_hz",
+    ("sensor_emulator", "mocap.seed"): "seed",
+    ("sensor_emulator", "imu.seed"): "seed",
+    ("dynamics_sim", "physics_rate_hz"): "physics_rate_hz",
+    ("dynamics_sim", "control_rate_hz"): "params.sensor_emulator.imu.rate_hz",
+    ("dynamics_sim", "duration_s"): "duration_s",
+    ("dynamics_sim", "initial_position"): "initial.position_m",
+    ("dynamics_sim", "initial_yaw_deg"): "initial.yaw_deg",
+    ("dynamics_sim", "disturbances"): "disturbances",
+    ("cascade_controller", "imu_rate_hz"): "params.sensor_emulator.imu.rate_hz",
+    ("cascade_controller", "setpoints"): "setpoints",
+}
+SCENARIO_FIXED_ALL = {(n, "sync") for n in SYNC_NODES}
 
 
 def build_config(scenario: Scenario, variant: str = "baseline",

@@ -42,10 +42,12 @@ class CascadeControllerNode(QuadNode):
         "n_vel": "velocity D filter bandwidth [rad/s] (N ts <= 1)",
         "kp_att": "attitude P gains roll, pitch, yaw [1/s]",
         "setpoints": "schedule [t [s], x, y, z [m], yaw [deg]] per entry; read-only",
+        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
+                "for dynamics_sim realtime); read-only",
     }
     RANGES = {"rate_hz": (1.0, 10000.0), "imu_rate_hz": (1.0, 10000.0)}
     READ_ONLY = frozenset({"airframe", "rate_hz", "imu_rate_hz", "aw_design", "setpoints",
-                           "use_ground_truth"})
+                           "use_ground_truth", "sync"})
 
     def __init__(self) -> None:
         super().__init__()
@@ -57,7 +59,9 @@ class CascadeControllerNode(QuadNode):
                                   SetpointSchedule.from_flat(self.params["setpoints"]))
         aw = self.stage.aw is not None
         self.ground_truth = bool(self.params["use_ground_truth"])
-        self.sync = TickSync(["imu", "mocap"], credit=["q_x"] if aw else None)
+        self.sync = TickSync(["imu", "mocap"], credit=["q_x"] if aw else None,
+                             latest_on="imu" if self.latest else None)
+        qos = self.tick_qos()
         self.pub_thrust = self.create_publisher(WrenchStamped, "/control/thrust_setpoint",
                                                 CONTROL_QOS)
         self.pub_rate = self.create_publisher(TwistStamped, "/control/rate_setpoint", CONTROL_QOS)
@@ -66,20 +70,21 @@ class CascadeControllerNode(QuadNode):
         self.pub_est = self.create_publisher(Odometry, "/estimate/odom", CONTROL_QOS)
         self.pub_sp = self.create_publisher(PoseStamped, "/control/position_setpoint",
                                             CONTROL_QOS)
-        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), CONTROL_QOS)
+        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
         self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
-                                 CONTROL_QOS)
+                                 qos)
         self.create_subscription(PoseStamped, "/setpoint/pose", self._on_setpoint, SCHEDULE_QOS)
         self._truth: State | None = None
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
-            self.create_subscription(Odometry, "/sim/odom", self._on_truth, CONTROL_QOS)
+            self.create_subscription(Odometry, "/sim/odom", self._on_truth, qos)
         if aw:
-            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, CONTROL_QOS)
+            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, qos)
         topics = {"imu": "/imu/data", "mocap": "/mocap/pose", "q_x": "/mixer/saturation"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict):
+        self.check_sync(params)
         rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
         imu = check_range("imu_rate_hz", params["imu_rate_hz"], 1.0, 10000.0)
         r = imu / rate

@@ -37,6 +37,15 @@ CONTROL_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=History
 SCHEDULE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
                           history=HistoryPolicy.KEEP_LAST, depth=1000,
                           durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Tick inputs under ``sync: latest`` (the simulator in realtime mode): only the newest sample
+#: matters, so a slow node reads it instead of working through a backlog in its DDS reader.
+#: Best effort and volatile (compatible with the reliable, transient-local publishers, so a
+#: recorder still gets every message).
+LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                        history=HistoryPolicy.KEEP_LAST, depth=1,
+                        durability=DurabilityPolicy.VOLATILE)
+#: Values of the ``sync`` parameter of the chain nodes (see :mod:`quad_control.nodes.sync`).
+SYNC_MODES = ("lockstep", "latest")
 #: /clock, as rosgraph expects it.
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=10)
@@ -83,6 +92,20 @@ class QuadNode(Node):
         self.params = {n: self.get_parameter(n).value for n in defaults}
         self.validate(self.params)  # raises InputError: main() reports and exits 2
         self.add_on_set_parameters_callback(self._on_set)
+
+    @property
+    def latest(self) -> bool:
+        """``sync: latest``: tick inputs are sampled and held, not paired in order."""
+        return self.params.get("sync", "lockstep") == "latest"
+
+    def tick_qos(self) -> QoSProfile:
+        """QoS of the tick inputs: :data:`CONTROL_QOS` (lockstep) or :data:`LATEST_QOS`."""
+        return LATEST_QOS if self.latest else CONTROL_QOS
+
+    @staticmethod
+    def check_sync(params: dict) -> None:
+        if params.get("sync", "lockstep") not in SYNC_MODES:
+            raise InputError(f"sync: {params['sync']!r}, allowed: {', '.join(SYNC_MODES)}")
 
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         if getattr(self, "_cb_timer", None) is not None:

@@ -17,6 +17,7 @@ import math
 import time
 from collections import deque
 
+import numpy as np
 from geometry_msgs.msg import WrenchStamped
 from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
@@ -24,7 +25,14 @@ from sensor_msgs.msg import Imu, JointState
 
 from quad_control.loop.stages import WrenchSchedule
 from quad_control.nodes import convert
-from quad_control.nodes.common import CLOCK_QOS, CONTROL_QOS, SCHEDULE_QOS, QuadNode, main_for
+from quad_control.nodes.common import (
+    CLOCK_QOS,
+    CONTROL_QOS,
+    LATEST_QOS,
+    SCHEDULE_QOS,
+    QuadNode,
+    main_for,
+)
 from quad_control.validation import InputError, check_range, check_vector
 from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
@@ -77,6 +85,7 @@ class DynamicsSimNode(QuadNode):
         self.duration = float(p["duration_s"])
         self.wrench = WrenchSchedule.from_flat(p["disturbances"])
         self.commands: deque = deque()
+        self._ages: list[float] = []  # realtime: command ages [s]
         self.started = False
         self.finished = False
         self._graph_seen = None
@@ -84,7 +93,9 @@ class DynamicsSimNode(QuadNode):
         self.pub_odom = self.create_publisher(Odometry, "/sim/odom", CONTROL_QOS)
         self.pub_imu = self.create_publisher(Imu, "/sim/imu", CONTROL_QOS)
         self.pub_motors = self.create_publisher(JointState, "/sim/motors", CONTROL_QOS)
-        self.create_subscription(JointState, "/motors/command", self._on_command, CONTROL_QOS)
+        # realtime: only the newest command matters (the chain runs with sync: latest)
+        self.create_subscription(JointState, "/motors/command", self._on_command,
+                                 CONTROL_QOS if self.lockstep else LATEST_QOS)
         self.create_subscription(WrenchStamped, "/sim/disturbance", self._on_disturbance,
                                  SCHEDULE_QOS)
         self.create_timer(0.05, self._try_start)
@@ -174,6 +185,9 @@ class DynamicsSimNode(QuadNode):
             self._advance()
         elif cmd is not None:
             self.dyn.set_motor_commands(cmd)
+            # age of the command on arrival: simulated time since the sensor sample it was
+            # computed from (at real_time_factor 1, the chain's wall-clock latency)
+            self._ages.append(self.dyn.time - convert.seconds(msg.header.stamp))
 
     def _on_disturbance(self, msg: WrenchStamped) -> None:
         w = msg.wrench
@@ -221,6 +235,26 @@ class DynamicsSimNode(QuadNode):
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             self.get_logger().info(f"duration reached at t = {self.dyn.time:.3f} s; holding")
+            self._report_realtime()
+
+    def _report_realtime(self) -> None:
+        """Realtime: how many ticks got a fresh command, and how old commands were."""
+        if self.lockstep or not self.started or getattr(self, "_reported", False):
+            return
+        self._reported = True
+        ticks = round(self.dyn.steps / self.n_tick)
+        if not self._ages:
+            self.get_logger().warning(f"realtime: no motor command in {ticks} ticks")
+            return
+        a = np.asarray(self._ages) * 1e3
+        self.get_logger().info(
+            f"realtime: {len(a)} motor commands for {ticks} ticks ({100 * len(a) / ticks:.0f} "
+            f"%), command age median {np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms, "
+            f"max {a.max():.1f} ms (simulated time)")
+
+    def destroy_node(self) -> None:
+        self._report_realtime()
+        super().destroy_node()
 
     def _publish_truth(self) -> None:
         t = self.dyn.time

@@ -20,8 +20,10 @@ class MixerNode(QuadNode):
     DESCRIPTIONS = {
         "airframe": "airframe name (config/airframes) or path; read-only",
         "strategy": "inverse (paper 000 (16)) or sequential (PX4-style desaturation)",
+        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
+                "for dynamics_sim realtime); read-only",
     }
-    READ_ONLY = frozenset({"airframe"})
+    READ_ONLY = frozenset({"airframe", "sync"})
 
     def __init__(self) -> None:
         super().__init__()
@@ -29,11 +31,12 @@ class MixerNode(QuadNode):
         self.pub_motor = self.create_publisher(JointState, "/motors/command", CONTROL_QOS)
         self.pub_q = self.create_publisher(WrenchStamped, "/mixer/saturation", CONTROL_QOS)
         self.create_subscription(WrenchStamped, "/control/wrench_demand", self._on_demand,
-                                 CONTROL_QOS)
+                                 self.tick_qos())
         self.waiting_log(lambda: [self.topic_state("/control/wrench_demand")])
         self.count = 0
 
     def validate(self, params: dict):
+        self.check_sync(params)
         self._airframe = load_airframe(params["airframe"])
         return make_mixer(str(params["strategy"]), self._airframe)
 

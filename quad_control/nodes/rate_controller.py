@@ -26,28 +26,33 @@ class RateControllerNode(QuadNode):
         "type": "registered rate controller (quad_control/rate); read-only",
         "rate_hz": "rate-loop frequency [Hz] = IMU rate; read-only",
         "aw_design": "anti-windup design file (config/aw/*.yaml) or '' for none; read-only",
+        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
+                "for dynamics_sim realtime); read-only",
     }
     RANGES = {"rate_hz": (1.0, 10000.0)}
-    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "aw_design"})
+    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "aw_design", "sync"})
 
     def __init__(self) -> None:
         super().__init__()
         self.stage = RateStage(self.validate(self.params), self._make_aw(self.params))
         aw = self.stage.aw is not None
-        self.sync = TickSync(["imu", "thrust", "rate"], credit=["q_x"] if aw else None)
+        self.sync = TickSync(["imu", "thrust", "rate"], credit=["q_x"] if aw else None,
+                             latest_on="imu" if self.latest else None)
+        qos = self.tick_qos()
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
-        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), CONTROL_QOS)
+        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
         self.create_subscription(WrenchStamped, "/control/thrust_setpoint",
-                                 lambda m: self._push("thrust", m), CONTROL_QOS)
+                                 lambda m: self._push("thrust", m), qos)
         self.create_subscription(TwistStamped, "/control/rate_setpoint",
-                                 lambda m: self._push("rate", m), CONTROL_QOS)
+                                 lambda m: self._push("rate", m), qos)
         if aw:
-            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, CONTROL_QOS)
+            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, qos)
         topics = {"imu": "/imu/data", "thrust": "/control/thrust_setpoint",
                   "rate": "/control/rate_setpoint", "q_x": "/mixer/saturation"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
     def validate(self, params: dict):
+        self.check_sync(params)
         prefix = str(params["type"]) + "."
         sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
         return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
@@ -80,7 +85,8 @@ class RateControllerNode(QuadNode):
         """Log once if the IMU period differs from the rate_hz the controller is discretised
         for (the controller would then run with a wrong t_s)."""
         last, self._last_imu_t = getattr(self, "_last_imu_t", None), t
-        if last is None or getattr(self, "_period_warned", False):
+        # (sync latest skips samples by design)
+        if last is None or self.latest or getattr(self, "_period_warned", False):
             return
         ts = 1.0 / float(self.params["rate_hz"])
         if abs((t - last) - ts) > 1e-6:

@@ -3,6 +3,10 @@
 At every control tick (the IMU grid) it publishes the latest delivered mo-cap sample and then
 the latest IMU sample (held samples repeat their stamp; see :mod:`quad_control.loop.stages`).
 
+``sync: lockstep`` pairs the n-th /sim/odom with the n-th /sim/imu; ``sync: latest`` (realtime)
+reads both with depth-1 QoS and uses the newest pair with equal stamps, so truth samples the
+node had no time for are skipped (a skipped mo-cap instant is then a dropout).
+
 Core: :class:`quad_control.loop.stages.SensorStage`.
 """
 
@@ -33,24 +37,30 @@ class SensorEmulatorNode(QuadNode):
         "imu.gyro_noise_std": "gyro noise std [rad/s]",
         "imu.accel_noise_std": "accelerometer noise std [m/s^2]",
         "imu.latency": "IMU latency [s] (whole physics steps)",
+        "sync": "lockstep (pair truth messages in order) or latest (newest pair; for "
+                "dynamics_sim realtime); read-only",
     }
     RANGES = {"physics_rate_hz": (10.0, 100000.0)}
     READ_ONLY = frozenset({"physics_rate_hz", "imu.rate_hz", "mocap.rate_hz", "mocap.seed",
-                           "imu.seed", "mocap.latency", "imu.latency"})
+                           "imu.seed", "mocap.latency", "imu.latency", "sync"})
 
     def __init__(self) -> None:
         super().__init__()
         self.stage = self.validate(self.params)
         self.sync = TickSync(["odom", "imu"])
+        #: sync latest: the newest truth message of each stream, paired when stamps agree
+        self._newest: dict[str, object] = {}
+        self._last_t = -1.0
+        qos = self.tick_qos()
         self.pub_mocap = self.create_publisher(PoseStamped, "/mocap/pose", CONTROL_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", CONTROL_QOS)
-        self.create_subscription(Odometry, "/sim/odom", lambda m: self._push("odom", m),
-                                 CONTROL_QOS)
-        self.create_subscription(Imu, "/sim/imu", lambda m: self._push("imu", m), CONTROL_QOS)
+        self.create_subscription(Odometry, "/sim/odom", lambda m: self._push("odom", m), qos)
+        self.create_subscription(Imu, "/sim/imu", lambda m: self._push("imu", m), qos)
         topics = {"odom": "/sim/odom", "imu": "/sim/imu"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
     def validate(self, params: dict) -> SensorStage:
+        self.check_sync(params)
         rate = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
         mocap, imu = sensor_params(params)
         return SensorStage(mocap, imu, 1.0 / rate)
@@ -61,27 +71,40 @@ class SensorEmulatorNode(QuadNode):
         self.stage.suite.imu.params = validated.suite.imu.params
 
     def _push(self, stream: str, msg) -> None:
+        if self.latest:
+            self._newest[stream] = msg
+            odom, imu = self._newest.get("odom"), self._newest.get("imu")
+            if odom is None or imu is None or odom.header.stamp != imu.header.stamp:
+                return  # its partner is still on its way (or was overtaken)
+            t = convert.seconds(odom.header.stamp)
+            if t <= self._last_t:
+                return
+            self._last_t = t
+            self._newest.clear()
+            self._tick(odom, imu)
+            return
         self.sync.push(stream, msg)
         while (item := self.sync.pop()) is not None:
-            self.progressed()
-            odom, imu = item["odom"], item["imu"]
-            t = convert.seconds(odom.header.stamp)
-            if convert.seconds(imu.header.stamp) != t:
-                self.get_logger().error("/sim/odom and /sim/imu out of step: "
-                                        f"{t} vs {convert.seconds(imu.header.stamp)}")
-                continue
-            try:
-                tick = self.stage.step(t, lambda o=odom, i=imu: convert.state_from_truth(o, i))
-            except InputError as exc:
-                self.get_logger().error(f"truth refused: {exc}")
-                continue
-            if tick:
-                imu_s, mocap_s = self.stage.latest()
-                p = self.stage.suite.imu.params
-                self.pub_mocap.publish(convert.mocap_msg(mocap_s))
-                self.pub_imu.publish(convert.imu_msg(imu_s, p.gyro_noise_std ** 2,
-                                                     p.accel_noise_std ** 2))
+            self._tick(item["odom"], item["imu"])
 
+    def _tick(self, odom: Odometry, imu: Imu) -> None:
+        self.progressed()
+        t = convert.seconds(odom.header.stamp)
+        if convert.seconds(imu.header.stamp) != t:
+            self.get_logger().error("/sim/odom and /sim/imu out of step: "
+                                    f"{t} vs {convert.seconds(imu.header.stamp)}")
+            return
+        try:
+            tick = self.stage.step(t, lambda o=odom, i=imu: convert.state_from_truth(o, i))
+        except InputError as exc:
+            self.get_logger().error(f"truth refused: {exc}")
+            return
+        if tick:
+            imu_s, mocap_s = self.stage.latest()
+            p = self.stage.suite.imu.params
+            self.pub_mocap.publish(convert.mocap_msg(mocap_s))
+            self.pub_imu.publish(convert.imu_msg(imu_s, p.gyro_noise_std ** 2,
+                                                 p.accel_noise_std ** 2))
 
 main = main_for(SensorEmulatorNode)
 

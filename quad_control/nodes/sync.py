@@ -10,6 +10,12 @@ more, the node is behind a free-running producer (``dynamics_sim`` in ``realtime
 late start into transient-local history): then only the newest message of each stream is
 used and the older ones are dropped (counted in :attr:`TickSync.dropped`), so the node never
 commands the vehicle from stale samples. Credits are forgiven on a drop.
+
+**Latest policy** (``sync: latest``, for ``dynamics_sim`` in ``realtime`` mode): the node runs
+once per message of its ``trigger`` stream with the newest message of every other stream held
+(sample and hold, as on a real vehicle), and a trigger message that a newer one overtakes before
+it was used is dropped. Nothing waits for a message that a slow chain will never send, so the
+node always works on the newest sample; credits do not apply. Not deterministic.
 """
 
 from __future__ import annotations
@@ -24,23 +30,39 @@ class TickSync:
     delivered at least as many messages as ticks already processed.
     """
 
-    def __init__(self, streams: list[str], credit: list[str] | None = None) -> None:
-        self.queues: dict[str, deque] = {s: deque() for s in streams}
-        self.credit: dict[str, int] = dict.fromkeys(credit or [], 0)
+    def __init__(self, streams: list[str], credit: list[str] | None = None,
+                 latest_on: str | None = None) -> None:
+        if latest_on is not None and latest_on not in streams:
+            raise ValueError(f"latest_on: {latest_on!r} is not one of the streams {streams}")
+        self.latest_on = latest_on
+        self.queues: dict[str, deque] = {
+            s: deque(maxlen=1 if latest_on is not None else None) for s in streams}
+        self.credit: dict[str, int] = dict.fromkeys(credit or [], 0) if latest_on is None else {}
         self.ticks = 0
         self.dropped = 0
 
     def push(self, stream: str, item) -> None:
-        self.queues[stream].append(item)
+        q = self.queues[stream]
+        if stream == self.latest_on and q:
+            self.dropped += 1  # overtaken before it was used
+        q.append(item)
 
     def add_credit(self, stream: str) -> None:
-        self.credit[stream] += 1
+        if stream in self.credit:
+            self.credit[stream] += 1
 
     def ready(self) -> bool:
         return all(self.queues.values()) and all(c >= self.ticks for c in self.credit.values())
 
     def pop(self) -> dict | None:
-        """One item per stream (the oldest; the newest when every queue has a backlog)."""
+        """One item per stream (the oldest; the newest when every queue has a backlog). Latest
+        policy: the trigger's item is consumed, the others are held for the next tick."""
+        if self.latest_on is not None:
+            if not self.ready():
+                return None
+            self.ticks += 1
+            return {s: (q.popleft() if s == self.latest_on else q[0])
+                    for s, q in self.queues.items()}
         if self.queues and all(len(q) >= 2 for q in self.queues.values()):
             n = min(len(q) for q in self.queues.values()) - 1
             for q in self.queues.values():

@@ -52,8 +52,11 @@ def run(args: argparse.Namespace, scenario: Scenario, variants: list[str], out: 
             print(f"[quad experiment] replacing the previous bag {bag}", flush=True)
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
-        print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, lockstep, five "
-              f"node processes + bag_recorder -> {bag}) ...", flush=True)
+        sim = node_parameters(scenario, v)["dynamics_sim"]
+        lockstep = sim.get("mode", "lockstep") == "lockstep"
+        mode = "lockstep" if lockstep else f"realtime x{float(sim['real_time_factor']):g}"
+        print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, {mode}, five node "
+              f"processes + bag_recorder -> {bag}) ...", flush=True)
         t0 = time.perf_counter()
         try:
             r = run_pipeline(scenario, v, log_dir=out / "logs" / v, bag=bag)
@@ -62,16 +65,19 @@ def run(args: argparse.Namespace, scenario: Scenario, variants: list[str], out: 
             if bag.exists():
                 print(f"quad experiment: the bag so far: {bag}", file=sys.stderr)
             return 1
-        sim = node_parameters(scenario, v)["dynamics_sim"]
-        expected = expected_counts(scenario.duration, float(sim.get("control_rate_hz", 250.0)),
-                                   float(sim.get("truth_rate_hz", 250.0)))
         counts = _bag_counts(bag)
-        try:
-            table = check_counts(counts, expected)
-        except PipelineError as exc:
-            lost.append(f"variant {v}: {exc}")
-            table = {t: {"expected": n, "recorded": counts.get(t, 0),
-                         "lost": n - counts.get(t, 0)} for t, n in expected.items()}
+        if lockstep:
+            expected = expected_counts(scenario.duration,
+                                       float(sim.get("control_rate_hz", 250.0)),
+                                       float(sim.get("truth_rate_hz", 250.0)))
+            try:
+                table = check_counts(counts, expected)
+            except PipelineError as exc:
+                lost.append(f"variant {v}: {exc}")
+                table = {t: {"expected": n, "recorded": counts.get(t, 0),
+                             "lost": n - counts.get(t, 0)} for t, n in expected.items()}
+        else:  # realtime: the chain skips samples it has no time for, no count is fixed
+            table = {t: {"expected": None, "recorded": n, "lost": 0} for t, n in counts.items()}
         bags[v] = bag
         runs_info[v] = {"wall_time_s": r.wall_time_s, "sim_time_s": r.sim_time_s,
                         "exit_codes": r.exit_codes, "bag": str(bag), "messages": table,
