@@ -89,10 +89,20 @@ def state_scaling(aug: Augmented, vertices: np.ndarray, n: int = 2500) -> tuple[
     return np.maximum(peak, floor), sig
 
 
-#: gamma_scale values tried in turn when none is given (delta form). gamma' = t_s gamma is
-#: 570 (W = diag(1,1,1,0)) and 20 (diag(0,0,1,1)) for the paper's vertices; Clarabel stops with
-#: NumericalError for some of them and not for others, so a failed solve is retried.
-GAMMA_SCALES = (1e3, 1e2, 1e4, 10.0)
+#: gamma_scale values tried in turn when none is given (delta form); the solve is retried when
+#: Clarabel stops with NumericalError. The LMI's infimum is not attained (gamma keeps falling
+#: while the largest eigenvalue of Q grows), so where the solver stops, and the gamma it
+#: returns, depend on this scaling: for W = diag(1,1,1,0), gamma_scale 1 stops at gamma = 163,
+#: 5 at 323 and 1e3 at 2092 (same tolerances), each a valid certificate. gamma_scale 1 keeps the
+#: objective of order one in the scaled coordinates and gave the lowest gamma for all three
+#: shipped weightings (README, "Synthesis time").
+GAMMA_SCALES = (1.0, 10.0, 1e2, 1e3)
+
+#: Clarabel stopping tolerances (relative duality gap 1e-4). The returned point is checked in
+#: numpy anyway (the LMI's largest eigenvalue must be negative), so a looser gap costs only
+#: optimality of gamma, and far less than the stopping point itself does (see above).
+SOLVER_OPTS = {"chordal_decomposition_merge_method": "none", "tol_gap_abs": 1e-5,
+               "tol_gap_rel": 1e-4}
 
 
 def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
@@ -274,7 +284,7 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
         "unknowns)")
     t0 = time.perf_counter()
     try:
-        opts = {"chordal_decomposition_merge_method": "none"}
+        opts = dict(SOLVER_OPTS)
         opts.update(solver_opts or {})
         prob.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
     except cp.error.SolverError as exc:
@@ -314,6 +324,7 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
     Q_orig = s[:, None] * Qs * s[None, :]
     gamma_val = float(gamma_scale * gam.value) * gam_factor
     check["form"] = form
+    check["settings"] = {k: v for k, v in opts.items() if isinstance(v, int | float | str)}
     say(f"gamma = {gamma_val:.6g}, "
         f"LMI max eigenvalue {check['lmi_max_eig']:.3g}")
     return SynthesisResult(B_aw=B_aw, D_bar=D_bar, gamma=gamma_val, Q=Q_orig,
