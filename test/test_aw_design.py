@@ -141,8 +141,8 @@ def short_step():
 def test_inprocess_aw_position_lowers_x1_peak(short_step):
     """Paper 000, Section 4: position priority cuts the x1 cross-axis peak (paper: >= 3x) and
     the x2 overshoot (paper: 11 % vs 19 %). Measured on this 3 s run (cascade gains of
-    config/cascade_controller.yaml, kp_pos 1.1): x1 0.306 -> 0.055 m, x2 overshoot
-    18.8 -> 12.6 %."""
+    config/cascade_controller.yaml, kp_pos 1.1): x1 0.306 -> 0.059 m, x2 overshoot
+    18.8 -> 12.7 %."""
     b, a = short_step["baseline"], short_step["aw_position"]
     assert b["saturation_fraction"] > 0.05  # the step saturates the rotors
     assert a["x1_peak_abs_m"] * 3.0 < b["x1_peak_abs_m"]
@@ -164,8 +164,8 @@ def test_montecarlo_perturbs_the_plant_only(config):
 
 def test_inprocess_aw_position_removes_lateral_motion_at_150deg_yaw():
     """Paper 000, Section 4 (Fig. 7): 150 deg yaw step at hover; position priority removes most
-    of the lateral motion (paper: >= 3x). Measured on this 3.5 s run: x1 0.161 -> 0.001 m,
-    x2 0.066 -> 0.001 m, x3 1.23 -> 0.003 m."""
+    of the lateral motion (paper: >= 3x). Measured on this 3.5 s run: x1 0.161 -> 0.002 m,
+    x2 0.066 -> 0.002 m, x3 1.23 -> 0.008 m."""
     from quad_control.analysis.metrics import trajectory_metrics
     from quad_control.loop.closed_loop import run_inprocess
     from quad_control.loop.scenario import scenario_from_dict

@@ -93,16 +93,19 @@ def state_scaling(aug: Augmented, vertices: np.ndarray, n: int = 2500) -> tuple[
 #: Clarabel stops with NumericalError. The LMI's infimum is not attained (gamma keeps falling
 #: while the largest eigenvalue of Q grows), so where the solver stops, and the gamma it
 #: returns, depend on this scaling: for W = diag(1,1,1,0), gamma_scale 1 stops at gamma = 163,
-#: 5 at 323 and 1e3 at 2092 (same tolerances), each a valid certificate. gamma_scale 1 keeps the
-#: objective of order one in the scaled coordinates and gave the lowest gamma for all three
-#: shipped weightings (README, "Synthesis time").
+#: 5 at 323 and 1e3 at 2092 (same tolerances, with equilibration), each a valid certificate.
+#: gamma_scale 1 keeps the objective of order one in the scaled coordinates and gave the lowest
+#: gamma for all three shipped weightings (README, "Synthesis time").
 GAMMA_SCALES = (1.0, 10.0, 1e2, 1e3)
 
-#: Clarabel stopping tolerances (relative duality gap 1e-4). The returned point is checked in
-#: numpy anyway (the LMI's largest eigenvalue must be negative), so a looser gap costs only
-#: optimality of gamma, and far less than the stopping point itself does (see above).
+#: Clarabel settings. Stopping tolerances: relative duality gap 1e-4; the returned point is
+#: checked in numpy anyway (the LMI's largest eigenvalue must be negative), so a looser gap
+#: costs only optimality of gamma, and far less than the stopping point itself does (see
+#: above). No Ruiz equilibration: :func:`state_scaling` has already normalised the states and
+#: channels; equilibrating again made every shipped solve slower (30.6 vs 27.6 s for
+#: W = diag(1,1,1,0)) and stop at a higher gamma (163 vs 119).
 SOLVER_OPTS = {"chordal_decomposition_merge_method": "none", "tol_gap_abs": 1e-5,
-               "tol_gap_rel": 1e-4}
+               "tol_gap_rel": 1e-4, "equilibrate_enable": False}
 
 
 def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
