@@ -19,7 +19,13 @@ from quad_control.cascade import Cascade, CascadeParams
 from quad_control.loop.closed_loop import estimator_params
 from quad_control.loop.stages import CascadeStage, ImuSample, MocapSample, SetpointSchedule
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, SCHEDULE_QOS, QuadNode, main_for
+from quad_control.nodes.common import (
+    CONTROL_QOS,
+    SCHEDULE_QOS,
+    SYNC_DESCRIPTION,
+    QuadNode,
+    main_for,
+)
 from quad_control.nodes.sync import TickSync
 from quad_control.validation import InputError, check_range
 from quad_sim.airframe import load_airframe
@@ -42,8 +48,7 @@ class CascadeControllerNode(QuadNode):
         "n_vel": "velocity D filter bandwidth [rad/s] (N ts <= 1)",
         "kp_att": "attitude P gains roll, pitch, yaw [1/s]",
         "setpoints": "schedule [t [s], x, y, z [m], yaw [deg]] per entry; read-only",
-        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
-                "for dynamics_sim realtime); read-only",
+        "sync": SYNC_DESCRIPTION,
     }
     RANGES = {"rate_hz": (1.0, 10000.0), "imu_rate_hz": (1.0, 10000.0)}
     READ_ONLY = frozenset({"airframe", "rate_hz", "imu_rate_hz", "aw_design", "setpoints",

@@ -46,6 +46,8 @@ LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         durability=DurabilityPolicy.VOLATILE)
 #: Values of the ``sync`` parameter of the chain nodes (see :mod:`quad_control.nodes.sync`).
 SYNC_MODES = ("lockstep", "latest")
+SYNC_DESCRIPTION = ("lockstep (pair tick inputs in order) or latest (newest sample, others "
+                    "held; for dynamics_sim realtime); read-only")
 #: /clock, as rosgraph expects it.
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=10)

@@ -10,7 +10,7 @@ from sensor_msgs.msg import JointState
 
 from quad_control.mixer import make_mixer
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.validation import InputError
 from quad_sim.airframe import load_airframe
 
@@ -20,8 +20,7 @@ class MixerNode(QuadNode):
     DESCRIPTIONS = {
         "airframe": "airframe name (config/airframes) or path; read-only",
         "strategy": "inverse (paper 000 (16)) or sequential (PX4-style desaturation)",
-        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
-                "for dynamics_sim realtime); read-only",
+        "sync": SYNC_DESCRIPTION,
     }
     READ_ONLY = frozenset({"airframe", "sync"})
 

@@ -12,7 +12,7 @@ from sensor_msgs.msg import Imu
 
 from quad_control.loop.stages import RateStage
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.rate import make_rate_controller
 from quad_control.validation import InputError
@@ -26,8 +26,7 @@ class RateControllerNode(QuadNode):
         "type": "registered rate controller (quad_control/rate); read-only",
         "rate_hz": "rate-loop frequency [Hz] = IMU rate; read-only",
         "aw_design": "anti-windup design file (config/aw/*.yaml) or '' for none; read-only",
-        "sync": "lockstep (pair tick inputs in order) or latest (newest sample, others held; "
-                "for dynamics_sim realtime); read-only",
+        "sync": SYNC_DESCRIPTION,
     }
     RANGES = {"rate_hz": (1.0, 10000.0)}
     READ_ONLY = frozenset({"airframe", "type", "rate_hz", "aw_design", "sync"})

@@ -19,7 +19,7 @@ from sensor_msgs.msg import Imu
 from quad_control.loop.closed_loop import sensor_params
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.validation import InputError, check_range
 
@@ -37,8 +37,7 @@ class SensorEmulatorNode(QuadNode):
         "imu.gyro_noise_std": "gyro noise std [rad/s]",
         "imu.accel_noise_std": "accelerometer noise std [m/s^2]",
         "imu.latency": "IMU latency [s] (whole physics steps)",
-        "sync": "lockstep (pair truth messages in order) or latest (newest pair; for "
-                "dynamics_sim realtime); read-only",
+        "sync": SYNC_DESCRIPTION,
     }
     RANGES = {"physics_rate_hz": (10.0, 100000.0)}
     READ_ONLY = frozenset({"physics_rate_hz", "imu.rate_hz", "mocap.rate_hz", "mocap.seed",
