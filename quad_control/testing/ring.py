@@ -8,6 +8,10 @@ localhost-only (:class:`quad_control.testing.graph.RosGraph`). The ``sim`` hop w
 whole ring is matched, sends the message, and times ``cycles`` round trips after ``warmup``
 ones; it prints ``RING_RESULT {json}`` and exits 0. :func:`run_ring` starts the four processes
 and returns the figures.
+
+``per_hop`` > 1 sends that many copies per hop, each on its own topic, and a hop forwards once
+it has one of each: the cost of a topic design that moves several messages between two nodes
+(the pipeline moves 9 per cycle over 5 hops).
 """
 
 from __future__ import annotations
@@ -41,10 +45,17 @@ def _hop_main(argv: list[str]) -> int:
     ap.add_argument("hop", choices=list(HOPS))
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--warmup", type=int, default=500)
+    ap.add_argument("--per-hop", type=int, default=1)
     a = ap.parse_args(args_only)
     sub_topic, pub_topic = HOPS[a.hop]
     node = rclpy.create_node(f"ring_{a.hop}")
-    pub = node.create_publisher(Imu, pub_topic, CONTROL_QOS)
+    pubs = [node.create_publisher(Imu, _copy(pub_topic, i), CONTROL_QOS)
+            for i in range(a.per_hop)]
+
+    def send(msg: Imu) -> None:
+        for p in pubs:
+            p.publish(msg)
+
     state = {"n": 0, "t0": None, "done": False, "started": False, "seen": None}
     executor = SingleThreadedExecutor()
 
@@ -65,13 +76,14 @@ def _hop_main(argv: list[str]) -> int:
                 executor.create_task(lambda: rclpy.try_shutdown())
                 return
             msg.header.stamp.nanosec = state["n"] % 1_000_000_000
-            pub.publish(msg)
+            send(msg)
 
         def try_start() -> None:
             if state["started"]:
                 return
-            ok = all(node.count_publishers(s) >= 1 and node.count_subscribers(p) >= 1
-                     for s, p in HOPS.values())
+            ok = all(node.count_publishers(_copy(s, i)) >= 1 and
+                     node.count_subscribers(_copy(p, i)) >= 1
+                     for s, p in HOPS.values() for i in range(a.per_hop))
             if not ok:
                 state["seen"] = None
                 return
@@ -82,14 +94,26 @@ def _hop_main(argv: list[str]) -> int:
             if now - state["seen"] < 0.5:  # let endpoint matching settle
                 return
             state["started"] = True
-            pub.publish(Imu())
+            send(Imu())
 
         node.create_timer(0.05, try_start)
     else:
         def on_msg(msg: Imu) -> None:
-            pub.publish(msg)
+            send(msg)
 
-    node.create_subscription(Imu, sub_topic, on_msg, CONTROL_QOS)
+    pending = [0] * a.per_hop  # copies received per topic, not yet forwarded
+
+    def on_copy(i: int):
+        def cb(msg: Imu) -> None:
+            pending[i] += 1
+            if min(pending) >= 1:
+                for k in range(a.per_hop):
+                    pending[k] -= 1
+                on_msg(msg)
+        return cb
+
+    for i in range(a.per_hop):
+        node.create_subscription(Imu, _copy(sub_topic, i), on_copy(i), CONTROL_QOS)
     executor.add_node(node)
     try:
         executor.spin()
@@ -110,16 +134,21 @@ def parse_result(log_text: str) -> dict | None:
     return None
 
 
+def _copy(topic: str, i: int) -> str:
+    return topic if i == 0 else f"{topic}_{i}"
+
+
 def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
-             log_dir: Path | None = None) -> dict:
-    """Start the four hops on an isolated domain; ``{cycles, wall_s, cycles_per_s, hop_ms}``."""
+             log_dir: Path | None = None, per_hop: int = 1) -> dict:
+    """Start the four hops on an isolated domain; ``{cycles, wall_s, cycles_per_s, hop_ms}``.
+    ``per_hop``: messages per hop (see the module docstring)."""
     from quad_control.testing.graph import RosGraph
 
     with RosGraph(log_dir=log_dir) as g:
         procs = {}
         for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last
             cmd = [sys.executable, "-m", "quad_control.testing.ring", hop,
-                   "--cycles", str(cycles), "--warmup", str(warmup)]
+                   "--cycles", str(cycles), "--warmup", str(warmup), "--per-hop", str(per_hop)]
             procs[hop] = g.start(f"ring_{hop}", command=cmd)
         deadline = time.monotonic() + timeout_s
         sim = procs["sim"]

@@ -4,7 +4,8 @@ In one run it prints
 
 - the in-process closed loop (:func:`quad_control.tools.bench.bench_inprocess`);
 - the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
-  (:mod:`quad_control.testing.ring`): the floor of the architecture;
+  (:mod:`quad_control.testing.ring`): the floor of the architecture; and the same ring with
+  two messages per hop, whose difference is the cost of one more message between two nodes;
 - the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
   IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
@@ -111,7 +112,7 @@ def _fmt_us(x) -> str:
 
 
 def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name: str,
-                 verbose: bool = True) -> None:
+                 verbose: bool = True, ring2: dict | None = None) -> None:
     line = "-" * 78
     print(line)
     load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -123,6 +124,10 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
           f"rate loop {inproc['rate_hz']:.0f} Hz)")
     print(f"bare ring, 4 processes   : {ring['cycles_per_s']:8.0f} cycles/s"
           f"   {ring['hop_ms']:.3f} ms per hop   ({ring['cycles']} cycles after warm-up)")
+    if ring2 is not None:  # the cost of a second message per hop (the pipeline moves 9 / 5)
+        extra = ring2["hop_ms"] - ring["hop_ms"]
+        print(f"ring, 2 messages per hop : {ring2['cycles_per_s']:8.0f} cycles/s"
+              f"   +{extra:.3f} ms per extra message per hop")
     print(line)
     print(f"{'five-node lockstep pipeline':28s}" + "".join(f"{k:>16s}" for k in pipes))
     rows = [
@@ -191,9 +196,11 @@ def run(args: argparse.Namespace) -> int:
     inproc = bench_inprocess(args.scenario, args.repeat)
     print(f"[quad bench] bare ring ({cycles} cycles) ...", flush=True)
     ring = run_ring(cycles=cycles, warmup=500)
+    print("[quad bench] ring with 2 messages per hop ...", flush=True)
+    ring2 = run_ring(cycles=cycles, warmup=500, per_hop=2)
     pipes = {}
     for case, ov in RATE_CASES.items():
         print(f"[quad bench] pipeline at {case} ...", flush=True)
         pipes[case] = bench_pipeline(args.scenario, ov)
-    print_report(inproc, ring, pipes, sc.name)
+    print_report(inproc, ring, pipes, sc.name, ring2=ring2)
     return 0
