@@ -59,3 +59,17 @@ def test_latest_runs_once_per_trigger_with_the_other_streams_held():
 def test_latest_trigger_must_be_a_stream():
     with pytest.raises(ValueError, match="latest_on"):
         TickSync(["imu"], latest_on="mocap")
+
+
+def test_stamp_pair_uses_the_newest_pair_with_equal_stamps():
+    from quad_control.nodes.sync import StampPair
+
+    p = StampPair(("odom", "imu"))
+    assert p.push("odom", 1, "o1") is None  # the imu of stamp 1 is on its way
+    assert p.push("imu", 1, "i1") == {"odom": "o1", "imu": "i1"}
+    assert p.push("odom", 2, "o2") is None
+    assert p.push("odom", 3, "o3") is None  # o2 overtaken: its imu will find no partner
+    assert p.push("imu", 2, "i2") is None
+    assert p.push("imu", 3, "i3") == {"odom": "o3", "imu": "i3"}
+    assert p.push("imu", 3, "i3 again") is None  # not newer than the last pair
+    assert p.push("odom", 3, "o3 again") is None

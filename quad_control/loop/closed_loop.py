@@ -141,10 +141,10 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     node_params = {n: default_params(n) for n in NODE_PARAM_FILES}
     for node, values in scenario.params.items():
         for k in values or {}:
-            if (node, k) in SCENARIO_FIXED or (node, k) in SCENARIO_FIXED_ALL:
-                field_ = SCENARIO_FIXED.get((node, k), "dynamics_sim.mode")
-                raise InputError(f"params.{node}.{k}: set by the scenario ({field_}), not "
-                                 "here; the value would be overwritten")
+            if (node, k) in SCENARIO_FIXED:
+                raise InputError(f"params.{node}.{k}: set by the scenario "
+                                 f"({SCENARIO_FIXED[node, k]}), not here; the value would be "
+                                 "overwritten")
     for src in (variant_overrides(variant), scenario.params, overrides or {}):
         for node, values in src.items():
             if node not in node_params:
@@ -193,8 +193,8 @@ SCENARIO_FIXED = {
     ("dynamics_sim", "disturbances"): "disturbances",
     ("cascade_controller", "imu_rate_hz"): "params.sensor_emulator.imu.rate_hz",
     ("cascade_controller", "setpoints"): "setpoints",
+    **{(n, "sync"): "dynamics_sim.mode" for n in SYNC_NODES},
 }
-SCENARIO_FIXED_ALL = {(n, "sync") for n in SYNC_NODES}
 
 
 def build_config(scenario: Scenario, variant: str = "baseline",

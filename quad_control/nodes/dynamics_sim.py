@@ -37,6 +37,9 @@ from quad_control.validation import InputError, check_range, check_vector
 from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
 
+#: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
+AGES_KEPT = 100_000
+
 
 class DynamicsSimNode(QuadNode):
     NODE_NAME = "dynamics_sim"
@@ -85,7 +88,8 @@ class DynamicsSimNode(QuadNode):
         self.duration = float(p["duration_s"])
         self.wrench = WrenchSchedule.from_flat(p["disturbances"])
         self.commands: deque = deque()
-        self._ages: list[float] = []  # realtime: command ages [s]
+        self._ages: deque = deque(maxlen=AGES_KEPT)  # realtime: command ages [s]
+        self._n_commands = 0
         self.started = False
         self.finished = False
         self._graph_seen = None
@@ -188,6 +192,7 @@ class DynamicsSimNode(QuadNode):
             # age of the command on arrival: simulated time since the sensor sample it was
             # computed from (at real_time_factor 1, the chain's wall-clock latency)
             self._ages.append(self.dyn.time - convert.seconds(msg.header.stamp))
+            self._n_commands += 1
 
     def _on_disturbance(self, msg: WrenchStamped) -> None:
         w = msg.wrench
@@ -248,9 +253,10 @@ class DynamicsSimNode(QuadNode):
             return
         a = np.asarray(self._ages) * 1e3
         self.get_logger().info(
-            f"realtime: {len(a)} motor commands for {ticks} ticks ({100 * len(a) / ticks:.0f} "
-            f"%), command age median {np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms, "
-            f"max {a.max():.1f} ms (simulated time)")
+            f"realtime: {self._n_commands} motor commands for {ticks} ticks "
+            f"({100 * self._n_commands / ticks:.0f} %), command age (last {len(a)}) median "
+            f"{np.median(a):.1f} ms, p99 {np.percentile(a, 99):.1f} ms, max {a.max():.1f} ms "
+            "(simulated time)")
 
     def destroy_node(self) -> None:
         self._report_realtime()

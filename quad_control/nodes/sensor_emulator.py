@@ -20,7 +20,7 @@ from quad_control.loop.closed_loop import sensor_params
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
-from quad_control.nodes.sync import TickSync
+from quad_control.nodes.sync import StampPair, TickSync
 from quad_control.validation import InputError, check_range
 
 
@@ -47,9 +47,7 @@ class SensorEmulatorNode(QuadNode):
         super().__init__()
         self.stage = self.validate(self.params)
         self.sync = TickSync(["odom", "imu"])
-        #: sync latest: the newest truth message of each stream, paired when stamps agree
-        self._newest: dict[str, object] = {}
-        self._last_t = -1.0
+        self.pair = StampPair(("odom", "imu"))  # sync latest
         qos = self.tick_qos()
         self.pub_mocap = self.create_publisher(PoseStamped, "/mocap/pose", CONTROL_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", CONTROL_QOS)
@@ -71,16 +69,9 @@ class SensorEmulatorNode(QuadNode):
 
     def _push(self, stream: str, msg) -> None:
         if self.latest:
-            self._newest[stream] = msg
-            odom, imu = self._newest.get("odom"), self._newest.get("imu")
-            if odom is None or imu is None or odom.header.stamp != imu.header.stamp:
-                return  # its partner is still on its way (or was overtaken)
-            t = convert.seconds(odom.header.stamp)
-            if t <= self._last_t:
-                return
-            self._last_t = t
-            self._newest.clear()
-            self._tick(odom, imu)
+            st = msg.header.stamp
+            if (item := self.pair.push(stream, st.sec * 1_000_000_000 + st.nanosec, msg)):
+                self._tick(item["odom"], item["imu"])
             return
         self.sync.push(stream, msg)
         while (item := self.sync.pop()) is not None:

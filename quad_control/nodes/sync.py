@@ -23,6 +23,29 @@ from __future__ import annotations
 from collections import deque
 
 
+class StampPair:
+    """Latest policy for two streams that must carry the same stamp (``/sim/odom`` and
+    ``/sim/imu``): :meth:`push` returns the pair once the newest message of each has the same
+    stamp, later than the last pair's; a message whose partner was overtaken is skipped."""
+
+    def __init__(self, streams: tuple[str, str]) -> None:
+        self.streams = streams
+        self._newest: dict[str, tuple[int, object]] = {}
+        self._last: int | None = None
+
+    def push(self, stream: str, stamp: int, item) -> dict | None:
+        """``stamp`` is any ordered key (integer ns). Returns ``{stream: item}`` or None."""
+        self._newest[stream] = (stamp, item)
+        if len(self._newest) < 2:
+            return None
+        (sa, a), (sb, b) = (self._newest[s] for s in self.streams)
+        if sa != sb or (self._last is not None and sa <= self._last):
+            return None  # its partner is still on its way (or was overtaken)
+        self._last = sa
+        self._newest.clear()
+        return {self.streams[0]: a, self.streams[1]: b}
+
+
 class TickSync:
     """Named FIFO queues; :meth:`pop` returns one item of each when all are non-empty.
 
