@@ -89,7 +89,6 @@ class CascadeControllerNode(QuadNode):
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict):
-        self.check_sync(params)
         rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
         imu = check_range("imu_rate_hz", params["imu_rate_hz"], 1.0, 10000.0)
         r = imu / rate

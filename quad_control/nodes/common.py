@@ -92,6 +92,7 @@ class QuadNode(Node):
                 desc.floating_point_range = [FloatingPointRange(from_value=lo, to_value=hi)]
             self.declare_parameter(name, value, desc)
         self.params = {n: self.get_parameter(n).value for n in defaults}
+        self.check_sync(self.params)  # read-only, so checked once here for every chain node
         self.validate(self.params)  # raises InputError: main() reports and exits 2
         self.add_on_set_parameters_callback(self._on_set)
 
@@ -106,6 +107,7 @@ class QuadNode(Node):
 
     @staticmethod
     def check_sync(params: dict) -> None:
+        """``sync`` (chain nodes only) must be one of :data:`SYNC_MODES`."""
         if params.get("sync", "lockstep") not in SYNC_MODES:
             raise InputError(f"sync: {params['sync']!r}, allowed: {', '.join(SYNC_MODES)}")
 

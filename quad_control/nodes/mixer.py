@@ -35,7 +35,6 @@ class MixerNode(QuadNode):
         self.count = 0
 
     def validate(self, params: dict):
-        self.check_sync(params)
         self._airframe = load_airframe(params["airframe"])
         return make_mixer(str(params["strategy"]), self._airframe)
 

@@ -51,7 +51,6 @@ class RateControllerNode(QuadNode):
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
     def validate(self, params: dict):
-        self.check_sync(params)
         prefix = str(params["type"]) + "."
         sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
         return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),

@@ -57,7 +57,6 @@ class SensorEmulatorNode(QuadNode):
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
     def validate(self, params: dict) -> SensorStage:
-        self.check_sync(params)
         rate = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
         mocap, imu = sensor_params(params)
         return SensorStage(mocap, imu, 1.0 / rate)

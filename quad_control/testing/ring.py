@@ -101,19 +101,22 @@ def _hop_main(argv: list[str]) -> int:
         def on_msg(msg: Imu) -> None:
             send(msg)
 
-    pending = [0] * a.per_hop  # copies received per topic, not yet forwarded
+    if a.per_hop == 1:  # bare: no pairing at all
+        node.create_subscription(Imu, sub_topic, on_msg, CONTROL_QOS)
+    else:  # forward once one copy of each arrived, paired as the nodes pair their inputs
+        from quad_control.nodes.sync import TickSync
 
-    def on_copy(i: int):
-        def cb(msg: Imu) -> None:
-            pending[i] += 1
-            if min(pending) >= 1:
-                for k in range(a.per_hop):
-                    pending[k] -= 1
-                on_msg(msg)
-        return cb
+        sync = TickSync([str(i) for i in range(a.per_hop)])
 
-    for i in range(a.per_hop):
-        node.create_subscription(Imu, _copy(sub_topic, i), on_copy(i), CONTROL_QOS)
+        def on_copy(i: int):
+            def cb(msg: Imu) -> None:
+                sync.push(str(i), msg)
+                if sync.pop() is not None:
+                    on_msg(msg)
+            return cb
+
+        for i in range(a.per_hop):
+            node.create_subscription(Imu, _copy(sub_topic, i), on_copy(i), CONTROL_QOS)
     executor.add_node(node)
     try:
         executor.spin()
