@@ -103,9 +103,11 @@ GAMMA_SCALES = (1.0, 10.0, 1e2, 1e3)
 #: costs only optimality of gamma, and far less than the stopping point itself does (see
 #: above). No Ruiz equilibration: :func:`state_scaling` has already normalised the states and
 #: channels; equilibrating again made every shipped solve slower (30.6 vs 27.6 s for
-#: W = diag(1,1,1,0)) and stop at a higher gamma (163 vs 119).
+#: W = diag(1,1,1,0)) and stop at a higher gamma (163 vs 119). One thread: on this 2-core
+#: machine faer's two-thread factorisation was slower (30.3 vs 23.8 s for the same 36
+#: iterations, gamma 118.6 vs 117.8), and the other core stays free.
 SOLVER_OPTS = {"chordal_decomposition_merge_method": "none", "tol_gap_abs": 1e-5,
-               "tol_gap_rel": 1e-4, "equilibrate_enable": False}
+               "tol_gap_rel": 1e-4, "equilibrate_enable": False, "max_threads": 1}
 
 
 def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str = "block",
