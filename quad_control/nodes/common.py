@@ -12,6 +12,7 @@ Every node:
 
 from __future__ import annotations
 
+import os
 import sys
 from collections.abc import Callable
 
@@ -48,6 +49,8 @@ LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
 SYNC_MODES = ("lockstep", "latest")
 SYNC_DESCRIPTION = ("lockstep (pair tick inputs in order) or latest (newest sample, others "
                     "held; for dynamics_sim realtime); read-only")
+#: Environment variable that selects the nodes' executor (see :func:`make_executor`).
+EXECUTOR_ENV = "QUAD_EXECUTOR"
 #: /clock, as rosgraph expects it.
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=10)
@@ -169,6 +172,17 @@ class QuadNode(Node):
         return f"{topic} ({n} {role}{'s' if n != 1 else ''})"
 
 
+def make_executor(context=None):
+    """:class:`~quad_control.nodes.executor.LeanExecutor`, or rclpy's stock
+    SingleThreadedExecutor with ``QUAD_EXECUTOR=stock`` in the environment (to compare, or if
+    a future rclpy breaks the fast path). Used by every node and by the test harness."""
+    if os.environ.get(EXECUTOR_ENV, "lean") == "stock":
+        return SingleThreadedExecutor(context=context)
+    from quad_control.nodes.executor import LeanExecutor
+
+    return LeanExecutor(context=context)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Start, spin until SIGINT/SIGTERM, stop cleanly. Returns the exit code."""
     rclpy.init(args=args)
@@ -176,7 +190,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     code = 0
     try:
         node = factory()
-        executor = SingleThreadedExecutor()
+        executor = make_executor()
         executor.add_node(node)
         executor.spin()
     except (KeyboardInterrupt, ExternalShutdownException):

@@ -178,7 +178,8 @@ class RosGraph:
 
     def _start_local(self) -> None:
         import rclpy
-        from rclpy.executors import SingleThreadedExecutor
+
+        from quad_control.nodes.common import make_executor
 
         for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
             os.environ[k] = self.env[k]
@@ -187,7 +188,7 @@ class RosGraph:
         rclpy.init(context=self._context, domain_id=self.domain_id,
                    signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
         self._node = rclpy.create_node(f"quad_test_{os.getpid()}", context=self._context)
-        self._executor = SingleThreadedExecutor(context=self._context)
+        self._executor = make_executor(context=self._context)
         self._executor.add_node(self._node)
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()

@@ -46,6 +46,7 @@ def _hop_main(argv: list[str]) -> int:
     ap.add_argument("--cycles", type=int, default=3000)
     ap.add_argument("--warmup", type=int, default=500)
     ap.add_argument("--per-hop", type=int, default=1)
+    ap.add_argument("--executor", choices=("stock", "lean"), default="stock")
     a = ap.parse_args(args_only)
     sub_topic, pub_topic = HOPS[a.hop]
     node = rclpy.create_node(f"ring_{a.hop}")
@@ -57,7 +58,12 @@ def _hop_main(argv: list[str]) -> int:
             p.publish(msg)
 
     state = {"n": 0, "t0": None, "done": False, "started": False, "seen": None}
-    executor = SingleThreadedExecutor()
+    if a.executor == "lean":
+        from quad_control.nodes.executor import LeanExecutor
+
+        executor = LeanExecutor()
+    else:
+        executor = SingleThreadedExecutor()
 
     if a.hop == "sim":
         def on_msg(msg: Imu) -> None:
@@ -142,16 +148,19 @@ def _copy(topic: str, i: int) -> str:
 
 
 def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
-             log_dir: Path | None = None, per_hop: int = 1) -> dict:
+             log_dir: Path | None = None, per_hop: int = 1, executor: str = "stock") -> dict:
     """Start the four hops on an isolated domain; ``{cycles, wall_s, cycles_per_s, hop_ms}``.
-    ``per_hop``: messages per hop (see the module docstring)."""
+    ``per_hop``: messages per hop (see the module docstring); ``executor``: ``"stock"``
+    (rclpy's SingleThreadedExecutor, the ring the issue defines) or ``"lean"``
+    (:class:`quad_control.nodes.executor.LeanExecutor`, what the nodes spin)."""
     from quad_control.testing.graph import RosGraph
 
     with RosGraph(log_dir=log_dir) as g:
         procs = {}
         for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last
             cmd = [sys.executable, "-m", "quad_control.testing.ring", hop,
-                   "--cycles", str(cycles), "--warmup", str(warmup), "--per-hop", str(per_hop)]
+                   "--cycles", str(cycles), "--warmup", str(warmup), "--per-hop", str(per_hop),
+                   "--executor", executor]
             procs[hop] = g.start(f"ring_{hop}", command=cmd)
         deadline = time.monotonic() + timeout_s
         sim = procs["sim"]

@@ -4,8 +4,10 @@ In one run it prints
 
 - the in-process closed loop (:func:`quad_control.tools.bench.bench_inprocess`);
 - the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
-  (:mod:`quad_control.testing.ring`): the floor of the architecture; and the same ring with
-  two messages per hop, whose difference is the cost of one more message between two nodes;
+  (:mod:`quad_control.testing.ring`) with rclpy's stock executor: the floor the issue defines;
+  the same ring with two messages per hop, whose difference is the cost of one more message
+  between two nodes; and the ring spun by the nodes' own
+  :class:`~quad_control.nodes.executor.LeanExecutor`, the floor of what the nodes run;
 - the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
   IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
@@ -112,7 +114,8 @@ def _fmt_us(x) -> str:
 
 
 def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name: str,
-                 verbose: bool = True, ring2: dict | None = None) -> None:
+                 verbose: bool = True, ring2: dict | None = None,
+                 ring_lean: dict | None = None) -> None:
     line = "-" * 78
     print(line)
     load = " / ".join(f"{x:.1f}" for x in os.getloadavg())
@@ -128,6 +131,9 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
         extra = ring2["hop_ms"] - ring["hop_ms"]
         print(f"ring, 2 messages per hop : {ring2['cycles_per_s']:8.0f} cycles/s"
               f"   +{extra:.3f} ms per extra message per hop")
+    if ring_lean is not None:
+        print(f"ring, LeanExecutor       : {ring_lean['cycles_per_s']:8.0f} cycles/s"
+              f"   {ring_lean['hop_ms']:.3f} ms per hop   (the nodes' executor)")
     print(line)
     print(f"{'five-node lockstep pipeline':28s}" + "".join(f"{k:>16s}" for k in pipes))
     rows = [
@@ -141,6 +147,8 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
         ("RTF (incl. start-up)", lambda p: f"{p['rtf_incl']:.3f}"),
         ("control cycles/s", lambda p: f"{p['cycles_per_s']:.0f}"),
         ("cycles/s / ring", lambda p: f"{p['cycles_per_s'] / ring['cycles_per_s']:.1%}"),
+        ("cycles/s / lean ring", lambda p: f"{p['cycles_per_s'] / ring_lean['cycles_per_s']:.1%}"
+         if ring_lean else "-"),
         ("exit codes all 0", lambda p: "yes" if all(c == 0 for c in p["exit_codes"].values())
          else str(p["exit_codes"])),
     ]
@@ -179,6 +187,9 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
     ratio = p250["cycles_per_s"] / ring["cycles_per_s"] if p250 else float("nan")
     print(f"goal: pipeline cycles >= {RATIO_GOAL:.0%} of the ring's: {ratio:.1%} at 250 Hz "
           f"-> {'met' if ratio >= RATIO_GOAL else 'NOT met'}")
+    if ring_lean is not None and p250:
+        print(f"      (against the ring with the nodes' LeanExecutor: "
+              f"{p250['cycles_per_s'] / ring_lean['cycles_per_s']:.1%})")
     if p500:
         print(f"goal: RTF >= {RTF_GOAL:.1f} with the rate loop at 500 Hz: {p500['rtf']:.3f} "
               f"-> {'met' if p500['rtf'] >= RTF_GOAL else 'NOT met'}"
@@ -198,9 +209,11 @@ def run(args: argparse.Namespace) -> int:
     ring = run_ring(cycles=cycles, warmup=500)
     print("[quad bench] ring with 2 messages per hop ...", flush=True)
     ring2 = run_ring(cycles=cycles, warmup=500, per_hop=2)
+    print("[quad bench] ring with the nodes' LeanExecutor ...", flush=True)
+    ring_lean = run_ring(cycles=cycles, warmup=500, executor="lean")
     pipes = {}
     for case, ov in RATE_CASES.items():
         print(f"[quad bench] pipeline at {case} ...", flush=True)
         pipes[case] = bench_pipeline(args.scenario, ov)
-    print_report(inproc, ring, pipes, sc.name, ring2=ring2)
+    print_report(inproc, ring, pipes, sc.name, ring2=ring2, ring_lean=ring_lean)
     return 0
