@@ -5,7 +5,7 @@ import pytest
 
 from quad_control.aw.augmented import build_augmented, simulate
 from quad_control.aw.linearize import linearize
-from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, synthesize
+from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, q_blocks, synthesize
 from quad_control.loop.closed_loop import build_config
 from quad_control.loop.scenario import load_scenario
 from quad_control.params import CONFIG_DIR
@@ -44,3 +44,22 @@ def test_small_instance_simulation(small):
         assert V[-1] < 1e-2 * V[0]
         J = float(np.sum((ze * res.weights) ** 2))
         assert J <= res.gamma * (1 + 1e-3) + 1e-9
+
+
+@pytest.mark.parametrize("structure, sizes", [
+    ("block", [12, 20, 20, 12]),
+    ("full", [64]),
+    ("altitude/x2_roll+x1_pitch/yaw", [12, 40, 12]),
+    ("yaw+altitude/x1_pitch/x2_roll", [24, 20, 20]),
+])
+def test_q_blocks_partition_the_state(structure, sizes):
+    blocks = q_blocks(structure)
+    assert [len(b) for b in blocks] == sizes
+    assert sorted(i for b in blocks for i in b) == list(range(64))
+
+
+@pytest.mark.parametrize("structure", ["altitude/yaw", "altitude/x2_roll/x1_pitch/yaw/yaw",
+                                       "altitude/x2_roll+x1_pitch/heading", ""])
+def test_q_blocks_refuse_a_bad_structure(structure):
+    with pytest.raises(ValueError, match="structure"):
+        q_blocks(structure)

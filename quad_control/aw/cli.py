@@ -79,7 +79,9 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--out", default=None, help="output YAML (default config/aw/<name>.yaml)")
     p.add_argument("--scenario", default="config/experiments/paper000_step.yaml",
                    help="scenario whose configuration (airframe, params) is designed for")
-    p.add_argument("--structure", default="block", choices=("block", "full"))
+    p.add_argument("--structure", default="block",
+                   help="diagonal blocks of Q: block (one per subsystem, default), full, or "
+                        "e.g. altitude/x2_roll+x1_pitch/yaw (see synthesis.q_blocks)")
     p.add_argument("--eps", type=float, default=0.002, help="step-filter epsilon (21)")
     p.add_argument("--inject", default="pos,att",
                    help="which controller states receive v_x: 'pos,att' (paper, Fig. 1), 'pos' "

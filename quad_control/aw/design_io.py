@@ -63,7 +63,7 @@ def save_design(path, result, config, extra: dict | None = None) -> Path:
         "vertices": np.asarray(result.vertices, float).tolist(),
         "gamma": float(result.gamma),
         "structure": result.structure,
-        "solver": {"name": "CLARABEL", "status": result.status,
+        "solver": {"name": result.check.get("solver", "CLARABEL"), "status": result.status,
                    "time_s": round(float(result.solve_time), 3), **(result.check or {})},
         "coords": "xi = [x_p - x_rm (16), x_c - x_rm,c (12), x_aw (4), x_rm (28), w (4)]",
         "B_aw": np.asarray(result.B_aw).tolist(),

@@ -115,7 +115,7 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
                verbose: bool = False, progress=None,
                solver_opts: dict | None = None, form: str = "delta",
                no_aw: bool = False, inject: str = "pos,att",
-               vertex_split: str = "exact") -> SynthesisResult:
+               vertex_split: str = "exact", solver: str = "CLARABEL") -> SynthesisResult:
     """Solve (28). Raises :class:`SynthesisError` when infeasible (nothing is returned).
 
     ``vertex_split``: with Q block-diagonal a vertex condition [[Q, xi_h], [xi_h^T, 1]] >= 0 is
@@ -125,7 +125,11 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
     3.10e4, and a much worse filter).
 
     Without ``gamma_scale`` the solve is retried with each of :data:`GAMMA_SCALES` (delta form)
-    until one succeeds; ``solve_time`` is the sum over the attempts."""
+    until one succeeds; ``solve_time`` is the sum over the attempts.
+
+    ``solver``: a cvxpy solver name. :data:`SOLVER_OPTS` apply to Clarabel (the default) only;
+    ``solver_opts`` are passed on. CVXOPT (``pip install cvxopt``) is there for a full Q, where
+    Clarabel's dense cone blocks need hours (:mod:`quad_control.tools.aw_structure_bench`)."""
     say = progress or (lambda msg: None)
     scales = ([gamma_scale] if gamma_scale is not None
               else list(GAMMA_SCALES) if form == "delta" else [1.0])
@@ -136,7 +140,7 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
         try:
             res = _synthesize_once(aug, weights, vertices, structure, margin, gs, scale_vertices,
                                    verbose, say, solver_opts, form, no_aw, inject,
-                                   vertex_split)
+                                   vertex_split, solver)
         except SynthesisError as exc:
             spent += time.perf_counter() - t0
             errors.append(f"gamma_scale {gs:g}: {exc}")
@@ -148,6 +152,27 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
         res.check["attempts"] = i + 1
         return res
     raise SynthesisError("; ".join(errors))
+
+
+def q_blocks(structure: str) -> list[list[int]]:
+    """State indices of each diagonal block of Q.
+
+    ``"block"``: one block per decoupled subsystem (the shipped structure); ``"full"``: one
+    block, a full Q; or subsystem names (:data:`~quad_control.aw.linearize.SUBSYSTEMS`) joined
+    by ``+`` within a block and ``/`` between blocks, each subsystem exactly once, e.g.
+    ``"altitude/x2_roll+x1_pitch/yaw"`` (one full block for the two lateral subsystems)."""
+    from quad_control.aw.linearize import SUBSYSTEMS
+
+    text = {"block": "/".join(SUBSYSTEMS), "full": "+".join(SUBSYSTEMS)}.get(structure,
+                                                                             structure)
+    groups = [[p.strip() for p in g.split("+")] for g in str(text).split("/")]
+    names = [p for g in groups for p in g]
+    if sorted(names) != sorted(SUBSYSTEMS):
+        raise ValueError(f"structure: {structure!r}, allowed 'block', 'full' or the subsystems "
+                         f"{', '.join(SUBSYSTEMS)} each once, joined by '+' (same block) and "
+                         "'/' (next block)")
+    blocks = {s: b for s, b in zip(SUBSYSTEMS, subsystem_blocks(), strict=True)}
+    return [[i for p in g for i in blocks[p]] for g in groups]
 
 
 def _vx_rows(inject: str) -> list[int]:
@@ -162,7 +187,7 @@ def _vx_rows(inject: str) -> list[int]:
 
 def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, scale_vertices,
                      verbose, say, solver_opts, form, no_aw, inject,
-                     vertex_split="equal") -> SynthesisResult:
+                     vertex_split="equal", solver="CLARABEL") -> SynthesisResult:
     import cvxpy as cp
     w = np.asarray(weights, float)
     vertices = np.atleast_2d(np.asarray(vertices, float))
@@ -171,15 +196,9 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
     n = aug.n
     say("scaling the augmented system")
     s, sig = state_scaling(aug, PAPER_VERTICES if scale_vertices is None else scale_vertices)
-    if structure == "block":
-        blocks = subsystem_blocks()
-        perm = np.concatenate(blocks)
-        sizes = [len(b) for b in blocks]
-    elif structure == "full":
-        perm = np.arange(n)
-        sizes = [n]
-    else:
-        raise ValueError(f"structure: {structure!r}, allowed 'block' or 'full'")
+    blocks = q_blocks(structure)
+    perm = np.concatenate(blocks)
+    sizes = [len(b) for b in blocks]
     S = s[perm]
     A = aug.A[np.ix_(perm, perm)] * (1.0 / S)[:, None] * S[None, :]
     Bq0 = aug.Bq0[perm] / S[:, None] * sig[None, :]
@@ -285,13 +304,13 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
                 vecs[b] = sg[None, :]
             quad_le(vecs, 1.0)
     prob = cp.Problem(cp.Minimize(gam), cons)
-    say(f"solving with Clarabel (LMI {N} x {N}, {sum(k * (k + 1) // 2 for k in sizes)} Q "
+    say(f"solving with {solver} (LMI {N} x {N}, {sum(k * (k + 1) // 2 for k in sizes)} Q "
         "unknowns)")
     t0 = time.perf_counter()
     try:
-        opts = dict(SOLVER_OPTS)
+        opts = dict(SOLVER_OPTS) if solver == "CLARABEL" else {}
         opts.update(solver_opts or {})
-        prob.solve(solver=cp.CLARABEL, verbose=verbose, **opts)
+        prob.solve(solver=solver, verbose=verbose, **opts)
     except cp.error.SolverError as exc:
         raise SynthesisError(f"solver failed: {exc}") from None
     dt = time.perf_counter() - t0
@@ -329,6 +348,7 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
     Q_orig = s[:, None] * Qs * s[None, :]
     gamma_val = float(gamma_scale * gam.value) * gam_factor
     check["form"] = form
+    check["solver"] = solver
     check["settings"] = {k: v for k, v in opts.items() if isinstance(v, int | float | str)}
     say(f"gamma = {gamma_val:.6g}, "
         f"LMI max eigenvalue {check['lmi_max_eig']:.3g}")
