@@ -24,7 +24,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_control.aw.linearize import CHANNEL, CTRL_IDX, INPUT, PLANT_IDX, SUBSYSTEMS, LinearModel
+from quad_control.aw.linearize import CHANNEL, CTRL_IDX, INPUT, PLANT_IDX, LinearModel
 
 N_P, N_C, N_AW, N_W = 16, 12, 4, 4
 OFF_C = N_P
@@ -110,10 +110,6 @@ def subsystem_index(name: str) -> list[int]:
     c = CTRL_IDX[name]
     return (list(p) + [OFF_C + i for i in c] + [OFF_AW + INPUT[name]]
             + [OFF_RM + i for i in p] + [OFF_RM + N_P + i for i in c] + [OFF_W + CHANNEL[name]])
-
-
-def subsystem_blocks() -> list[list[int]]:
-    return [subsystem_index(s) for s in SUBSYSTEMS]
 
 
 def simulate(aug: Augmented, xi0: np.ndarray, n: int, B_aw=None, D_bar=None,

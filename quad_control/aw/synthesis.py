@@ -30,8 +30,9 @@ from quad_control.aw.augmented import (
     OFF_C,
     OFF_RM,
     Augmented,
-    subsystem_blocks,
+    subsystem_index,
 )
+from quad_control.aw.linearize import CTRL_IDX, INPUT, SUBSYSTEMS
 
 PI6 = float(np.pi / 6)
 #: the paper's eight vertices (x1, x2, x3, psi) [m, m, m, rad]
@@ -161,8 +162,6 @@ def q_blocks(structure: str) -> list[list[int]]:
     block, a full Q; or subsystem names (:data:`~quad_control.aw.linearize.SUBSYSTEMS`) joined
     by ``+`` within a block and ``/`` between blocks, each subsystem exactly once, e.g.
     ``"altitude/x2_roll+x1_pitch/yaw"`` (one full block for the two lateral subsystems)."""
-    from quad_control.aw.linearize import SUBSYSTEMS
-
     text = {"block": "/".join(SUBSYSTEMS), "full": "+".join(SUBSYSTEMS)}.get(structure,
                                                                              structure)
     groups = [[p.strip() for p in g.split("+")] for g in str(text).split("/")]
@@ -171,8 +170,7 @@ def q_blocks(structure: str) -> list[list[int]]:
         raise ValueError(f"structure: {structure!r}, allowed 'block', 'full' or the subsystems "
                          f"{', '.join(SUBSYSTEMS)} each once, joined by '+' (same block) and "
                          "'/' (next block)")
-    blocks = {s: b for s, b in zip(SUBSYSTEMS, subsystem_blocks(), strict=True)}
-    return [[i for p in g for i in blocks[p]] for g in groups]
+    return [[i for p in g for i in subsystem_index(p)] for g in groups]
 
 
 def _vx_rows(inject: str) -> list[int]:
@@ -371,8 +369,6 @@ def _block_diag(mats):
 def offdiag_ratio(B_aw: np.ndarray, D_bar: np.ndarray, X: np.ndarray | None = None) -> float:
     """Decentralisation measure: the largest cross-subsystem entry over the largest entry of the
     same matrix, after normalising columns by the y_c scale (|X| 1). 0 = block-diagonal."""
-    from quad_control.aw.linearize import CTRL_IDX, INPUT, SUBSYSTEMS
-
     own_c = np.zeros((12, 4), bool)
     for sname in SUBSYSTEMS:
         own_c[CTRL_IDX[sname], INPUT[sname]] = True
