@@ -172,11 +172,13 @@ class QuadNode(Node):
         return f"{topic} ({n} {role}{'s' if n != 1 else ''})"
 
 
-def make_executor(context=None):
-    """:class:`~quad_control.nodes.executor.LeanExecutor`, or rclpy's stock
-    SingleThreadedExecutor with ``QUAD_EXECUTOR=stock`` in the environment (to compare, or if
-    a future rclpy breaks the fast path). Used by every node and by the test harness."""
-    if os.environ.get(EXECUTOR_ENV, "lean") == "stock":
+def make_executor(context=None, kind: str | None = None):
+    """``kind`` ``"lean"``: :class:`~quad_control.nodes.executor.LeanExecutor`; ``"stock"``:
+    rclpy's SingleThreadedExecutor (to compare, or if a future rclpy breaks the fast path).
+    Without ``kind``, ``QUAD_EXECUTOR`` in the environment chooses (default lean). Used by
+    every node, the test harness and the bare ring."""
+    kind = kind or os.environ.get(EXECUTOR_ENV, "lean")
+    if kind == "stock":
         return SingleThreadedExecutor(context=context)
     from quad_control.nodes.executor import LeanExecutor
 

@@ -86,33 +86,27 @@ class LeanExecutor(SingleThreadedExecutor):
         # entity destroyed meanwhile from another thread (the test harness closing) is then
         # destroyed only after the wait, not under it.
         with ExitStack() as held:
-            enter = held.enter_context
             ws.clear_entities()
-            subs = []
-            for s in self._subs:
-                try:
-                    enter(s.handle)
-                except InvalidHandle:
-                    continue
-                subs.append(s)
-                ws.add_subscription(s.handle)
-            for group, add in ((timers, ws.add_timer), (services, ws.add_service),
-                               (clients, ws.add_client), (guards, ws.add_guard_condition)):
-                for e in group:
+
+            def hold(items, add, handle=lambda e: e.handle) -> list:
+                """Enter and add each live entity; returns those added."""
+                live = []
+                for e in items:
                     try:
-                        enter(e.handle)
-                    except InvalidHandle:
+                        held.enter_context(handle(e))
+                    except InvalidHandle:  # destroyed already
                         continue
-                    add(e.handle)
-            waitables = []
-            for w in self._waitables:
-                try:
-                    enter(w)
-                except InvalidHandle:
-                    continue
-                waitables.append(w)
-                w.add_to_wait_set(ws)
-            enter(self._context.handle)
+                    live.append(e)
+                    add(e)
+                return live
+
+            subs = hold(self._subs, lambda s: ws.add_subscription(s.handle))
+            hold(timers, lambda t: ws.add_timer(t.handle))
+            hold(services, lambda sv: ws.add_service(sv.handle))
+            hold(clients, lambda c: ws.add_client(c.handle))
+            hold(guards, lambda g: ws.add_guard_condition(g.handle))
+            waitables = hold(self._waitables, lambda w: w.add_to_wait_set(ws), lambda w: w)
+            held.enter_context(self._context.handle)
             timeout_ns = (-1 if timeout_sec is None or timeout_sec < 0
                           else int(timeout_sec * 1e9))
             ws.wait(timeout_ns)

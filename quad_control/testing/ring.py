@@ -34,10 +34,10 @@ TAG = "RING_RESULT"
 
 def _hop_main(argv: list[str]) -> int:
     import rclpy
-    from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+    from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import Imu
 
-    from quad_control.nodes.common import CONTROL_QOS
+    from quad_control.nodes.common import CONTROL_QOS, make_executor
 
     rclpy.init(args=argv)
     args_only = rclpy.utilities.remove_ros_args(argv)[1:]
@@ -58,12 +58,7 @@ def _hop_main(argv: list[str]) -> int:
             p.publish(msg)
 
     state = {"n": 0, "t0": None, "done": False, "started": False, "seen": None}
-    if a.executor == "lean":
-        from quad_control.nodes.executor import LeanExecutor
-
-        executor = LeanExecutor()
-    else:
-        executor = SingleThreadedExecutor()
+    executor = make_executor(kind=a.executor)
 
     if a.hop == "sim":
         def on_msg(msg: Imu) -> None:
