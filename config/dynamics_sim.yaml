@@ -9,7 +9,8 @@ dynamics_sim:
     mode: lockstep
     physics_rate_hz: 1000.0
     control_rate_hz: 250.0
-    truth_rate_hz: 250.0   # /sim/odom, /sim/imu, /clock; must cover the sensor sample instants
+    truth_rate_hz: 250.0   # /sim/odom, /clock (/sim/imu: every control tick); must cover the
+                           # mo-cap sample instants
     real_time_factor: 1.0
     duration_s: 0.0
     initial_position: [0.0, 0.0, 0.0]

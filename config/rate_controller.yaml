@@ -9,6 +9,9 @@ rate_controller:
     airframe: x500
     type: pid
     rate_hz: 250.0
+    # rate of /control/thrust_setpoint and /control/rate_setpoint = cascade_controller.rate_hz
+    # (a divisor of rate_hz; the setpoint is held between); experiments set it. read-only
+    setpoint_rate_hz: 250.0
     aw_design: ""
     pid:
       kp: [0.30, 0.30, 0.25]

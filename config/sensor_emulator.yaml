@@ -1,7 +1,10 @@
 # Mo-cap and IMU emulation (quad_sim/sensors.py). The IMU rate is the control tick: it must
-# equal rate_controller.rate_hz. Sensors sample the truth stream (dynamics_sim.truth_rate_hz):
-# every sample instant must lie on it (the defaults: truth and IMU 250 Hz, mo-cap 125 Hz). Latencies are whole physics steps. The scenario's seed
-# (default 0) sets mocap.seed = 2 seed + 1 and imu.seed = 2 seed + 2 in experiments.
+# equal rate_controller.rate_hz; the IMU samples /sim/imu (published at every tick). The mo-cap
+# samples /sim/odom (dynamics_sim.truth_rate_hz): its instants must lie on that grid (the
+# defaults: truth and IMU 250 Hz, mo-cap 125 Hz). Latencies are whole physics steps; in
+# lockstep a mo-cap message leaves up to mocap.latency before its tick (its content is fixed
+# by then). The scenario's seed (default 0) sets mocap.seed = 2 seed + 1 and
+# imu.seed = 2 seed + 2 in experiments.
 # Units: rates [Hz]; position noise [m]; attitude noise [rad]; gyro [rad/s]; accel [m/s^2];
 # bias walks [unit/sqrt(s)]; latency [s].
 sensor_emulator:

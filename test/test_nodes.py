@@ -111,6 +111,29 @@ def test_lockstep_pipeline_reproduces_inprocess_loop(step_runs):
     np.testing.assert_array_equal(tr.q_x, ref.q_x)
 
 
+def test_lockstep_at_500hz_rate_loop_reproduces_inprocess_loop(tmp_path):
+    """The suggested rates (IMU and rate loop 500 Hz, cascade 250 Hz, truth 250 Hz): the rate
+    controller holds the cascade's setpoints between cascade ticks, /sim/imu comes every tick,
+    /sim/odom every other one, /mocap/pose leaves ahead of its tick. Tolerance reached: 0 (bit
+    for bit) on every motor command (500 Hz) and every truth sample (250 Hz)."""
+    d = short_step(1.2)
+    d["params"] = {"sensor_emulator": {"imu.rate_hz": 500.0},
+                   "rate_controller": {"rate_hz": 500.0}}
+    sc = scenario_from_dict(d, source="short_step_500")
+    run = run_pipeline(sc, progress=False, bag=tmp_path / "bag")
+    ref = run_inprocess(sc)
+    topics, _, _ = load_topics(run.bag)
+    motors = sorted(topics["/motors/command"], key=lambda m: convert.seconds(m.header.stamp))
+    assert len(motors) == len(ref.t) == round(sc.duration * 500) + 1
+    np.testing.assert_array_equal(np.array([m.effort for m in motors]), ref.thrust_cmd)
+    raw = _raw(run.bag)
+    assert len(raw["/control/rate_setpoint"]) == round(sc.duration * 250) + 1
+    assert len(raw["/sim/imu"]) == len(motors) and len(raw["/sim/odom"]) == len(ref.t[::2])
+    tr = _trajectory(run)  # rows where a truth sample exists: every other tick
+    np.testing.assert_array_equal(tr.position, ref.position[::2])
+    assert "setpoint_rate_hz" not in run.node_logs["rate_controller"]  # no mismatch logged
+
+
 def test_same_lockstep_run_twice_is_identical(step_runs):
     """Byte for byte: every message (serialized CDR) and its log time, on every topic."""
     _, a, b, _ = step_runs

@@ -262,3 +262,47 @@ def test_bad_parameters_refused(factory, field):
 def test_quat_exp_log_roundtrip():
     for phi in (np.zeros(3), np.array([1e-9, 0.0, -2e-9]), np.array([0.3, -1.2, 0.7])):
         np.testing.assert_allclose(quat_log(quat_exp(phi)), phi, atol=1e-15)
+
+
+@pytest.mark.parametrize("latency", [0.0, 0.003, 0.008, 0.013])
+def test_sensor_stage_mocap_ahead_gives_every_tick_the_same_message(airframe, latency):
+    """quad_control.loop.stages.SensorStage: with ``mocap_ahead`` (lockstep) the mo-cap
+    message of a tick leaves as soon as the truth fixes it, up to the latency before the tick;
+    the n-th message is still that of the n-th tick: equal to the latest sample delivered at
+    that tick, the same as without ``mocap_ahead``, dropouts and held samples included."""
+    from quad_control.loop.stages import SensorStage
+
+    dt = 1e-3
+    mocap = MocapParams(rate_hz=125.0, latency=latency, dropout_probability=0.3, seed=5)
+    imu = ImuParams(rate_hz=250.0, seed=6)
+    ahead, plain = SensorStage(mocap, imu, dt), SensorStage(mocap, imu, dt, mocap_ahead=False)
+    suite = SensorSuite(mocap, imu, dt)
+    dyn = QuadrotorDynamics(airframe, dt, _state())
+    got_ahead, got_plain, direct = [], [], []
+    first_time: dict[int, float] = {}
+    latest = None
+    for k in range(400):
+        t = k * dt
+        if k % 4 == 0:  # a truth sample (250 Hz) and a control tick
+            for s in ahead.mocap_step(t, dyn.state):
+                first_time[len(got_ahead)] = t
+                got_ahead.append(s)
+            got_plain += plain.mocap_step(t, dyn.state)
+            if latest is None:
+                latest = dyn.state.position.copy(), 0.0
+            suite.sample(t, dyn.state, dyn.linear_acceleration_body())
+            for m in suite.deliver(t).mocap:
+                latest = m.position, m.stamp
+            direct.append(latest)
+        _tilting(dyn, airframe)
+        dyn.step()
+    n = len(got_plain)
+    assert n == len(direct) == 100
+    lead = round(latency / dt) // 4  # whole ticks the latency covers
+    assert len(got_ahead) == n + lead
+    for i in range(n):
+        a, p = got_ahead[i], got_plain[i]
+        assert a.stamp == p.stamp == pytest.approx(direct[i][1], abs=1e-12)
+        np.testing.assert_array_equal(a.position, p.position)
+        np.testing.assert_array_equal(a.position, direct[i][0])
+        assert first_time[i] == pytest.approx(max(0.0, (4 * i - 4 * lead) * dt))

@@ -61,15 +61,26 @@ def test_latest_trigger_must_be_a_stream():
         TickSync(["imu"], latest_on="mocap")
 
 
-def test_stamp_pair_uses_the_newest_pair_with_equal_stamps():
-    from quad_control.nodes.sync import StampPair
+def test_sparse_stream_is_consumed_every_nth_tick_and_held_between():
+    """The rate loop at 500 Hz, the cascade's setpoints at 250 Hz: a new setpoint on ticks 0,
+    2, 4, ..., the last one held on the ticks between; a tick waits only for what it needs."""
+    s = TickSync(["imu", "sp"], every={"sp": 2})
+    s.push("imu", "i0")
+    assert s.pop() is None and s.waiting_for() == ["sp"]
+    s.push("sp", "s0")
+    assert s.pop() == {"imu": "i0", "sp": "s0"}
+    s.push("imu", "i1")  # tick 1: no new setpoint due
+    assert s.waiting_for() == []
+    assert s.pop() == {"imu": "i1", "sp": "s0"}
+    s.push("imu", "i2")
+    s.push("imu", "i3")
+    assert s.pop() is None and s.waiting_for() == ["sp"]  # tick 2 needs s1
+    s.push("sp", "s1")
+    assert s.pop() == {"imu": "i2", "sp": "s1"}
+    assert s.pop() == {"imu": "i3", "sp": "s1"}  # a backlog is worked through, not dropped
+    assert s.dropped == 0
 
-    p = StampPair(("odom", "imu"))
-    assert p.push("odom", 1, "o1") is None  # the imu of stamp 1 is on its way
-    assert p.push("imu", 1, "i1") == {"odom": "o1", "imu": "i1"}
-    assert p.push("odom", 2, "o2") is None
-    assert p.push("odom", 3, "o3") is None  # o2 overtaken: its imu will find no partner
-    assert p.push("imu", 2, "i2") is None
-    assert p.push("imu", 3, "i3") == {"odom": "o3", "imu": "i3"}
-    assert p.push("imu", 3, "i3 again") is None  # not newer than the last pair
-    assert p.push("odom", 3, "o3 again") is None
+
+def test_sparse_stream_must_be_a_stream():
+    with pytest.raises(ValueError, match="every"):
+        TickSync(["imu"], every={"sp": 2})

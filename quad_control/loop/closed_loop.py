@@ -19,6 +19,7 @@ The ROS pipeline in lockstep executes the same sequence, message by message.
 from __future__ import annotations
 
 import math
+from collections import deque
 from dataclasses import dataclass, field
 from typing import Protocol
 
@@ -168,6 +169,8 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     ds["initial_yaw_deg"] = math.degrees(scenario.initial_yaw)
     ds["disturbances"] = disturbances_to_flat(scenario)
     node_params["cascade_controller"]["imu_rate_hz"] = float(se["imu.rate_hz"])
+    node_params["rate_controller"]["setpoint_rate_hz"] = float(
+        node_params["cascade_controller"]["rate_hz"])
     node_params["cascade_controller"]["setpoints"] = setpoints_to_flat(scenario)
     # realtime simulator: the chain samples and holds instead of pairing in order
     sync = "latest" if ds.get("mode") == "realtime" else "lockstep"
@@ -192,6 +195,7 @@ SCENARIO_FIXED = {
     ("dynamics_sim", "initial_yaw_deg"): "initial.yaw_deg",
     ("dynamics_sim", "disturbances"): "disturbances",
     ("cascade_controller", "imu_rate_hz"): "params.sensor_emulator.imu.rate_hz",
+    ("rate_controller", "setpoint_rate_hz"): "params.cascade_controller.rate_hz",
     ("cascade_controller", "setpoints"): "setpoints",
     **{(n, "sync"): "dynamics_sim.mode" for n in SYNC_NODES},
 }
@@ -266,16 +270,16 @@ class ClosedLoop:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
 
     def truth_every(self, scenario: Scenario) -> int:
-        """Physics steps between truth samples (dynamics_sim.truth_rate_hz); every sensor sample
-        instant must lie on that grid, as in the pipeline where sensors see only those."""
+        """Physics steps between truth samples (``/sim/odom``, dynamics_sim.truth_rate_hz);
+        every mo-cap sample instant must lie on that grid, as in the pipeline where the mo-cap
+        sees only those (the IMU samples ``/sim/imu``, published at every control tick)."""
         c = self.config
         rate = float(c.node_params.get("dynamics_sim", {}).get("truth_rate_hz", c.physics_rate_hz))
         n = self._ratio(c.physics_rate_hz, rate, "dynamics_sim.truth_rate")
-        for name, r in (("mocap", c.mocap.rate_hz), ("imu", c.imu.rate_hz)):
-            ratio = rate / r
-            if abs(ratio - round(ratio)) > 1e-9:
-                raise InputError(f"{name}.rate_hz {r}: its samples must lie on the truth grid "
-                                 f"(dynamics_sim.truth_rate_hz {rate} must be a multiple)")
+        ratio = rate / c.mocap.rate_hz
+        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
+            raise InputError(f"mocap.rate_hz {c.mocap.rate_hz}: its samples must lie on the truth "
+                             f"grid (dynamics_sim.truth_rate_hz {rate} must be a multiple)")
         return n
 
     @staticmethod
@@ -323,13 +327,17 @@ class ClosedLoop:
         log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
                                "sat")}
         has_dist = bool(scenario.disturbances)
+        mocap_fifo: deque = deque()
         for k in range(n_steps + 1):
             t = k * self.dt
-            if k % n_truth == 0 and sensors.step(
-                    t, lambda: (dyn.state, dyn.linear_acceleration_body())):
-                st = dyn.state
-                imu, mocap = sensors.latest()
-                cmd = cascade.on_tick(imu, mocap)
+            imu = None
+            st = dyn.state
+            if k % self.n_tick == 0:  # /sim/imu, as the simulator publishes it
+                imu = sensors.imu_step(t, st.angular_velocity, dyn.linear_acceleration_body())
+            if k % n_truth == 0:  # /sim/odom
+                mocap_fifo.extend(sensors.mocap_step(t, st))
+            if imu is not None:  # a control tick: the n-th IMU with the n-th mo-cap message
+                cmd = cascade.on_tick(imu, mocap_fifo.popleft())
                 demand = rate.on_tick(imu, cmd)
                 alloc = mixer.allocate(demand.values)
                 cascade.on_saturation(alloc.q_x)

@@ -3,18 +3,20 @@ in-process loop composes the same objects, so both paths compute the same number
 
 Timing model (lockstep and in-process alike):
 
-- the simulator integrates at ``physics_rate_hz`` and hands the true state at every step to the
-  :class:`SensorStage`, which samples the mo-cap and the IMU when they are due;
+- the simulator integrates at ``physics_rate_hz`` and hands the true state at every truth
+  sample to the :class:`SensorStage`, which samples the mo-cap and the IMU when they are due
+  (two independent streams: the IMU from ``/sim/imu``, the mo-cap from ``/sim/odom``);
 - the *control tick* is the IMU sampling grid (PX4-like: the rate loop runs on each gyro
   sample). At every tick the sensor stage hands out the latest delivered IMU sample and the
   latest delivered mo-cap sample (held: a sample is new when its stamp is new; a dropout or a
   slower mo-cap simply repeats the previous stamp). At t = 0 both sensors start from a noiseless
   sample of the initial state (the vehicle has been tracked on the pad before the run), so the
   chain has inputs from the first tick whatever the latency;
-- :class:`CascadeStage` (estimator + position/attitude loops, every n-th tick) and
-  :class:`RateStage` (rate loop, every tick) each produce one output per tick; the mixer turns
-  the demand into rotor commands and q_X, which both controller stages feed to their slice of the
-  anti-windup filter before the next tick.
+- :class:`CascadeStage` (estimator every tick, position/attitude loops every n-th tick: its
+  output is held in between, so the cascade node publishes it only on those ticks and the rate
+  node holds it) and :class:`RateStage` (rate loop, every tick) each produce one output per
+  tick; the mixer turns the demand into rotor commands and q_X, which both controller stages
+  feed to their slice of the anti-windup filter before the next tick.
 
 Stamps are carried as integer nanoseconds on topics; :func:`canonical_time` applies the same
 float -> ns -> float round trip in process, so the two paths see bit-identical times.
@@ -24,7 +26,6 @@ from __future__ import annotations
 
 import bisect
 import math
-from collections.abc import Callable
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -198,45 +199,76 @@ class WrenchSchedule:
 
 # ----------------------------------------------------------------------------- sensors
 class SensorStage:
-    """Sensor models on the truth stream; hands out the latest samples at each control tick."""
+    """Sensor models on the truth stream, as two independent streams: the IMU from the true
+    body rate and specific force (``/sim/imu``), the mo-cap from the true pose (``/sim/odom``).
 
-    def __init__(self, mocap: MocapParams, imu: ImuParams, physics_dt: float) -> None:
+    Every control tick (the IMU grid) gets exactly one IMU message and one mo-cap message, the
+    latest sample delivered at that tick (held: a dropout or a slower mo-cap repeats the
+    previous stamp). :meth:`imu_step` returns the tick's IMU message at the tick.
+    :meth:`mocap_step` returns the mo-cap message of every tick whose content is already fixed:
+    with ``mocap_ahead`` (lockstep), a mo-cap latency of L physics steps fixes the message of
+    every tick up to L steps after the newest truth sample (no sample taken later can be
+    delivered by then), so it leaves L steps *before* its tick and the cascade never waits for
+    it; without (``sync: latest``, realtime) only ticks up to the truth sample itself. Either
+    way the n-th mo-cap message is that of the n-th tick, so pairing the n-th of each stream
+    gives the same numbers.
+    """
+
+    def __init__(self, mocap: MocapParams, imu: ImuParams, physics_dt: float,
+                 mocap_ahead: bool = True) -> None:
         if mocap.rate_hz > imu.rate_hz:
             raise InputError(f"mocap.rate_hz: {mocap.rate_hz} must not exceed imu.rate_hz "
                              f"{imu.rate_hz} (one mo-cap sample per control tick at most)")
         self.suite = SensorSuite(mocap, imu, physics_dt)
         self.physics_dt = physics_dt
+        self.mocap_ahead = mocap_ahead
         self._imu: ImuMeasurement | None = None
         self._mocap: MocapMeasurement | None = None
+        self._mocap_tick = 0  # physics step of the next tick whose mo-cap message is owed
 
-    def step(self, t: float, truth: Callable[[], tuple[State, np.ndarray]]) -> bool:
-        """Physics step at ``t`` [s]: sample what is due (``truth()`` returns the true state and
-        the specific force [m/s^2] body, and is only called then), deliver what is due; return
-        True if ``t`` is a control tick."""
-        tick = self.suite.imu.is_due(t)
-        if self._imu is None or tick or self.suite.mocap.is_due(t):
-            self._sample(t, *truth())
-        out = self.suite.deliver(t)
-        if out.imu:
-            self._imu = out.imu[-1]
-        if out.mocap:
-            self._mocap = out.mocap[-1]
-        return tick
+    def imu_step(self, t: float, angular_velocity: np.ndarray,
+                 specific_force: np.ndarray) -> ImuSample | None:
+        """Truth sample at ``t`` [s] (body rate [rad/s], specific force [m/s^2], body FLU):
+        sample the IMU if due, deliver what is due; at a control tick return the latest
+        delivered IMU sample as ``/imu/data`` carries it, else None. The first call is the
+        pre-roll: a noiseless sample of the initial state (the vehicle was tracked on the pad
+        before the run), so the chain has an input from the first tick whatever the latency."""
+        m = self.suite.imu
+        if self._imu is None:
+            self._imu = ImuMeasurement(0.0, 0.0, 0, -1, np.array(angular_velocity, float),
+                                       np.array(specific_force, float))
+        tick = m.is_due(t)
+        if tick:
+            m.sample(t, angular_velocity, specific_force)
+        out = m.deliver(t)
+        if out:
+            self._imu = out[-1]
+        if not tick:
+            return None
+        i = self._imu
+        return ImuSample(canonical_time(i.stamp), i.angular_velocity, i.linear_acceleration)
 
-    def _sample(self, t: float, state: State, specific_force: np.ndarray) -> None:
-        if self._imu is None:  # pre-roll: noiseless sample of the initial state
-            self._imu = ImuMeasurement(0.0, 0.0, 0, -1, state.angular_velocity.copy(),
-                                       np.asarray(specific_force, float).copy())
+    def mocap_step(self, t: float, state: State) -> list[MocapSample]:
+        """Truth sample at ``t`` [s] (position, attitude, velocity): sample the mo-cap if due;
+        return, oldest first, the ``/mocap/pose`` message of every control tick now fixed
+        (see the class docstring). The first call is the pre-roll, as in :meth:`imu_step`."""
+        m = self.suite.mocap
+        if self._mocap is None:
             self._mocap = MocapMeasurement(0.0, 0.0, 0, -1, state.position.copy(),
                                            state.quaternion.copy(), state.velocity.copy())
-        self.suite.sample(t, state, specific_force)
-
-    def latest(self) -> tuple[ImuSample, MocapSample]:
-        """The latest delivered IMU and mo-cap samples, as their topics carry them."""
-        assert self._imu is not None and self._mocap is not None
-        i, m = self._imu, self._mocap
-        return (ImuSample(canonical_time(i.stamp), i.angular_velocity, i.linear_acceleration),
-                MocapSample(canonical_time(m.stamp), m.position, m.quaternion))
+        if m.is_due(t):
+            m.sample(t, state)
+        horizon = m.to_step(t) + (m.latency_steps if self.mocap_ahead else 0)
+        period = self.suite.imu.period_steps
+        out: list[MocapSample] = []
+        while self._mocap_tick <= horizon:
+            got = m.deliver(self._mocap_tick * self.physics_dt)
+            if got:
+                self._mocap = got[-1]
+            s = self._mocap
+            out.append(MocapSample(canonical_time(s.stamp), s.position, s.quaternion))
+            self._mocap_tick += period
+        return out
 
 
 # ----------------------------------------------------------------------------- controllers
@@ -262,6 +294,9 @@ class CascadeStage:
         self._raw: tuple[float, np.ndarray, np.ndarray] | None = None
         self.estimate = None
         self.setpoint: tuple[np.ndarray, float] | None = None  # (position [m], yaw [rad]) in use
+        #: True when the last :meth:`on_tick` ran the position/attitude loops (every n-th
+        #: tick); otherwise its command is the held one of the last such tick
+        self.updated = False
 
     def on_tick(self, imu: ImuSample, mocap: MocapSample) -> CascadeCommand:
         if mocap.stamp != self._last_mocap:
@@ -272,7 +307,8 @@ class CascadeStage:
             self._last_imu = imu.stamp
         est = self.estimator.estimate
         self.estimate = est
-        if self._ticks % self.every == 0:
+        self.updated = self._ticks % self.every == 0
+        if self.updated:
             sp = self.setpoints.at(imu.stamp)
             if sp is None:  # no setpoint yet: hold where we are
                 if self._hold is None:

@@ -2,8 +2,10 @@
 
 Inputs per control tick: /imu/data and /mocap/pose (paired in order); /setpoint/pose
 (schedule: each setpoint takes effect from its stamp); with an AW design, /mixer/saturation.
-Outputs per tick: /control/thrust_setpoint, /control/rate_setpoint, /control/attitude_setpoint
-(R_p) and /estimate/odom (the estimate the cascade used).
+Outputs per cascade tick (every imu_rate_hz / rate_hz control ticks; the estimator itself runs
+on every IMU sample): /control/thrust_setpoint, /control/rate_setpoint,
+/control/position_setpoint, /control/attitude_setpoint (R_p) and /estimate/odom (the estimate
+the cascade used).
 
 Core: :class:`quad_control.loop.stages.CascadeStage`.
 """
@@ -153,16 +155,18 @@ class CascadeControllerNode(QuadNode):
             except InputError as exc:
                 self.get_logger().error(f"tick refused: {exc}")
                 continue
-            # the rate loop's inputs first: it can start while the records are sent
-            self.pub_thrust.publish(convert.thrust_msg(cmd))
-            self.pub_rate.publish(convert.rate_msg(cmd))
-            sp = self.stage.setpoint
-            if sp is not None:
-                self.pub_sp.publish(convert.pose_msg(cmd.stamp, sp[0], quat_from_yaw(sp[1])))
-            self.pub_att.publish(convert.pose_msg(cmd.stamp, [0.0, 0.0, 0.0], cmd.attitude_sp))
-            e = self.stage.estimate
-            self.pub_est.publish(convert.odometry(cmd.stamp, State(
-                e.position, e.velocity, e.quaternion, e.angular_velocity)))
+            if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
+                # the rate loop's inputs first: it can start while the records are sent
+                self.pub_thrust.publish(convert.thrust_msg(cmd))
+                self.pub_rate.publish(convert.rate_msg(cmd))
+                sp = self.stage.setpoint
+                if sp is not None:
+                    self.pub_sp.publish(convert.pose_msg(cmd.stamp, sp[0], quat_from_yaw(sp[1])))
+                self.pub_att.publish(convert.pose_msg(cmd.stamp, [0.0, 0.0, 0.0],
+                                                      cmd.attitude_sp))
+                e = self.stage.estimate
+                self.pub_est.publish(convert.odometry(cmd.stamp, State(
+                    e.position, e.velocity, e.quaternion, e.angular_velocity)))
 
 
 main = main_for(CascadeControllerNode)

@@ -71,13 +71,6 @@ def truth_imu(t: float, s: State, specific_force: np.ndarray) -> Imu:
     return m
 
 
-def state_from_truth(odom: Odometry, imu: Imu) -> tuple[State, np.ndarray]:
-    q = _q(odom.pose.pose.orientation)
-    v_world = quat_to_rot(q) @ _v3(odom.twist.twist.linear)
-    s = State(_v3(odom.pose.pose.position), v_world, q, _v3(imu.angular_velocity))
-    return s, _v3(imu.linear_acceleration)
-
-
 def state_from_odometry(odom: Odometry) -> State:
     q = _q(odom.pose.pose.orientation)
     return State(_v3(odom.pose.pose.position), quat_to_rot(q) @ _v3(odom.twist.twist.linear), q,

@@ -1,5 +1,6 @@
-"""``dynamics_sim`` node: the plant. Publishes /clock, /sim/odom (ground truth) and /sim/imu
-(noiseless specific force and body rate) at ``truth_rate_hz``; takes /motors/command
+"""``dynamics_sim`` node: the plant. Publishes /sim/imu (noiseless specific force and body rate)
+at every control tick, /sim/odom (ground truth) and /clock at ``truth_rate_hz``, and
+/sim/motors (the thrusts applied over each tick); takes /motors/command
 (rotor thrusts [N]) and /sim/disturbance (wrench schedule: force world [N], torque body [N m],
 each effective from its stamp on).
 
@@ -41,6 +42,11 @@ from quad_sim.dynamics import QuadrotorDynamics, State
 AGES_KEPT = 100_000
 
 
+#: Wall time [s] between two ``progress: t = ... s`` log lines (what the experiment runner
+#: shows; it reads the log instead of a per-tick topic, which would cost the chain a reader).
+PROGRESS_PERIOD_S = 1.0
+
+
 class DynamicsSimNode(QuadNode):
     NODE_NAME = "dynamics_sim"
     DESCRIPTIONS = {
@@ -48,8 +54,8 @@ class DynamicsSimNode(QuadNode):
         "mode": "lockstep or realtime; read-only",
         "physics_rate_hz": "integration rate [Hz]; read-only",
         "control_rate_hz": "motor-command tick [Hz] (= IMU rate); read-only",
-        "truth_rate_hz": "rate of /sim/odom, /sim/imu, /clock [Hz]: a multiple of "
-                         "control_rate_hz covering every sensor sample instant; read-only",
+        "truth_rate_hz": "rate of /sim/odom and /clock [Hz] (/sim/imu: every control tick), "
+                         "a divisor of physics_rate_hz covering the mo-cap instants; read-only",
         "real_time_factor": "realtime mode: simulated seconds per wall second",
         "duration_s": "stop advancing at this simulated time [s] (0: never)",
         "initial_position": "initial position [m] world ENU; read-only",
@@ -118,11 +124,9 @@ class DynamicsSimNode(QuadNode):
         r = phys / ctrl
         if abs(r - round(r)) > 1e-9:
             raise InputError(f"control_rate_hz: {ctrl} must divide physics_rate_hz {phys}")
-        truth = check_range("truth_rate_hz", params["truth_rate_hz"], ctrl, phys)
-        if abs(truth / ctrl - round(truth / ctrl)) > 1e-9 or abs(
-                phys / truth - round(phys / truth)) > 1e-9:
-            raise InputError(f"truth_rate_hz: {truth} must be a multiple of control_rate_hz "
-                             f"{ctrl} and divide physics_rate_hz {phys}")
+        truth = check_range("truth_rate_hz", params["truth_rate_hz"], 1.0, phys)
+        if abs(phys / truth - round(phys / truth)) > 1e-9:
+            raise InputError(f"truth_rate_hz: {truth} must divide physics_rate_hz {phys}")
         check_range("real_time_factor", params["real_time_factor"], 0.01, 100.0)
         check_range("duration_s", params["duration_s"], 0.0, 1e6)
         check_vector("initial_position", params["initial_position"], 3, -1000.0, 1000.0)
@@ -174,6 +178,7 @@ class DynamicsSimNode(QuadNode):
         self.started = True
         self.get_logger().info(f"starting ({'lockstep' if self.lockstep else 'realtime'}, "
                                f"{1 / self.dt:.0f} Hz physics, tick every {self.n_tick} steps)")
+        self._wall_start = self._wall_progress = time.monotonic()
         self._publish_truth()
 
     # ------------------------------------------------------------------ inputs
@@ -234,13 +239,19 @@ class DynamicsSimNode(QuadNode):
             if self.wrench.times:
                 self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
             self.dyn.step()
-            if self.dyn.steps % self.n_truth == 0:
-                self._publish_truth()
+            self._publish_truth()
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
+        now = time.monotonic()
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
-            self.get_logger().info(f"duration reached at t = {self.dyn.time:.3f} s; holding")
+            wall = now - self._wall_start
+            self.get_logger().info(
+                f"duration reached at t = {self.dyn.time:.3f} s; holding ({wall:.3f} s wall "
+                f"since t = 0: real-time factor {self.dyn.time / wall:.3f})")
             self._report_realtime()
+        elif now - self._wall_progress >= PROGRESS_PERIOD_S:
+            self._wall_progress = now
+            self.get_logger().info(f"progress: t = {self.dyn.time:.3f} s")
 
     def _report_realtime(self) -> None:
         """Realtime: how many ticks got a fresh command, and how old commands were."""
@@ -263,12 +274,17 @@ class DynamicsSimNode(QuadNode):
         super().destroy_node()
 
     def _publish_truth(self) -> None:
+        """Truth of the current physics step: /sim/imu at a control tick (first: it is all the
+        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
         t = self.dyn.time
         s = self.dyn.state
-        self.pub_odom.publish(convert.odometry(t, s))
-        self.pub_imu.publish(convert.truth_imu(t, s, self.dyn.linear_acceleration_body()))
-        if self.params["publish_clock"]:
-            self.pub_clock.publish(Clock(clock=convert.stamp(t)))
+        k = self.dyn.steps
+        if k % self.n_tick == 0:
+            self.pub_imu.publish(convert.truth_imu(t, s, self.dyn.linear_acceleration_body()))
+        if k % self.n_truth == 0:
+            self.pub_odom.publish(convert.odometry(t, s))
+            if self.params["publish_clock"]:
+                self.pub_clock.publish(Clock(clock=convert.stamp(t)))
 
 
 main = main_for(DynamicsSimNode)

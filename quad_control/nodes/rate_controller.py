@@ -1,6 +1,8 @@
 """``rate_controller`` node: /imu/data + /control/thrust_setpoint + /control/rate_setpoint
--> /control/wrench_demand (y_c = T_c^d, tau_c^d). With an AW design it also reads
-/mixer/saturation and applies the v_x,att / v_y,tau slice of the filter.
+-> /control/wrench_demand (y_c = T_c^d, tau_c^d). The setpoints come at the cascade's rate
+(``setpoint_rate_hz``): a new pair every rate_hz / setpoint_rate_hz ticks, held in between.
+With an AW design it also reads /mixer/saturation and applies the v_x,att / v_y,tau slice of
+the filter.
 
 Core: :class:`quad_control.loop.stages.RateStage` around a registered rate controller.
 """
@@ -15,7 +17,7 @@ from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.rate import make_rate_controller
-from quad_control.validation import InputError
+from quad_control.validation import InputError, check_range
 from quad_sim.airframe import load_airframe
 
 
@@ -25,18 +27,23 @@ class RateControllerNode(QuadNode):
         "airframe": "airframe name or path; read-only",
         "type": "registered rate controller (quad_control/rate); read-only",
         "rate_hz": "rate-loop frequency [Hz] = IMU rate; read-only",
+        "setpoint_rate_hz": "rate [Hz] of the cascade's setpoints (cascade_controller.rate_hz), "
+                            "a divisor of rate_hz; held in between; read-only",
         "aw_design": "anti-windup design file (config/aw/*.yaml) or '' for none; read-only",
         "sync": SYNC_DESCRIPTION,
     }
-    RANGES = {"rate_hz": (1.0, 10000.0)}
-    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "aw_design", "sync"})
+    RANGES = {"rate_hz": (1.0, 10000.0), "setpoint_rate_hz": (1.0, 10000.0)}
+    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "setpoint_rate_hz", "aw_design",
+                           "sync"})
 
     def __init__(self) -> None:
         super().__init__()
         self.stage = RateStage(self.validate(self.params), self._make_aw(self.params))
         aw = self.stage.aw is not None
+        self.every = self._every(self.params)
         self.sync = TickSync(["imu", "thrust", "rate"], credit=["q_x"] if aw else None,
-                             latest_on="imu" if self.latest else None)
+                             latest_on="imu" if self.latest else None,
+                             every={"thrust": self.every, "rate": self.every})
         qos = self.tick_qos()
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
         self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
@@ -50,7 +57,19 @@ class RateControllerNode(QuadNode):
                   "rate": "/control/rate_setpoint", "q_x": "/mixer/saturation"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
+    @staticmethod
+    def _every(params: dict) -> int:
+        """Rate-loop ticks per cascade setpoint (rate_hz / setpoint_rate_hz, a whole number)."""
+        rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
+        sp = check_range("setpoint_rate_hz", params["setpoint_rate_hz"], 1.0, 10000.0)
+        r = rate / sp
+        if round(r) < 1 or abs(r - round(r)) > 1e-9:
+            raise InputError(f"setpoint_rate_hz: {sp} must divide rate_hz {rate} (it is the "
+                             "cascade_controller's rate_hz)")
+        return round(r)
+
     def validate(self, params: dict):
+        self._every(params)
         prefix = str(params["type"]) + "."
         sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
         return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
@@ -93,6 +112,18 @@ class RateControllerNode(QuadNode):
                 f"/imu/data period {t - last:.6f} s differs from 1/rate_hz = {ts:.6f} s: set "
                 "rate_controller.rate_hz to the IMU rate (sensor_emulator imu.rate_hz)")
 
+    def _check_setpoint(self, t_imu: float, t_sp: float) -> None:
+        """Log once if a fresh setpoint was not computed from this tick's IMU sample: the
+        cascade runs at another rate than setpoint_rate_hz says (or a sample was lost)."""
+        if self.latest or getattr(self, "_sp_warned", False):
+            return
+        if (self.sync.ticks - 1) % self.every == 0 and t_sp != t_imu:
+            self._sp_warned = True
+            self.get_logger().error(
+                f"/control/rate_setpoint of t = {t_sp:.6f} s paired with the IMU sample of "
+                f"t = {t_imu:.6f} s: set rate_controller.setpoint_rate_hz to "
+                "cascade_controller.rate_hz")
+
     def _run(self) -> None:
         while (item := self.sync.pop()) is not None:
             self.progressed()
@@ -100,6 +131,7 @@ class RateControllerNode(QuadNode):
                 imu = convert.imu_sample(item["imu"])
                 self._check_period(imu.stamp)
                 cmd = convert.command_from(item["thrust"], item["rate"])
+                self._check_setpoint(imu.stamp, cmd.stamp)
                 d = self.stage.on_tick(imu, cmd)
             except InputError as exc:
                 self.get_logger().error(f"tick refused: {exc}")

@@ -1,11 +1,12 @@
 """``sensor_emulator`` node: ground truth (/sim/odom + /sim/imu) -> /mocap/pose, /imu/data.
 
-At every control tick (the IMU grid) it publishes the latest delivered mo-cap sample and then
-the latest IMU sample (held samples repeat their stamp; see :mod:`quad_control.loop.stages`).
-
-``sync: lockstep`` pairs the n-th /sim/odom with the n-th /sim/imu; ``sync: latest`` (realtime)
-reads both with depth-1 QoS and uses the newest pair with equal stamps, so truth samples the
-node had no time for are skipped (a skipped mo-cap instant is then a dropout).
+Two independent streams: each /sim/imu sample at a control tick (the IMU grid) gives that
+tick's /imu/data at once; each /sim/odom sample gives the /mocap/pose message of every tick
+whose content it fixes, one per tick (held samples repeat their stamp). In lockstep a mo-cap
+latency of L lets the message of a tick leave L before it, so the cascade never waits for it
+(see :class:`quad_control.loop.stages.SensorStage`). ``sync: latest`` (realtime) reads both
+topics with depth-1 QoS: truth samples the node had no time for are skipped (a skipped mo-cap
+instant is then a dropout), and no mo-cap message leaves before its tick.
 
 Core: :class:`quad_control.loop.stages.SensorStage`.
 """
@@ -20,7 +21,6 @@ from quad_control.loop.closed_loop import sensor_params
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
-from quad_control.nodes.sync import StampPair, TickSync
 from quad_control.validation import InputError, check_range
 
 
@@ -46,54 +46,54 @@ class SensorEmulatorNode(QuadNode):
     def __init__(self) -> None:
         super().__init__()
         self.stage = self.validate(self.params)
-        self.sync = TickSync(["odom", "imu"])
-        self.pair = StampPair(("odom", "imu"))  # sync latest
         qos = self.tick_qos()
         self.pub_mocap = self.create_publisher(PoseStamped, "/mocap/pose", CONTROL_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", CONTROL_QOS)
-        self.create_subscription(Odometry, "/sim/odom", lambda m: self._push("odom", m), qos)
-        self.create_subscription(Imu, "/sim/imu", lambda m: self._push("imu", m), qos)
-        topics = {"odom": "/sim/odom", "imu": "/sim/imu"}
-        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+        self.create_subscription(Imu, "/sim/imu", self._on_imu, qos)
+        self.create_subscription(Odometry, "/sim/odom", self._on_odom, qos)
+        self._seen = {"/sim/imu": False, "/sim/odom": False}
+        self.waiting_log(lambda: [self.topic_state(t) for t, seen in self._seen.items()
+                                  if not seen])
 
     def validate(self, params: dict) -> SensorStage:
         rate = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
         mocap, imu = sensor_params(params)
-        return SensorStage(mocap, imu, 1.0 / rate)
+        # lockstep: mo-cap messages leave as soon as their content is fixed (see SensorStage)
+        return SensorStage(mocap, imu, 1.0 / rate, mocap_ahead=not self.latest)
 
     def apply(self, params: dict, validated: SensorStage) -> None:
         # noise levels and dropout change at run time; the generators and queues carry on
         self.stage.suite.mocap.params = validated.suite.mocap.params
         self.stage.suite.imu.params = validated.suite.imu.params
 
-    def _push(self, stream: str, msg) -> None:
-        if self.latest:
-            st = msg.header.stamp
-            if (item := self.pair.push(stream, st.sec * 1_000_000_000 + st.nanosec, msg)):
-                self._tick(item["odom"], item["imu"])
-            return
-        self.sync.push(stream, msg)
-        while (item := self.sync.pop()) is not None:
-            self._tick(item["odom"], item["imu"])
-
-    def _tick(self, odom: Odometry, imu: Imu) -> None:
+    def _on_imu(self, msg: Imu) -> None:
+        """/sim/imu -> /imu/data at a control tick (the rate loop's input: nothing else first)."""
         self.progressed()
-        t = convert.seconds(odom.header.stamp)
-        if convert.seconds(imu.header.stamp) != t:
-            self.get_logger().error("/sim/odom and /sim/imu out of step: "
-                                    f"{t} vs {convert.seconds(imu.header.stamp)}")
-            return
+        self._seen["/sim/imu"] = True
         try:
-            tick = self.stage.step(t, lambda o=odom, i=imu: convert.state_from_truth(o, i))
+            truth = convert.imu_sample(msg)
+            s = self.stage.imu_step(truth.stamp, truth.gyro, truth.accel)
         except InputError as exc:
-            self.get_logger().error(f"truth refused: {exc}")
+            self.get_logger().error(f"/sim/imu refused: {exc}")
             return
-        if tick:
-            imu_s, mocap_s = self.stage.latest()
+        if s is not None:
             p = self.stage.suite.imu.params
-            self.pub_mocap.publish(convert.mocap_msg(mocap_s))
-            self.pub_imu.publish(convert.imu_msg(imu_s, p.gyro_noise_std ** 2,
+            self.pub_imu.publish(convert.imu_msg(s, p.gyro_noise_std ** 2,
                                                  p.accel_noise_std ** 2))
+
+    def _on_odom(self, msg: Odometry) -> None:
+        """/sim/odom -> /mocap/pose of every tick now fixed."""
+        self.progressed()
+        self._seen["/sim/odom"] = True
+        try:
+            out = self.stage.mocap_step(convert.seconds(msg.header.stamp),
+                                        convert.state_from_odometry(msg))
+        except InputError as exc:
+            self.get_logger().error(f"/sim/odom refused: {exc}")
+            return
+        for s in out:
+            self.pub_mocap.publish(convert.mocap_msg(s))
+
 
 main = main_for(SensorEmulatorNode)
 

@@ -11,6 +11,12 @@ late start into transient-local history): then only the newest message of each s
 used and the older ones are dropped (counted in :attr:`TickSync.dropped`), so the node never
 commands the vehicle from stale samples. Credits are forgiven on a drop.
 
+**Sparse streams** (``every={stream: n}``): a stream that carries one message per n ticks
+(the cascade's setpoints when the rate loop runs n times faster) is consumed on ticks 0, n,
+2n, ... and its message held on the ticks between, as the in-process loop holds the cascade's
+output. A sync with sparse streams never drops a backlog (it works through it in order).
+Under the latest policy every non-trigger stream is held anyway, so ``every`` changes nothing.
+
 **Latest policy** (``sync: latest``, for ``dynamics_sim`` in ``realtime`` mode): the node runs
 once per message of its ``trigger`` stream with the newest message of every other stream held
 (sample and hold, as on a real vehicle), and a trigger message that a newer one overtakes before
@@ -23,29 +29,6 @@ from __future__ import annotations
 from collections import deque
 
 
-class StampPair:
-    """Latest policy for two streams that must carry the same stamp (``/sim/odom`` and
-    ``/sim/imu``): :meth:`push` returns the pair once the newest message of each has the same
-    stamp, later than the last pair's; a message whose partner was overtaken is skipped."""
-
-    def __init__(self, streams: tuple[str, str]) -> None:
-        self.streams = streams
-        self._newest: dict[str, tuple[int, object]] = {}
-        self._last: int | None = None
-
-    def push(self, stream: str, stamp: int, item) -> dict | None:
-        """``stamp`` is any ordered key (integer ns). Returns ``{stream: item}`` or None."""
-        self._newest[stream] = (stamp, item)
-        if len(self._newest) < 2:
-            return None
-        (sa, a), (sb, b) = (self._newest[s] for s in self.streams)
-        if sa != sb or (self._last is not None and sa <= self._last):
-            return None  # its partner is still on its way (or was overtaken)
-        self._last = sa
-        self._newest.clear()
-        return {self.streams[0]: a, self.streams[1]: b}
-
-
 class TickSync:
     """Named FIFO queues; :meth:`pop` returns one item of each when all are non-empty.
 
@@ -54,9 +37,15 @@ class TickSync:
     """
 
     def __init__(self, streams: list[str], credit: list[str] | None = None,
-                 latest_on: str | None = None) -> None:
+                 latest_on: str | None = None, every: dict[str, int] | None = None) -> None:
         if latest_on is not None and latest_on not in streams:
             raise ValueError(f"latest_on: {latest_on!r} is not one of the streams {streams}")
+        every = {} if latest_on is not None else (every or {})
+        self.every = {s: int(n) for s, n in every.items() if int(n) != 1}
+        for s, n in self.every.items():
+            if s not in streams or n < 1:
+                raise ValueError(f"every: {s!r}: {n} (a stream of {streams}, >= 1)")
+        self._held: dict = {}
         self.latest_on = latest_on
         self.queues: dict[str, deque] = {
             s: deque(maxlen=1 if latest_on is not None else None) for s in streams}
@@ -74,8 +63,13 @@ class TickSync:
         if stream in self.credit:
             self.credit[stream] += 1
 
+    def _due(self, stream: str) -> bool:
+        """Whether the next tick consumes a new message of ``stream`` (else it is held)."""
+        return self.ticks % self.every.get(stream, 1) == 0
+
     def ready(self) -> bool:
-        return all(self.queues.values()) and all(c >= self.ticks for c in self.credit.values())
+        return (all(q or not self._due(s) for s, q in self.queues.items())
+                and all(c >= self.ticks for c in self.credit.values()))
 
     def pop(self) -> dict | None:
         """One item per stream (the oldest; the newest when every queue has a backlog). Latest
@@ -86,7 +80,8 @@ class TickSync:
             self.ticks += 1
             return {s: (q.popleft() if s == self.latest_on else q[0])
                     for s, q in self.queues.items()}
-        if self.queues and all(len(q) >= 2 for q in self.queues.values()):
+        if (self.queues and not self.every
+                and all(len(q) >= 2 for q in self.queues.values())):
             n = min(len(q) for q in self.queues.values()) - 1
             for q in self.queues.values():
                 for _ in range(n):
@@ -96,11 +91,14 @@ class TickSync:
                 self.credit[c] = max(self.credit[c], self.ticks)
         if not self.ready():
             return None
+        for s, q in self.queues.items():
+            if self._due(s):
+                self._held[s] = q.popleft()
         self.ticks += 1
-        return {s: q.popleft() for s, q in self.queues.items()}
+        return dict(self._held)
 
     def waiting_for(self) -> list[str]:
         """Names of the streams that block the next tick."""
-        out = [s for s, q in self.queues.items() if not q]
+        out = [s for s, q in self.queues.items() if not q and self._due(s)]
         out += [s for s, c in self.credit.items() if c < self.ticks]
         return out

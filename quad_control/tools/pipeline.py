@@ -15,6 +15,7 @@ the tick count); :func:`check_counts` compares them with the bag's.
 
 from __future__ import annotations
 
+import re
 import signal
 import sys
 import time
@@ -35,10 +36,12 @@ BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "
               "/control/position_setpoint", "/estimate/odom", "/control/wrench_demand",
               "/mixer/saturation", "/motors/command")
 
-#: In-process subscriptions by default: none (the report comes from the bag). Progress is read
-#: from /sim/motors, which the simulator publishes after each tick's truth (off the critical
-#: path) and transient-local, so a collector that matches late still gets the last ticks.
-#: (/clock is volatile: a collector matched only after a short run had ended saw nothing.)
+#: The cascade's outputs, published on cascade ticks only (held by the rate loop in between).
+SETPOINT_TOPICS = ("/control/thrust_setpoint", "/control/rate_setpoint",
+                   "/control/attitude_setpoint", "/control/position_setpoint", "/estimate/odom")
+
+#: In-process subscriptions by default: none (the report comes from the bag; progress from the
+#: simulator's log, see :func:`sim_progress`).
 RECORDED: dict[str, tuple[str, str]] = {}
 
 #: Wall time [s] the recorder gets after the last tick before its SIGINT.
@@ -61,24 +64,45 @@ class PipelineRun:
     bag: Path | None = None
 
 
-def expected_counts(duration_s: float, tick_hz: float = 250.0, truth_hz: float = 250.0,
+def expected_counts(duration_s: float, params: dict[str, dict] | None = None,
                     topics: tuple[str, ...] = BAG_TOPICS) -> dict[str, int]:
-    """Messages per topic of a lockstep run of ``duration_s`` [s].
+    """Messages per topic of a lockstep run of ``duration_s`` [s] with the node parameters
+    ``params`` (:func:`quad_control.loop.closed_loop.node_parameters`; default: the shipped
+    ``config/*.yaml``).
 
-    The simulator publishes truth (``/clock``, ``/sim/odom``, ``/sim/imu``) at t = 0 and after
-    every truth step up to the duration: ``duration * truth_hz + 1``; every truth sample at a
-    control tick produces one message on each control-chain topic (the command of the last
-    one is not applied): ``duration * tick_hz + 1``; ``/sim/motors`` is published once per
+    The simulator publishes truth (``/clock``, ``/sim/odom``) at t = 0 and after every truth
+    step up to the duration: ``duration * truth_hz + 1``; every control tick gives one message
+    on each tick topic (``/sim/imu`` included) (the command of the last one is not applied):
+    ``duration * tick_hz + 1``, and the cascade's setpoints come on every cascade tick:
+    ``duration * cascade_hz + 1``; ``/mocap/pose`` also holds the messages of the ticks up to
+    the mo-cap latency after the last truth sample (they leave that early, see
+    :class:`quad_control.loop.stages.SensorStage`); ``/sim/motors`` is published once per
     applied command: ``duration * tick_hz``.
     """
+    if params is None:
+        from quad_control.loop.closed_loop import NODE_PARAM_FILES
+        from quad_control.params import default_params
+
+        params = {n: default_params(n) for n in NODE_PARAM_FILES}
+    sim, se = params["dynamics_sim"], params["sensor_emulator"]
+    tick_hz = float(sim["control_rate_hz"])
     n_tick = round(duration_s * tick_hz)
-    n_truth = round(duration_s * truth_hz)
+    n_truth = round(duration_s * float(sim["truth_rate_hz"]))
+    n_cascade = round(duration_s * float(params["cascade_controller"]["rate_hz"]))
+    physics = float(se["physics_rate_hz"])
+    n_ahead = round(float(se["mocap.latency"]) * physics) // round(physics / tick_hz)
     out = {}
     for t in topics:
-        if t in ("/clock", "/sim/odom", "/sim/imu"):
+        if t in ("/clock", "/sim/odom"):
             out[t] = n_truth + 1
+        elif t == "/sim/imu":
+            out[t] = n_tick + 1
         elif t == "/sim/motors":
             out[t] = n_tick
+        elif t in SETPOINT_TOPICS:
+            out[t] = n_cascade + 1
+        elif t == "/mocap/pose":
+            out[t] = n_tick + 1 + n_ahead
         else:
             out[t] = n_tick + 1
     return out
@@ -126,11 +150,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     params["dynamics_sim"]["extra_subscribers"] = 1 if bag is not None else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
-        from sensor_msgs.msg import JointState
-
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
-        applied = g.subscribe("/sim/motors", JointState)
-        tick = 1.0 / float(params["dynamics_sim"].get("control_rate_hz", 250.0))
         procs: dict = {}
         recorder = None
         try:
@@ -142,7 +162,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)
                 procs[name] = g.start(name, params=params[name])
-            sim_t = _wait_done(scenario, procs, applied, tick, timeout_s, progress)
+            sim_t = _wait_done(scenario, procs, timeout_s, progress)
             wall = time.monotonic() - t0
             if progress:
                 print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
@@ -164,9 +184,22 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        node_logs=logs, bag=bag)
 
 
-def _wait_done(scenario: Scenario, procs: dict, applied, tick: float, timeout_s: float,
-               progress: bool) -> float:
-    """Poll until the simulated time reaches the duration; returns it [s]."""
+def sim_progress(log_text: str) -> tuple[float, float | None]:
+    """(simulated time [s], real-time factor or None) from the simulator's log: its last
+    ``progress: t = ... s`` line, or its ``duration reached at t = ... s`` line with the
+    real-time factor since t = 0 (wall time from the first truth to the last tick)."""
+    done = re.search(r"duration reached at t = ([0-9.]+) s.*real-time factor ([0-9.]+)",
+                     log_text)
+    if done:
+        return float(done.group(1)), float(done.group(2))
+    steps = re.findall(r"progress: t = ([0-9.]+) s", log_text)
+    return (float(steps[-1]) if steps else 0.0), None
+
+
+def _wait_done(scenario: Scenario, procs: dict, timeout_s: float, progress: bool) -> float:
+    """Poll until the simulator logs that the duration is reached; returns the simulated time
+    [s]. Progress comes from the simulator's log, not from a topic: a reader of a per-tick
+    topic in this process would cost the chain a delivery per tick."""
     deadline = time.monotonic() + timeout_s
     last_print = 0.0
     sim_t = 0.0
@@ -174,10 +207,8 @@ def _wait_done(scenario: Scenario, procs: dict, applied, tick: float, timeout_s:
         for name, p in procs.items():
             if not p.alive():
                 raise _fail(procs, name, f"exited with code {p.returncode} at t = {sim_t:.3f} s")
-        if applied.messages:  # a /sim/motors stamp is the start of the tick it was applied over
-            st = applied.messages[-1].header.stamp
-            sim_t = st.sec + st.nanosec * 1e-9 + tick
-        if sim_t >= scenario.duration - 1e-9:
+        sim_t, rtf = sim_progress(procs["dynamics_sim"].log_text())
+        if rtf is not None or sim_t >= scenario.duration - 1e-9:
             return sim_t
         if time.monotonic() > deadline:
             raise _fail(procs, "dynamics_sim", f"stalled: timed out at t = {sim_t:.3f} s")
@@ -185,4 +216,4 @@ def _wait_done(scenario: Scenario, procs: dict, applied, tick: float, timeout_s:
             last_print = time.monotonic()
             print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s",
                   end="", file=sys.stderr, flush=True)
-        time.sleep(0.02)
+        time.sleep(0.05)

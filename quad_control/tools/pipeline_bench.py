@@ -10,12 +10,12 @@ In one run it prints
   :class:`~quad_control.nodes.executor.LeanExecutor`, the floor of what the nodes run;
 - the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
-  IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (simulated
-  time over the wall time between the first and the last ``/clock`` arrival in this
-  process) and including it (duration over the wall time from the first process start), the
-  control cycles per second (IMU ticks per wall second) and their ratio to the ring's, and
-  each node's callback time (median, p99; ``QUAD_CALLBACK_TIMING=1``, see
-  :mod:`quad_control.nodes.timing`).
+  IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (the
+  simulator's own: simulated time over the wall time from the truth at t = 0 to the last
+  tick; nothing in this process subscribes to the chain) and including it (duration over the
+  wall time from the first process start), the control cycles per second (IMU ticks per wall
+  second) and their ratio to the ring's, and each node's callback time (median, p99;
+  ``QUAD_CALLBACK_TIMING=1``, see :mod:`quad_control.nodes.timing`).
 
 Figures, not tests: nothing here asserts a time.
 """
@@ -25,8 +25,6 @@ from __future__ import annotations
 import argparse
 import math
 import os
-import threading
-import time
 
 from quad_control.loop.scenario import load_scenario
 from quad_control.nodes.timing import ENV as TIMING_ENV
@@ -36,8 +34,7 @@ from quad_control.nodes.timing import parse_timing
 RATE_CASES = {
     "250 Hz": {},
     "500 Hz": {"sensor_emulator": {"imu.rate_hz": 500.0},
-               "rate_controller": {"rate_hz": 500.0},
-               "dynamics_sim": {"truth_rate_hz": 500.0}},
+               "rate_controller": {"rate_hz": 500.0}},
 }
 NODE_ORDER = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
               "mixer")
@@ -46,41 +43,23 @@ RATIO_GOAL = 0.70
 RTF_GOAL = 1.0
 
 
-class _Arrivals:
-    """Wall arrival time [s] (perf_counter) and simulated time [s] of every /clock (published
-    by the simulator after the truth of each tick, so this reader is off the critical path)."""
+def pipeline_figures(sc, run, control_hz: float) -> dict:
+    """RTF excluding / including start-up, control cycles/s, per-node callback summaries.
 
-    def __init__(self) -> None:
-        self.wall: list[float] = []
-        self.sim: list[float] = []
-        self._lock = threading.Lock()
+    Excluding start-up: the simulator's own figure (simulated time over the wall time from the
+    truth at t = 0 to the last tick, from its ``duration reached`` log line): no reader in this
+    process adds a delivery to any topic of the chain."""
+    from quad_control.tools.pipeline import sim_progress
 
-    def attach(self, graph) -> None:
-        from rosgraph_msgs.msg import Clock
-
-        from quad_control.nodes.common import CLOCK_QOS
-
-        self._sub = graph.node.create_subscription(Clock, "/clock", self._on, CLOCK_QOS)
-
-    def _on(self, msg) -> None:
-        t = time.perf_counter()
-        with self._lock:
-            self.wall.append(t)
-            self.sim.append(msg.clock.sec + msg.clock.nanosec * 1e-9)
-
-
-def pipeline_figures(sc, run, arrivals: _Arrivals, control_hz: float) -> dict:
-    """RTF excluding / including start-up, control cycles/s, per-node callback summaries."""
-    wall = arrivals.wall[-1] - arrivals.wall[0] if len(arrivals.wall) > 1 else float("nan")
-    sim = arrivals.sim[-1] - arrivals.sim[0] if len(arrivals.sim) > 1 else float("nan")
+    sim, rtf = sim_progress(run.node_logs.get("dynamics_sim", ""))
+    rtf = float("nan") if rtf is None else rtf
     return {
-        "odom_messages": len(arrivals.wall),
         "sim_s": sim,
-        "wall_s": wall,
-        "rtf": sim / wall,
+        "wall_s": sim / rtf,
+        "rtf": rtf,
         "wall_incl_s": run.wall_time_s,
         "rtf_incl": sc.duration / run.wall_time_s,
-        "cycles_per_s": sim * control_hz / wall,
+        "cycles_per_s": rtf * control_hz,
         "control_hz": control_hz,
         "timing": {n: parse_timing(run.node_logs.get(n, "")) for n in NODE_ORDER},
         "exit_codes": run.exit_codes,
@@ -94,17 +73,16 @@ def bench_pipeline(scenario_path: str, overrides: dict | None = None) -> dict:
     sc = load_scenario(scenario_path)
     params = node_parameters(sc, "baseline", overrides)
     control_hz = float(params["dynamics_sim"]["control_rate_hz"])
-    arrivals = _Arrivals()
     old = os.environ.get(TIMING_ENV)
     os.environ[TIMING_ENV] = "1"
     try:
-        run = run_pipeline(sc, overrides=overrides, progress=False, extra_nodes=arrivals.attach)
+        run = run_pipeline(sc, overrides=overrides, progress=False)
     finally:
         if old is None:
             os.environ.pop(TIMING_ENV, None)
         else:
             os.environ[TIMING_ENV] = old
-    out = pipeline_figures(sc, run, arrivals, control_hz)
+    out = pipeline_figures(sc, run, control_hz)
     out["cascade_hz"] = float(params["cascade_controller"]["rate_hz"])
     return out
 
@@ -139,9 +117,8 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
     rows = [
         ("IMU / rate loop [Hz]", lambda p: f"{p['control_hz']:.0f}"),
         ("cascade [Hz]", lambda p: f"{p.get('cascade_hz', math.nan):.0f}"),
-        ("/clock messages", lambda p: f"{p['odom_messages']}"),
-        ("sim time, first-last [s]", lambda p: f"{p['sim_s']:.3f}"),
-        ("wall time, first-last [s]", lambda p: f"{p['wall_s']:.2f}"),
+        ("simulated time [s]", lambda p: f"{p['sim_s']:.3f}"),
+        ("wall time from t = 0 [s]", lambda p: f"{p['wall_s']:.2f}"),
         ("RTF (excl. start-up)", lambda p: f"{p['rtf']:.3f}"),
         ("wall incl. start-up [s]", lambda p: f"{p['wall_incl_s']:.2f}"),
         ("RTF (incl. start-up)", lambda p: f"{p['rtf_incl']:.3f}"),

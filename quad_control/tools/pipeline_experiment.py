@@ -52,7 +52,8 @@ def run(args: argparse.Namespace, scenario: Scenario, variants: list[str], out: 
             print(f"[quad experiment] replacing the previous bag {bag}", flush=True)
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
-        sim = node_parameters(scenario, v)["dynamics_sim"]
+        params = node_parameters(scenario, v)
+        sim = params["dynamics_sim"]
         lockstep = sim.get("mode", "lockstep") == "lockstep"
         mode = "lockstep" if lockstep else f"realtime x{float(sim['real_time_factor']):g}"
         print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, {mode}, five node "
@@ -67,9 +68,7 @@ def run(args: argparse.Namespace, scenario: Scenario, variants: list[str], out: 
             return 1
         counts = _bag_counts(bag)
         if lockstep:
-            expected = expected_counts(scenario.duration,
-                                       float(sim.get("control_rate_hz", 250.0)),
-                                       float(sim.get("truth_rate_hz", 250.0)))
+            expected = expected_counts(scenario.duration, params)
             try:
                 table = check_counts(counts, expected)
             except PipelineError as exc:
