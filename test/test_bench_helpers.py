@@ -45,6 +45,7 @@ def test_timer_wraps_and_round_trips_through_a_log() -> None:
     got = parse_timing(log)
     assert got["node"] == "mixer"
     assert got["all"]["n"] == 5 and got["topics"]["/a"]["n"] == 5
+    assert 0.0 <= got["cpu_s"] < 1.0  # process CPU time from the first to the last callback
     assert "/b" not in got["topics"]
     assert parse_timing("no summary here") is None
 
@@ -54,17 +55,24 @@ def test_ring_result_parsing() -> None:
 
     assert parse_result('x\nRING_RESULT {"cycles": 3, "cycles_per_s": 2.0}\n')["cycles"] == 3
     assert parse_result("") is None
+    cpu = parse_result('RING_CPU {"hop": "rate", "cpu_s": 1.5}', "RING_CPU")
+    assert cpu == {"hop": "rate", "cpu_s": 1.5}
 
 
-def test_pipeline_figures() -> None:
-    from quad_control.tools.pipeline_bench import _Arrivals, pipeline_figures
+def test_pipeline_figures_come_from_the_simulator_log() -> None:
+    from quad_control.tools.pipeline import sim_progress
+    from quad_control.tools.pipeline_bench import pipeline_figures
 
-    a = _Arrivals()
-    a.wall = [10.0 + 0.01 * i for i in range(201)]  # 2 s of wall time
-    a.sim = [0.004 * i for i in range(201)]  # 0.8 s simulated
-    run = SimpleNamespace(wall_time_s=4.0, node_logs={}, exit_codes={"mixer": 0})
-    f = pipeline_figures(SimpleNamespace(duration=0.8), run, a, 250.0)
+    assert sim_progress("[INFO] progress: t = 1.000 s\n[INFO] progress: t = 2.500 s") == (2.5,
+                                                                                         None)
+    assert sim_progress("starting") == (0.0, None)
+    log = ("[INFO] [dynamics_sim]: progress: t = 0.400 s\n[INFO] [dynamics_sim]: duration "
+           "reached at t = 0.800 s; holding (2.000 s wall since t = 0: real-time factor 0.400)")
+    run = SimpleNamespace(wall_time_s=4.0, node_logs={"dynamics_sim": log},
+                          exit_codes={"mixer": 0})
+    f = pipeline_figures(SimpleNamespace(duration=0.8), run, 250.0)
     assert f["rtf"] == pytest.approx(0.4)
+    assert f["wall_s"] == pytest.approx(2.0)
     assert f["rtf_incl"] == pytest.approx(0.2)
     assert f["cycles_per_s"] == pytest.approx(100.0)
     assert f["timing"]["mixer"] is None

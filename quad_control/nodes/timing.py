@@ -6,8 +6,10 @@ prints one line to stdout::
 
     QUAD_CALLBACK_TIMING {"node": "mixer", "all": {...}, "topics": {"/control/...": {...}}}
 
-Each summary holds ``n``, ``median_us``, ``p99_us``, ``max_us`` and ``total_s``. The cost is two
-clock reads and a list append per callback (well under a microsecond). Pure Python; the
+Each summary holds ``n``, ``median_us``, ``p99_us``, ``max_us`` and ``total_s``; ``cpu_s`` is
+the CPU time of the whole process (all its threads, the DDS ones included) from the first
+callback to the end of the last. The cost is three clock reads and a list append per callback
+(about a microsecond). Pure Python; the
 helpers :func:`percentile`, :func:`summarize` and :func:`parse_timing` are unit-tested.
 """
 
@@ -52,6 +54,10 @@ class CallbackTimer:
     def __init__(self, node_name: str) -> None:
         self.node_name = node_name
         self.durations: dict[str, list[float]] = {}
+        #: process CPU time [s] (every thread: executor, DDS receive and event threads) at the
+        #: start of the first callback and at the end of the last one
+        self.cpu_first: float | None = None
+        self.cpu_last: float | None = None
 
     def wrap(self, name: str, callback: Callable) -> Callable:
         """``callback`` timed under ``name``; a callback taking (msg, info) is left as is."""
@@ -61,19 +67,25 @@ class CallbackTimer:
             return callback
         store = self.durations.setdefault(name, [])
         clock = time.perf_counter
+        cpu = time.process_time
 
         def timed(msg):
+            if self.cpu_first is None:
+                self.cpu_first = cpu()
             t0 = clock()
             try:
                 return callback(msg)
             finally:
                 store.append(clock() - t0)
+                self.cpu_last = cpu()
 
         return timed
 
     def summary(self) -> dict:
         every = [d for ds in self.durations.values() for d in ds]
-        return {"node": self.node_name, "all": summarize(every),
+        cpu = (self.cpu_last - self.cpu_first if self.cpu_first is not None
+               and self.cpu_last is not None else math.nan)
+        return {"node": self.node_name, "all": summarize(every), "cpu_s": cpu,
                 "topics": {k: summarize(v) for k, v in self.durations.items() if v}}
 
     def line(self) -> str:

@@ -6,8 +6,9 @@ Each hop is its own process (``python -m quad_control.testing.ring <hop> ...``) 
 path's QoS (:data:`quad_control.nodes.common.CONTROL_QOS`); the graph is isolated and
 localhost-only (:class:`quad_control.testing.graph.RosGraph`). The ``sim`` hop waits until the
 whole ring is matched, sends the message, and times ``cycles`` round trips after ``warmup``
-ones; it prints ``RING_RESULT {json}`` and exits 0. :func:`run_ring` starts the four processes
-and returns the figures.
+ones; it prints ``RING_RESULT {json}`` and exits 0; every hop prints ``RING_CPU {json}``, its
+process CPU time over those cycles. :func:`run_ring` starts the four processes and returns the
+figures (``cpu_us_per_cycle``: the four processes' CPU time per cycle).
 
 ``per_hop`` > 1 sends that many copies per hop, each on its own topic, and a hop forwards once
 it has one of each: the cost of a topic design that moves several messages between two nodes
@@ -30,6 +31,7 @@ HOPS = {
     "mixer": ("/ring/rate_out", "/ring/mixer_out"),
 }
 TAG = "RING_RESULT"
+CPU_TAG = "RING_CPU"
 
 
 def _hop_main(argv: list[str]) -> int:
@@ -60,11 +62,21 @@ def _hop_main(argv: list[str]) -> int:
     state = {"n": 0, "t0": None, "done": False, "started": False, "seen": None}
     executor = make_executor(kind=a.executor)
 
+    def count_cpu() -> None:
+        """Process CPU time (every thread) over the timed cycles, printed by every hop."""
+        state["n"] += 1
+        if state["n"] == a.warmup:
+            state["cpu0"] = time.process_time()
+        if state["n"] == a.warmup + a.cycles:
+            print(f"{CPU_TAG} " + json.dumps({"hop": a.hop,
+                                              "cpu_s": time.process_time() - state["cpu0"]}),
+                  flush=True)
+
     if a.hop == "sim":
         def on_msg(msg: Imu) -> None:
             if state["done"]:
                 return
-            state["n"] += 1
+            count_cpu()
             if state["n"] == a.warmup:
                 state["t0"] = time.perf_counter()
             if state["n"] == a.warmup + a.cycles:
@@ -101,6 +113,7 @@ def _hop_main(argv: list[str]) -> int:
     else:
         def on_msg(msg: Imu) -> None:
             send(msg)
+            count_cpu()
 
     if a.per_hop == 1:  # bare: no pairing at all
         node.create_subscription(Imu, sub_topic, on_msg, CONTROL_QOS)
@@ -129,12 +142,13 @@ def _hop_main(argv: list[str]) -> int:
     return 0
 
 
-def parse_result(log_text: str) -> dict | None:
-    """The ``RING_RESULT`` of the ``sim`` hop's log, or None."""
+def parse_result(log_text: str, tag: str = TAG) -> dict | None:
+    """The ``RING_RESULT`` of the ``sim`` hop's log (or the ``RING_CPU`` of any hop), or
+    None."""
     for line in log_text.splitlines():
-        i = line.find(TAG + " {")
+        i = line.find(tag + " {")
         if i >= 0:
-            return json.loads(line[i + len(TAG) + 1:])
+            return json.loads(line[i + len(tag) + 1:])
     return None
 
 
@@ -170,7 +184,10 @@ def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
         result = parse_result(sim.log_text())
         if result is None:
             raise RuntimeError(f"ring: no result (exit {sim.returncode}):\n{sim.log_tail()}")
+        cpu = [parse_result(p.log_text(), CPU_TAG) for p in procs.values()]
         g.close()
+    if all(c is not None for c in cpu):  # CPU time of the four processes per timed cycle
+        result["cpu_us_per_cycle"] = sum(c["cpu_s"] for c in cpu) / result["cycles"] * 1e6
     return result
 
 

@@ -188,10 +188,11 @@ def sim_progress(log_text: str) -> tuple[float, float | None]:
     """(simulated time [s], real-time factor or None) from the simulator's log: its last
     ``progress: t = ... s`` line, or its ``duration reached at t = ... s`` line with the
     real-time factor since t = 0 (wall time from the first truth to the last tick)."""
-    done = re.search(r"duration reached at t = ([0-9.]+) s.*real-time factor ([0-9.]+)",
+    done = re.search(r"duration reached at t = ([0-9.]+) s; holding \(([0-9.]+) s wall",
                      log_text)
     if done:
-        return float(done.group(1)), float(done.group(2))
+        t, wall = float(done.group(1)), float(done.group(2))
+        return t, (t / wall if wall > 0 else float("inf"))
     steps = re.findall(r"progress: t = ([0-9.]+) s", log_text)
     return (float(steps[-1]) if steps else 0.0), None
 

@@ -38,6 +38,7 @@ RATE_CASES = {
 }
 NODE_ORDER = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
               "mixer")
+_RING_HOPS = 4  # messages delivered per ring cycle
 #: Goals of the issue.
 RATIO_GOAL = 0.70
 RTF_GOAL = 1.0
@@ -105,6 +106,10 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
           f"rate loop {inproc['rate_hz']:.0f} Hz)")
     print(f"bare ring, 4 processes   : {ring['cycles_per_s']:8.0f} cycles/s"
           f"   {ring['hop_ms']:.3f} ms per hop   ({ring['cycles']} cycles after warm-up)")
+    if "cpu_us_per_cycle" in ring:
+        print(f"                           CPU of the four processes: "
+              f"{ring['cpu_us_per_cycle']:.0f} us per cycle, "
+              f"{ring['cpu_us_per_cycle'] / _RING_HOPS:.0f} us per delivered message")
     if ring2 is not None:  # the cost of a second message per hop (the pipeline moves 9 / 5)
         extra = ring2["hop_ms"] - ring["hop_ms"]
         print(f"ring, 2 messages per hop : {ring2['cycles_per_s']:8.0f} cycles/s"
@@ -136,9 +141,10 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
         print(f"callback time per node, {case} (all subscription callbacks of the node; "
               "per tick = busy / ticks)")
         print(f"  {'node':28s}{'callbacks':>10s}{'median us':>11s}{'p99 us':>10s}"
-              f"{'max us':>10s}{'busy s':>9s}{'busy/wall':>10s}{'us/tick':>9s}")
+              f"{'max us':>10s}{'busy s':>9s}{'busy/wall':>10s}{'us/tick':>9s}{'CPU us/tick':>12s}")
         ticks = round(p["sim_s"] * p["control_hz"])
         total_tick = 0.0
+        total_cpu = 0.0
         for n in NODE_ORDER:
             t = p["timing"].get(n)
             if t is None:
@@ -148,25 +154,36 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
             busy = a["total_s"] / p["wall_incl_s"] if p["wall_incl_s"] else float("nan")
             per_tick = a["total_s"] / ticks * 1e6 if ticks else float("nan")
             total_tick += per_tick
+            cpu_tick = t.get("cpu_s", float("nan")) / ticks * 1e6 if ticks else float("nan")
+            total_cpu += cpu_tick
             print(f"  {n:28s}{a['n']:10d}{_fmt_us(a['median_us']):>11s}"
                   f"{_fmt_us(a['p99_us']):>10s}{_fmt_us(a['max_us']):>10s}"
-                  f"{a['total_s']:9.2f}{busy:10.1%}{per_tick:9.0f}")
+                  f"{a['total_s']:9.2f}{busy:10.1%}{per_tick:9.0f}{cpu_tick:12.0f}")
             if verbose:
                 for topic, b in t["topics"].items():
                     print(f"    {topic:26s}{b['n']:10d}{_fmt_us(b['median_us']):>11s}"
                           f"{_fmt_us(b['p99_us']):>10s}{_fmt_us(b['max_us']):>10s}"
                           f"{b['total_s']:9.2f}")
-        print(f"  {'sum over the nodes (serial callback time per tick)':79s}{total_tick:9.0f}   "
-              f"(1 / cycles/s = {1e6 / p['cycles_per_s']:.0f} us)")
+        print(f"  {'sum over the nodes (serial callback time per tick)':79s}{total_tick:9.0f}"
+              f"{total_cpu:12.0f}   (1 / cycles/s = {1e6 / p['cycles_per_s']:.0f} us)")
+        ncpu = os.cpu_count() or 1
+        p["cpu_us_per_tick"] = total_cpu
+        if total_cpu == total_cpu and total_cpu > 0:
+            bound = ncpu * 1e6 / total_cpu
+            print(f"  CPU of the five processes (every thread) per tick: {total_cpu:.0f} us, so "
+                  f"even with all {ncpu} cores busy all the time at most {bound:.0f} cycles/s "
+                  f"({bound / ring['cycles_per_s']:.0%} of the ring)")
     print(line)
     p500 = pipes.get("500 Hz")
     p250 = pipes.get("250 Hz")
-    ratio = p250["cycles_per_s"] / ring["cycles_per_s"] if p250 else float("nan")
-    print(f"goal: pipeline cycles >= {RATIO_GOAL:.0%} of the ring's: {ratio:.1%} at 250 Hz "
-          f"-> {'met' if ratio >= RATIO_GOAL else 'NOT met'}")
-    if ring_lean is not None and p250:
-        print(f"      (against the ring with the nodes' LeanExecutor: "
-              f"{p250['cycles_per_s'] / ring_lean['cycles_per_s']:.1%})")
+    for case, p in (("500 Hz (the suggested rates)", p500), ("250 Hz", p250)):
+        if not p:
+            continue
+        ratio = p["cycles_per_s"] / ring["cycles_per_s"]
+        lean = (f"; against the ring with the nodes' LeanExecutor "
+                f"{p['cycles_per_s'] / ring_lean['cycles_per_s']:.1%}" if ring_lean else "")
+        print(f"goal: pipeline cycles >= {RATIO_GOAL:.0%} of the ring's at {case}: {ratio:.1%} "
+              f"-> {'met' if ratio >= RATIO_GOAL else 'NOT met'}{lean}")
     if p500:
         print(f"goal: RTF >= {RTF_GOAL:.1f} with the rate loop at 500 Hz: {p500['rtf']:.3f} "
               f"-> {'met' if p500['rtf'] >= RTF_GOAL else 'NOT met'}"
