@@ -4,24 +4,16 @@ rclpy's :class:`~rclpy.executors.SingleThreadedExecutor` rebuilds its wait set i
 every wake-up (it filters and enters every subscription, timer, service and QoS-event handler
 of the node) and wraps each callback in a task; profiled in the lockstep pipeline, that was
 34-56 % of every node's busy time, paid once per delivered message (README, Benchmarks).
-And the rcl wait itself costs in proportion to the rmw entities in it: measured here, about
-100 us of CPU per wait for a node's usual set (a subscription, the 7 parameter and
-type-description services, 6 QoS event handlers) against about 30 us for the subscription
-alone.
 
 :class:`LeanExecutor` keeps the same semantics for what our nodes use and does less per wake:
 
 - the node's entities are collected once, and again only when the node's entity lists change;
-- the **fast wait** holds the subscriptions, timers, clients and guard conditions only; ready
-  subscriptions are taken and their callbacks called directly, in the node's creation order
-  (single-threaded: no callback groups, no tasks);
-- if a timer, a client, a node's guard condition or ``create_task()`` work is ready, the stock
-  executor's wait (timeout 0, every entity) handles it: those entities are level-triggered
-  (a timer stays ready until called, a response until taken), so the stock wait finds them
-  again;
-- **services and QoS events** (parameter requests, incompatible-QoS and matched events) are
-  not in the fast wait: every :data:`SLOW_POLL_S` the stock wait handles whatever of them is
-  ready, so a parameter request is answered within that time;
+- one rcl wait on all of them; ready **subscriptions** are taken and their callbacks called
+  directly, in the node's creation order (single-threaded: no callback groups, no tasks);
+- if anything else is ready (a timer, a parameter service, a QoS event, a guard condition of
+  the node), the stock executor's ``spin_once(0)`` handles it: those entities are
+  level-triggered (a timer stays ready until called, a request until taken), so the stock
+  wait finds them again;
 - a shut-down context (SIGINT, SIGTERM) raises :class:`~rclpy.executors.ExternalShutdownException`
   as the stock executor does.
 
@@ -30,24 +22,12 @@ Coroutine callbacks are not supported on the fast path (none of our nodes has on
 
 from __future__ import annotations
 
-import time
+from contextlib import ExitStack
 
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import (
-    ConditionReachedException,
-    ExternalShutdownException,
-    ShutdownException,
-    SingleThreadedExecutor,
-    TimeoutException,
-)
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
-
-#: Wall time [s] between two polls of the services and QoS events (the latency it adds to a
-#: parameter request).
-SLOW_POLL_S = 0.05
-#: At most this many ready services / events are handled per poll.
-SLOW_POLL_MAX = 8
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -57,105 +37,88 @@ class LeanExecutor(SingleThreadedExecutor):
         super().__init__(context=context)
         self._sig: tuple | None = None
         self._subs: list[Subscription] = []
-        self._fast: tuple = ()
+        self._others: tuple = ()
+        self._waitables: list = []
         self._ws = None
-        self._next_slow = 0.0
 
     def _entities(self) -> tuple:
         nodes = self.get_nodes()
-        return tuple((tuple(n.subscriptions), tuple(n.timers), tuple(n.clients),
-                      tuple(n.guards), tuple(n.services), tuple(n.waitables)) for n in nodes)
+        return tuple((tuple(n.subscriptions), tuple(n.timers), tuple(n.services),
+                      tuple(n.clients), tuple(n.guards), tuple(n.waitables)) for n in nodes)
 
     def _refresh(self) -> None:
         sig = self._entities()
         if sig == self._sig:
             return
         self._sig = sig
-        subs, timers, clients, guards = [], [], [], []
-        for s, t, c, g, _services, _waitables in sig:
+        subs, timers, services, clients, guards, waitables = ([], [], [], [], [], [])
+        for s, t, sv, c, g, w in sig:
             subs += s
             timers += t
+            services += sv
             clients += c
             guards += g
+            waitables += w
         guards += [self._guard, self._sigint_gc]
         self._subs = subs
-        self._fast = (timers, clients, guards)
+        self._others = (timers, services, clients, guards)
+        self._waitables = waitables
+        n_events = 0
+        n = [len(subs), len(guards), len(timers), len(clients), len(services)]
+        for w in waitables:
+            e = w.get_num_entities()
+            n[0] += e.num_subscriptions
+            n[1] += e.num_guard_conditions
+            n[2] += e.num_timers
+            n[3] += e.num_clients
+            n[4] += e.num_services
+            n_events += e.num_events
         with self._context.handle:
-            self._ws = _rclpy.WaitSet(len(subs), len(guards), len(timers), len(clients), 0, 0,
-                                      self._context.handle)
-
-    def _stock_once(self) -> bool:
-        """One round of the stock executor with timeout 0; True if it handled something."""
-        try:
-            handler, _entity, _node = self.wait_for_ready_callbacks(0)
-        except (ShutdownException, TimeoutException, ConditionReachedException):
-            return False
-        finally:
-            self._cb_iter = None  # a fresh stock wait next time, not its stale generator
-        handler()
-        if handler.exception() is not None:
-            raise handler.exception()
-        handler.result()
-        return True
+            self._ws = _rclpy.WaitSet(*n, n_events, self._context.handle)
 
     def spin_once(self, timeout_sec: float | None = None) -> None:
         if not self._context.ok():
             raise ExternalShutdownException()
         self._refresh()
-        now = time.monotonic()
-        if now >= self._next_slow:  # services and QoS events
-            self._next_slow = now + SLOW_POLL_S
-            handled = 0
-            while handled < SLOW_POLL_MAX and self._stock_once():
-                handled += 1
-            if not self._context.ok():
-                raise ExternalShutdownException()
-            if handled:  # (it may have taken the message the fast wait would have waited for)
-                return
-        wait_s = max(0.0, self._next_slow - time.monotonic())
-        if timeout_sec is not None and timeout_sec >= 0:
-            wait_s = min(wait_s, timeout_sec)
         ws = self._ws
-        timers, clients, guards = self._fast
-        # Every handle is held (entered) while rcl waits on it and while its message is taken,
-        # as the stock executor does: an entity destroyed meanwhile from another thread (the
-        # test harness closing) is then destroyed only afterwards, not under the wait.
-        entered = []
-        other = False
-        try:
+        timers, services, clients, guards = self._others
+        # Every handle is held (entered) while rcl waits on it, as the stock executor does: an
+        # entity destroyed meanwhile from another thread (the test harness closing) is then
+        # destroyed only after the wait, not under it.
+        with ExitStack() as held:
             ws.clear_entities()
-            subs = []
-            for s in self._subs:
-                h = s.handle
-                try:
-                    h.__enter__()
-                except InvalidHandle:  # destroyed already
-                    continue
-                entered.append(h)
-                subs.append(s)
-                ws.add_subscription(h)
-            for items, add in ((timers, ws.add_timer), (clients, ws.add_client),
-                               (guards, ws.add_guard_condition)):
+
+            def hold(items, add, handle=lambda e: e.handle) -> list:
+                """Enter and add each live entity; returns those added."""
+                live = []
                 for e in items:
-                    h = e.handle
                     try:
-                        h.__enter__()
-                    except InvalidHandle:
+                        held.enter_context(handle(e))
+                    except InvalidHandle:  # destroyed already
                         continue
-                    entered.append(h)
-                    add(h)
-            ch = self._context.handle
-            ch.__enter__()
-            entered.append(ch)
-            ws.wait(int(wait_s * 1e9))
+                    live.append(e)
+                    add(e)
+                return live
+
+            subs = hold(self._subs, lambda s: ws.add_subscription(s.handle))
+            hold(timers, lambda t: ws.add_timer(t.handle))
+            hold(services, lambda sv: ws.add_service(sv.handle))
+            hold(clients, lambda c: ws.add_client(c.handle))
+            hold(guards, lambda g: ws.add_guard_condition(g.handle))
+            waitables = hold(self._waitables, lambda w: w.add_to_wait_set(ws), lambda w: w)
+            held.enter_context(self._context.handle)
+            timeout_ns = (-1 if timeout_sec is None or timeout_sec < 0
+                          else int(timeout_sec * 1e9))
+            ws.wait(timeout_ns)
             if not self._context.ok():
                 raise ExternalShutdownException()
             ready = ws.get_ready_entities("subscription")
-            if timers or clients or len(guards) > 2 or self._tasks:
-                ready_gc = ws.get_ready_entities("guard_condition")
-                other = bool(ws.get_ready_entities("timer") or ws.get_ready_entities("client")
-                             or any(g.handle.pointer in ready_gc for g in guards[:-2])
-                             or self._tasks)  # create_task() work: the stock path runs it
+            ready_gc = ws.get_ready_entities("guard_condition")
+            other = (ws.get_ready_entities("timer") or ws.get_ready_entities("service")
+                     or ws.get_ready_entities("client")
+                     or any(g.handle.pointer in ready_gc for g in guards[:-2])
+                     or any(w.is_ready(ws) for w in waitables)
+                     or bool(self._tasks))  # create_task() work: the stock executor runs it
             for s in subs if ready else ():
                 if s.handle.pointer in ready:
                     info = s.handle.take_message(s.msg_type, s.raw)
@@ -165,8 +128,6 @@ class LeanExecutor(SingleThreadedExecutor):
                         s.callback(info[0])
                     else:
                         s.callback(*info)
-        finally:
-            for h in reversed(entered):
-                h.__exit__(None, None, None)
         if other:
-            self._stock_once()
+            super().spin_once(timeout_sec=0)
+            self._cb_iter = None  # a fresh stock wait next time, not its stale generator
