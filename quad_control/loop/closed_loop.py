@@ -331,11 +331,14 @@ class ClosedLoop:
         for k in range(n_steps + 1):
             t = k * self.dt
             imu = None
-            st = dyn.state
-            if k % self.n_tick == 0:  # /sim/imu, as the simulator publishes it
-                imu = sensors.imu_step(t, st.angular_velocity, dyn.linear_acceleration_body())
-            if k % n_truth == 0:  # /sim/odom
-                mocap_fifo.extend(sensors.mocap_step(t, st))
+            tick, truth = k % self.n_tick == 0, k % n_truth == 0
+            if tick or truth:
+                st = dyn.state
+                if tick:  # /sim/imu, as the simulator publishes it
+                    imu = sensors.imu_step(t, st.angular_velocity,
+                                           dyn.linear_acceleration_body())
+                if truth:  # /sim/odom
+                    mocap_fifo.extend(sensors.mocap_step(t, st))
             if imu is not None:  # a control tick: the n-th IMU with the n-th mo-cap message
                 cmd = cascade.on_tick(imu, mocap_fifo.popleft())
                 demand = rate.on_tick(imu, cmd)

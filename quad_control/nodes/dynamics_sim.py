@@ -239,7 +239,8 @@ class DynamicsSimNode(QuadNode):
             if self.wrench.times:
                 self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
             self.dyn.step()
-            self._publish_truth()
+            if self.dyn.steps % self.n_tick == 0 or self.dyn.steps % self.n_truth == 0:
+                self._publish_truth()
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         now = time.monotonic()
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:

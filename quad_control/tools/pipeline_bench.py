@@ -29,6 +29,7 @@ import os
 from quad_control.loop.scenario import load_scenario
 from quad_control.nodes.timing import ENV as TIMING_ENV
 from quad_control.nodes.timing import parse_timing
+from quad_control.testing.ring import HOPS as RING_HOPS
 
 #: Rates of the two pipeline runs: name -> node-parameter overrides.
 RATE_CASES = {
@@ -38,7 +39,6 @@ RATE_CASES = {
 }
 NODE_ORDER = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
               "mixer")
-_RING_HOPS = 4  # messages delivered per ring cycle
 #: Goals of the issue.
 RATIO_GOAL = 0.70
 RTF_GOAL = 1.0
@@ -109,7 +109,7 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
     if "cpu_us_per_cycle" in ring:
         print(f"                           CPU of the four processes: "
               f"{ring['cpu_us_per_cycle']:.0f} us per cycle, "
-              f"{ring['cpu_us_per_cycle'] / _RING_HOPS:.0f} us per delivered message")
+              f"{ring['cpu_us_per_cycle'] / len(RING_HOPS):.0f} us per delivered message")
     if ring2 is not None:  # the cost of a second message per hop (the pipeline moves 9 / 5)
         extra = ring2["hop_ms"] - ring["hop_ms"]
         print(f"ring, 2 messages per hop : {ring2['cycles_per_s']:8.0f} cycles/s"
