@@ -76,6 +76,16 @@ def check_vector(
     return arr
 
 
+def check_divides(field: str, rate: float, into: float, into_name: str) -> int:
+    """The whole number ``into / rate`` [-] (>= 1) of two rates [Hz]; refuses ``rate`` with
+    the field, the value and the rate it must divide when the ratio is not whole."""
+    r = into / rate
+    n = round(r)
+    if n < 1 or abs(r - n) > 1e-9:
+        raise InputError(f"{field}: {rate} must divide {into_name} {into}")
+    return n
+
+
 def check_keys(field: str, given: Iterable[str], allowed: Sequence[str]) -> None:
     """Refuse unknown keys in a mapping (typos in config files must not pass silently)."""
     unknown = sorted(set(given) - set(allowed))

@@ -84,3 +84,16 @@ def test_sparse_stream_is_consumed_every_nth_tick_and_held_between():
 def test_sparse_stream_must_be_a_stream():
     with pytest.raises(ValueError, match="every"):
         TickSync(["imu"], every={"sp": 2})
+
+
+def test_check_divides_gives_the_whole_ratio_or_names_the_field():
+    """quad_control.validation.check_divides, the one rate-ratio check of the nodes and the
+    in-process loop."""
+    from quad_control.validation import InputError, check_divides
+
+    assert check_divides("rate_hz", 250.0, 500.0, "imu_rate_hz") == 2
+    assert check_divides("rate_hz", 250.0, 250.0, "imu_rate_hz") == 1
+    with pytest.raises(InputError, match=r"rate_hz: 300.0 must divide imu_rate_hz 500.0"):
+        check_divides("rate_hz", 300.0, 500.0, "imu_rate_hz")
+    with pytest.raises(InputError, match="must divide"):
+        check_divides("rate_hz", 1000.0, 500.0, "imu_rate_hz")  # ratio below 1

@@ -31,7 +31,7 @@ from quad_control.loop.scenario import Scenario
 from quad_control.mixer import make_mixer
 from quad_control.params import default_params
 from quad_control.rate import make_rate_controller
-from quad_control.validation import InputError
+from quad_control.validation import InputError, check_divides
 from quad_sim.airframe import Airframe, load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
 from quad_sim.rotation import yaw_from_quat
@@ -261,11 +261,8 @@ class ClosedLoop:
         if abs(config.imu.rate_hz - config.rate_hz) > 1e-9:
             raise InputError(f"imu.rate_hz {config.imu.rate_hz} must equal rate_controller."
                              f"rate_hz {config.rate_hz}: the IMU sample is the control tick")
-        r = config.rate_hz / config.cascade.rate_hz
-        self.every = round(r)
-        if self.every < 1 or abs(r - self.every) > 1e-9:
-            raise InputError(f"cascade_controller.rate_hz {config.cascade.rate_hz} must divide "
-                             f"rate_controller.rate_hz {config.rate_hz}")
+        self.every = check_divides("cascade_controller.rate_hz", config.cascade.rate_hz,
+                                   config.rate_hz, "rate_controller.rate_hz")
         if config.aw_design and self.every != 1:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
 
@@ -276,19 +273,13 @@ class ClosedLoop:
         c = self.config
         rate = float(c.node_params.get("dynamics_sim", {}).get("truth_rate_hz", c.physics_rate_hz))
         n = self._ratio(c.physics_rate_hz, rate, "dynamics_sim.truth_rate")
-        ratio = rate / c.mocap.rate_hz
-        if abs(ratio - round(ratio)) > 1e-9 or round(ratio) < 1:
-            raise InputError(f"mocap.rate_hz {c.mocap.rate_hz}: its samples must lie on the truth "
-                             f"grid (dynamics_sim.truth_rate_hz {rate} must be a multiple)")
+        check_divides("mocap.rate_hz (its samples must lie on the truth grid)", c.mocap.rate_hz,
+                      rate, "dynamics_sim.truth_rate_hz")
         return n
 
     @staticmethod
     def _ratio(physics: float, rate: float, name: str) -> int:
-        r = physics / rate
-        n = round(r)
-        if n < 1 or abs(r - n) > 1e-9:
-            raise InputError(f"{name}.rate_hz: {rate} must divide physics_rate_hz {physics}")
-        return n
+        return check_divides(f"{name}.rate_hz", rate, physics, "physics_rate_hz")
 
     def build_stages(self, scenario: Scenario):
         """Fresh stage objects for one run (the same classes the nodes instantiate)."""

@@ -29,7 +29,7 @@ from quad_control.nodes.common import (
     main_for,
 )
 from quad_control.nodes.sync import TickSync
-from quad_control.validation import InputError, check_range
+from quad_control.validation import InputError, check_divides, check_range
 from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw
@@ -93,9 +93,7 @@ class CascadeControllerNode(QuadNode):
     def validate(self, params: dict):
         rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
         imu = check_range("imu_rate_hz", params["imu_rate_hz"], 1.0, 10000.0)
-        r = imu / rate
-        if abs(r - round(r)) > 1e-9 or round(r) < 1:
-            raise InputError(f"imu_rate_hz: {imu} must be a multiple of rate_hz {rate}")
+        check_divides("rate_hz", rate, imu, "imu_rate_hz")
         af = load_airframe(params["airframe"])
         cp = CascadeParams.from_params(params)
         SetpointSchedule.from_flat(params["setpoints"])

@@ -34,14 +34,12 @@ from quad_control.nodes.common import (
     QuadNode,
     main_for,
 )
-from quad_control.validation import InputError, check_range, check_vector
+from quad_control.validation import InputError, check_divides, check_range, check_vector
 from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
 
 #: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
 AGES_KEPT = 100_000
-
-
 #: Wall time [s] between two ``progress: t = ... s`` log lines (what the experiment runner
 #: shows; it reads the log instead of a per-tick topic, which would cost the chain a reader).
 PROGRESS_PERIOD_S = 1.0
@@ -121,12 +119,9 @@ class DynamicsSimNode(QuadNode):
             raise InputError(f"mode: {params['mode']!r}, allowed: lockstep, realtime")
         phys = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
         ctrl = check_range("control_rate_hz", params["control_rate_hz"], 1.0, phys)
-        r = phys / ctrl
-        if abs(r - round(r)) > 1e-9:
-            raise InputError(f"control_rate_hz: {ctrl} must divide physics_rate_hz {phys}")
+        check_divides("control_rate_hz", ctrl, phys, "physics_rate_hz")
         truth = check_range("truth_rate_hz", params["truth_rate_hz"], 1.0, phys)
-        if abs(phys / truth - round(phys / truth)) > 1e-9:
-            raise InputError(f"truth_rate_hz: {truth} must divide physics_rate_hz {phys}")
+        check_divides("truth_rate_hz", truth, phys, "physics_rate_hz")
         check_range("real_time_factor", params["real_time_factor"], 0.01, 100.0)
         check_range("duration_s", params["duration_s"], 0.0, 1e6)
         check_vector("initial_position", params["initial_position"], 3, -1000.0, 1000.0)

@@ -17,7 +17,7 @@ from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.rate import make_rate_controller
-from quad_control.validation import InputError, check_range
+from quad_control.validation import InputError, check_divides, check_range
 from quad_sim.airframe import load_airframe
 
 
@@ -62,11 +62,8 @@ class RateControllerNode(QuadNode):
         """Rate-loop ticks per cascade setpoint (rate_hz / setpoint_rate_hz, a whole number)."""
         rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
         sp = check_range("setpoint_rate_hz", params["setpoint_rate_hz"], 1.0, 10000.0)
-        r = rate / sp
-        if round(r) < 1 or abs(r - round(r)) > 1e-9:
-            raise InputError(f"setpoint_rate_hz: {sp} must divide rate_hz {rate} (it is the "
-                             "cascade_controller's rate_hz)")
-        return round(r)
+        return check_divides("setpoint_rate_hz (= cascade_controller.rate_hz)", sp, rate,
+                             "rate_hz")
 
     def validate(self, params: dict):
         self._every(params)
