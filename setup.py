@@ -1,18 +1,20 @@
 """ament_python set-up for quad_control (colcon build / pip install -e .)."""
 
 from glob import glob
+from pathlib import Path
 
 from setuptools import find_packages, setup
 
 package_name = "quad_control"
 
 # Every node is its own executable, installed in lib/quad_control so that
-# `ros2 run quad_control <node>` finds it.  NODES is extended as nodes land.
-NODES = {
-    name: f"quad_control.nodes.{name}:main"
-    for name in ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
-                 "mixer", "bag_recorder", "bag_player")
-}
+# `ros2 run quad_control <node>` finds it. The node names are those of quad_control/nodes
+# (CHAIN_NODES + BAG_NODES in quad_control/nodes/__init__.py); setup.py reads them from that
+# file's text so that it needs no import of the package.
+_names = {}
+exec((Path(__file__).parent / "quad_control/nodes/__init__.py").read_text(), _names)  # two tuples of strings
+NODES = {name: f"quad_control.nodes.{name}:main"
+         for name in (*_names["CHAIN_NODES"], *_names["BAG_NODES"])}
 
 setup(
     name=package_name,
@@ -25,6 +27,7 @@ setup(
         ("share/" + package_name + "/config/airframes", glob("config/airframes/*.yaml")),
         ("share/" + package_name + "/config/experiments", glob("config/experiments/*.yaml")),
         ("share/" + package_name + "/config/aw", glob("config/aw/*.yaml")),
+        ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],
     zip_safe=True,

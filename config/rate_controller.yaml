@@ -1,6 +1,7 @@
 # Rate loop. type selects a registered rate controller (quad_control/rate/).
 # pid: paper 000 (7), tau = PI(z)(omega_d - omega) - D(z) omega, per body axis (roll, pitch, yaw).
 # Units: kp [N m/(rad/s)]; ki [N m/rad]; kd [N m s/rad]; n_filter [rad/s].
+# statespace: a MIMO discrete state-space controller from a design file (quad_control/rate/).
 rate_controller:
   ros__parameters:
     # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest
@@ -18,3 +19,5 @@ rate_controller:
       ki: [0.30, 0.30, 0.10]
       kd: [0.004, 0.004, 0.0]
       n_filter: [100.0, 100.0, 100.0]
+    statespace:
+      design: ""   # design file (YAML: A, B, C, D, dt, airframe); used when type: statespace

@@ -6,12 +6,12 @@ import argparse
 import importlib
 import sys
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 # Modules that provide add_subcommands(subparsers); a missing optional one is skipped.
 _TOOLS = (
     "quad_control.tools.experiment",
-    "quad_control.tools.bench",
+    "quad_control.bench.cli",
     "quad_control.tools.analyze",
     "quad_control.bag.cli",
     "quad_control.aw.cli",

@@ -27,17 +27,13 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from quad_control.params import CONFIG_DIR
-from quad_control.validation import (
+from quad_sim.validation import (
     InputError,
     check_keys,
     check_positive,
     check_range,
     check_vector,
 )
-
-#: Directory of the shipped airframe files.
-AIRFRAME_DIR = CONFIG_DIR / "airframes"
 
 _ROTOR_KEYS = (
     "position_m",
@@ -211,11 +207,10 @@ class Airframe:
                         inertia=self.inertia * inertia_scale, rotors=rotors, gravity=self.gravity)
 
 
-def load_airframe(name_or_path: str | Path) -> Airframe:
-    """Load an airframe by file path or by the name of a shipped file (e.g. ``"x500"``)."""
-    p = Path(name_or_path)
-    if not p.suffix:
-        p = AIRFRAME_DIR / f"{name_or_path}.yaml"
+def load_airframe(path: str | Path) -> Airframe:
+    """Load an airframe file (YAML, keys in ``config/README.md``). Shipped airframes by name:
+    :func:`quad_control.config.load_airframe`."""
+    p = Path(path)
     if not p.is_file():
         raise InputError(f"airframe: no such file {p}")
     with p.open() as fh:

@@ -25,8 +25,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_control.validation import InputError, check_range, check_vector
 from quad_sim.airframe import Airframe
+from quad_sim.validation import InputError, check_range, check_vector
 
 
 @dataclass

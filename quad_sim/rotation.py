@@ -113,6 +113,24 @@ def yaw_from_quat(q: np.ndarray) -> float:
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
-def skew(a: np.ndarray) -> np.ndarray:
-    """S(a) with S(a) b = a x b."""
-    return np.array([[0.0, -a[2], a[1]], [a[2], 0.0, -a[0]], [-a[1], a[0], 0.0]])
+def quat_exp(phi: np.ndarray) -> np.ndarray:
+    """Unit quaternion (x, y, z, w) of the rotation vector ``phi`` [rad]."""
+    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
+    th2 = x * x + y * y + z * z
+    th = math.sqrt(th2)
+    # sin(th/2)/th, with its Taylor series near zero
+    s = 0.5 - th2 / 48.0 if th < 1e-4 else math.sin(0.5 * th) / th
+    return np.array([s * x, s * y, s * z, math.cos(0.5 * th)])
+
+
+def quat_log(q: np.ndarray) -> np.ndarray:
+    """Rotation vector [rad] (angle <= pi) of the unit quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = (float(c) for c in q)
+    if w < 0.0:
+        x, y, z, w = -x, -y, -z, -w
+    n = math.sqrt(x * x + y * y + z * z)
+    if n < 1e-12:
+        k = 2.0 / w if w > 0.0 else 0.0
+    else:
+        k = 2.0 * math.atan2(n, w) / n
+    return np.array([k * x, k * y, k * z])

@@ -46,9 +46,9 @@ from typing import NamedTuple
 
 import numpy as np
 
-from quad_control.validation import InputError, check_range, check_vector
 from quad_sim.dynamics import QuadrotorDynamics, State
-from quad_sim.rotation import quat_multiply
+from quad_sim.rotation import quat_exp, quat_multiply
+from quad_sim.validation import InputError, check_range, check_vector
 
 #: Relative tolerance when checking that a period or latency is a whole number of steps.
 _GRID_TOL = 1e-6
@@ -77,29 +77,6 @@ def _whole_steps(field: str, seconds: float, physics_dt: float) -> int:
             f"(allowed: an integer multiple of {physics_dt})"
         )
     return int(k)
-
-
-def quat_exp(phi: np.ndarray) -> np.ndarray:
-    """Unit quaternion (x, y, z, w) of the rotation vector ``phi`` [rad]."""
-    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
-    th2 = x * x + y * y + z * z
-    th = math.sqrt(th2)
-    # sin(th/2)/th, with its Taylor series near zero
-    s = 0.5 - th2 / 48.0 if th < 1e-4 else math.sin(0.5 * th) / th
-    return np.array([s * x, s * y, s * z, math.cos(0.5 * th)])
-
-
-def quat_log(q: np.ndarray) -> np.ndarray:
-    """Rotation vector [rad] (angle <= pi) of the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in q)
-    if w < 0.0:
-        x, y, z, w = -x, -y, -z, -w
-    n = math.sqrt(x * x + y * y + z * z)
-    if n < 1e-12:
-        k = 2.0 / w if w > 0.0 else 0.0
-    else:
-        k = 2.0 * math.atan2(n, w) / n
-    return np.array([k * x, k * y, k * z])
 
 
 def _normalise_hemisphere(q: np.ndarray) -> np.ndarray:
@@ -442,6 +419,4 @@ __all__ = [
     "MocapParams",
     "SensorOutput",
     "SensorSuite",
-    "quat_exp",
-    "quat_log",
 ]

@@ -11,7 +11,7 @@ ROOT = Path(__file__).resolve().parents[1]
 
 @pytest.fixture(scope="session")
 def x500():
-    from quad_sim.airframe import load_airframe
+    from quad_control.config import load_airframe
 
     return load_airframe("x500")
 
@@ -32,7 +32,7 @@ def short_scenario():
 @pytest.fixture(scope="session")
 def pipeline_bags(tmp_path_factory: pytest.TempPathFactory) -> list[Path]:
     """The same lockstep pipeline run (:data:`DURATION`) recorded twice (MCAP bags)."""
-    from quad_control.tools.pipeline import run_pipeline
+    from quad_control.ros.pipeline import run_pipeline
 
     base = tmp_path_factory.mktemp("pipeline")
     bags = []

@@ -7,12 +7,13 @@ import numpy as np
 import pytest
 import yaml
 
-from quad_control.validation import InputError
-from quad_sim.airframe import AIRFRAME_DIR, Airframe, x_quad_rotor_positions
+from quad_control.config import airframe_path
+from quad_sim.airframe import Airframe, x_quad_rotor_positions
+from quad_sim.validation import InputError
 
 
 def _x500_dict():
-    with (AIRFRAME_DIR / "x500.yaml").open() as fh:
+    with airframe_path("x500").open() as fh:
         return yaml.safe_load(fh)
 
 

@@ -11,10 +11,10 @@ from quad_control.aw.design_io import AW_DIR, check_match, filter_for_node, load
 from quad_control.aw.filter import LmiAntiWindup
 from quad_control.aw.linearize import linearize
 from quad_control.aw.synthesis import PAPER_VERTICES, offdiag_ratio
-from quad_control.loop.closed_loop import build_config
+from quad_control.config import CONFIG_DIR
+from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import load_scenario
-from quad_control.params import CONFIG_DIR
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 DESIGNS = ("position", "yaw", "equal")
 N_SIM = 3000  # 12 s at t_s = 4 ms

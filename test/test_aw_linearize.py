@@ -5,7 +5,8 @@ import math
 import numpy as np
 
 from quad_control.aw.linearize import linearize, simulate_linear
-from quad_control.loop.closed_loop import build_config, run_inprocess
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import scenario_from_dict
 
 STEP = [0.05, 0.05, 0.05, 2.0]  # m, m, m, deg

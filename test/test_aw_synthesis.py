@@ -6,9 +6,9 @@ import pytest
 from quad_control.aw.augmented import build_augmented, simulate
 from quad_control.aw.linearize import linearize
 from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, q_blocks, synthesize
-from quad_control.loop.closed_loop import build_config
+from quad_control.config import CONFIG_DIR
+from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import load_scenario
-from quad_control.params import CONFIG_DIR
 
 
 @pytest.fixture(scope="module")

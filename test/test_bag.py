@@ -16,7 +16,7 @@ from rosbags.typesys import Stores, get_typestore
 from quad_control.bag import BagWriter, bag_info, open_bag, to_qos
 from quad_control.bag.cli import main
 from quad_control.bag.writer import DURATION_INFINITE
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 # Real bags written by ROS 2 itself (copied from the project's shared fixtures; see
 # test/fixtures/README.md). QUAD_FIXTURES may point to another copy.

@@ -21,7 +21,7 @@ from conftest import short_scenario as _short_scenario
 from quad_control.bag import open_bag
 from quad_control.nodes.bag_player import parse_remap
 from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
 ROSBAG2 = FIXTURES / "rosbag2"
@@ -114,7 +114,7 @@ def _publish_known(g, n_pose: int = 30, n_str: int = 7, recorders: int = 1
 @pytest.mark.integration
 @pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
 def test_recorder_sigint_counts_raw_qos(tmp_path: Path, storage: str) -> None:
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     bag = tmp_path / "rec"
     with RosGraph(log_dir=tmp_path / "logs") as g:
@@ -156,7 +156,7 @@ def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> Non
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     with RosGraph(log_dir=tmp_path / "logs") as g:
@@ -194,7 +194,7 @@ def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> Non
 
 @pytest.mark.integration
 def test_recorder_refuses_bad_parameters(tmp_path: Path) -> None:
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     (tmp_path / "exists").mkdir()
     with RosGraph(log_dir=tmp_path / "logs") as g:
@@ -220,7 +220,7 @@ def test_player_talker_fixture_trap(tmp_path: Path, storage: str) -> None:
     from rclpy.qos import QoSProfile
     from std_msgs.msg import String
 
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     with RosGraph(log_dir=tmp_path / "logs") as g:
         sub = g.subscribe("/chatter", String, QoSProfile(depth=100))  # reliable, volatile
@@ -238,7 +238,7 @@ def test_player_talker_fixture_trap(tmp_path: Path, storage: str) -> None:
 def test_player_refuses_unplayable_and_missing(tmp_path: Path) -> None:
     """cdr_test holds only test_msgs types (not installed): a clear refusal naming them;
     a missing bag and an unknown topic: refused with exit 2."""
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     with RosGraph(log_dir=tmp_path / "logs") as g:
         ps = [g.start("bag_player", params={"bag": str(ROSBAG2 / "mcap" / "cdr_test")}),
@@ -273,7 +273,7 @@ def _contents(bag: Path) -> dict[str, list[tuple[int, str]]]:
 def test_pipeline_bag_complete_and_deterministic(pipeline_bags: list[Path]) -> None:
     """Nothing lost at full rate (counts = the tick count), and two runs give the same
     messages with the same log times on every topic."""
-    from quad_control.tools.pipeline import BAG_TOPICS, check_counts, expected_counts
+    from quad_control.ros.pipeline import BAG_TOPICS, check_counts, expected_counts
 
     a, b = (_contents(p) for p in pipeline_bags)
     assert set(a) == set(BAG_TOPICS)
@@ -294,9 +294,9 @@ def test_player_feeds_cascade_same_outputs(pipeline_bags: list[Path], tmp_path: 
     recorded one message for message (stamps and values, bit for bit)."""
     from geometry_msgs.msg import WrenchStamped
 
-    from quad_control.loop.closed_loop import node_parameters
+    from quad_control.loop.configuration import node_parameters
     from quad_control.nodes.common import CONTROL_QOS
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     bag = pipeline_bags[0]
     with open_bag(bag) as b:
@@ -326,7 +326,7 @@ def test_node_death_names_node_and_bag_finalized(tmp_path: Path) -> None:
     got SIGINT, so the bag so far is finalized (metadata.yaml, readable as a folder)."""
     import threading
 
-    from quad_control.tools.pipeline import PipelineError, run_pipeline
+    from quad_control.ros.pipeline import PipelineError, run_pipeline
 
     def kill_cascade_later(g) -> None:
         from rosgraph_msgs.msg import Clock

@@ -51,7 +51,7 @@ def test_timer_wraps_and_round_trips_through_a_log() -> None:
 
 
 def test_ring_result_parsing() -> None:
-    from quad_control.testing.ring import parse_result
+    from quad_control.ros.ring import parse_result
 
     assert parse_result('x\nRING_RESULT {"cycles": 3, "cycles_per_s": 2.0}\n')["cycles"] == 3
     assert parse_result("") is None
@@ -60,8 +60,8 @@ def test_ring_result_parsing() -> None:
 
 
 def test_pipeline_figures_come_from_the_simulator_log() -> None:
-    from quad_control.tools.pipeline import sim_progress
-    from quad_control.tools.pipeline_bench import pipeline_figures
+    from quad_control.bench.pipeline import pipeline_figures
+    from quad_control.ros.pipeline import sim_progress
 
     assert sim_progress("[INFO] progress: t = 1.000 s\n[INFO] progress: t = 2.500 s") == (2.5,
                                                                                          None)

@@ -6,11 +6,12 @@ import numpy as np
 import pytest
 from scipy import signal
 
-from quad_control.cascade import AttitudeControl, Cascade, CascadeParams, PIDBlock
-from quad_control.params import default_params
+from quad_control.blocks import PIDBlock
+from quad_control.cascade import AttitudeControl, Cascade, CascadeParams
+from quad_control.config import default_params
 from quad_control.rate import make_rate_controller
-from quad_control.validation import InputError
 from quad_sim.rotation import quat_from_euler, quat_from_yaw, quat_to_rot
+from quad_sim.validation import InputError
 
 
 @pytest.fixture()
@@ -119,8 +120,8 @@ def test_rate_pid_hover_and_injection(x500):
     p = default_params("rate_controller")
     params = {k.split(".", 1)[1]: v for k, v in p.items() if k.startswith("pid.")}
     rc = make_rate_controller("pid", params, 0.004)
-    np.testing.assert_array_equal(rc.update(np.zeros(3), np.zeros(3)), 0.0)
+    np.testing.assert_array_equal(rc.update(np.zeros(3), np.zeros(3), 0.004), 0.0)
     rc.inject(np.array([1.0, 0, 0, 0, 0, 0]))
-    np.testing.assert_allclose(rc.update(np.zeros(3), np.zeros(3)), [1.0, 0, 0])
+    np.testing.assert_allclose(rc.update(np.zeros(3), np.zeros(3), 0.004), [1.0, 0, 0])
     with pytest.raises(InputError, match="unknown"):
         make_rate_controller("nope", {}, 0.004)

@@ -20,9 +20,9 @@ from pathlib import Path
 
 import pytest
 
-from quad_control.testing.graph import (
-    BAG_NODES,
-    NODES,
+from quad_control.nodes import BAG_NODES
+from quad_control.nodes import CHAIN_NODES as NODES
+from quad_control.ros.graph import (
     NodeProcess,
     free_domain_id,
     ros_env,
@@ -95,7 +95,7 @@ def test_layout(install: Path) -> None:
 
 def test_install_uses_its_own_code_and_config(install: Path) -> None:
     """From the install, quad_control is the installed copy and reads the installed share."""
-    prog = ("import quad_control, quad_sim, quad_control.params as p; "
+    prog = ("import quad_control, quad_sim, quad_control.config as p; "
             "print(quad_control.__file__); print(quad_sim.__file__); print(p.CONFIG_DIR)")
     r = subprocess.run(_in_install(install, [sys.executable, "-c", prog]), capture_output=True,
                        text=True, timeout=60, cwd=install)

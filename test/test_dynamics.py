@@ -5,9 +5,9 @@ import math
 import numpy as np
 import pytest
 
-from quad_control.validation import InputError
 from quad_sim.dynamics import QuadrotorDynamics, State
 from quad_sim.rotation import quat_to_rot
+from quad_sim.validation import InputError
 
 
 def test_hover_is_an_exact_equilibrium(x500):

@@ -7,12 +7,12 @@ import math
 import numpy as np
 import pytest
 
+from quad_control.config import load_airframe
 from quad_control.estimation import Estimator, EstimatorParams
-from quad_control.validation import InputError
-from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
-from quad_sim.rotation import quat_conjugate, quat_multiply
-from quad_sim.sensors import ImuParams, MocapParams, SensorSuite, quat_log
+from quad_sim.rotation import quat_conjugate, quat_log, quat_multiply
+from quad_sim.sensors import ImuParams, MocapParams, SensorSuite
+from quad_sim.validation import InputError
 
 
 @pytest.fixture(scope="module")

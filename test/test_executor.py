@@ -12,7 +12,7 @@ from std_msgs.msg import Int32
 
 from quad_control.nodes.common import CONTROL_QOS
 from quad_control.nodes.executor import LeanExecutor
-from quad_control.testing.graph import free_domain_id
+from quad_control.ros.graph import free_domain_id
 
 
 @pytest.fixture()

@@ -6,10 +6,10 @@ import numpy as np
 import pytest
 
 from quad_control.analysis.metrics import step_metrics, trajectory_metrics
+from quad_control.config import CONFIG_DIR
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.scenario import load_scenario, scenario_from_dict
-from quad_control.params import CONFIG_DIR
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 STEP = CONFIG_DIR / "experiments" / "paper000_step.yaml"
 
@@ -102,7 +102,7 @@ def test_scenario_params_that_the_scenario_sets_are_refused(node, key, field):
     """They would be silently overwritten: the error names the scenario field to use."""
     import dataclasses
 
-    from quad_control.loop.closed_loop import node_parameters
+    from quad_control.loop.configuration import node_parameters
 
     sc = dataclasses.replace(load_scenario(STEP), params={node: {key: 1.0}})
     with pytest.raises(InputError, match=rf"params\.{node}\.{key}: set by the scenario "
@@ -111,7 +111,7 @@ def test_scenario_params_that_the_scenario_sets_are_refused(node, key, field):
 
 
 def test_realtime_scenario_switches_every_chain_node_to_latest():
-    from quad_control.loop.closed_loop import SYNC_NODES, node_parameters
+    from quad_control.loop.configuration import SYNC_NODES, node_parameters
 
     rt = node_parameters(load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml"))
     assert rt["dynamics_sim"]["mode"] == "realtime"

@@ -4,7 +4,7 @@ import numpy as np
 import pytest
 
 from quad_control.mixer import Mixer, available, make_mixer
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 
 @pytest.mark.parametrize("name", ["inverse", "sequential"])

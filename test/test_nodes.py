@@ -15,15 +15,14 @@ from sensor_msgs.msg import JointState
 from quad_control.analysis.bag import load_topics
 from quad_control.analysis.topics import trajectory_from_topics
 from quad_control.bag import open_bag
+from quad_control.config import CONFIG_DIR, load_airframe
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.scenario import scenario_from_dict
+from quad_control.nodes import CHAIN_NODES as NODES
 from quad_control.nodes import convert
 from quad_control.nodes.common import SCHEDULE_QOS
-from quad_control.params import CONFIG_DIR
-from quad_control.testing import RosGraph
-from quad_control.testing.graph import NODES
-from quad_control.tools.pipeline import BAG_TOPICS, run_pipeline
-from quad_sim.airframe import load_airframe
+from quad_control.ros import RosGraph
+from quad_control.ros.pipeline import BAG_TOPICS, run_pipeline
 
 pytestmark = pytest.mark.integration
 
@@ -167,7 +166,7 @@ def test_realtime_mode_at_real_time_factor_1_flies_the_step(tmp_path):
 
 def _start_loop(g: RosGraph, duration: float = 0.0) -> dict:
     sc = scenario_from_dict({**short_step(30.0), "setpoints": [{"t_s": 0.0}]})
-    from quad_control.loop.closed_loop import node_parameters
+    from quad_control.loop.configuration import node_parameters
 
     params = node_parameters(sc)
     params["dynamics_sim"]["duration_s"] = duration

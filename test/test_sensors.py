@@ -7,19 +7,17 @@ import math
 import numpy as np
 import pytest
 
-from quad_control.validation import InputError
-from quad_sim.airframe import load_airframe
+from quad_control.config import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
-from quad_sim.rotation import quat_conjugate, quat_from_euler, quat_multiply
+from quad_sim.rotation import quat_conjugate, quat_from_euler, quat_log, quat_multiply
 from quad_sim.sensors import (
     ImuModel,
     ImuParams,
     MocapModel,
     MocapParams,
     SensorSuite,
-    quat_exp,
-    quat_log,
 )
+from quad_sim.validation import InputError
 
 N_STATS = 20000
 
@@ -257,11 +255,6 @@ def test_bad_parameters_refused(factory, field):
     with pytest.raises(InputError) as exc:
         factory()
     assert field in str(exc.value)
-
-
-def test_quat_exp_log_roundtrip():
-    for phi in (np.zeros(3), np.array([1e-9, 0.0, -2e-9]), np.array([0.3, -1.2, 0.7])):
-        np.testing.assert_allclose(quat_log(quat_exp(phi)), phi, atol=1e-15)
 
 
 @pytest.mark.parametrize("latency", [0.0, 0.003, 0.008, 0.013])

@@ -87,9 +87,9 @@ def test_sparse_stream_must_be_a_stream():
 
 
 def test_check_divides_gives_the_whole_ratio_or_names_the_field():
-    """quad_control.validation.check_divides, the one rate-ratio check of the nodes and the
+    """quad_sim.validation.check_divides, the one rate-ratio check of the nodes and the
     in-process loop."""
-    from quad_control.validation import InputError, check_divides
+    from quad_sim.validation import InputError, check_divides
 
     assert check_divides("rate_hz", 250.0, 500.0, "imu_rate_hz") == 2
     assert check_divides("rate_hz", 250.0, 250.0, "imu_rate_hz") == 1

@@ -25,10 +25,10 @@ import numpy as np
 
 from quad_control.analysis.metrics import trajectory_metrics
 from quad_control.analysis.topics import stamp_ns, trajectory_from_topics
+from quad_control.analysis.trajectory import Trajectory
 from quad_control.bag import open_bag
-from quad_control.loop.closed_loop import Trajectory
-from quad_control.validation import InputError
 from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
+from quad_sim.validation import InputError
 
 #: Topics a trajectory cannot be built without.
 REQUIRED = ("/sim/odom", "/motors/command", "/control/attitude_setpoint")

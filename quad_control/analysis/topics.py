@@ -9,9 +9,9 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_control.loop.closed_loop import Trajectory
-from quad_control.validation import InputError
+from quad_control.analysis.trajectory import Trajectory
 from quad_sim.rotation import quat_to_rot, yaw_from_quat
+from quad_sim.validation import InputError
 
 
 def stamp_ns(msg) -> int:

@@ -9,7 +9,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 NAMES = {(1.0, 1.0, 1.0, 0.0): "position", (0.0, 0.0, 1.0, 1.0): "yaw",
          (1.0, 1.0, 1.0, 1.0): "equal"}
@@ -47,7 +47,7 @@ def run(args) -> int:
     from quad_control.aw.design_io import AW_DIR, save_design
     from quad_control.aw.linearize import linearize
     from quad_control.aw.synthesis import SynthesisError, synthesize
-    from quad_control.loop.closed_loop import build_config
+    from quad_control.loop.configuration import build_config
     from quad_control.loop.scenario import load_scenario
 
     w = _weights(args.weights)

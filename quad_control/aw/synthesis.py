@@ -130,7 +130,7 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
 
     ``solver``: a cvxpy solver name. :data:`SOLVER_OPTS` apply to Clarabel (the default) only;
     ``solver_opts`` are passed on. CVXOPT (``pip install cvxopt``) is there for a full Q, where
-    Clarabel's dense cone blocks need hours (:mod:`quad_control.tools.aw_structure_bench`)."""
+    Clarabel's dense cone blocks need hours (:mod:`quad_control.bench.aw_structure`)."""
     say = progress or (lambda msg: None)
     scales = ([gamma_scale] if gamma_scale is not None
               else list(GAMMA_SCALES) if form == "delta" else [1.0])

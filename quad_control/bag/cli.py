@@ -13,7 +13,7 @@ import sys
 from collections.abc import Sequence
 from typing import Any
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 from .info import bag_info, format_info
 

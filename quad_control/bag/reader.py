@@ -11,7 +11,7 @@
   record and every complete message is recovered (``recover=True``, the default), with the
   number of recovered messages in :attr:`BagReader.recovered_messages`;
 * a bag with zero messages, a corrupt or unreadable file, or a nonexistent path raises
-  :class:`~quad_control.validation.InputError` naming the path and the problem.
+  :class:`~quad_sim.validation.InputError` naming the path and the problem.
 """
 
 from __future__ import annotations
@@ -30,7 +30,7 @@ from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
 from rosbags.typesys.store import Typestore
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3"}
 _MCAP_MAGIC = b"\x89MCAP0\r\n"

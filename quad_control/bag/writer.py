@@ -38,7 +38,7 @@ from rosbags.rosbag2 import StoragePlugin, Writer, WriterError
 from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 #: ``rmw_time_t`` RMW_DURATION_INFINITE, what the ROS graph reports for "no deadline" etc.
 DURATION_INFINITE = QosTime(9223372036, 854775807)

@@ -2,7 +2,6 @@
 
 from quad_control.cascade.attitude import AttitudeControl
 from quad_control.cascade.cascade import Cascade, CascadeOutput, CascadeParams
-from quad_control.cascade.discrete import PIDBlock
 from quad_control.cascade.position import PositionControl, PositionGains, PositionOutput
 
 __all__ = [
@@ -10,7 +9,6 @@ __all__ = [
     "Cascade",
     "CascadeOutput",
     "CascadeParams",
-    "PIDBlock",
     "PositionControl",
     "PositionGains",
     "PositionOutput",

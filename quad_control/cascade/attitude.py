@@ -12,8 +12,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_control.validation import InputError, check_vector
 from quad_sim.rotation import quat_conjugate, quat_multiply
+from quad_sim.validation import InputError, check_vector
 
 
 class AttitudeControl:

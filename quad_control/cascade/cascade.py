@@ -13,8 +13,8 @@ import numpy as np
 
 from quad_control.cascade.attitude import AttitudeControl
 from quad_control.cascade.position import PositionControl, PositionGains
-from quad_control.validation import check_range, check_vector
 from quad_sim.airframe import Airframe
+from quad_sim.validation import check_range, check_vector
 
 
 @dataclass

@@ -25,9 +25,9 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_control.cascade.discrete import PIDBlock
-from quad_control.validation import InputError, check_vector
+from quad_control.blocks.pid import PIDBlock
 from quad_sim.rotation import rot_to_quat
+from quad_sim.validation import InputError, check_vector
 
 
 @dataclass(frozen=True)

@@ -43,9 +43,8 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_control.validation import InputError, check_finite, check_range, check_vector
-from quad_sim.rotation import quat_conjugate, quat_multiply, quat_to_rot
-from quad_sim.sensors import quat_exp, quat_log
+from quad_sim.rotation import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_to_rot
+from quad_sim.validation import InputError, check_finite, check_range, check_vector
 
 _IMU = 0
 _MOCAP = 1

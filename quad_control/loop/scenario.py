@@ -28,7 +28,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from quad_control.validation import InputError, check_keys, check_range, check_vector
+from quad_sim.validation import InputError, check_keys, check_range, check_vector
 
 _KEYS = ("name", "description", "duration_s", "physics_rate_hz", "airframe", "seed", "initial",
          "setpoints", "disturbances", "variants", "params")

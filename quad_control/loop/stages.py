@@ -32,9 +32,7 @@ import numpy as np
 
 from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
-from quad_control.loop.closed_loop import AntiWindup
-from quad_control.rate import RateController
-from quad_control.validation import InputError, check_vector
+from quad_control.interfaces import AntiWindup, RateController
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw, yaw_from_quat
 from quad_sim.sensors import (
@@ -44,6 +42,7 @@ from quad_sim.sensors import (
     MocapParams,
     SensorSuite,
 )
+from quad_sim.validation import InputError, check_vector
 
 
 def to_ns(t: float) -> int:
@@ -333,15 +332,27 @@ class CascadeStage:
             self.cascade.inject(vx_pos)
 
 
+def elapsed_periods(stamp: float, last: float | None, ts: float) -> float:
+    """The time [s] the controller should integrate over: a whole number (>= 1) of its
+    sample time ``ts`` since the sample stamped ``last`` (exactly ``ts`` without a skipped
+    tick, whatever the nanosecond rounding of the stamps; ``ts`` for the first sample)."""
+    if last is None:
+        return ts
+    return ts * max(1, round((stamp - last) / ts))
+
+
 class RateStage:
     """Rate controller + the v_x,att / v_y,tau slice of an AW filter."""
 
     def __init__(self, controller: RateController, aw: AntiWindup | None = None) -> None:
         self.controller = controller
         self.aw = aw
+        self._last: float | None = None
 
     def on_tick(self, imu: ImuSample, cmd: CascadeCommand) -> Demand:
-        tau = self.controller.update(cmd.rate_sp, imu.gyro)
+        dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
+        self._last = imu.stamp
+        tau = self.controller.update(cmd.rate_sp, imu.gyro, dt)
         if self.aw is not None:
             tau = tau + self.aw.output()[1:4]
         return Demand(imu.stamp, np.array([cmd.thrust, tau[0], tau[1], tau[2]]))

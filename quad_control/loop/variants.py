@@ -7,7 +7,7 @@ To add one, add an entry to :data:`VARIANTS` (or call :func:`register_variant`).
 
 from __future__ import annotations
 
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 _AW = "anti-windup filter of paper 000 (17)-(18), design config/aw/{}.yaml"
 

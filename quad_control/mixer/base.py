@@ -17,8 +17,8 @@ from typing import Protocol, runtime_checkable
 
 import numpy as np
 
-from quad_control.validation import InputError, check_vector
 from quad_sim.airframe import Airframe
+from quad_sim.validation import InputError, check_vector
 
 
 @dataclass

@@ -36,7 +36,7 @@ from quad_control.bag import open_bag
 from quad_control.bag.reader import BagReader
 from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
-from quad_control.validation import InputError, check_range
+from quad_sim.validation import InputError, check_range
 
 #: Messages between two acknowledgement waits in as-fast-as-possible mode.
 ACK_EVERY = 100

@@ -44,7 +44,7 @@ from rosgraph_msgs.msg import Clock
 
 from quad_control.bag import BagWriter
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
-from quad_control.validation import InputError, check_range
+from quad_sim.validation import InputError, check_range
 
 STORAGES = ("mcap", "sqlite3")
 #: Header-less types whose first field is the stamp (simulated time).

@@ -18,7 +18,8 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
 from quad_control.cascade import Cascade, CascadeParams
-from quad_control.loop.closed_loop import estimator_params
+from quad_control.config import load_airframe
+from quad_control.loop.configuration import estimator_params
 from quad_control.loop.stages import CascadeStage, ImuSample, MocapSample, SetpointSchedule
 from quad_control.nodes import convert
 from quad_control.nodes.common import (
@@ -29,10 +30,9 @@ from quad_control.nodes.common import (
     main_for,
 )
 from quad_control.nodes.sync import TickSync
-from quad_control.validation import InputError, check_divides, check_range
-from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw
+from quad_sim.validation import InputError, check_divides, check_range
 
 
 class CascadeControllerNode(QuadNode):

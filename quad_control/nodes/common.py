@@ -26,9 +26,9 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from quad_control.config import default_params
 from quad_control.nodes import timing
-from quad_control.params import default_params
-from quad_control.validation import InputError
+from quad_sim.validation import InputError
 
 #: Control path and truth: every message counts (lockstep pairs the n-th of each stream).
 #: Transient-local so that nothing published before a subscriber matched is lost at start-up.

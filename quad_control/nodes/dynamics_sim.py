@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from quad_control.config import load_airframe
 from quad_control.loop.stages import WrenchSchedule
 from quad_control.nodes import convert
 from quad_control.nodes.common import (
@@ -34,9 +35,8 @@ from quad_control.nodes.common import (
     QuadNode,
     main_for,
 )
-from quad_control.validation import InputError, check_divides, check_range, check_vector
-from quad_sim.airframe import load_airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
+from quad_sim.validation import InputError, check_divides, check_range, check_vector
 
 #: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
 AGES_KEPT = 100_000

@@ -8,11 +8,11 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from quad_control.config import load_airframe
 from quad_control.mixer import make_mixer
 from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
-from quad_control.validation import InputError
-from quad_sim.airframe import load_airframe
+from quad_sim.validation import InputError
 
 
 class MixerNode(QuadNode):

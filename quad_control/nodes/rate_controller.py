@@ -12,13 +12,13 @@ from __future__ import annotations
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from sensor_msgs.msg import Imu
 
+from quad_control.config import load_airframe
 from quad_control.loop.stages import RateStage
 from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.rate import make_rate_controller
-from quad_control.validation import InputError, check_divides, check_range
-from quad_sim.airframe import load_airframe
+from quad_sim.validation import InputError, check_divides, check_range
 
 
 class RateControllerNode(QuadNode):

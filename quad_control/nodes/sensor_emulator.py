@@ -17,11 +17,11 @@ from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
-from quad_control.loop.closed_loop import sensor_params
+from quad_control.loop.configuration import sensor_params
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert
 from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
-from quad_control.validation import InputError, check_range
+from quad_sim.validation import InputError, check_range
 
 
 class SensorEmulatorNode(QuadNode):

@@ -1,4 +1,4 @@
-"""Rate controllers behind one interface (:class:`RateController`).
+"""Rate controllers behind one interface (:class:`quad_control.interfaces.RateController`).
 
 Every module of this package is imported here, so a module that registers a plug-in with
 ``@register("name")`` is found without editing this file: a new plug-in is one new file
@@ -8,10 +8,10 @@ Every module of this package is imported here, so a module that registers a plug
 import importlib
 import pkgutil
 
-from quad_control.rate.base import RateController, available, make_rate_controller, register
+from quad_control.rate.base import available, make_rate_controller, register
 
 for _m in pkgutil.iter_modules(__path__):
     if _m.name != "base" and not _m.name.startswith("_"):
         importlib.import_module(f"{__name__}.{_m.name}")
 
-__all__ = ['RateController', 'available', 'make_rate_controller', 'register']
+__all__ = ["available", "make_rate_controller", "register"]

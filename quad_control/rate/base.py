@@ -1,51 +1,16 @@
-"""The one interface every rate controller implements, and the registry that builds them.
+"""The registry that builds rate controllers and checks them against the interface.
 
 A new rate controller is one new module in this folder that defines a class satisfying
-:class:`RateController` and registers it with :func:`register`, plus its test.
+:class:`quad_control.interfaces.RateController` and registers it with :func:`register`, plus
+its test and its parameter section ``<name>: {...}`` in ``config/rate_controller.yaml``.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from typing import Protocol, runtime_checkable
 
-import numpy as np
-
-
-@runtime_checkable
-class RateController(Protocol):
-    """Body-rate controller: rate setpoint and measured rate [rad/s, body FLU] -> torque [N m].
-
-    Attributes
-    ----------
-    name : str
-        Registry name.
-    ts : float
-        Sampling time [s] the controller was discretised for.
-    """
-
-    name: str
-    ts: float
-
-    def update(self, rate_sp: np.ndarray, rate: np.ndarray) -> np.ndarray:
-        """One sample: torque demand tau_c^d [N m] (3,)."""
-        ...
-
-    def inject(self, v_x: np.ndarray) -> None:
-        """Add an anti-windup correction to the state after this sample's update
-        (x_c+ = A_c x_c + B_c y + v_x). Controllers whose state an AW design does not model
-        raise ``NotImplementedError``."""
-        ...
-
-    def reset(self) -> None:
-        """Return to the initial (zero) state."""
-        ...
-
-    @property
-    def state(self) -> np.ndarray:
-        """Controller state vector (layout documented by each controller)."""
-        ...
-
+from quad_control.interfaces import Linearizable, RateController, SupportsInjection
+from quad_sim.validation import InputError
 
 _REGISTRY: dict[str, Callable[..., RateController]] = {}
 
@@ -65,13 +30,28 @@ def available() -> list[str]:
     return sorted(_REGISTRY)
 
 
-def make_rate_controller(name: str, params: dict, ts: float, **context) -> RateController:
-    """Build a registered rate controller and check it satisfies :class:`RateController`."""
-    from quad_control.validation import InputError
+def make_rate_controller(name: str, params: dict, ts: float, *, needs_injection: bool = False,
+                         needs_linear_model: bool = False, **context) -> RateController:
+    """Build a registered rate controller from its parameter section ``params`` (the keys under
+    ``<name>.`` in ``rate_controller``'s parameters) and check it against the interface and the
+    capabilities the configuration needs (an AW design needs injection and a linear model).
 
+    A missing parameter is an :class:`InputError` naming ``rate_controller.<name>.<key>``."""
     if name not in _REGISTRY:
-        raise InputError(f"rate_controller: {name!r} unknown, allowed: {available()}")
-    ctrl = _REGISTRY[name](params=params, ts=ts, **context)
+        raise InputError(f"rate_controller.type: {name!r} unknown, allowed: {available()}")
+    try:
+        ctrl = _REGISTRY[name](params=params, ts=ts, **context)
+    except KeyError as exc:
+        raise InputError(f"rate_controller.{name}.{exc.args[0]}: missing (the parameter section "
+                         f"'{name}:' of config/rate_controller.yaml lists what {name!r} "
+                         "needs)") from None
     if not isinstance(ctrl, RateController):
         raise TypeError(f"rate controller {name!r} does not satisfy the RateController interface")
+    if needs_injection and not isinstance(ctrl, SupportsInjection):
+        raise InputError(f"rate_controller.type: {name!r} takes no anti-windup state correction; "
+                         "an AW design (aw_design) needs a rate controller that supports it "
+                         "(pid)")
+    if needs_linear_model and not isinstance(ctrl, Linearizable):
+        raise InputError(f"rate_controller.type: {name!r} gives no linear model; the AW "
+                         "linearisation needs one")
     return ctrl

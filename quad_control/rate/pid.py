@@ -1,14 +1,15 @@
 """PX4-like rate PID of paper 000 (7): tau_c^d = PI_R(z)(omega^d - omega) - D_R(z) omega.
 
 State layout: ``[integ_x, integ_y, integ_z, filt_x, filt_y, filt_z]`` (the x_c,att rows of
-paper 000 (15)); see :mod:`quad_control.cascade.discrete` for the realisation.
+paper 000 (15)); see :mod:`quad_control.blocks.pid` for the realisation. Supports anti-windup
+injection and gives its linear model.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_control.cascade.discrete import PIDBlock
+from quad_control.blocks import DiscreteStateSpace, PIDBlock
 from quad_control.rate.base import register
 
 
@@ -40,9 +41,21 @@ class RatePID:
     def reset(self) -> None:
         self.pid.reset()
 
-    def update(self, rate_sp: np.ndarray, rate: np.ndarray) -> np.ndarray:
+    def update(self, rate_sp: np.ndarray, rate: np.ndarray, dt: float) -> np.ndarray:
         w = np.asarray(rate, float)
-        return self.pid.update(np.asarray(rate_sp, float) - w, w)
+        return self.pid.update(np.asarray(rate_sp, float) - w, w, dt)
 
     def inject(self, v_x: np.ndarray) -> None:
         self.pid.inject(v_x)
+
+    def take_state(self, other: RatePID) -> None:
+        """Keep ``other``'s state (a runtime gain change: new gains, same integrators)."""
+        self.pid.state = other.pid.state
+
+    def linear_model(self) -> DiscreteStateSpace:
+        """Inputs [omega^d (3), omega (3)] -> tau (3): the PID's model with e = omega^d - omega,
+        y = omega."""
+        m = self.pid.linear_model()
+        Id, Z = np.eye(3), np.zeros((3, 3))
+        M = np.block([[Id, -Id], [Z, Id]])  # [e; y] = M [omega^d; omega]
+        return DiscreteStateSpace(m.A, m.B @ M, m.C, m.D @ M, m.dt)

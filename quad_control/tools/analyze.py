@@ -21,14 +21,14 @@ error naming it, and the output folder is left untouched.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 from pathlib import Path
 from typing import Any
 
-from quad_control.analysis.bag import BagRun, analyse_bag, bag_metrics, plot_attitude_errors
-from quad_control.analysis.figures import plot_runs
-from quad_control.validation import InputError
+from quad_control.analysis.bag import BagRun, analyse_bag
+from quad_control.analysis.report import print_tables, write_bag_report
+from quad_control.config import load_airframe
+from quad_sim.validation import InputError
 
 
 def add_subcommands(sub: Any) -> argparse.ArgumentParser:
@@ -68,65 +68,8 @@ def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | No
     return [analyse_bag(p, thrust_max, n, step_time) for p, n in zip(ps, names, strict=True)]
 
 
-def write_bag_report(out: Path, runs: list[BagRun], title: str = "",
-                     extra: dict | None = None) -> dict:
-    """``metrics.json`` and the figures of :mod:`quad_control.tools.analyze` for ``runs``."""
-    out.mkdir(parents=True, exist_ok=True)
-    metrics: dict[str, Any] = {
-        "bags": {r.label: str(r.path) for r in runs},
-        "step_time_s": runs[0].trajectory.step_time,
-        "variants": {r.label: bag_metrics(r) for r in runs},
-    }
-    if extra:
-        metrics.update(extra)
-    figs = plot_runs(out, [(r.label, r.trajectory) for r in runs], title)
-    figs.append(plot_attitude_errors(runs, out / "attitude_error.png", title=title))
-    metrics["figures"] = [f.name for f in figs]
-    with (out / "metrics.json").open("w") as fh:
-        json.dump(metrics, fh, indent=2)
-    return metrics
-
-
-def _fmt(v: Any, width: int) -> str:
-    if isinstance(v, float):
-        return f"{v:>{width}.3f}"
-    return f"{'-' if v is None else v!s:>{width}}"
-
-
-def print_axis_table(metrics: dict, file: Any = None) -> None:
-    """Per-axis rise/settling/overshoot/steady-state and attitude-error RMS/std per bag."""
-    file = file or sys.stdout
-    print(f"{'run':<14}{'axis':>6}{'rise [s]':>11}{'settle [s]':>12}{'overshoot %':>13}"
-          f"{'ss error':>11}{'peak err':>11}", file=file)
-    for name, m in metrics["variants"].items():
-        for a, ax in m["axes"].items():
-            print(f"{name:<14}{a:>6}" + _fmt(ax["rise_time_s"], 11)
-                  + _fmt(ax["settling_time_s"], 12) + _fmt(ax["overshoot_pct"], 13)
-                  + _fmt(ax["steady_state_error"], 11) + _fmt(ax["peak_abs_error"], 11),
-                  file=file)
-    print(f"{'run':<14}{'att. error':>12}{'rms [deg]':>11}{'std [deg]':>11}{'peak [deg]':>12}"
-          f"{'cross-axis [m]':>16}{'saturated':>11}", file=file)
-    for name, m in metrics["variants"].items():
-        for a, e in m["attitude_error"].items():
-            print(f"{name:<14}{a:>12}" + _fmt(e["rms_deg"], 11) + _fmt(e["std_deg"], 11)
-                  + _fmt(e["peak_abs_deg"], 12) + _fmt(m["cross_axis_peak_m"], 16)
-                  + _fmt(m["saturation_fraction"], 11), file=file)
-
-
-def print_tables(metrics: dict, file: Any = None) -> None:
-    """The headline table of ``quad experiment`` and the per-axis table."""
-    file = file or sys.stdout
-    from quad_control.tools.experiment import print_table
-
-    print_table(metrics, file=file)
-    print(file=file)
-    print_axis_table(metrics, file=file)
-
-
 def run(args: argparse.Namespace) -> int:
     """``quad analyze``: 0 on success; InputError (exit 2 via ``quad``) on bad input."""
-    from quad_sim.airframe import load_airframe
-
     airframe = load_airframe(args.airframe)
     out = Path(args.out)
     if out.exists() and not out.is_dir():

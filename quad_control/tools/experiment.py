@@ -3,22 +3,36 @@
 Runs each variant of a scenario and writes ``DIR/metrics.json`` plus figures:
 ``position_yaw.png`` (all variants overlaid, paper 000 Figs. 3-5, 7) and
 ``thrusts_<variant>.png`` (normalised rotor thrusts, Fig. 6).
+
+Without ``--inprocess``, per variant: the five nodes as processes on an isolated domain plus a
+``bag_recorder`` (MCAP, metadata version 9) writing ``DIR/bags/<variant>/``; node logs in
+``DIR/logs/<variant>/``. After all variants ran, the report is written from the bags alone
+(:mod:`quad_control.analysis.bag`, :func:`quad_control.analysis.report.write_bag_report`): one
+``metrics.json`` comparing the variants, ``position_yaw.png`` (overlaid),
+``thrusts_<variant>.png``, ``attitude_error.png``. The recorder's per-topic counts (the bag's)
+are compared with what a lockstep run publishes and reported in ``metrics.json`` under
+``runs.<variant>.messages``; any loss fails the command (exit 1) after the report is written.
+A node that dies stops the command with exit 1 and an error naming the node and its last log
+lines; the bag so far is finalized.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
+import shutil
 import sys
 import time
 from pathlib import Path
 
-from quad_control.analysis.figures import plot_runs
-from quad_control.analysis.metrics import trajectory_metrics
-from quad_control.loop.closed_loop import Trajectory, run_inprocess
-from quad_control.loop.scenario import load_scenario
+from quad_control.analysis.bag import analyse_bag
+from quad_control.analysis.report import print_table, print_tables, write_bag_report, write_report
+from quad_control.bag import open_bag
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.configuration import build_config, node_parameters
+from quad_control.loop.scenario import Scenario, load_scenario
 from quad_control.loop.variants import available_variants
-from quad_control.validation import InputError
+from quad_control.ros.pipeline import PipelineError, check_counts, expected_counts, run_pipeline
+from quad_sim.validation import InputError
 
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
@@ -33,41 +47,6 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def write_report(out: Path, scenario, runs: list[Trajectory], extra: dict | None = None) -> dict:
-    """metrics.json and figures for a list of runs of one scenario."""
-    out.mkdir(parents=True, exist_ok=True)
-    metrics = {
-        "scenario": scenario.name,
-        "scenario_file": scenario.source,
-        "step_time_s": scenario.step_time,
-        "variants": {tr.variant: trajectory_metrics(tr) for tr in runs},
-    }
-    if extra:
-        metrics.update(extra)
-    figs = plot_runs(out, [(tr.variant, tr) for tr in runs], scenario.name)
-    metrics["figures"] = [f.name for f in figs]
-    with (out / "metrics.json").open("w") as fh:
-        json.dump(metrics, fh, indent=2)
-    return metrics
-
-
-def print_table(metrics: dict, file=None) -> None:
-    """A terminal table of the headline metrics (to ``file``, default stdout)."""
-    file = file or sys.stdout
-    cols = ["x1_peak_abs_m", "x2_overshoot_pct", "x3_overshoot_pct", "yaw_overshoot_pct",
-            "saturation_fraction"]
-    head = f"{'variant':<18}" + "".join(f"{c:>20}" for c in cols) + f"{'settle yaw [s]':>16}"
-    print(head, file=file)
-    for name, m in metrics["variants"].items():
-        row = f"{name:<18}"
-        for c in cols:
-            v = m.get(c)
-            row += f"{v:>20.3f}" if isinstance(v, float) else f"{v!s:>20}"
-        ty = m["settling_time_s"]["yaw"]
-        row += f"{ty:>16.3f}" if ty is not None else f"{'-':>16}"
-        print(row, file=file)
-
-
 def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
     variants = args.variant or list(scenario.variants)
@@ -76,9 +55,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--variant: {v!r} unknown, allowed: {available_variants()}")
     out = Path(args.out) if args.out else Path("out") / scenario.name
     if not args.inprocess:
-        from quad_control.tools import pipeline_experiment  # ROS pipeline runner
-
-        return pipeline_experiment.run(args, scenario, variants, out)
+        return run_pipeline_variants(scenario, variants, out)
     runs = []
     for v in variants:
         t0 = time.perf_counter()
@@ -88,4 +65,69 @@ def run(args: argparse.Namespace) -> int:
     metrics = write_report(out, scenario, runs, {"mode": "inprocess"})
     print_table(metrics)
     print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
+    return 0
+
+
+def _bag_counts(bag: Path) -> dict[str, int]:
+    with open_bag(bag) as b:
+        return {t: i.count for t, i in b.topics.items()}
+
+
+def run_pipeline_variants(scenario: Scenario, variants: list[str], out: Path) -> int:
+    """Run every variant through the pipeline, then write the report from the bags."""
+    if out.exists() and not out.is_dir():
+        print(f"quad experiment: error: --out {out} exists and is not a folder", file=sys.stderr)
+        return 2
+    cfgs = {v: build_config(scenario, v) for v in variants}  # validate before running
+    bags: dict[str, Path] = {}
+    runs_info: dict[str, dict] = {}
+    lost: list[str] = []
+    for v in variants:
+        bag = out / "bags" / v
+        if bag.exists():
+            print(f"[quad experiment] replacing the previous bag {bag}", flush=True)
+            shutil.rmtree(bag)
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        params = node_parameters(scenario, v)
+        sim = params["dynamics_sim"]
+        lockstep = sim.get("mode", "lockstep") == "lockstep"
+        mode = "lockstep" if lockstep else f"realtime x{float(sim['real_time_factor']):g}"
+        print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, {mode}, five node "
+              f"processes + bag_recorder -> {bag}) ...", flush=True)
+        t0 = time.perf_counter()
+        try:
+            r = run_pipeline(scenario, v, log_dir=out / "logs" / v, bag=bag)
+        except PipelineError as exc:
+            print(f"\nquad experiment: error: variant {v}: {exc}", file=sys.stderr)
+            if bag.exists():
+                print(f"quad experiment: the bag so far: {bag}", file=sys.stderr)
+            return 1
+        counts = _bag_counts(bag)
+        if lockstep:
+            expected = expected_counts(scenario.duration, params)
+            try:
+                table = check_counts(counts, expected)
+            except PipelineError as exc:
+                lost.append(f"variant {v}: {exc}")
+                table = {t: {"expected": n, "recorded": counts.get(t, 0),
+                             "lost": n - counts.get(t, 0)} for t, n in expected.items()}
+        else:  # realtime: the chain skips samples it has no time for, no count is fixed
+            table = {t: {"expected": None, "recorded": n, "lost": 0} for t, n in counts.items()}
+        bags[v] = bag
+        runs_info[v] = {"wall_time_s": r.wall_time_s, "sim_time_s": r.sim_time_s,
+                        "exit_codes": r.exit_codes, "bag": str(bag), "messages": table,
+                        "messages_lost": sum(x["lost"] for x in table.values())}
+        print(f"[quad experiment]   done in {time.perf_counter() - t0:.1f} s, exit codes "
+              f"{r.exit_codes}, {sum(counts.values())} messages recorded, "
+              f"{runs_info[v]['messages_lost']} lost", flush=True)
+    runs = [analyse_bag(b, cfgs[v].airframe.thrust_max, v, scenario.step_time)
+            for v, b in bags.items()]
+    extra = {"scenario": scenario.name, "scenario_file": scenario.source, "mode": "pipeline",
+             "runs": runs_info}
+    metrics = write_bag_report(out, runs, scenario.name, extra)
+    print_tables(metrics)
+    print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
+    if lost:
+        print("quad experiment: error: messages lost:\n" + "\n".join(lost), file=sys.stderr)
+        return 1
     return 0

@@ -24,7 +24,8 @@ from __future__ import annotations
 
 import numpy as np
 
-from quad_control.validation import InputError, check_range, check_vector
+from quad_control.blocks.statespace import DiscreteStateSpace
+from quad_sim.validation import InputError, check_range, check_vector
 
 
 class PIDBlock:
@@ -84,16 +85,44 @@ class PIDBlock:
         """u[k] from the current state (no state change)."""
         return self.kp * error + self.integ - self._kdN * (measurement - self.filt)
 
-    def advance(self, error: np.ndarray, measurement: np.ndarray) -> None:
-        """State update to k+1 (without anti-windup injection)."""
-        self.integ = self.integ + self._kits * error
-        self.filt = self.filt + self._Nts * (measurement - self.filt)
+    def advance(self, error: np.ndarray, measurement: np.ndarray,
+                dt: float | None = None) -> None:
+        """State update to k+1 (without anti-windup injection). ``dt`` [s]: the time until the
+        next sample when it is not ``ts`` (a skipped tick): the integrator then adds
+        k_i dt e and the filter moves by min(N dt, 1) of its error."""
+        if dt is None or dt == self.ts:
+            kits, nts = self._kits, self._Nts
+        else:
+            dt = check_range(f"{self.name}.dt", dt, 0.0, 10.0, lo_open=True)
+            kits, nts = self.ki * dt, np.minimum(self.n_filter * dt, 1.0)
+        self.integ = self.integ + kits * error
+        self.filt = self.filt + nts * (measurement - self.filt)
 
-    def update(self, error: np.ndarray, measurement: np.ndarray) -> np.ndarray:
-        """u[k] = output(...), then advance the state. Returns u[k]."""
+    def update(self, error: np.ndarray, measurement: np.ndarray,
+               dt: float | None = None) -> np.ndarray:
+        """u[k] = output(...), then advance the state (see :meth:`advance`). Returns u[k]."""
         u = self.output(error, measurement)
-        self.advance(error, measurement)
+        self.advance(error, measurement, dt)
         return u
+
+    def set_gains(self, other: PIDBlock) -> None:
+        """Take the gains of ``other`` (same size and ts), keeping this block's state."""
+        if other.n != self.n or other.ts != self.ts:
+            raise InputError(f"{self.name}: new gains for {other.n} axes at ts {other.ts}, "
+                             f"this block has {self.n} at {self.ts}")
+        for k in ("kp", "ki", "kd", "n_filter", "_kdN", "_Nts", "_kits"):
+            setattr(self, k, getattr(other, k))
+
+    def linear_model(self) -> DiscreteStateSpace:
+        """The block as a discrete system at ``ts``: state ``[integ, filt]``, inputs
+        ``[e (n), y (n)]``, output u (n) (exactly :meth:`update`)."""
+        n, Z, Id = self.n, np.zeros((self.n, self.n)), np.eye(self.n)
+        A = np.block([[Id, Z], [Z, np.diag(1.0 - self._Nts)]])
+        B = np.block([[np.diag(self._kits), Z], [Z, np.diag(self._Nts)]])
+        C = np.block([[Id, np.diag(self._kdN)]])
+        D = np.block([[np.diag(self.kp), -np.diag(self._kdN)]])
+        assert A.shape == (2 * n, 2 * n)
+        return DiscreteStateSpace(A, B, C, D, self.ts)
 
     def inject(self, v_x: np.ndarray) -> None:
         """Add the anti-windup state correction v_x (2n,) = [d integ, d filt]."""

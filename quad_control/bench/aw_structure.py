@@ -1,7 +1,7 @@
 """What the block-diagonal Q of the AW synthesis gives up against a full Q (issue 5, point 9).
 
     pip install cvxopt   # not a dependency of the package
-    python -m quad_control.tools.aw_structure_bench [--iters 20,30,38] [--structures block,full]
+    python -m quad_control.bench.aw_structure [--iters 20,30,38] [--structures block,full]
 
 Clarabel cannot solve the full-Q problem here (its KKT system carries the dense 135 x 135 LMI
 as a 9180 x 9180 block: more than 3 min and 14 GB per iteration), so the comparison uses
@@ -56,7 +56,7 @@ def main(argv: list[str] | None = None) -> int:
         return 2
     from quad_control.aw.augmented import build_augmented
     from quad_control.aw.linearize import linearize
-    from quad_control.loop.closed_loop import build_config
+    from quad_control.loop.configuration import build_config
     from quad_control.loop.scenario import load_scenario
 
     aug = build_augmented(linearize(build_config(load_scenario(a.scenario))))

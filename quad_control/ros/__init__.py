@@ -1,10 +1,13 @@
-"""Helpers for topic-level integration tests against the real node processes.
+"""Running ROS graphs from Python: node processes on an isolated, localhost-only domain
+(:class:`RosGraph`), the experiment pipeline (:mod:`quad_control.ros.pipeline`) and the bare
+ring of the benchmark (:mod:`quad_control.ros.ring`). The experiment runner and the
+topic-level tests use the same :class:`RosGraph`.
 
 Example (pytest)::
 
     from geometry_msgs.msg import WrenchStamped
     from sensor_msgs.msg import JointState
-    from quad_control.testing import RosGraph
+    from quad_control.ros import RosGraph
 
     def test_mixer_hover():
         with RosGraph() as g:                      # unique ROS_DOMAIN_ID, localhost only
@@ -16,11 +19,8 @@ Example (pytest)::
             out = motors.wait_for(1, timeout=10.0)
             assert max(abs(e - 4.905) for e in out[0].effort) < 1e-12
         # every process is stopped (SIGINT, then SIGKILL) even if the test failed
-
-Each started node's output goes to a log file; :meth:`NodeProcess.log_tail` returns its last
-lines, and a failing test prints them.
 """
 
-from quad_control.testing.graph import NodeProcess, RosGraph, Subscription, free_domain_id
+from quad_control.ros.graph import NodeProcess, RosGraph, Subscription, free_domain_id
 
 __all__ = ["NodeProcess", "RosGraph", "Subscription", "free_domain_id"]

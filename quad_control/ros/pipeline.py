@@ -15,6 +15,7 @@ the tick count); :func:`check_counts` compares them with the bag's.
 
 from __future__ import annotations
 
+import importlib
 import re
 import signal
 import sys
@@ -22,13 +23,14 @@ import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quad_control.loop.closed_loop import node_parameters
+from quad_control.config import default_params
+from quad_control.loop.configuration import NODE_PARAM_FILES, node_parameters
 from quad_control.loop.scenario import Scenario
-from quad_control.testing.graph import RosGraph
+from quad_control.nodes import CHAIN_NODES
+from quad_control.ros.graph import RosGraph
 
 #: Start order: consumers first, the simulator (which starts the clock) last.
-START_ORDER = ("mixer", "rate_controller", "cascade_controller", "sensor_emulator",
-               "dynamics_sim")
+START_ORDER = CHAIN_NODES
 
 #: Topics the bag of an experiment holds (every topic of the pipeline, standard types).
 BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "/imu/data",
@@ -80,9 +82,6 @@ def expected_counts(duration_s: float, params: dict[str, dict] | None = None,
     applied command: ``duration * tick_hz``.
     """
     if params is None:
-        from quad_control.loop.closed_loop import NODE_PARAM_FILES
-        from quad_control.params import default_params
-
         params = {n: default_params(n) for n in NODE_PARAM_FILES}
     sim, se = params["dynamics_sim"], params["sensor_emulator"]
     tick_hz = float(sim["control_rate_hz"])
@@ -121,8 +120,6 @@ def check_counts(recorded: dict[str, int], expected: dict[str, int]) -> dict[str
 
 
 def _msg_type(module: str, name: str):
-    import importlib
-
     return getattr(importlib.import_module(module), name)
 
 

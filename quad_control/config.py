@@ -1,8 +1,9 @@
-"""ROS parameter files (``config/*.yaml``) read without ROS, for the core and the in-process loop.
+"""The shipped configuration folder: ROS parameter files (``config/*.yaml``) read without ROS, and
+airframes by name.
 
 A file holds ``<node_name>: {ros__parameters: {...}}`` (the format of ``--ros-args --params-file``);
 nested mappings are flattened with dots, as ROS does (``pid: {kp: [...]}`` -> ``pid.kp``). The nodes
-read the same files through ROS; both paths then validate with :mod:`quad_control.validation`.
+read the same files through ROS; both paths then validate with :mod:`quad_sim.validation`.
 """
 
 from __future__ import annotations
@@ -11,7 +12,8 @@ from pathlib import Path
 
 import yaml
 
-from quad_control.validation import InputError
+from quad_sim import airframe as _airframe
+from quad_sim.validation import InputError
 
 
 def _config_dir() -> Path:
@@ -58,6 +60,18 @@ def load_node_params(path: str | Path, node_name: str) -> dict:
     out: dict = {}
     _flatten("", section["ros__parameters"], out)
     return out
+
+
+def airframe_path(name_or_path: str | Path) -> Path:
+    """The file of a shipped airframe (``"x500"`` -> ``config/airframes/x500.yaml``) or the
+    given path as is (anything with a suffix)."""
+    p = Path(name_or_path)
+    return CONFIG_DIR / "airframes" / f"{name_or_path}.yaml" if not p.suffix else p
+
+
+def load_airframe(name_or_path: str | Path) -> _airframe.Airframe:
+    """Load a shipped airframe by name (``"x500"``) or any airframe file by path."""
+    return _airframe.load_airframe(airframe_path(name_or_path))
 
 
 def default_params(node_name: str) -> dict:

@@ -2,13 +2,13 @@
 
 In one run it prints
 
-- the in-process closed loop (:func:`quad_control.tools.bench.bench_inprocess`);
+- the in-process closed loop (:func:`quad_control.bench.inprocess.bench_inprocess`);
 - the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
-  (:mod:`quad_control.testing.ring`) with rclpy's stock executor: the floor the issue defines;
+  (:mod:`quad_control.ros.ring`) with rclpy's stock executor: the floor the issue defines;
   the same ring with two messages per hop, whose difference is the cost of one more message
   between two nodes; and the ring spun by the nodes' own
   :class:`~quad_control.nodes.executor.LeanExecutor`, the floor of what the nodes run;
-- the pipeline (:func:`quad_control.tools.pipeline.run_pipeline`, each node its own process)
+- the pipeline (:func:`quad_control.ros.pipeline.run_pipeline`, each node its own process)
   on the step scenario at the default rates (IMU = rate loop = cascade = 250 Hz) and with the
   IMU and rate loop at 500 Hz (cascade 250 Hz): real-time factor excluding start-up (the
   simulator's own: simulated time over the wall time from the truth at t = 0 to the last
@@ -26,10 +26,14 @@ import argparse
 import math
 import os
 
+from quad_control.bench.inprocess import bench_inprocess
+from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import load_scenario
 from quad_control.nodes.timing import ENV as TIMING_ENV
 from quad_control.nodes.timing import parse_timing
-from quad_control.testing.ring import HOPS as RING_HOPS
+from quad_control.ros.pipeline import run_pipeline, sim_progress
+from quad_control.ros.ring import HOPS as RING_HOPS
+from quad_control.ros.ring import run_ring
 
 #: Rates of the two pipeline runs: name -> node-parameter overrides.
 RATE_CASES = {
@@ -50,8 +54,6 @@ def pipeline_figures(sc, run, control_hz: float) -> dict:
     Excluding start-up: the simulator's own figure (simulated time over the wall time from the
     truth at t = 0 to the last tick, from its ``duration reached`` log line): no reader in this
     process adds a delivery to any topic of the chain."""
-    from quad_control.tools.pipeline import sim_progress
-
     sim, rtf = sim_progress(run.node_logs.get("dynamics_sim", ""))
     rtf = float("nan") if rtf is None else rtf
     return {
@@ -68,9 +70,6 @@ def pipeline_figures(sc, run, control_hz: float) -> dict:
 
 
 def bench_pipeline(scenario_path: str, overrides: dict | None = None) -> dict:
-    from quad_control.loop.closed_loop import node_parameters
-    from quad_control.tools.pipeline import run_pipeline
-
     sc = load_scenario(scenario_path)
     params = node_parameters(sc, "baseline", overrides)
     control_hz = float(params["dynamics_sim"]["control_rate_hz"])
@@ -192,9 +191,6 @@ def print_report(inproc: dict, ring: dict, pipes: dict[str, dict], scenario_name
 
 
 def run(args: argparse.Namespace) -> int:
-    from quad_control.testing.ring import run_ring
-    from quad_control.tools.bench import bench_inprocess
-
     sc = load_scenario(args.scenario)
     cycles = getattr(args, "ring_cycles", 3000)
     print("[quad bench] in-process loop ...", flush=True)

@@ -1,4 +1,5 @@
-"""Start node processes on an isolated ROS domain and talk to them from the test process."""
+"""Start node processes on an isolated ROS domain and talk to them from this process (the
+experiment runner and the topic-level tests both use :class:`RosGraph`)."""
 
 from __future__ import annotations
 
@@ -13,11 +14,12 @@ import time
 from collections.abc import Callable
 from pathlib import Path
 
+import rclpy
 import yaml
+from rcl_interfaces.srv import SetParameters
+from rclpy.parameter import Parameter
 
-NODES = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller", "mixer")
-#: Bag nodes (not part of the control chain started from :data:`NODES`).
-BAG_NODES = ("bag_recorder", "bag_player")
+from quad_control.nodes.common import CONTROL_QOS, make_executor
 
 _used_ids: set[int] = set()
 
@@ -170,17 +172,11 @@ class RosGraph:
         if self._node is not None:
             self._node.destroy_node()
         if self._context is not None:
-            import rclpy
-
             rclpy.try_shutdown(context=self._context)
         self._node = self._context = self._executor = None
         return codes
 
     def _start_local(self) -> None:
-        import rclpy
-
-        from quad_control.nodes.common import make_executor
-
         for k in ("ROS_DOMAIN_ID", "ROS_AUTOMATIC_DISCOVERY_RANGE"):
             os.environ[k] = self.env[k]
         os.environ.pop("ROS_LOCALHOST_ONLY", None)
@@ -204,7 +200,7 @@ class RosGraph:
     def start(self, name: str, params: dict | None = None, params_file: str | Path | None = None,
               extra_args: list[str] | None = None, command: list[str] | None = None
               ) -> NodeProcess:
-        """Start node ``name`` (one of :data:`NODES`, or any with ``command``)."""
+        """Start node ``name`` (a node of :mod:`quad_control.nodes`, or any with ``command``)."""
         args: list[str] = []
         if params_file is not None:
             args += ["--params-file", str(params_file)]
@@ -225,15 +221,11 @@ class RosGraph:
         return self._node
 
     def subscribe(self, topic: str, msg_type, qos=None) -> Subscription:
-        from quad_control.nodes.common import CONTROL_QOS
-
         sub = Subscription()
         self._node.create_subscription(msg_type, topic, sub._on, qos or CONTROL_QOS)
         return sub
 
     def publisher(self, topic: str, msg_type, qos=None):
-        from quad_control.nodes.common import CONTROL_QOS
-
         return self._node.create_publisher(msg_type, topic, qos or CONTROL_QOS)
 
     def publish(self, topic: str, msg, qos=None) -> None:
@@ -264,9 +256,6 @@ class RosGraph:
 
     def set_parameters(self, node_name: str, values: dict, timeout: float = 10.0):
         """Set parameters of a running node through its parameter service; returns results."""
-        from rcl_interfaces.srv import SetParameters
-        from rclpy.parameter import Parameter
-
         cli = self._node.create_client(SetParameters, f"/{node_name}/set_parameters")
         if not cli.wait_for_service(timeout_sec=timeout):
             raise TimeoutError(f"/{node_name}/set_parameters not available")

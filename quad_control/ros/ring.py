@@ -1,10 +1,10 @@
 """The floor of the node architecture: a bare ring of four rclpy processes passing one
 ``sensor_msgs/Imu`` around (sim -> sensors -> rate -> mixer -> sim), no computation.
 
-Each hop is its own process (``python -m quad_control.testing.ring <hop> ...``) with a
+Each hop is its own process (``python -m quad_control.ros.ring <hop> ...``) with a
 :class:`rclpy.executors.SingleThreadedExecutor`, as the nodes; every topic uses the control
 path's QoS (:data:`quad_control.nodes.common.CONTROL_QOS`); the graph is isolated and
-localhost-only (:class:`quad_control.testing.graph.RosGraph`). The ``sim`` hop waits until the
+localhost-only (:class:`quad_control.ros.graph.RosGraph`). The ``sim`` hop waits until the
 whole ring is matched, sends the message, and times ``cycles`` round trips after ``warmup``
 ones; it prints ``RING_RESULT {json}`` and exits 0; every hop prints ``RING_CPU {json}``, its
 process CPU time over those cycles. :func:`run_ring` starts the four processes and returns the
@@ -162,12 +162,12 @@ def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
     ``per_hop``: messages per hop (see the module docstring); ``executor``: ``"stock"``
     (rclpy's SingleThreadedExecutor, the ring the issue defines) or ``"lean"``
     (:class:`quad_control.nodes.executor.LeanExecutor`, what the nodes spin)."""
-    from quad_control.testing.graph import RosGraph
+    from quad_control.ros.graph import RosGraph
 
     with RosGraph(log_dir=log_dir) as g:
         procs = {}
         for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last
-            cmd = [sys.executable, "-m", "quad_control.testing.ring", hop,
+            cmd = [sys.executable, "-m", "quad_control.ros.ring", hop,
                    "--cycles", str(cycles), "--warmup", str(warmup), "--per-hop", str(per_hop),
                    "--executor", executor]
             procs[hop] = g.start(f"ring_{hop}", command=cmd)

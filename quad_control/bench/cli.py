@@ -1,0 +1,36 @@
+"""``quad bench``: benchmarks that print figures (never timed tests).
+
+``--inprocess`` (default): the in-process closed loop against the physics alone
+(:mod:`quad_control.bench.inprocess`); ``--pipeline``: the five node processes against the bare
+ring, at two rate cases (:mod:`quad_control.bench.pipeline`). The AW structure comparison is
+``python -m quad_control.bench.aw_structure`` (needs cvxopt).
+"""
+
+from __future__ import annotations
+
+import argparse
+
+from quad_control.bench import pipeline
+from quad_control.bench.inprocess import bench_inprocess, print_inprocess
+from quad_control.config import CONFIG_DIR
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bench", help="benchmarks that print figures (not timed tests)")
+    p.add_argument("--inprocess", action="store_true", help="in-process closed loop")
+    p.add_argument("--pipeline", action="store_true", help="ROS pipeline (five node processes)")
+    p.add_argument("--scenario", default=str(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
+    p.add_argument("--repeat", type=int, default=3)
+    p.add_argument("--ring-cycles", type=int, default=3000,
+                   help="--pipeline: timed cycles of the bare ring (after 500 warm-up ones)")
+    p.set_defaults(func=run)
+
+
+def run(args: argparse.Namespace) -> int:
+    if not (args.inprocess or args.pipeline):
+        args.inprocess = True
+    if args.inprocess:
+        print_inprocess(bench_inprocess(args.scenario, args.repeat), args.repeat)
+    if args.pipeline:
+        pipeline.run(args)
+    return 0

@@ -1,0 +1,104 @@
+"""A MIMO discrete state-space rate controller loaded from a design file.
+
+    x[k+1] = A x[k] + B u[k],   tau[k] = C x[k] + D u[k],   u = [omega^d (3), omega (3)]
+
+(rad/s in, N m out, body axes). Two-degree-of-freedom laws and couplings between the axes fit
+(paper 001's robust controller couples roll and yaw). The design file (YAML)::
+
+    kind: quad_control rate controller (discrete state space)
+    airframe: x500            # refused on another airframe
+    dt: 0.004                 # [s], refused unless it is 1 / rate_controller.rate_hz
+    A: [[...]]  B: [[...]]  C: [[...]]  D: [[...]]
+    description: free text    # optional; any other key is kept as information
+
+The state starts at zero (bumpless from hover: the torque demand is zero there). When ticks
+are skipped (``dt`` a multiple m of the design's sample time), the state advances m - 1 steps
+on the previous input (what the controller would have seen, held) before the new sample.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import yaml
+
+from quad_control.blocks import DiscreteStateSpace
+from quad_control.rate.base import register
+from quad_sim.validation import InputError
+
+KIND = "quad_control rate controller (discrete state space)"
+
+
+def save_design(path: str | Path, system: DiscreteStateSpace, airframe: str,
+                extra: dict | None = None) -> Path:
+    """Write a design file for :class:`StateSpaceRateController`."""
+    if (system.ninputs, system.noutputs) != (6, 3):
+        raise InputError(f"state-space rate controller: {system.ninputs} inputs and "
+                         f"{system.noutputs} outputs, need 6 ([omega^d, omega]) and 3 (tau)")
+    data = {"kind": KIND, "airframe": airframe, **system.to_dict(), **(extra or {})}
+    p = Path(path)
+    p.parent.mkdir(parents=True, exist_ok=True)
+    p.write_text(yaml.safe_dump(data, sort_keys=False, width=110))
+    return p
+
+
+def load_design(path: str | Path) -> tuple[DiscreteStateSpace, dict]:
+    """The system and the whole file's contents; refuses a file that is not a design."""
+    p = Path(path)
+    if not str(path):
+        raise InputError("rate_controller.statespace.design: empty; name a design file")
+    if not p.is_file():
+        raise InputError(f"rate_controller.statespace.design: no such file {p}")
+    try:
+        data = yaml.safe_load(p.read_text())
+    except yaml.YAMLError as exc:
+        raise InputError(f"rate_controller.statespace.design {p}: not valid YAML ({exc})") from None
+    if not isinstance(data, dict) or data.get("kind") != KIND:
+        raise InputError(f"rate_controller.statespace.design {p}: not a state-space rate "
+                         f"controller design (kind must be {KIND!r})")
+    sys_ = DiscreteStateSpace.from_dict(data, source=f"rate controller design {p}")
+    if (sys_.ninputs, sys_.noutputs) != (6, 3):
+        raise InputError(f"rate controller design {p}: {sys_.ninputs} inputs, {sys_.noutputs} "
+                         "outputs; need 6 ([omega^d, omega] [rad/s]) and 3 (tau [N m])")
+    return sys_, data
+
+
+@register("statespace")
+class StateSpaceRateController:
+    """Parameters: ``design`` (path of the design file). Context: ``airframe`` (checked)."""
+
+    name = "statespace"
+
+    def __init__(self, params: dict, ts: float, airframe=None, **_context) -> None:
+        self.system, self.design = load_design(params["design"])
+        if abs(self.system.dt - ts) > 1e-12:
+            raise InputError(f"rate controller design {params['design']}: made for dt = "
+                             f"{self.system.dt} s, the rate loop runs at ts = {ts} s")
+        made = self.design.get("airframe")
+        if airframe is not None and made is not None and made != airframe.name:
+            raise InputError(f"rate controller design {params['design']}: made for airframe "
+                             f"{made!r}, this is {airframe.name!r}")
+        self.ts = ts
+        self.reset()
+
+    @property
+    def state(self) -> np.ndarray:
+        return self.x.copy()
+
+    def reset(self) -> None:
+        self.x = np.zeros(self.system.nstates)
+        self._u_prev = np.zeros(6)
+
+    def update(self, rate_sp: np.ndarray, rate: np.ndarray, dt: float) -> np.ndarray:
+        s = self.system
+        for _ in range(max(1, round(dt / self.ts)) - 1):  # skipped ticks: held input
+            self.x = s.next_state(self.x, self._u_prev)
+        u = np.concatenate([np.asarray(rate_sp, float), np.asarray(rate, float)])
+        tau = s.output(self.x, u)
+        self.x = s.next_state(self.x, u)
+        self._u_prev = u
+        return tau
+
+    def linear_model(self) -> DiscreteStateSpace:
+        return self.system
