@@ -6,7 +6,7 @@ BIN := $(VENV)/bin
 STAMP := $(VENV)/.installed
 OUT ?= out/demo
 
-.PHONY: venv demo test lint bench clean
+.PHONY: venv demo test test-realtime lint bench clean
 
 $(STAMP): requirements.txt setup.py
 	$(PY) -m venv $(VENV)
@@ -22,7 +22,11 @@ demo: $(STAMP)
 
 test: $(STAMP)
 	$(BIN)/ruff check quad_control quad_sim test
-	$(BIN)/python -m pytest -q test
+	$(BIN)/python -m pytest -q -m "not realtime" test
+
+# Tests whose outcome depends on the machine's speed (realtime mode at real-time factor 1).
+test-realtime: $(STAMP)
+	$(BIN)/python -m pytest -q -m realtime test
 
 bench: $(STAMP)
 	$(BIN)/quad bench --pipeline

@@ -16,6 +16,17 @@ The full wrench matrix ``B`` (6 x n, rows f_x, f_y, f_z, tau_x, tau_y, tau_z in 
 rotor thrusts to the body wrench. The control effectiveness ``X`` of paper 000 (3) keeps the rows
 (f_z, tau_x, tau_y, tau_z): for a flat X quad with rotors at beta_i = pi/4 + (i-1) pi/2 and
 spins (-1, +1, -1, +1) it is exactly the printed matrix.
+
+Actuators. The control vector ``u`` has one entry per actuator: first every rotor's thrust
+command [N] in [0, T_max], then every tilt servo's angle command [rad] in its limits. A rotor
+may sit on a servo (:class:`TiltServo`) that turns its thrust axis about the servo axis ``e``
+by the angle alpha: a_i(alpha) = Rot(e, alpha) a_i (Rodrigues). Then the wrench depends on the
+actuator state x_a = (T, alpha) and is no longer linear in u; :meth:`Airframe.wrench_matrix_at`
+gives B(alpha) (6 x n_rotors, wrench = B(alpha) T) and :meth:`Airframe.effectiveness_at` its
+Jacobian with respect to u at x_a (6 x n_controls: the columns of the servos are
+T_i d b_i / d alpha), which is what an allocator linearises about. For an airframe without
+servos the Jacobian is the constant B. The axes the vehicle controls are
+:attr:`Airframe.controlled_axes` (paper 000: f_z, tau_x, tau_y, tau_z).
 """
 
 from __future__ import annotations
@@ -39,13 +50,38 @@ _ROTOR_KEYS = (
     "position_m",
     "axis",
     "spin",
-    "thrust_coefficient_n_s2",
     "sigma_m",
     "thrust_max_n",
     "tau_up_s",
     "tau_down_s",
+    "tilt",
 )
-_AIRFRAME_KEYS = ("name", "description", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "rotors")
+_TILT_KEYS = ("axis", "angle_min_deg", "angle_max_deg", "time_constant_s", "rate_max_deg_s")
+_AIRFRAME_KEYS = ("name", "description", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "rotors",
+                  "controlled_axes")
+#: Wrench axes by name, in the order of the rows of :attr:`Airframe.wrench_matrix`.
+AXES = ("fx", "fy", "fz", "tx", "ty", "tz")
+
+
+def rotate_about(axis: np.ndarray, angle: float, v: np.ndarray) -> np.ndarray:
+    """v turned by ``angle`` [rad] about the unit ``axis`` (Rodrigues' formula)."""
+    c, s_ = math.cos(angle), math.sin(angle)
+    return v * c + np.cross(axis, v) * s_ + axis * float(axis @ v) * (1.0 - c)
+
+
+@dataclass(frozen=True)
+class TiltServo:
+    """A servo that tilts its rotor's thrust axis about ``axis`` (unit, body FLU).
+
+    Dynamics: first-order lag with ``time_constant`` [s] towards the commanded angle, its rate
+    limited to ``rate_max`` [rad/s]; angles limited to [``angle_min``, ``angle_max``] [rad].
+    """
+
+    axis: np.ndarray
+    angle_min: float
+    angle_max: float
+    time_constant: float
+    rate_max: float
 
 
 @dataclass(frozen=True)
@@ -59,7 +95,16 @@ class Rotor:
     sigma: float
     tau_up: float
     tau_down: float
-    thrust_coefficient: float = 1.0e-5  # T = k omega^2 [N / (rad/s)^2]; only used for reporting
+    tilt: TiltServo | None = None
+
+    def axis_at(self, angle: float) -> np.ndarray:
+        """Thrust axis (unit, body) at the servo angle [rad] (the fixed axis without servo)."""
+        return self.axis if self.tilt is None else rotate_about(self.tilt.axis, angle, self.axis)
+
+    def wrench_column(self, angle: float = 0.0) -> np.ndarray:
+        """Body wrench (6,) per newton of thrust at the servo angle [rad]."""
+        a = self.axis_at(angle)
+        return np.concatenate([a, np.cross(self.position, a) - self.spin * self.sigma * a])
 
 
 @dataclass(frozen=True)
@@ -71,6 +116,7 @@ class Airframe:
     inertia: np.ndarray
     rotors: tuple[Rotor, ...]
     gravity: float = 9.81
+    controlled_axes: tuple[int, ...] = (2, 3, 4, 5)
     wrench_matrix: np.ndarray = field(init=False, repr=False)
     effectiveness: np.ndarray = field(init=False, repr=False)
 
@@ -80,8 +126,73 @@ class Airframe:
             B[0:3, i] = r.axis
             B[3:6, i] = np.cross(r.position, r.axis) - r.spin * r.sigma * r.axis
         object.__setattr__(self, "wrench_matrix", B)
-        object.__setattr__(self, "effectiveness", B[2:6, :].copy())
+        object.__setattr__(self, "effectiveness", B[list(self.controlled_axes), :].copy())
         self._check()
+
+    # ----------------------------------------------------------------- actuators
+    @property
+    def servos(self) -> tuple[int, ...]:
+        """Indices of the rotors that sit on a tilt servo (the order of the servo controls)."""
+        return tuple(i for i, r in enumerate(self.rotors) if r.tilt is not None)
+
+    @property
+    def n_controls(self) -> int:
+        """Size of the control vector u: rotor thrusts, then servo angles."""
+        return self.n_rotors + len(self.servos)
+
+    @property
+    def control_lower(self) -> np.ndarray:
+        """Lower bounds of u: 0 N per rotor, angle_min [rad] per servo."""
+        return np.array([0.0] * self.n_rotors
+                        + [self.rotors[i].tilt.angle_min for i in self.servos])
+
+    @property
+    def control_upper(self) -> np.ndarray:
+        """Upper bounds of u: T_max [N] per rotor, angle_max [rad] per servo."""
+        return np.array([r.thrust_max for r in self.rotors]
+                        + [self.rotors[i].tilt.angle_max for i in self.servos])
+
+    @property
+    def hover_controls(self) -> np.ndarray:
+        """u at hover: the hover thrusts and every servo at zero."""
+        return np.concatenate([self.hover_thrusts, np.zeros(len(self.servos))])
+
+    def tilts(self, actuator_state: np.ndarray | None) -> np.ndarray:
+        """Servo angles [rad] of an actuator state (or control vector); zeros for None."""
+        if actuator_state is None:
+            return np.zeros(len(self.servos))
+        return np.asarray(actuator_state, float)[self.n_rotors:]
+
+    def wrench_matrix_at(self, tilts) -> np.ndarray:
+        """B(alpha) (6 x n_rotors): body wrench per rotor thrust at the servo angles [rad]."""
+        if not self.servos:
+            return self.wrench_matrix
+        B = self.wrench_matrix.copy()
+        for j, i in enumerate(self.servos):
+            B[:, i] = self.rotors[i].wrench_column(float(tilts[j]))
+        return B
+
+    def wrench(self, actuator_state) -> np.ndarray:
+        """Body wrench (6,) [N, N m] of an actuator state x_a = (T, alpha)."""
+        x = np.asarray(actuator_state, float)
+        return self.wrench_matrix_at(self.tilts(x)) @ x[:self.n_rotors]
+
+    def effectiveness_at(self, actuator_state=None) -> np.ndarray:
+        """d wrench / d u (6 x n_controls) at the actuator state (default hover, servos at 0)."""
+        if not self.servos:
+            return self.wrench_matrix
+        x = self.hover_controls if actuator_state is None else np.asarray(actuator_state, float)
+        tilts = self.tilts(x)
+        J = np.zeros((6, self.n_controls))
+        J[:, :self.n_rotors] = self.wrench_matrix_at(tilts)
+        for j, i in enumerate(self.servos):
+            r = self.rotors[i]
+            a, e, alpha = r.axis, r.tilt.axis, float(tilts[j])
+            da = -a * math.sin(alpha) + np.cross(e, a) * math.cos(alpha) \
+                + e * float(e @ a) * math.sin(alpha)  # d a(alpha) / d alpha
+            J[:, self.n_rotors + j] = x[i] * np.concatenate(
+                [da, np.cross(r.position, da) - r.spin * r.sigma * da])
+        return J
 
     # ----------------------------------------------------------------- derived quantities
     @property
@@ -125,13 +236,13 @@ class Airframe:
             )
         if self.n_rotors < 4:
             raise InputError(f"airframe {self.name}: rotors: {self.n_rotors} given, need >= 4")
-        X = self.effectiveness
+        X = self.effectiveness_at()[list(self.controlled_axes)]  # servos included, at hover
         s = np.linalg.svd(X, compute_uv=False)
-        if s[-1] < 1e-9 * max(s[0], 1.0):
+        if len(s) < X.shape[0] or s[-1] < 1e-9 * max(s[0], 1.0):
             raise InputError(
-                f"airframe {self.name}: effectiveness matrix X is singular (smallest singular "
-                f"value {s[-1]:.3g}); the rotor geometry cannot produce independent thrust, "
-                "roll, pitch and yaw torques"
+                f"airframe {self.name}: the effectiveness on the controlled axes is singular "
+                f"(smallest singular value {s[-1]:.3g}); the actuators cannot produce "
+                f"independent {', '.join(AXES[a] for a in self.controlled_axes)}"
             )
         u = self.hover_thrusts
         for i, (ui, r) in enumerate(zip(u, self.rotors, strict=True)):
@@ -190,12 +301,14 @@ class Airframe:
                     sigma=check_range(f"{f}.sigma_m", rd["sigma_m"], 0.0, 10.0),
                     tau_up=check_positive(f"{f}.tau_up_s", rd["tau_up_s"]),
                     tau_down=check_positive(f"{f}.tau_down_s", rd["tau_down_s"]),
-                    thrust_coefficient=check_positive(
-                        f"{f}.thrust_coefficient_n_s2", rd.get("thrust_coefficient_n_s2", 1e-5)
-                    ),
+                    tilt=_tilt_from_dict(f"{f}.tilt", rd["tilt"]) if "tilt" in rd else None,
                 )
             )
-        return cls(name=name, mass=mass, inertia=J, rotors=tuple(rotors), gravity=gravity)
+        axes = data.get("controlled_axes", ["fz", "tx", "ty", "tz"])
+        if not isinstance(axes, list) or not axes or any(a not in AXES for a in axes):
+            raise InputError(f"{source}: controlled_axes: {axes!r}, allowed a list of {AXES}")
+        return cls(name=name, mass=mass, inertia=J, rotors=tuple(rotors), gravity=gravity,
+                   controlled_axes=tuple(AXES.index(a) for a in axes))
 
     def with_changes(self, *, mass_scale: float = 1.0, inertia_scale: float = 1.0,
                      thrust_max_scale: float = 1.0) -> Airframe:
@@ -204,7 +317,27 @@ class Airframe:
 
         rotors = tuple(replace(r, thrust_max=r.thrust_max * thrust_max_scale) for r in self.rotors)
         return Airframe(name=self.name, mass=self.mass * mass_scale,
-                        inertia=self.inertia * inertia_scale, rotors=rotors, gravity=self.gravity)
+                        inertia=self.inertia * inertia_scale, rotors=rotors, gravity=self.gravity,
+                        controlled_axes=self.controlled_axes)
+
+
+def _tilt_from_dict(f: str, td) -> TiltServo:
+    if not isinstance(td, dict):
+        raise InputError(f"{f}: expected a mapping with keys {list(_TILT_KEYS)}")
+    check_keys(f, td.keys(), _TILT_KEYS)
+    for key in _TILT_KEYS:
+        if key not in td:
+            raise InputError(f"{f}: missing key '{key}'")
+    axis = check_vector(f"{f}.axis", td["axis"], 3, -1.0, 1.0)
+    n = float(np.linalg.norm(axis))
+    if abs(n - 1.0) > 1e-6:
+        raise InputError(f"{f}.axis: norm {n:.6g}, allowed: 1 (a unit vector)")
+    lo = check_range(f"{f}.angle_min_deg", td["angle_min_deg"], -180.0, 0.0)
+    hi = check_range(f"{f}.angle_max_deg", td["angle_max_deg"], 0.0, 180.0)
+    return TiltServo(axis=axis / n, angle_min=math.radians(lo), angle_max=math.radians(hi),
+                     time_constant=check_positive(f"{f}.time_constant_s", td["time_constant_s"]),
+                     rate_max=math.radians(check_positive(f"{f}.rate_max_deg_s",
+                                                          td["rate_max_deg_s"])))
 
 
 def load_airframe(path: str | Path) -> Airframe:

@@ -14,6 +14,12 @@ with time constant ``tau_up`` when rising and ``tau_down`` when falling. Under a
 command the lag has the closed form T(t) = c + (T0 - c) exp(-t / tau), used exactly inside the RK4
 stages, so thrusts never leave [0, T_max] whatever is commanded.
 
+Tilt servos (airframes whose rotors sit on servos, :class:`~quad_sim.airframe.TiltServo`):
+each angle follows its command through a first-order lag (``time_constant``) whose change over
+an interval h is limited to ``rate_max h``, solved in the same closed form as the motors; the
+rotor's thrust axis, hence the wrench matrix B(alpha), is evaluated at the angle of each RK4
+stage. Without servos B is constant and nothing else changes.
+
 Integration: classic RK4 at a fixed step (1 ms by default) with the quaternion renormalised
 after each step. The hot path uses plain floats (3-vectors in numpy cost more than they save).
 """
@@ -90,12 +96,29 @@ class QuadrotorDynamics:
         self._cmd = list(self._T)
         self._fe = [0.0, 0.0, 0.0]
         self._te = [0.0, 0.0, 0.0]
+        self._servos = [airframe.rotors[i].tilt for i in airframe.servos]
+        self._alpha = [0.0] * len(self._servos)  # servo angles [rad]
+        self._alpha_cmd = [0.0] * len(self._servos)
 
     # ----------------------------------------------------------------- inputs
     def set_motor_commands(self, thrusts) -> None:
         """Set the rotor thrust commands [N] (held until the next call); clipped to [0, T_max]."""
         cmd = check_vector("motor_commands", thrusts, self.airframe.n_rotors)
         self._cmd = [min(max(c, 0.0), tm) for c, tm in zip(cmd.tolist(), self._Tmax, strict=True)]
+
+    def set_actuator_commands(self, u) -> None:
+        """Set the whole control vector u (rotor thrusts [N], then servo angles [rad]); each
+        entry clipped to its bounds (:attr:`Airframe.control_lower` / ``control_upper``)."""
+        af = self.airframe
+        cmd = check_vector("actuator_commands", u, af.n_controls)
+        self.set_motor_commands(cmd[:af.n_rotors])
+        self._alpha_cmd = [min(max(c, sv.angle_min), sv.angle_max)
+                           for c, sv in zip(cmd[af.n_rotors:].tolist(), self._servos, strict=True)]
+
+    @property
+    def actuator_state(self) -> np.ndarray:
+        """x_a: rotor thrusts after the lag [N], then servo angles [rad]."""
+        return np.array(self._T + self._alpha)
 
     def set_disturbance(self, force_world=(0.0, 0.0, 0.0), torque_body=(0.0, 0.0, 0.0)) -> None:
         """External wrench: force [N] in world ENU, torque [N m] in body FLU."""
@@ -120,7 +143,7 @@ class QuadrotorDynamics:
     def linear_acceleration_body(self) -> np.ndarray:
         """Specific force [m/s^2] in body axes (what an accelerometer measures, no noise)."""
         T = self._T
-        B = self._B
+        B = self._B if not self._servos else self._B_at(self._alpha)
         f = [sum(B[r][i] * T[i] for i in range(len(T))) for r in range(3)]
         m = self._m
         # external force rotated into body axes
@@ -142,19 +165,37 @@ class QuadrotorDynamics:
             out.append(c + (T0 - c) * math.exp(-h / tau))
         return out
 
+    def _servo_at(self, h: float) -> list[float]:
+        out = []
+        for a0, c, sv in zip(self._alpha, self._alpha_cmd, self._servos, strict=True):
+            d = (c - a0) * (1.0 - math.exp(-h / sv.time_constant))
+            lim = sv.rate_max * h
+            out.append(a0 + min(max(d, -lim), lim))
+        return out
+
+    def _B_at(self, alpha: list[float]) -> list[list[float]]:
+        return [[float(x) for x in row] for row in self.airframe.wrench_matrix_at(alpha)]
+
     def _rk4(self) -> None:
         dt = self.dt
         s = self._s
         T0 = self._T
         Th = self._thrusts_at(0.5 * dt)
         T1 = self._thrusts_at(dt)
-        k1 = self._deriv(s, T0)
+        if self._servos:
+            a1 = self._servo_at(dt)
+            B0, Bh, B1 = (self._B_at(self._alpha), self._B_at(self._servo_at(0.5 * dt)),
+                          self._B_at(a1))
+            self._alpha = a1
+        else:
+            B0 = Bh = B1 = self._B
+        k1 = self._deriv(s, T0, B0)
         s2 = [a + 0.5 * dt * b for a, b in zip(s, k1, strict=True)]
-        k2 = self._deriv(s2, Th)
+        k2 = self._deriv(s2, Th, Bh)
         s3 = [a + 0.5 * dt * b for a, b in zip(s, k2, strict=True)]
-        k3 = self._deriv(s3, Th)
+        k3 = self._deriv(s3, Th, Bh)
         s4 = [a + dt * b for a, b in zip(s, k3, strict=True)]
-        k4 = self._deriv(s4, T1)
+        k4 = self._deriv(s4, T1, B1)
         c = dt / 6.0
         new = [a + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4, strict=True)]
@@ -173,8 +214,7 @@ class QuadrotorDynamics:
         self.steps += 1
         self.time = self.steps * dt
 
-    def _deriv(self, s: list[float], T: list[float]) -> list[float]:
-        B = self._B
+    def _deriv(self, s: list[float], T: list[float], B: list[list[float]]) -> list[float]:
         n = len(T)
         fbx = fby = fbz = tbx = tby = tbz = 0.0
         for i in range(n):

@@ -116,11 +116,6 @@ def test_runtime_filter_semantics():
     assert np.allclose(f.output(), B @ q2)  # x_aw+ = B_aw q_X: no memory of q1
     f.reset()
     assert np.all(f.output() == 0)
-    vx, vy = np.arange(12.0), np.arange(4.0)
-    c_vx, c_vy = LmiAntiWindup.cascade_slice(vx, vy)
-    r_vx, r_vy = LmiAntiWindup.rate_slice(vx, vy)
-    assert np.all(c_vx == vx[:6]) and c_vy == 0.0
-    assert np.all(r_vx == vx[6:]) and np.all(r_vy == vy[1:])
     # no saturation (q_X = 0): the filter is silent
     f.update(np.zeros(4))
     assert np.all(f.output() == 0)

@@ -15,7 +15,7 @@ from collections import Counter
 from pathlib import Path
 
 import pytest
-from conftest import DURATION
+from conftest import DURATION, lockstep_counts
 from conftest import short_scenario as _short_scenario
 
 from quad_control.bag import open_bag
@@ -273,18 +273,45 @@ def _contents(bag: Path) -> dict[str, list[tuple[int, str]]]:
 def test_pipeline_bag_complete_and_deterministic(pipeline_bags: list[Path]) -> None:
     """Nothing lost at full rate (counts = the tick count), and two runs give the same
     messages with the same log times on every topic."""
-    from quad_control.ros.pipeline import BAG_TOPICS, check_counts, expected_counts
+    from quad_control.ros.pipeline import BAG_TOPICS, check_counts
 
     a, b = (_contents(p) for p in pipeline_bags)
     assert set(a) == set(BAG_TOPICS)
-    check_counts({t: len(m) for t, m in a.items()}, expected_counts(DURATION))
+    check_counts({t: len(m) for t, m in a.items()}, lockstep_counts(DURATION))
     for topic in BAG_TOPICS:
         assert a[topic] == b[topic], topic
     with open_bag(pipeline_bags[0]) as bag:
         assert bag.metadata_version == 9 and bag.storage_id == "mcap"
         qos = bag.topics["/imu/data"].offered_qos_profiles[0]
         assert qos.durability.name == "TRANSIENT_LOCAL" and qos.reliability.name == "RELIABLE"
-        assert bag.topics["/clock"].offered_qos_profiles[0].durability.name == "VOLATILE"
+        clock = bag.topics["/clock"].offered_qos_profiles[0]
+        assert clock.durability.name == "VOLATILE" and clock.reliability.name == "RELIABLE"
+
+
+@pytest.mark.integration
+def test_status_topic_counts_match_the_bag(pipeline_runs: list) -> None:
+    """/quad/status at the end of a run: every publisher's per-topic count (what the runner
+    compares with) equals the bag's count and the recorder's own, and the lockstep tick count;
+    the simulator reports done with its simulated time and real-time factor."""
+    from quad_control.nodes import CHAIN_NODES
+    from quad_control.ros.pipeline import BAG_TOPICS
+
+    for run in pipeline_runs:
+        with open_bag(run.bag) as b:
+            bag = {t: i.count for t, i in b.topics.items()}
+        assert {t: run.published[t] for t in BAG_TOPICS} == bag
+        assert {t: run.recorded[t] for t in BAG_TOPICS} == bag
+        assert bag == lockstep_counts(DURATION)
+        assert set(CHAIN_NODES) | {"bag_recorder"} <= set(run.status)
+        sim = run.status["dynamics_sim"]
+        assert sim.state == "done" and sim.sim_time_s == pytest.approx(DURATION, abs=1e-9)
+        assert run.sim_time_s == pytest.approx(DURATION, abs=1e-9)
+        assert run.real_time_factor is not None and run.real_time_factor > 0
+        # each topic has exactly one publishing node, the one of the README's table
+        owners = {t: [n for n, r in run.status.items() if t in r.published] for t in BAG_TOPICS}
+        assert owners["/clock"] == ["dynamics_sim"] and owners["/imu/data"] == ["sensor_emulator"]
+        assert owners["/motors/command"] == ["mixer"]
+        assert all(len(o) == 1 for o in owners.values()), owners
 
 
 @pytest.mark.integration

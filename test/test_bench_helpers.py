@@ -59,17 +59,12 @@ def test_ring_result_parsing() -> None:
     assert cpu == {"hop": "rate", "cpu_s": 1.5}
 
 
-def test_pipeline_figures_come_from_the_simulator_log() -> None:
+def test_pipeline_figures_come_from_the_simulator_status() -> None:
     from quad_control.bench.pipeline import pipeline_figures
-    from quad_control.ros.pipeline import sim_progress
 
-    assert sim_progress("[INFO] progress: t = 1.000 s\n[INFO] progress: t = 2.500 s") == (2.5,
-                                                                                         None)
-    assert sim_progress("starting") == (0.0, None)
-    log = ("[INFO] [dynamics_sim]: progress: t = 0.400 s\n[INFO] [dynamics_sim]: duration "
-           "reached at t = 0.800 s; holding (2.000 s wall since t = 0: real-time factor 0.400)")
-    run = SimpleNamespace(wall_time_s=4.0, node_logs={"dynamics_sim": log},
-                          exit_codes={"mixer": 0})
+    # sim time and real-time factor: the simulator's final /quad/status (PipelineRun fields)
+    run = SimpleNamespace(wall_time_s=4.0, sim_time_s=0.8, real_time_factor=0.4,
+                          node_logs={}, exit_codes={"mixer": 0})
     f = pipeline_figures(SimpleNamespace(duration=0.8), run, 250.0)
     assert f["rtf"] == pytest.approx(0.4)
     assert f["wall_s"] == pytest.approx(2.0)

@@ -139,3 +139,15 @@ def test_experiment_cli_bad_scenario_exits_nonzero(tmp_path, capsys):
 
     assert main(["experiment", str(tmp_path / "missing.yaml"), "--inprocess"]) == 2
     assert "no such file" in capsys.readouterr().err
+
+
+def test_scenario_params_may_not_contradict_the_variant():
+    import dataclasses
+
+    from quad_control.loop.configuration import node_parameters
+
+    sc = dataclasses.replace(load_scenario(STEP), params={"mixer": {"strategy": "inverse"}})
+    with pytest.raises(InputError, match=r"params.mixer.strategy: 'inverse' contradicts variant "
+                                         r"'sequential_mixer'"):
+        node_parameters(sc, "sequential_mixer")
+    assert node_parameters(sc, "baseline")["mixer"]["strategy"] == "inverse"

@@ -16,6 +16,7 @@ from quad_control.analysis.bag import load_topics
 from quad_control.analysis.topics import trajectory_from_topics
 from quad_control.bag import open_bag
 from quad_control.config import CONFIG_DIR, load_airframe
+from quad_control.interfaces import wrench_from_yc
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.scenario import scenario_from_dict
 from quad_control.nodes import CHAIN_NODES as NODES
@@ -72,16 +73,16 @@ def test_mixer_node_allocates_and_reports_saturation_excess():
         g.wait_for_subscriber("/control/wrench_demand")
         g.wait_for_publisher("/motors/command")
         for i, y in enumerate(demands):
-            g.publish("/control/wrench_demand", convert.wrench_msg(0.004 * i, y))
+            g.publish("/control/wrench_demand", convert.wrench_msg(0.004 * i, wrench_from_yc(y)))
         m = motors.wait_for(len(demands), timeout=20)
         qx = q.wait_for(len(demands), timeout=20)
     for i, y in enumerate(demands):
         u = np.clip(np.linalg.solve(X, y), 0.0, tmax)
         np.testing.assert_allclose(m[i].effort, u, atol=1e-12)
         assert convert.seconds(m[i].header.stamp) == pytest.approx(0.004 * i)
-        np.testing.assert_allclose(convert.wrench_values(qx[i]), y - X @ u, atol=1e-12)
-    assert np.all(convert.wrench_values(qx[0]) == 0.0)  # no saturation: q_X exactly zero
-    assert np.abs(convert.wrench_values(qx[2])).max() > 0.1  # saturated roll demand
+        np.testing.assert_allclose(convert.wrench_vector(qx[i])[2:], y - X @ u, atol=1e-12)
+    assert np.all(convert.wrench_vector(qx[0]) == 0.0)  # no saturation: q_X exactly zero
+    assert np.abs(convert.wrench_vector(qx[2])).max() > 0.1  # saturated roll demand
 
 
 def test_five_node_loop_hovers_then_holds_the_step(step_runs):
@@ -144,11 +145,13 @@ def test_same_lockstep_run_twice_is_identical(step_runs):
         assert ra[topic] == rb[topic], topic
 
 
+@pytest.mark.realtime
 def test_realtime_mode_at_real_time_factor_1_flies_the_step(tmp_path):
     """dynamics_sim paced by the wall clock, every node with sync: latest (set by the scenario's
     mode). The chain cannot process every 250 Hz tick on this machine; it skips samples instead
     of falling behind, so the vehicle hovers and follows the step. Not deterministic: loose
-    bounds (measured: hover within 3 mm, 2.5 cm from the setpoint 4 s after the step)."""
+    bounds (measured: hover within 3 mm, 2.5 cm from the setpoint 4 s after the step). Depends
+    on the machine's speed: marker ``realtime``, off the default suite (``make test-realtime``)."""
     from quad_control.loop.scenario import load_scenario
 
     sc = load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml")
@@ -162,6 +165,49 @@ def test_realtime_mode_at_real_time_factor_1_flies_the_step(tmp_path):
     err = np.abs(tr.position[final] - [1.0, 0.0, 0.0]).max(axis=0)
     assert err.max() < 0.15, err
     assert "realtime:" in run.node_logs["dynamics_sim"]  # commands per tick and their age
+
+
+def test_realtime_mode_at_quarter_speed_hovers(tmp_path):
+    """Realtime mode at real_time_factor 0.25 (62.5 control ticks per wall second): slow
+    enough for a loaded 2-core machine. A short hover: the vehicle stays within 0.25 m and
+    motor commands arrive all along (the run ends on the nodes' /quad/status counts, no sleep);
+    the recorder still gets every published message."""
+    d = yaml.safe_load((CONFIG_DIR / "experiments" / "realtime_step.yaml").read_text())
+    d.update({"duration_s": 1.5, "setpoints": [{"t_s": 0.0, "position_m": [0.0, 0.0, 0.0]}],
+              "params": {"dynamics_sim": {"mode": "realtime", "real_time_factor": 0.25}}})
+    sc = scenario_from_dict(d, source="realtime_quarter")
+    run = run_pipeline(sc, progress=False, bag=tmp_path / "rt")
+    assert set(run.exit_codes.values()) == {0}, run.exit_codes
+    assert run.sim_time_s == pytest.approx(sc.duration, abs=0.01)
+    tr = _trajectory(run)
+    assert tr.t[-1] >= sc.duration - 0.01
+    assert np.abs(tr.position).max() < 0.25
+    ticks = round(sc.duration * 250)
+    assert run.published["/motors/command"] >= 0.25 * ticks, run.published
+    topics, _, _ = load_topics(run.bag)
+    stamps = np.array([convert.seconds(m.header.stamp) for m in topics["/motors/command"]])
+    assert len(stamps) == run.published["/motors/command"]  # the bag holds every command
+    # commands all along: no gap of more than 0.2 s simulated (0.8 s wall)
+    assert stamps.min() < 0.2 and stamps.max() > sc.duration - 0.2
+    assert np.diff(np.sort(stamps)).max() < 0.2
+
+
+def test_stalled_chain_error_names_the_missing_topic_within_seconds():
+    """The chain without the mixer: the simulator never starts. The runner stops with a
+    PipelineError naming what the simulator waits for (/motors/command, from its /quad/status)
+    ``stall_s`` after every node reported, not at the overall timeout."""
+    from quad_control.ros.pipeline import PipelineError
+
+    sc = scenario_from_dict(short_step(1.0), source="no_mixer")
+    t0 = time.monotonic()
+    with pytest.raises(PipelineError) as err:
+        run_pipeline(sc, progress=False, nodes=tuple(n for n in NODES if n != "mixer"),
+                     stall_s=4.0)
+    took = time.monotonic() - t0
+    msg = str(err.value)
+    assert "dynamics_sim" in msg and "stalled" in msg, msg
+    assert "/motors/command" in msg, msg
+    assert took < 40.0, took  # start-up + 4 s, not the 600 s timeout
 
 
 def _start_loop(g: RosGraph, duration: float = 0.0) -> dict:
@@ -249,3 +295,19 @@ def test_invalid_parameter_file_stops_node_with_message(tmp_path):
         p.popen.wait(30)
         assert p.returncode == 2
         assert "kp_pos[2]" in p.log_text() and "inf" in p.log_text()
+
+
+def test_runtime_gain_change_that_no_longer_fits_the_aw_design_is_refused():
+    """With an AW design loaded, a gain change is checked against the design's fingerprint
+    (the design would otherwise stay active for gains it was not made for)."""
+    with RosGraph() as g:
+        g.start("rate_controller", params={"aw_design": "position"})
+        g.start("cascade_controller", params={"aw_design": "position"})
+        res = g.set_parameters("rate_controller", {"pid.kp": [0.35, 0.30, 0.25]})
+        assert not res[0].successful and "aw design" in res[0].reason
+        assert "rate_pid" in res[0].reason
+        res = g.set_parameters("cascade_controller", {"kp_vel": [5.0, 4.0, 8.0]})
+        assert not res[0].successful and "kp_vel" in res[0].reason
+        # the gains the design was made for are still taken
+        res = g.set_parameters("cascade_controller", {"kp_vel": [4.0, 4.0, 8.0]})
+        assert res[0].successful, res[0].reason

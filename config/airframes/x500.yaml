@@ -11,10 +11,10 @@ gravity_m_s2: 9.81
 inertia_kg_m2: [0.0217, 0.0217, 0.040]
 rotors:
   - {position_m: [0.173948, 0.173948, 0.0], axis: [0, 0, 1], spin: -1, sigma_m: 0.016,
-     thrust_max_n: 8.55, thrust_coefficient_n_s2: 8.54858e-06, tau_up_s: 0.0125, tau_down_s: 0.025}
+     thrust_max_n: 8.55, tau_up_s: 0.0125, tau_down_s: 0.025}
   - {position_m: [-0.173948, 0.173948, 0.0], axis: [0, 0, 1], spin: 1, sigma_m: 0.016,
-     thrust_max_n: 8.55, thrust_coefficient_n_s2: 8.54858e-06, tau_up_s: 0.0125, tau_down_s: 0.025}
+     thrust_max_n: 8.55, tau_up_s: 0.0125, tau_down_s: 0.025}
   - {position_m: [-0.173948, -0.173948, 0.0], axis: [0, 0, 1], spin: -1, sigma_m: 0.016,
-     thrust_max_n: 8.55, thrust_coefficient_n_s2: 8.54858e-06, tau_up_s: 0.0125, tau_down_s: 0.025}
+     thrust_max_n: 8.55, tau_up_s: 0.0125, tau_down_s: 0.025}
   - {position_m: [0.173948, -0.173948, 0.0], axis: [0, 0, 1], spin: 1, sigma_m: 0.016,
-     thrust_max_n: 8.55, thrust_coefficient_n_s2: 8.54858e-06, tau_up_s: 0.0125, tau_down_s: 0.025}
+     thrust_max_n: 8.55, tau_up_s: 0.0125, tau_down_s: 0.025}

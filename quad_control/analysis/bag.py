@@ -23,6 +23,7 @@ from typing import Any
 
 import numpy as np
 
+from quad_control.analysis.figures import _COLORS, _STYLES
 from quad_control.analysis.metrics import trajectory_metrics
 from quad_control.analysis.topics import stamp_ns, trajectory_from_topics
 from quad_control.analysis.trajectory import Trajectory
@@ -152,8 +153,6 @@ def plot_attitude_errors(runs: list[BagRun], path: Path, title: str = "") -> Pat
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
-
-    from quad_control.analysis.figures import _COLORS, _STYLES
 
     fig, axes = plt.subplots(3, 1, figsize=(7, 7), sharex=True)
     labels = [r"$e_\phi$ [deg]", r"$e_\theta$ [deg]", r"$e_\psi$ [deg]"]

@@ -9,6 +9,12 @@ from pathlib import Path
 import numpy as np
 import yaml
 
+from quad_control.aw.augmented import build_augmented
+from quad_control.aw.design_io import AW_DIR, save_design
+from quad_control.aw.linearize import linearize
+from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, synthesize
+from quad_control.loop.configuration import build_config
+from quad_control.loop.scenario import load_scenario
 from quad_sim.validation import InputError
 
 NAMES = {(1.0, 1.0, 1.0, 0.0): "position", (0.0, 0.0, 1.0, 1.0): "yaw",
@@ -26,8 +32,6 @@ def _weights(text: str) -> np.ndarray:
 
 
 def _vertices(path: str | None):
-    from quad_control.aw.synthesis import PAPER_VERTICES
-
     if path is None:
         return PAPER_VERTICES
     p = Path(path)
@@ -43,13 +47,6 @@ def _vertices(path: str | None):
 
 
 def run(args) -> int:
-    from quad_control.aw.augmented import build_augmented
-    from quad_control.aw.design_io import AW_DIR, save_design
-    from quad_control.aw.linearize import linearize
-    from quad_control.aw.synthesis import SynthesisError, synthesize
-    from quad_control.loop.configuration import build_config
-    from quad_control.loop.scenario import load_scenario
-
     w = _weights(args.weights)
     verts = _vertices(args.vertices)
     cfg = build_config(load_scenario(args.scenario))

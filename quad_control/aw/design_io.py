@@ -15,7 +15,8 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from quad_control.config import CONFIG_DIR
+from quad_control.aw.filter import LmiAntiWindup
+from quad_control.config import CONFIG_DIR, load_airframe
 from quad_sim.validation import InputError
 
 AW_DIR = CONFIG_DIR / "aw"
@@ -147,9 +148,6 @@ def filter_for_node(design, node_name: str, params: dict):
     gains / rate must equal those the design was made for (clear error otherwise). Each node keeps
     its own copy of the filter, fed with the same q_X: the cascade node applies v_x[0:6] and
     v_y[0], the rate node v_x[6:12] and v_y[1:4]."""
-    from quad_control.aw.filter import LmiAntiWindup
-    from quad_control.config import load_airframe
-
     data = load_design(design)
     made = data["params"]
     rate = float(params["rate_hz"])

@@ -57,12 +57,3 @@ class LmiAntiWindup:
         v[0:2] = R @ v[0:2]
         v[3:5] = R @ v[3:5]
         return v
-
-    # slices for the nodes
-    @staticmethod
-    def cascade_slice(v_x: np.ndarray, v_y: np.ndarray) -> tuple[np.ndarray, float]:
-        return np.asarray(v_x)[:6], float(np.asarray(v_y)[0])
-
-    @staticmethod
-    def rate_slice(v_x: np.ndarray, v_y: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        return np.asarray(v_x)[6:], np.asarray(v_y)[1:4]

@@ -20,6 +20,10 @@ linear, it acts identically on u. The nonlinear motors have tau_up (rising) and 
 ``"down"`` / ``"none"`` are available). Output y (12) = [dx, alpha, dv, omega]; performance
 output z (4) = [x1, x2, x3, psi].
 
+The rate loop is not re-derived here: its rows are the rate controller's own discrete model
+(:meth:`~quad_control.interfaces.Linearizable.linear_model`, inputs [omega^d; omega]); for the
+rate PID that is the PIDBlock realisation below.
+
 Controller (15) with the exact PIDBlock realisation (integ+ = integ + k_i t_s e;
 filt+ = filt + N t_s (y - filt); out = k_p e + integ - k_d N (y - filt)), state x_c (12) =
 [integ_v (x, y, z), filt_v (x, y, z), integ_w (roll, pitch, yaw), filt_w (roll, pitch, yaw)]:
@@ -42,6 +46,8 @@ from dataclasses import dataclass, field
 
 import numpy as np
 from scipy.linalg import expm
+
+from quad_control.rate import make_rate_controller
 
 #: index sets of the four decoupled subsystems (altitude, x2-roll, x1-pitch, yaw)
 SUBSYSTEMS = ("altitude", "x2_roll", "x1_pitch", "yaw")
@@ -135,8 +141,12 @@ def linearize(config, motor_lag: str = "mean") -> LinearModel:
     if abs(1.0 / config.rate_hz - ts) > 1e-12:
         raise ValueError(f"linearize: cascade rate {cp.rate_hz} Hz and rate loop {config.rate_hz} "
                          "Hz differ; the AW design needs one sampling time")
-    if config.rate_type != "pid":
-        raise ValueError(f"linearize: rate controller {config.rate_type!r}; only 'pid' is modelled")
+    rate = make_rate_controller(config.rate_type, config.rate_params, ts,
+                                needs_linear_model=True, airframe=config.airframe)
+    rlm = rate.linear_model()
+    if rlm.nstates != 6 or abs(rlm.dt - ts) > 1e-12:
+        raise ValueError(f"linearize: rate controller {config.rate_type!r} has {rlm.nstates} "
+                         f"states at dt = {rlm.dt} s; the AW model (15) has 6 at ts = {ts} s")
     m, g = af.mass, af.gravity
     J = af.inertia
     tau_m = motor_time_constant(af, motor_lag)
@@ -169,12 +179,10 @@ def linearize(config, motor_lag: str = "mean") -> LinearModel:
     kpp = np.asarray(g_.kp_pos, float)
     kpv, kiv, kdv, nv = (np.asarray(a, float) for a in (g_.kp_vel, g_.ki_vel, g_.kd_vel, g_.n_vel))
     kpa = np.asarray(cp.kp_att, float)
-    rp = config.rate_params
-    kpr, kir, kdr, nr = (np.asarray(rp[k], float) for k in ("kp", "ki", "kd", "n_filter"))
     ns = 28
     Xc = np.zeros((12, ns))
     Xc[:, :12] = np.eye(12)
-    Iv, Fv, Ir, Fr = Xc[0:3], Xc[3:6], Xc[6:9], Xc[9:12]
+    Iv, Fv = Xc[0:3], Xc[3:6]
     Y = np.zeros((12, ns))
     Y[:, 12:24] = np.eye(12)
     P, AL, V, OM = Y[0:3], Y[3:6], Y[6:9], Y[9:12]
@@ -185,14 +193,14 @@ def linearize(config, motor_lag: str = "mean") -> LinearModel:
     f = kpv[:, None] * e_v + Iv - (kdv * nv)[:, None] * (V - Fv)
     alpha_p = np.vstack([-f[1:2] / (m * g), f[0:1] / (m * g), psid])
     omega_d = kpa[:, None] * (alpha_p - AL)
-    e_w = omega_d - OM
-    tau = kpr[:, None] * e_w + Ir - (kdr * nr)[:, None] * (OM - Fr)
+    # the rate controller's own discrete model: inputs [omega^d; omega], state x_c,att
+    xr, ur = Xc[6:12], np.vstack([omega_d, OM])
+    tau = rlm.C @ xr + rlm.D @ ur
     yc = np.vstack([f[2:3], tau])
     nxt = np.vstack([
         Iv + (kiv * ts)[:, None] * e_v,
         Fv + (nv * ts)[:, None] * (V - Fv),
-        Ir + (kir * ts)[:, None] * e_w,
-        Fr + (nr * ts)[:, None] * (OM - Fr),
+        rlm.A @ xr + rlm.B @ ur,
     ])
     hover = af.hover_thrusts
     return LinearModel(

@@ -42,9 +42,6 @@ PAPER_VERTICES = np.array(
 )
 
 
-_ELLIPSOID = True  # debugging switch (False drops the ellipsoid constraints)
-
-
 class SynthesisError(RuntimeError):
     """The LMI problem is infeasible or the solver failed."""
 
@@ -285,7 +282,7 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
             ts_.append(t[0, 0])
         cons.append(cp.sum(cp.hstack(ts_)) <= c)
 
-    for i in range(4 if _ELLIPSOID else 0):
+    for i in range(4):
         quad_le([Y[i:i + 1, offs[b]:offs[b + 1]] for b in range(len(sizes))], aug.bounds[i] ** 2)
     for r in vertices:
         xi = aug.vertex_state(r)[perm] / S

@@ -23,12 +23,16 @@ import argparse
 import time
 from unittest import mock
 
+from quad_control.aw.augmented import build_augmented
+from quad_control.aw.linearize import linearize
+from quad_control.aw.synthesis import SynthesisError, synthesize
+from quad_control.loop.configuration import build_config
+from quad_control.loop.scenario import load_scenario
+
 
 def run_case(aug, structure: str, iters: int) -> dict:
     from cvxpy.reductions.solvers.conic_solvers.cvxopt_conif import CVXOPT
     from cvxpy.settings import OPTIMAL_INACCURATE
-
-    from quad_control.aw.synthesis import SynthesisError, synthesize
 
     t0 = time.perf_counter()
     with mock.patch.dict(CVXOPT.STATUS_MAP, {"unknown": OPTIMAL_INACCURATE}):
@@ -54,10 +58,6 @@ def main(argv: list[str] | None = None) -> int:
     except ImportError:
         print("aw_structure_bench needs CVXOPT: pip install cvxopt")
         return 2
-    from quad_control.aw.augmented import build_augmented
-    from quad_control.aw.linearize import linearize
-    from quad_control.loop.configuration import build_config
-    from quad_control.loop.scenario import load_scenario
 
     aug = build_augmented(linearize(build_config(load_scenario(a.scenario))))
     print(f"{'structure':34s}{'iterations':>11s}{'gamma':>12s}{'LMI max eig':>13s}"

@@ -31,7 +31,7 @@ from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import load_scenario
 from quad_control.nodes.timing import ENV as TIMING_ENV
 from quad_control.nodes.timing import parse_timing
-from quad_control.ros.pipeline import run_pipeline, sim_progress
+from quad_control.ros.pipeline import run_pipeline
 from quad_control.ros.ring import HOPS as RING_HOPS
 from quad_control.ros.ring import run_ring
 
@@ -52,9 +52,10 @@ def pipeline_figures(sc, run, control_hz: float) -> dict:
     """RTF excluding / including start-up, control cycles/s, per-node callback summaries.
 
     Excluding start-up: the simulator's own figure (simulated time over the wall time from the
-    truth at t = 0 to the last tick, from its ``duration reached`` log line): no reader in this
-    process adds a delivery to any topic of the chain."""
-    sim, rtf = sim_progress(run.node_logs.get("dynamics_sim", ""))
+    truth at t = 0 to the last tick, from its final ``/quad/status``: ``run.sim_time_s``,
+    ``run.real_time_factor``): no reader in this process adds a delivery to any topic of the
+    chain."""
+    sim, rtf = run.sim_time_s, run.real_time_factor
     rtf = float("nan") if rtf is None else rtf
     return {
         "sim_s": sim,

@@ -10,14 +10,45 @@ uses (phi_p - phi, ...), i.e. desired minus actual, which is what q^-1 (x) q_p g
 
 from __future__ import annotations
 
+from collections.abc import Callable
+
 import numpy as np
 
+from quad_control.interfaces import AttitudeController
 from quad_sim.rotation import quat_conjugate, quat_multiply
 from quad_sim.validation import InputError, check_vector
 
+_REGISTRY: dict[str, Callable[..., AttitudeController]] = {}
 
+
+def register(name: str):
+    """Class decorator: make an attitude law available to :func:`make_attitude_controller`."""
+
+    def deco(cls):
+        _REGISTRY[name] = cls
+        return cls
+
+    return deco
+
+
+def available() -> list[str]:
+    return sorted(_REGISTRY)
+
+
+def make_attitude_controller(name: str, kp, **options) -> AttitudeController:
+    """Build a registered attitude law with gains ``kp`` (3,) [1/s] and check it against
+    :class:`~quad_control.interfaces.AttitudeController`."""
+    if name not in _REGISTRY:
+        raise InputError(f"attitude law: {name!r} unknown, allowed: {available()}")
+    law = _REGISTRY[name](kp, **options)
+    if not isinstance(law, AttitudeController):
+        raise TypeError(f"attitude law {name!r} does not satisfy the AttitudeController interface")
+    return law
+
+
+@register("paper000")
 class AttitudeControl:
-    """omega^d = 2 K sgn(q_e0) q_e_vec.
+    """omega^d = 2 K sgn(q_e0) q_e_vec (no feed-forward, no rate limits).
 
     Parameters
     ----------
@@ -25,10 +56,13 @@ class AttitudeControl:
         Diagonal of K_{p,R} [1/s].
     """
 
+    name = "paper000"
+
     def __init__(self, kp) -> None:
         self.kp = check_vector("attitude.kp", kp, 3, 0.0, 1e3)
 
-    def update(self, attitude: np.ndarray, attitude_sp: np.ndarray) -> np.ndarray:
+    def update(self, attitude: np.ndarray, attitude_sp: np.ndarray,
+               yaw_rate_ff: float = 0.0) -> np.ndarray:
         """Body-rate setpoint [rad/s] from the current and desired quaternions (x, y, z, w)."""
         q = np.asarray(attitude, float)
         qp = np.asarray(attitude_sp, float)
@@ -43,4 +77,4 @@ class AttitudeControl:
         return 2.0 * self.kp * sgn * qe[:3]
 
 
-__all__ = ["AttitudeControl", "check_vector"]
+__all__ = ["AttitudeControl", "available", "make_attitude_controller", "register"]

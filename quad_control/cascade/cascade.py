@@ -11,10 +11,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from quad_control.cascade.attitude import AttitudeControl
+from quad_control.cascade.attitude import make_attitude_controller
 from quad_control.cascade.position import PositionControl, PositionGains
 from quad_sim.airframe import Airframe
-from quad_sim.validation import check_range, check_vector
+from quad_sim.validation import InputError, check_range, check_vector
 
 
 @dataclass
@@ -50,11 +50,12 @@ class CascadeParams:
 class Cascade:
     """Paper 000 (5)-(6) and the attitude P of (7)."""
 
-    def __init__(self, params: CascadeParams, airframe: Airframe) -> None:
+    def __init__(self, params: CascadeParams, airframe: Airframe,
+                 attitude_law: str = "paper000") -> None:
         self.params = params
         self.ts = params.ts
         self.position = PositionControl(params.gains, airframe.mass, airframe.gravity, params.ts)
-        self.attitude = AttitudeControl(params.kp_att)
+        self.attitude = make_attitude_controller(attitude_law, params.kp_att)
 
     @property
     def state(self) -> np.ndarray:
@@ -63,6 +64,16 @@ class Cascade:
 
     def reset(self) -> None:
         self.position.reset()
+
+    def set_gains(self, params: CascadeParams) -> None:
+        """New gains at run time; every state is kept (velocity-PID integrators and filters,
+        the previous b_p2 of the attitude reference)."""
+        if params.rate_hz != self.params.rate_hz:
+            raise InputError(f"cascade_controller.rate_hz: {params.rate_hz} differs from the "
+                             f"running {self.params.rate_hz} (read-only)")
+        self.position.set_gains(params.gains)
+        self.attitude.kp = params.kp_att
+        self.params = params
 
     def inject(self, v_x: np.ndarray) -> None:
         """Anti-windup state correction v_x,pos (6,)."""

@@ -81,6 +81,13 @@ class PositionControl:
         """x_c,pos = [integ_v (3), filt_v (3)] (paper 000 (15) rows of the velocity PIDs)."""
         return self.velocity_pid.state
 
+    def set_gains(self, gains: PositionGains) -> None:
+        """New gains, same states (integrators, D filters and the previous b_p2)."""
+        self.kp_pos = check_vector("position.kp_pos", gains.kp_pos, 3, 0.0, 1e3)
+        self.velocity_pid.set_gains(PIDBlock(gains.kp_vel, gains.ki_vel, gains.kd_vel,
+                                             gains.n_vel, self.ts, name="position.velocity"))
+        self.gains = gains
+
     def reset(self, velocity: np.ndarray | None = None) -> None:
         self.velocity_pid.reset(velocity)
 

@@ -28,14 +28,16 @@ from quad_control.loop.configuration import LoopConfig, build_config
 from quad_control.loop.scenario import Scenario
 from quad_control.loop.stages import (
     CascadeStage,
+    PlantStage,
     RateStage,
     SensorStage,
     SetpointSchedule,
+    TruthSample,
     WrenchSchedule,
 )
 from quad_control.mixer import make_mixer
 from quad_control.rate import make_rate_controller
-from quad_sim.dynamics import QuadrotorDynamics, State
+from quad_sim.dynamics import State
 from quad_sim.rotation import yaw_from_quat
 from quad_sim.validation import InputError, check_divides
 
@@ -92,52 +94,53 @@ class ClosedLoop:
 
     def run(self, scenario: Scenario) -> Trajectory:
         af = self.config.airframe
-        plant = self.config.plant_airframe or af
-        dyn = QuadrotorDynamics(plant, self.dt,
-                                State.hover(scenario.initial_position, scenario.initial_yaw))
         sensors, cascade, rate, mixer, wrench = self.build_stages(scenario)
-        n_steps = round(scenario.duration / self.dt)
-        n_truth = self.truth_every(scenario)
+        plant = PlantStage(self.config.plant_airframe or af, self.dt, self.n_tick,
+                           self.truth_every(scenario),
+                           State.hover(scenario.initial_position, scenario.initial_yaw), wrench)
+        n_rotors = af.n_rotors
         log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
                                "sat")}
-        has_dist = bool(scenario.disturbances)
         mocap_fifo: deque = deque()
-        for k in range(n_steps + 1):
-            t = k * self.dt
-            imu = None
-            tick, truth = k % self.n_tick == 0, k % n_truth == 0
-            if tick or truth:
-                st = dyn.state
-                if tick:  # /sim/imu, as the simulator publishes it
-                    imu = sensors.imu_step(t, st.angular_velocity,
-                                           dyn.linear_acceleration_body())
-                if truth:  # /sim/odom
-                    mocap_fifo.extend(sensors.mocap_step(t, st))
-            if imu is not None:  # a control tick: the n-th IMU with the n-th mo-cap message
-                cmd = cascade.on_tick(imu, mocap_fifo.popleft())
-                demand = rate.on_tick(imu, cmd)
-                alloc = mixer.allocate(demand.values)
-                cascade.on_saturation(alloc.q_x)
-                rate.on_saturation(alloc.q_x)
-                dyn.set_motor_commands(alloc.thrusts)
-                sp = cascade.setpoints.at(imu.stamp)
-                log["t"].append(t)
-                log["p"].append(st.position)
-                log["v"].append(st.velocity)
-                log["q"].append(st.quaternion)
-                log["w"].append(st.angular_velocity)
-                log["psp"].append(sp[0] if sp else st.position)
-                log["ysp"].append(sp[1] if sp else 0.0)
-                log["yc"].append(demand.values)
-                log["cmd"].append(alloc.thrusts)
-                log["act"].append(dyn.motor_thrusts)
-                log["qx"].append(alloc.q_x)
-                log["sat"].append(alloc.any_saturated)
-            if k == n_steps:
+        ticks: deque = deque()  # (truth, /imu/data) of the ticks not yet controlled
+
+        def on_truth(s: TruthSample) -> None:  # what the sensor emulator does with the truth
+            if s.tick:  # /sim/imu
+                ticks.append((s, sensors.imu_step(s.t, s.state.angular_velocity,
+                                                  s.specific_force)))
+            if s.truth:  # /sim/odom
+                mocap_fifo.extend(sensors.mocap_step(s.t, s.state))
+
+        on_truth(plant.sample())
+        last_controls = af.hover_controls
+        while True:
+            s, imu = ticks.popleft()
+            st = s.state
+            # a control tick: the n-th IMU with the n-th mo-cap message
+            cmd = cascade.on_tick(imu, mocap_fifo.popleft())
+            demand = rate.on_tick(imu, cmd)
+            # linearised about the previous command (the node does the same)
+            alloc = mixer.allocate(demand.wrench, last_controls)
+            last_controls = alloc.controls
+            cascade.on_saturation(alloc.q_x)
+            rate.on_saturation(alloc.q_x)
+            plant.apply(alloc.controls)
+            sp = cascade.setpoints.at(imu.stamp)
+            log["t"].append(s.t)
+            log["p"].append(st.position)
+            log["v"].append(st.velocity)
+            log["q"].append(st.quaternion)
+            log["w"].append(st.angular_velocity)
+            log["psp"].append(sp[0] if sp else st.position)
+            log["ysp"].append(sp[1] if sp else 0.0)
+            log["yc"].append(demand.y_c)
+            log["cmd"].append(alloc.controls[:n_rotors])
+            log["act"].append(plant.dyn.motor_thrusts)
+            log["qx"].append(alloc.q_x[2:6])
+            log["sat"].append(alloc.any_saturated)
+            if plant.time >= scenario.duration - 1e-9:
                 break
-            if has_dist:
-                dyn.set_disturbance(*wrench.at(t))
-            dyn.step()
+            plant.advance_tick(on_truth)
         q = np.array(log["q"])
         return Trajectory(
             variant=self.config.variant,

@@ -117,7 +117,14 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
                 raise InputError(f"params.{node}.{k}: set by the scenario "
                                  f"({SCENARIO_FIXED[node, k]}), not here; the value would be "
                                  "overwritten")
-    for src in (variant_overrides(variant), scenario.params, overrides or {}):
+    by_variant = variant_overrides(variant)
+    for node, values in scenario.params.items():  # a scenario may not silently undo a variant
+        for k, v in (values or {}).items():
+            if k in by_variant.get(node, {}) and by_variant[node][k] != v:
+                raise InputError(f"params.{node}.{k}: {v!r} contradicts variant {variant!r}, "
+                                 f"which sets {by_variant[node][k]!r}; run another variant or "
+                                 "drop the key from the scenario")
+    for src in (by_variant, scenario.params, overrides or {}):
         for node, values in src.items():
             if node not in node_params:
                 raise InputError(f"params: unknown node {node!r}, allowed {sorted(node_params)}")

@@ -32,8 +32,9 @@ import numpy as np
 
 from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
-from quad_control.interfaces import AntiWindup, RateController
-from quad_sim.dynamics import State
+from quad_control.interfaces import YC_AXES, AntiWindup, RateController
+from quad_sim.airframe import Airframe
+from quad_sim.dynamics import QuadrotorDynamics, State
 from quad_sim.rotation import quat_from_yaw, yaw_from_quat
 from quad_sim.sensors import (
     ImuMeasurement,
@@ -92,10 +93,16 @@ class CascadeCommand:
 
 @dataclass(frozen=True)
 class Demand:
-    """y_c = (T [N], tau [N m] (3)) of one tick, stamped with its IMU sample."""
+    """The wrench demand of one tick, stamped with its IMU sample: ``wrench`` (6,) =
+    (f_x, f_y, f_z [N], tau (3) [N m]) in body axes; paper 000's y_c is ``wrench[2:6]``."""
 
     stamp: float
-    values: np.ndarray
+    wrench: np.ndarray
+
+    @property
+    def y_c(self) -> np.ndarray:
+        """(T [N], tau_x, tau_y, tau_z [N m])."""
+        return self.wrench[2:6]
 
 
 # ----------------------------------------------------------------------------- schedules
@@ -194,6 +201,71 @@ class WrenchSchedule:
         for i in range(0, v.size, 7):
             s.add(canonical_time(v[i]), v[i + 1:i + 4], v[i + 4:i + 7])
         return s
+
+
+# ----------------------------------------------------------------------------- plant
+@dataclass(frozen=True)
+class TruthSample:
+    """The truth of one physics step that is a control tick and/or a truth instant: time [s],
+    state, and at a tick the body rate's companion, the specific force [m/s^2] (body)."""
+
+    t: float
+    state: State
+    tick: bool
+    truth: bool
+    specific_force: np.ndarray | None
+
+
+class PlantStage:
+    """The simulator's stepping schedule: what ``dynamics_sim`` runs, and the in-process loop.
+
+    Physics at ``1 / physics_dt``; a control tick every ``n_tick`` steps (the motor command is
+    applied there and held over the tick); truth instants (``/sim/odom``, ``/clock``) every
+    ``n_truth`` steps. :meth:`sample` is the truth of the current step; :meth:`advance_tick`
+    steps one tick (the disturbance schedule applied before every step) and hands the truth of
+    every tick or truth instant it passes to ``on_truth``, in time order.
+    """
+
+    def __init__(self, airframe: Airframe, physics_dt: float, n_tick: int, n_truth: int,
+                 initial: State, disturbances: WrenchSchedule | None = None) -> None:
+        self.dyn = QuadrotorDynamics(airframe, physics_dt, initial)
+        self.n_tick = n_tick
+        self.n_truth = n_truth
+        self.disturbances = disturbances if disturbances is not None else WrenchSchedule()
+
+    @property
+    def time(self) -> float:
+        """Simulated time [s] (``steps * physics_dt``)."""
+        return self.dyn.time
+
+    @property
+    def ticks(self) -> int:
+        """Control ticks completed."""
+        return self.dyn.steps // self.n_tick
+
+    def sample(self) -> TruthSample | None:
+        """Truth of the current step if it is a tick or a truth instant, else None."""
+        k = self.dyn.steps
+        tick, truth = k % self.n_tick == 0, k % self.n_truth == 0
+        if not (tick or truth):
+            return None
+        return TruthSample(self.dyn.time, self.dyn.state, tick, truth,
+                           self.dyn.linear_acceleration_body() if tick else None)
+
+    def apply(self, controls: np.ndarray) -> None:
+        """The command of this tick (rotor thrusts [N], then servo angles [rad]), held."""
+        self.dyn.set_actuator_commands(controls)
+
+    def advance_tick(self, on_truth) -> None:
+        """One control tick of physics; ``on_truth(sample)`` at every tick / truth instant."""
+        dyn, sched = self.dyn, self.disturbances
+        for _ in range(self.n_tick):
+            if sched.times:
+                dyn.set_disturbance(*sched.at(dyn.time))
+            dyn.step()
+            s = self.sample()
+            if s is not None:
+                on_truth(s)
 
 
 # ----------------------------------------------------------------------------- sensors
@@ -323,9 +395,9 @@ class CascadeStage:
         return self._cmd
 
     def on_saturation(self, q_x: np.ndarray) -> None:
-        """q_X of the tick just computed: advance the AW filter, inject v_x,pos."""
+        """q_X (6,) of the tick just computed: advance the AW filter, inject v_x,pos."""
         if self.aw is not None:
-            vx_pos, _ = self.aw.update(q_x)
+            vx_pos, _ = self.aw.update(np.asarray(q_x)[list(YC_AXES)])
             rotate = getattr(self.aw, "heading_to_world", None)
             if rotate is not None and self.estimate is not None:  # heading frame -> world
                 vx_pos = rotate(vx_pos, yaw_from_quat(self.estimate.quaternion))
@@ -355,9 +427,10 @@ class RateStage:
         tau = self.controller.update(cmd.rate_sp, imu.gyro, dt)
         if self.aw is not None:
             tau = tau + self.aw.output()[1:4]
-        return Demand(imu.stamp, np.array([cmd.thrust, tau[0], tau[1], tau[2]]))
+        return Demand(imu.stamp, np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]]))
 
     def on_saturation(self, q_x: np.ndarray) -> None:
+        """q_X (6,) of the tick just computed: advance the AW filter, inject v_x,att."""
         if self.aw is not None:
-            _, vx_att = self.aw.update(q_x)
+            _, vx_att = self.aw.update(np.asarray(q_x)[list(YC_AXES)])
             self.controller.inject(vx_att)

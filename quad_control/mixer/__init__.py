@@ -1,4 +1,5 @@
-"""Control allocation: saturated inverse (paper 000) and PX4-style sequential desaturation.
+"""Control allocation behind one interface (:class:`quad_control.interfaces.Mixer`): the
+saturated inverse of paper 000 and a PX4-style sequential desaturation.
 
 Every module of this package is imported here, so a module that registers a plug-in with
 ``@register("name")`` is found without editing this file: a new plug-in is one new file
@@ -8,10 +9,10 @@ Every module of this package is imported here, so a module that registers a plug
 import importlib
 import pkgutil
 
-from quad_control.mixer.base import Allocation, Mixer, available, make_mixer, register
+from quad_control.mixer.base import available, make_mixer, register
 
 for _m in pkgutil.iter_modules(__path__):
     if _m.name != "base" and not _m.name.startswith("_"):
         importlib.import_module(f"{__name__}.{_m.name}")
 
-__all__ = ['Allocation', 'Mixer', 'available', 'make_mixer', 'register']
+__all__ = ["available", "make_mixer", "register"]

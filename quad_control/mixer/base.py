@@ -1,51 +1,28 @@
-"""The one interface every mixer (control allocation) implements.
+"""The registry that builds mixers (control allocation) and checks them against the interface.
 
-A mixer maps the demand y_c = (T_c^d [N], tau_c^d [N m] (3)) to rotor thrust commands within
-[0, T_max] and reports the saturation excess of paper 000 (18),
+A mixer maps a 6-axis body wrench demand ``w_d = (f_x, f_y, f_z, tau_x, tau_y, tau_z)``
+[N, N m] (PX4's control axes; paper 000's y_c is ``w_d[2:6]``) to one command per actuator of
+the airframe (rotor thrusts [N] within [0, T_max], then servo angles [rad] within their limits),
+allocating on the airframe's controlled axes, and reports the saturation excess of paper 000
+(18) on every axis,
 
-    q_X = y_c - X u        (u the allocated, bounded thrusts),
+    q_X = w_d - B(x_a) u        (u the allocated, bounded controls),
 
 which is what an anti-windup filter needs. For the saturated inverse u = sat(X^-1 y_c) this is
-exactly (18); for other strategies it is the same definition with their u.
+exactly (18); for other strategies it is the same definition with their u. The interface is
+:class:`quad_control.interfaces.Mixer`; a new strategy is one module in this folder that
+registers a class with :func:`register`, plus its test.
 """
 
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
-from typing import Protocol, runtime_checkable
 
 import numpy as np
 
+from quad_control.interfaces import Mixer
 from quad_sim.airframe import Airframe
 from quad_sim.validation import InputError, check_vector
-
-
-@dataclass
-class Allocation:
-    """Result of one allocation."""
-
-    thrusts: np.ndarray  # rotor thrust commands [N], each in [0, T_max]
-    q_x: np.ndarray  # saturation excess (4,): [N, N m, N m, N m]
-    saturated: np.ndarray  # bool per rotor: at (or clipped to) a bound
-    unsaturated: np.ndarray  # X^-1 y_c before any limiting [N]
-
-    @property
-    def any_saturated(self) -> bool:
-        return bool(self.saturated.any())
-
-
-@runtime_checkable
-class Mixer(Protocol):
-    """Control allocation with saturation."""
-
-    name: str
-    effectiveness: np.ndarray
-
-    def allocate(self, demand: np.ndarray) -> Allocation:
-        """Rotor thrusts for y_c = (T, tau_x, tau_y, tau_z) [N, N m]."""
-        ...
-
 
 _REGISTRY: dict[str, Callable[[Airframe], Mixer]] = {}
 
@@ -67,7 +44,7 @@ def available() -> list[str]:
 def make_mixer(name: str, airframe: Airframe) -> Mixer:
     """Build a registered mixer for an airframe and check it satisfies :class:`Mixer`."""
     if name not in _REGISTRY:
-        raise InputError(f"mixer: {name!r} unknown, allowed: {available()}")
+        raise InputError(f"mixer.strategy: {name!r} unknown, allowed: {available()}")
     m = _REGISTRY[name](airframe)
     if not isinstance(m, Mixer):
         raise TypeError(f"mixer {name!r} does not satisfy the Mixer interface")
@@ -75,5 +52,49 @@ def make_mixer(name: str, airframe: Airframe) -> Mixer:
 
 
 def check_demand(demand) -> np.ndarray:
-    """Validate a demand vector y_c (finite, total thrust >= 0 is not required: the mixer clips)."""
-    return check_vector("mixer.demand", demand, 4, -1e6, 1e6)
+    """Validate a 6-axis wrench demand [N, N m] (finite; the mixer limits what it cannot do)."""
+    return check_vector("mixer.demand", demand, 6, -1e6, 1e6)
+
+
+class AllocationAxes:
+    """What every allocator needs from an airframe: the controlled axes, the effectiveness on
+    them (at the actuator state for airframes with servos), the bounds, and q_X on all axes."""
+
+    def __init__(self, airframe: Airframe) -> None:
+        self.airframe = airframe
+        self.axes = list(airframe.controlled_axes)
+        self.free = [a for a in range(6) if a not in self.axes]
+        self.lower = airframe.control_lower
+        self.upper = airframe.control_upper
+        self.fixed = not airframe.servos
+        # constant effectiveness (no servos): computed once
+        self.effectiveness = airframe.effectiveness_at()[self.axes]
+        self.inverse = np.linalg.pinv(self.effectiveness)
+        # the wrench on the uncontrolled axes can be non-zero only if some actuator acts there
+        self._free_rows = airframe.effectiveness_at()[self.free]
+        self._free_zero = self.fixed and not np.any(self._free_rows)
+
+    def at(self, actuator_state) -> tuple[np.ndarray, np.ndarray]:
+        """(X, X^+) on the controlled axes at the actuator state."""
+        if self.fixed or actuator_state is None:
+            return self.effectiveness, self.inverse
+        X = self.airframe.effectiveness_at(actuator_state)[self.axes]
+        return X, np.linalg.pinv(X)
+
+    def excess(self, demand: np.ndarray, u: np.ndarray, X: np.ndarray, limited: bool,
+               actuator_state) -> np.ndarray:
+        """q_X (6,) = demand - allocated wrench; exactly zero on the controlled axes when
+        nothing was limited (u = X^+ y bit for bit)."""
+        q = np.zeros(6)
+        if limited:
+            q[self.axes] = demand[self.axes] - X @ u
+        if not self._free_zero:
+            B = (self._free_rows if self.fixed or actuator_state is None
+                 else self.airframe.effectiveness_at(actuator_state)[self.free])
+            q[self.free] = demand[self.free] - B @ u
+        return q
+
+    def flags(self, u: np.ndarray) -> np.ndarray:
+        """Per actuator: at (or beyond) a bound. One definition for every mixer and the
+        analysis of bags: exact comparisons on the commands sent."""
+        return (u <= self.lower) | (u >= self.upper)

@@ -8,15 +8,24 @@ After PX4's ``ControlAllocationSequentialDesaturation`` (airmode off), written a
    down (keeping their direction) until they fit, and the thrust shift centres them.
 2. Yaw: add s X^-1 (0, 0, 0, tau_z) with the largest s in [0, 1] that keeps every rotor in range.
 
-The remaining mismatch is reported as q_X = y_c - X u, like the saturated inverse.
+The remaining mismatch is reported as q_X = y_c - X u, like the saturated inverse. A rotor
+that ends within 1e-12 N of a bound (the shifts are computed in floating point) is set exactly
+to the bound, so the saturation flag is the same exact comparison as everywhere else.
+
+Fixed rotors only, on the axes (f_z, tau_x, tau_y, tau_z).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_control.mixer.base import Allocation, check_demand, register
+from quad_control.interfaces import Allocation
+from quad_control.mixer.base import AllocationAxes, check_demand, register
 from quad_sim.airframe import Airframe
+from quad_sim.validation import InputError
+
+#: [N] a rotor this close to a bound after desaturation is put on it
+SNAP = 1e-12
 
 
 def _shift_range(u: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
@@ -42,10 +51,15 @@ class SequentialDesaturation:
     name = "sequential"
 
     def __init__(self, airframe: Airframe) -> None:
-        self.effectiveness = airframe.effectiveness
-        self.inverse = airframe.effectiveness_inverse
-        self.upper = airframe.thrust_max
-        self.lower = np.zeros(airframe.n_rotors)
+        if airframe.servos or tuple(airframe.controlled_axes) != (2, 3, 4, 5):
+            raise InputError(f"mixer.strategy: sequential needs fixed rotors controlling (f_z, "
+                             f"tau_x, tau_y, tau_z); airframe {airframe.name} has "
+                             f"{len(airframe.servos)} servos, axes {airframe.controlled_axes}")
+        self.ax = AllocationAxes(airframe)
+        self.effectiveness = self.ax.effectiveness
+        self.inverse = self.ax.inverse
+        self.upper = self.ax.upper
+        self.lower = self.ax.lower
         self._t = self.inverse[:, 0]
         self._rp = self.inverse[:, 1:3]
         self._yaw = self.inverse[:, 3]
@@ -57,8 +71,9 @@ class SequentialDesaturation:
         k = min(max(0.0, kmin), kmax)  # smallest thrust change that fits
         return u + k * self._t
 
-    def allocate(self, demand) -> Allocation:
-        y = check_demand(demand)
+    def allocate(self, demand, actuator_state=None) -> Allocation:
+        d = check_demand(demand)
+        y = d[2:6]
         u0 = self.inverse @ y
         base = self._t * y[0]
         rp = self._rp @ y[1:3]
@@ -79,7 +94,8 @@ class SequentialDesaturation:
         kmin, kmax = _shift_range(u, yaw, self.lower, self.upper)
         s = 0.0 if kmin > kmax else min(max(0.0, min(1.0, kmax)), 1.0) if kmin <= 0.0 else 0.0
         u = np.clip(u + s * yaw, self.lower, self.upper)
+        u = np.where(u <= self.lower + SNAP, self.lower, np.where(u >= self.upper - SNAP,
+                                                                   self.upper, u))
         clipped = np.abs(u - u0) > 1e-12
-        q = y - self.effectiveness @ u if clipped.any() else np.zeros(4)
-        sat = (u <= self.lower + 1e-12) | (u >= self.upper - 1e-12)
-        return Allocation(thrusts=u, q_x=q, saturated=sat, unsaturated=u0)
+        q = self.ax.excess(d, u, self.effectiveness, bool(clipped.any()), None)
+        return Allocation(controls=u, q_x=q, saturated=self.ax.flags(u), unsaturated=u0)

@@ -36,7 +36,7 @@ from quad_control.bag import open_bag
 from quad_control.bag.reader import BagReader
 from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
-from quad_sim.validation import InputError, check_range
+from quad_sim.validation import InputError
 
 #: Messages between two acknowledgement waits in as-fast-as-possible mode.
 ACK_EVERY = 100
@@ -82,20 +82,7 @@ def _time(ns: int) -> Time:
 class BagPlayerNode(QuadNode):
     """Replay a bag; see the module docstring."""
 
-    NODE_NAME = "bag_player"
-    DESCRIPTIONS = {
-        "bag": "bag folder, metadata.yaml, .mcap or .db3; read-only",
-        "topics": "topics to play, [] = all; read-only",
-        "remap": "['from:=to', ...] bag topic -> published topic; read-only",
-        "rate": "playback speed factor (1 = original timing)",
-        "as_fast_as_possible": "publish back to back, ignoring the bag timing; read-only",
-        "publish_clock": "publish /clock = bag time [ns] (unless the bag's /clock is played)",
-        "wait_for_subscribers": "matched subscriptions per topic needed before playing",
-        "start_delay_s": "wall time [s] to wait before playing (after the subscribers)",
-        "exit_when_done": "exit 0 when the bag is played out",
-    }
-    RANGES = {"rate": (1e-3, 1e3), "start_delay_s": (0.0, 3600.0)}
-    READ_ONLY = frozenset({"bag", "topics", "remap", "as_fast_as_possible"})
+    NODE_NAME = "bag_player"  # parameters: quad_control.schema.BAG_PLAYER
 
     def __init__(self) -> None:
         super().__init__()
@@ -142,18 +129,13 @@ class BagPlayerNode(QuadNode):
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict) -> dict:
-        """Check the bag path, lists and numbers (InputError names the parameter)."""
+        """A bag is given, topic names are absolute, remaps parse (numbers: the schema's)."""
         if not str(params["bag"]):
             raise InputError("bag: no bag given (parameter bag:=PATH)")
         for t in str_list(params["topics"]):
             if not t.startswith("/"):
                 raise InputError(f"topics: {t!r} is not an absolute topic name like '/imu'")
         parse_remap(str_list(params["remap"]))
-        check_range("rate", params["rate"], 1e-3, 1e3)
-        check_range("start_delay_s", params["start_delay_s"], 0.0, 3600.0)
-        n = params["wait_for_subscribers"]
-        if isinstance(n, bool) or not isinstance(n, int) or n < 0:
-            raise InputError(f"wait_for_subscribers: {n!r} is not an integer >= 0")
         return params
 
     # ------------------------------------------------------------------ playback

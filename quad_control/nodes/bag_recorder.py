@@ -26,7 +26,10 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
   message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
   (it streams an MCAP file without footer); at most ``flush_period_s`` s of messages are lost.
 
-The recorder publishes nothing but its log and parameter events.
+The recorder publishes nothing but its log, parameter events and ``/quad/status``
+(:mod:`quad_control.nodes.status`), which carries ``recorded:<topic>``: the messages written
+per subscribed topic so far (what the experiment runner compares with the publishers' counts
+before it stops the recorder).
 """
 
 from __future__ import annotations
@@ -44,7 +47,8 @@ from rosgraph_msgs.msg import Clock
 
 from quad_control.bag import BagWriter
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
-from quad_sim.validation import InputError, check_range
+from quad_control.nodes.status import RECORDED
+from quad_sim.validation import InputError
 
 STORAGES = ("mcap", "sqlite3")
 #: Header-less types whose first field is the stamp (simulated time).
@@ -113,19 +117,7 @@ def matching_qos(profiles: list[Any], depth: int) -> QoSProfile:
 class BagRecorderNode(QuadNode):
     """Record topics to a bag; see the module docstring."""
 
-    NODE_NAME = "bag_recorder"
-    DESCRIPTIONS = {
-        "output": "bag folder to create (must not exist); '' = bag_<UTC date-time>; read-only",
-        "storage": "mcap or sqlite3; read-only",
-        "topics": "topics to record; [] = all discovered minus exclude_topics; read-only",
-        "exclude_topics": "topics never recorded when topics is []; read-only",
-        "discovery_period_s": "graph polling period [s] (wall time); read-only",
-        "flush_period_s": "flush to the file every this many seconds [s] (wall time); "
-                          "read-only",
-        "queue_depth": "keep-last depth of each subscription [messages]; read-only",
-    }
-    RANGES = {"discovery_period_s": (0.01, 60.0), "flush_period_s": (0.01, 60.0)}
-    READ_ONLY = frozenset(DESCRIPTIONS)
+    NODE_NAME = "bag_recorder"  # parameters: quad_control.schema.BAG_RECORDER
 
     def __init__(self) -> None:
         super().__init__()
@@ -163,21 +155,18 @@ class BagRecorderNode(QuadNode):
             f"recording {'all topics' if not self.wanted else ', '.join(self.wanted)} to "
             f"{self.path} ({p['storage']})")
         self._discover()
+        # /quad/status: recorded:<topic> = messages written per subscribed topic
+        self.status.add_source(lambda: {f"{RECORDED}{t}": self.counts.get(t, 0)
+                                        for t in self.subscribed})
+        self.status.update(state="running")
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict) -> dict:
-        """Check storage, topic lists, periods and depth (InputError names the parameter)."""
-        if params["storage"] not in STORAGES:
-            raise InputError(f"storage: {params['storage']!r}, allowed: {', '.join(STORAGES)}")
+        """Topic names are absolute (storage, periods and depth: the schema's checks)."""
         for key in ("topics", "exclude_topics"):
             for t in str_list(params[key]):
                 if not t.startswith("/") or t == "/":
                     raise InputError(f"{key}: {t!r} is not an absolute topic name like '/imu'")
-        check_range("discovery_period_s", params["discovery_period_s"], 0.01, 60.0)
-        check_range("flush_period_s", params["flush_period_s"], 0.01, 60.0)
-        d = params["queue_depth"]
-        if isinstance(d, bool) or not isinstance(d, int) or not 1 <= d <= 1_000_000:
-            raise InputError(f"queue_depth: {d!r} is not an integer in [1, 1000000]")
         return params
 
     # ------------------------------------------------------------------ discovery

@@ -17,6 +17,7 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
+from quad_control.aw.design_io import filter_for_node
 from quad_control.cascade import Cascade, CascadeParams
 from quad_control.config import load_airframe
 from quad_control.loop.configuration import estimator_params
@@ -25,36 +26,17 @@ from quad_control.nodes import convert
 from quad_control.nodes.common import (
     CONTROL_QOS,
     SCHEDULE_QOS,
-    SYNC_DESCRIPTION,
     QuadNode,
     main_for,
 )
 from quad_control.nodes.sync import TickSync
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw
-from quad_sim.validation import InputError, check_divides, check_range
+from quad_sim.validation import InputError, check_divides
 
 
 class CascadeControllerNode(QuadNode):
-    NODE_NAME = "cascade_controller"
-    DESCRIPTIONS = {
-        "airframe": "airframe name or path (mass for m g e3); read-only",
-        "rate_hz": "cascade frequency [Hz]; read-only",
-        "imu_rate_hz": "control tick = IMU rate [Hz], a multiple of rate_hz; read-only",
-        "aw_design": "anti-windup design file (config/aw/*.yaml), '' for none; read-only",
-        "use_ground_truth": "debug: feed /sim/odom to the cascade instead of the estimator",
-        "kp_pos": "position P gains x, y, z [1/s]",
-        "kp_vel": "velocity P gains [N/(m/s)]",
-        "ki_vel": "velocity I gains [N/m]",
-        "kd_vel": "velocity D gains [N s/m]",
-        "n_vel": "velocity D filter bandwidth [rad/s] (N ts <= 1)",
-        "kp_att": "attitude P gains roll, pitch, yaw [1/s]",
-        "setpoints": "schedule [t [s], x, y, z [m], yaw [deg]] per entry; read-only",
-        "sync": SYNC_DESCRIPTION,
-    }
-    RANGES = {"rate_hz": (1.0, 10000.0), "imu_rate_hz": (1.0, 10000.0)}
-    READ_ONLY = frozenset({"airframe", "rate_hz", "imu_rate_hz", "aw_design", "setpoints",
-                           "use_ground_truth", "sync"})
+    NODE_NAME = "cascade_controller"  # parameters: quad_control.schema.CASCADE_CONTROLLER
 
     def __init__(self) -> None:
         super().__init__()
@@ -91,28 +73,26 @@ class CascadeControllerNode(QuadNode):
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict):
-        rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
-        imu = check_range("imu_rate_hz", params["imu_rate_hz"], 1.0, 10000.0)
-        check_divides("rate_hz", rate, imu, "imu_rate_hz")
+        """Rules across fields (the schema has checked each one): rate_hz divides the IMU
+        rate; the airframe, the cascade, the schedule, an AW design and the estimator build."""
+        check_divides("rate_hz", float(params["rate_hz"]), float(params["imu_rate_hz"]),
+                      "imu_rate_hz")
         af = load_airframe(params["airframe"])
         cp = CascadeParams.from_params(params)
         SetpointSchedule.from_flat(params["setpoints"])
+        if str(params.get("aw_design", "") or ""):  # new gains must still fit the design
+            filter_for_node(params["aw_design"], self.NODE_NAME, params)
         return cp, estimator_params(params, af.gravity)
 
     def apply(self, params: dict, validated) -> None:
         cparams, _ = validated
-        old = self.stage.cascade
-        new = Cascade(cparams, self.airframe)
-        new.position.velocity_pid.state = old.position.velocity_pid.state
-        self.stage.cascade = new
+        self.stage.cascade.set_gains(cparams)  # every state kept (integrators, filters, R_p)
         self.ground_truth = bool(params["use_ground_truth"])
 
     def _make_aw(self, params: dict):
         path = str(params.get("aw_design", "") or "")
         if not path:
             return None
-        from quad_control.aw.design_io import filter_for_node
-
         return filter_for_node(path, "cascade_controller", params)
 
     # ------------------------------------------------------------------ callbacks
@@ -131,7 +111,7 @@ class CascadeControllerNode(QuadNode):
             self._truth = convert.state_from_odometry(msg)
 
     def _on_q(self, msg: WrenchStamped) -> None:
-        self.stage.on_saturation(convert.wrench_values(msg))
+        self.stage.on_saturation(convert.wrench_vector(msg))
         self.sync.add_credit("q_x")
         self._run()
 

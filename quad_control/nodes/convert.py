@@ -16,6 +16,7 @@ from sensor_msgs.msg import Imu, JointState
 from quad_control.loop.stages import CascadeCommand, Demand, ImuSample, MocapSample, from_ns, to_ns
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_to_rot
+from quad_sim.validation import InputError
 
 WORLD = "world"
 BODY = "base_link"
@@ -140,39 +141,59 @@ def command_from(thrust: WrenchStamped, rate: TwistStamped) -> CascadeCommand:
                           _v3(rate.twist.angular), np.array([0.0, 0.0, 0.0, 1.0]))
 
 
-def wrench_msg(t: float, y: np.ndarray) -> WrenchStamped:
-    """y = (T [N], tau (3) [N m]) as a body wrench: force (0, 0, T), torque tau."""
+def wrench_msg(t: float, w: np.ndarray) -> WrenchStamped:
+    """A 6-axis body wrench w = (f_x, f_y, f_z [N], tau_x, tau_y, tau_z [N m])."""
     m = WrenchStamped()
     m.header.stamp = stamp(t)
     m.header.frame_id = BODY
-    m.wrench.force.z = float(y[0])
-    _set_v3(m.wrench.torque, y[1:4])
+    _set_v3(m.wrench.force, w[0:3])
+    _set_v3(m.wrench.torque, w[3:6])
     return m
 
 
-def wrench_values(m: WrenchStamped) -> np.ndarray:
+def wrench_vector(m: WrenchStamped) -> np.ndarray:
+    """(f_x, f_y, f_z, tau_x, tau_y, tau_z) of a wrench message [N, N m]."""
     w = m.wrench
-    return np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])
+    return np.array([w.force.x, w.force.y, w.force.z, w.torque.x, w.torque.y, w.torque.z])
 
 
 def demand_from(m: WrenchStamped) -> Demand:
-    return Demand(seconds(m.header.stamp), wrench_values(m))
+    return Demand(seconds(m.header.stamp), wrench_vector(m))
 
 
-def motor_msg(t: float, thrusts: np.ndarray, thrust_coefficient: list[float] | None = None
-              ) -> JointState:
-    """Rotor commands: name rotor_i, effort = thrust [N] (velocity = rotor speed [rad/s] when
-    the thrust coefficient is known)."""
+def motor_msg(t: float, controls: np.ndarray, n_rotors: int | None = None) -> JointState:
+    """Actuator commands or states: joints ``rotor_i`` with effort = thrust [N] for the first
+    ``n_rotors`` entries (default: all), then joints ``tilt_j`` (servo j) with position =
+    angle [rad]; with servos the unused field of each joint is NaN (JointState's rule: every
+    filled array has one entry per name)."""
+    u = [float(x) for x in controls]
+    n = len(u) if n_rotors is None else n_rotors
     m = JointState()
     m.header.stamp = stamp(t)
     m.header.frame_id = BODY
-    m.name = [f"rotor_{i}" for i in range(len(thrusts))]
-    m.effort = [float(x) for x in thrusts]
-    if thrust_coefficient is not None:
-        m.velocity = [float(np.sqrt(max(x, 0.0) / k)) for x, k in
-                      zip(thrusts, thrust_coefficient, strict=True)]
+    m.name = [f"rotor_{i}" for i in range(n)] + [f"tilt_{j}" for j in range(len(u) - n)]
+    if n == len(u):
+        m.effort = u
+    else:
+        nan = float("nan")
+        m.effort = u[:n] + [nan] * (len(u) - n)
+        m.position = [nan] * n + u[n:]
     return m
 
 
-def motor_thrusts(m: JointState) -> np.ndarray:
-    return np.array(m.effort, dtype=float)
+def motor_controls(m: JointState, n_rotors: int, n_servos: int = 0) -> np.ndarray:
+    """The control vector (rotor thrusts [N], then servo angles [rad]) of a command; refuses a
+    message whose sizes do not fit the airframe, naming the field."""
+    if len(m.effort) < n_rotors:
+        raise InputError(f"/motors/command.effort: {len(m.effort)} entries, the airframe has "
+                         f"{n_rotors} rotors")
+    u = list(m.effort[:n_rotors])
+    if n_servos:
+        if len(m.position) != n_rotors + n_servos:
+            raise InputError(f"/motors/command.position: {len(m.position)} entries, expected "
+                             f"{n_rotors + n_servos} (rotors then {n_servos} tilt servos)")
+        u += list(m.position[n_rotors:])
+    elif len(m.effort) != n_rotors:
+        raise InputError(f"/motors/command.effort: {len(m.effort)} entries, the airframe has "
+                         f"{n_rotors} rotors")
+    return np.array(u, dtype=float)

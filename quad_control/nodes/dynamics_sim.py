@@ -8,8 +8,8 @@ Lockstep: after each control tick's truth it waits for that tick's motor command
 command for the n-th tick), so a run is deterministic and as fast as the chain allows.
 Realtime: a wall-clock timer advances one tick per period with the latest command.
 
-Core: :class:`quad_sim.dynamics.QuadrotorDynamics` and
-:class:`quad_control.loop.stages.WrenchSchedule`.
+Core: :class:`quad_control.loop.stages.PlantStage` (the stepping schedule the in-process loop
+runs too) around :class:`quad_sim.dynamics.QuadrotorDynamics`.
 """
 
 from __future__ import annotations
@@ -25,7 +25,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
 from quad_control.config import load_airframe
-from quad_control.loop.stages import WrenchSchedule
+from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule
 from quad_control.nodes import convert
 from quad_control.nodes.common import (
     CLOCK_QOS,
@@ -35,41 +35,18 @@ from quad_control.nodes.common import (
     QuadNode,
     main_for,
 )
-from quad_sim.dynamics import QuadrotorDynamics, State
+from quad_sim.dynamics import State
 from quad_sim.validation import InputError, check_divides, check_range, check_vector
 
 #: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
 AGES_KEPT = 100_000
-#: Wall time [s] between two ``progress: t = ... s`` log lines (what the experiment runner
-#: shows; it reads the log instead of a per-tick topic, which would cost the chain a reader).
+#: Wall time [s] between two ``progress: t = ... s`` log lines (for a human; the experiment
+#: runner follows ``sim_time_s`` and ``state`` on ``/quad/status`` instead).
 PROGRESS_PERIOD_S = 1.0
 
 
 class DynamicsSimNode(QuadNode):
-    NODE_NAME = "dynamics_sim"
-    DESCRIPTIONS = {
-        "airframe": "airframe name (config/airframes) or path; read-only",
-        "mode": "lockstep or realtime; read-only",
-        "physics_rate_hz": "integration rate [Hz]; read-only",
-        "control_rate_hz": "motor-command tick [Hz] (= IMU rate); read-only",
-        "truth_rate_hz": "rate of /sim/odom and /clock [Hz] (/sim/imu: every control tick), "
-                         "a divisor of physics_rate_hz covering the mo-cap instants; read-only",
-        "real_time_factor": "realtime mode: simulated seconds per wall second",
-        "duration_s": "stop advancing at this simulated time [s] (0: never)",
-        "initial_position": "initial position [m] world ENU; read-only",
-        "initial_yaw_deg": "initial heading [deg]; read-only",
-        "publish_clock": "publish /clock (simulated time)",
-        "disturbances": "schedule [t [s], force xyz [N] world, torque xyz [N m] body] per entry",
-        "wait_for_graph": "lockstep: start only when every node of the chain is connected",
-        "extra_subscribers": "lockstep: also wait for this many more subscribers on every chain "
-                             "topic (a recorder or a test collector)",
-    }
-    RANGES = {"physics_rate_hz": (10.0, 100000.0), "control_rate_hz": (1.0, 100000.0),
-              "real_time_factor": (0.01, 100.0), "duration_s": (0.0, 1e6),
-              "initial_yaw_deg": (-360.0, 360.0)}
-    READ_ONLY = frozenset({"airframe", "mode", "physics_rate_hz", "control_rate_hz",
-                           "truth_rate_hz",
-                           "initial_position", "initial_yaw_deg", "disturbances"})
+    NODE_NAME = "dynamics_sim"  # parameters: quad_control.schema.DYNAMICS_SIM
 
     #: lockstep start condition: (topic, publishers >=, subscribers >=), the whole chain
     GRAPH = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1), ("/mocap/pose", 1, 1),
@@ -86,11 +63,13 @@ class DynamicsSimNode(QuadNode):
         self.n_tick = round(float(p["physics_rate_hz"]) / float(p["control_rate_hz"]))
         self.n_truth = round(float(p["physics_rate_hz"]) / float(p["truth_rate_hz"]))
         pos = check_vector("initial_position", p["initial_position"], 3, -1000, 1000)
-        self.dyn = QuadrotorDynamics(self.airframe, self.dt,
-                                     State.hover(pos, math.radians(float(p["initial_yaw_deg"]))))
+        self.wrench = WrenchSchedule.from_flat(p["disturbances"])
+        self.plant = PlantStage(self.airframe, self.dt, self.n_tick, self.n_truth,
+                                State.hover(pos, math.radians(float(p["initial_yaw_deg"]))),
+                                self.wrench)
+        self.dyn = self.plant.dyn
         self.lockstep = p["mode"] == "lockstep"
         self.duration = float(p["duration_s"])
-        self.wrench = WrenchSchedule.from_flat(p["disturbances"])
         self.commands: deque = deque()
         self._ages: deque = deque(maxlen=AGES_KEPT)  # realtime: command ages [s]
         self._n_commands = 0
@@ -115,17 +94,13 @@ class DynamicsSimNode(QuadNode):
         self.waiting_log(self._waiting)
 
     def validate(self, params: dict):
-        if params["mode"] not in ("lockstep", "realtime"):
-            raise InputError(f"mode: {params['mode']!r}, allowed: lockstep, realtime")
-        phys = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
+        """Rules across fields (the schema has checked each one): the control tick and the
+        truth rate divide the physics rate; the airframe loads; the schedule is whole."""
+        phys = float(params["physics_rate_hz"])
         ctrl = check_range("control_rate_hz", params["control_rate_hz"], 1.0, phys)
         check_divides("control_rate_hz", ctrl, phys, "physics_rate_hz")
         truth = check_range("truth_rate_hz", params["truth_rate_hz"], 1.0, phys)
         check_divides("truth_rate_hz", truth, phys, "physics_rate_hz")
-        check_range("real_time_factor", params["real_time_factor"], 0.01, 100.0)
-        check_range("duration_s", params["duration_s"], 0.0, 1e6)
-        check_vector("initial_position", params["initial_position"], 3, -1000.0, 1000.0)
-        check_range("initial_yaw_deg", params["initial_yaw_deg"], -360.0, 360.0)
         load_airframe(params["airframe"])
         WrenchSchedule.from_flat(params["disturbances"])
         return params
@@ -174,13 +149,15 @@ class DynamicsSimNode(QuadNode):
         self.get_logger().info(f"starting ({'lockstep' if self.lockstep else 'realtime'}, "
                                f"{1 / self.dt:.0f} Hz physics, tick every {self.n_tick} steps)")
         self._wall_start = self._wall_progress = time.monotonic()
-        self._publish_truth()
+        self.status.update(state="running", sim_time_s=self.dyn.time, waiting_for="")
+        self._publish_truth(self.plant.sample())
 
     # ------------------------------------------------------------------ inputs
     def _on_command(self, msg: JointState) -> None:
         try:
-            cmd = check_vector("/motors/command.effort", convert.motor_thrusts(msg),
-                               self.airframe.n_rotors)
+            af = self.airframe
+            cmd = check_vector("/motors/command", convert.motor_controls(
+                msg, af.n_rotors, len(af.servos)), af.n_controls)
         except InputError as exc:
             self.get_logger().error(f"{exc}; keeping the previous command")
             cmd = None
@@ -188,7 +165,7 @@ class DynamicsSimNode(QuadNode):
             self.commands.append(cmd)
             self._advance()
         elif cmd is not None:
-            self.dyn.set_motor_commands(cmd)
+            self.plant.apply(cmd)
             # age of the command on arrival: simulated time since the sensor sample it was
             # computed from (at real_time_factor 1, the chain's wall-clock latency)
             self._ages.append(self.dyn.time - convert.seconds(msg.header.stamp))
@@ -208,7 +185,7 @@ class DynamicsSimNode(QuadNode):
             self.progressed()
             cmd = self.commands.popleft()
             if cmd is not None:
-                self.dyn.set_motor_commands(cmd)
+                self.plant.apply(cmd)
             self._step_tick()
 
     def _realtime_tick(self) -> None:
@@ -229,21 +206,19 @@ class DynamicsSimNode(QuadNode):
             self._wall0 = now - self.dyn.time / self.rtf
 
     def _step_tick(self) -> None:
-        applied = convert.motor_msg(self.dyn.time, self.dyn.motor_thrusts)
-        for _ in range(self.n_tick):
-            if self.wrench.times:
-                self.dyn.set_disturbance(*self.wrench.at(self.dyn.time))
-            self.dyn.step()
-            if self.dyn.steps % self.n_tick == 0 or self.dyn.steps % self.n_truth == 0:
-                self._publish_truth()
+        applied = convert.motor_msg(self.dyn.time, self.dyn.actuator_state,
+                                    self.airframe.n_rotors)
+        self.plant.advance_tick(self._publish_truth)
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         now = time.monotonic()
+        self.status.values["sim_time_s"] = self.dyn.time  # /quad/status (read on its timer)
         if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             wall = now - self._wall_start
             self.get_logger().info(
                 f"duration reached at t = {self.dyn.time:.3f} s; holding ({wall:.3f} s wall "
                 f"since t = 0: real-time factor {self.dyn.time / wall:.3f})")
+            self.status.update(state="done", real_time_factor=self.dyn.time / wall)
             self._report_realtime()
         elif now - self._wall_progress >= PROGRESS_PERIOD_S:
             self._wall_progress = now
@@ -269,15 +244,13 @@ class DynamicsSimNode(QuadNode):
         self._report_realtime()
         super().destroy_node()
 
-    def _publish_truth(self) -> None:
-        """Truth of the current physics step: /sim/imu at a control tick (first: it is all the
+    def _publish_truth(self, sample: TruthSample) -> None:
+        """A tick's or truth instant's truth: /sim/imu at a control tick (first: it is all the
         rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
-        t = self.dyn.time
-        s = self.dyn.state
-        k = self.dyn.steps
-        if k % self.n_tick == 0:
-            self.pub_imu.publish(convert.truth_imu(t, s, self.dyn.linear_acceleration_body()))
-        if k % self.n_truth == 0:
+        t, s = sample.t, sample.state
+        if sample.tick:
+            self.pub_imu.publish(convert.truth_imu(t, s, sample.specific_force))
+        if sample.truth:
             self.pub_odom.publish(convert.odometry(t, s))
             if self.params["publish_clock"]:
                 self.pub_clock.publish(Clock(clock=convert.stamp(t)))

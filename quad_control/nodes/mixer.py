@@ -11,22 +11,18 @@ from sensor_msgs.msg import JointState
 from quad_control.config import load_airframe
 from quad_control.mixer import make_mixer
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
 from quad_sim.validation import InputError
 
 
 class MixerNode(QuadNode):
-    NODE_NAME = "mixer"
-    DESCRIPTIONS = {
-        "airframe": "airframe name (config/airframes) or path; read-only",
-        "strategy": "inverse (paper 000 (16)) or sequential (PX4-style desaturation)",
-        "sync": SYNC_DESCRIPTION,
-    }
-    READ_ONLY = frozenset({"airframe", "sync"})
+    NODE_NAME = "mixer"  # parameters: quad_control.schema.MIXER
 
     def __init__(self) -> None:
         super().__init__()
         self.mixer = self.validate(self.params)
+        #: the previous command: airframes with servos are linearised about it
+        self._last = self._airframe.hover_controls
         self.pub_motor = self.create_publisher(JointState, "/motors/command", CONTROL_QOS)
         self.pub_q = self.create_publisher(WrenchStamped, "/mixer/saturation", CONTROL_QOS)
         self.create_subscription(WrenchStamped, "/control/wrench_demand", self._on_demand,
@@ -45,13 +41,15 @@ class MixerNode(QuadNode):
         self.progressed()
         try:
             d = convert.demand_from(msg)
-            alloc = self.mixer.allocate(d.values)
+            alloc = self.mixer.allocate(d.wrench, self._last)
         except InputError as exc:
             self.get_logger().error(f"/control/wrench_demand refused: {exc}; motors keep the "
                                     "previous command")
             return
         # the simulator's input first (q_X is counted as a credit, its arrival order is free)
-        self.pub_motor.publish(convert.motor_msg(d.stamp, alloc.thrusts))
+        self._last = alloc.controls
+        self.pub_motor.publish(convert.motor_msg(d.stamp, alloc.controls,
+                                                 self._airframe.n_rotors))
         self.pub_q.publish(convert.wrench_msg(d.stamp, alloc.q_x))
         self.count += 1
 

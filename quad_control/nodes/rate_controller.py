@@ -12,29 +12,18 @@ from __future__ import annotations
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from sensor_msgs.msg import Imu
 
+from quad_control.aw.design_io import filter_for_node
 from quad_control.config import load_airframe
 from quad_control.loop.stages import RateStage
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
 from quad_control.nodes.sync import TickSync
 from quad_control.rate import make_rate_controller
-from quad_sim.validation import InputError, check_divides, check_range
+from quad_sim.validation import InputError, check_divides
 
 
 class RateControllerNode(QuadNode):
-    NODE_NAME = "rate_controller"
-    DESCRIPTIONS = {
-        "airframe": "airframe name or path; read-only",
-        "type": "registered rate controller (quad_control/rate); read-only",
-        "rate_hz": "rate-loop frequency [Hz] = IMU rate; read-only",
-        "setpoint_rate_hz": "rate [Hz] of the cascade's setpoints (cascade_controller.rate_hz), "
-                            "a divisor of rate_hz; held in between; read-only",
-        "aw_design": "anti-windup design file (config/aw/*.yaml) or '' for none; read-only",
-        "sync": SYNC_DESCRIPTION,
-    }
-    RANGES = {"rate_hz": (1.0, 10000.0), "setpoint_rate_hz": (1.0, 10000.0)}
-    READ_ONLY = frozenset({"airframe", "type", "rate_hz", "setpoint_rate_hz", "aw_design",
-                           "sync"})
+    NODE_NAME = "rate_controller"  # parameters: quad_control.schema.RATE_CONTROLLER
 
     def __init__(self) -> None:
         super().__init__()
@@ -59,9 +48,10 @@ class RateControllerNode(QuadNode):
 
     @staticmethod
     def _every(params: dict) -> int:
-        """Rate-loop ticks per cascade setpoint (rate_hz / setpoint_rate_hz, a whole number)."""
-        rate = check_range("rate_hz", params["rate_hz"], 1.0, 10000.0)
-        sp = check_range("setpoint_rate_hz", params["setpoint_rate_hz"], 1.0, 10000.0)
+        """Rate-loop ticks per cascade setpoint (rate_hz / setpoint_rate_hz, a whole number;
+        each rate's range is the schema's)."""
+        rate = float(params["rate_hz"])
+        sp = float(params["setpoint_rate_hz"])
         return check_divides("setpoint_rate_hz (= cascade_controller.rate_hz)", sp, rate,
                              "rate_hz")
 
@@ -69,21 +59,24 @@ class RateControllerNode(QuadNode):
         self._every(params)
         prefix = str(params["type"]) + "."
         sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
+        aw = bool(str(params.get("aw_design", "") or ""))
+        if aw:  # new gains must still fit the design
+            filter_for_node(params["aw_design"], self.NODE_NAME, params)
         return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
-                                    airframe=load_airframe(params["airframe"]))
+                                    airframe=load_airframe(params["airframe"]),
+                                    needs_injection=aw)
 
     def apply(self, params: dict, validated) -> None:
         old = self.stage.controller
-        if hasattr(validated, "pid") and hasattr(old, "pid"):  # new gains, same state
-            validated.pid.state = old.pid.state
+        take = getattr(validated, "take_state", None)
+        if take is not None and type(old) is type(validated):  # new gains, same state
+            take(old)
         self.stage.controller = validated
 
     def _make_aw(self, params: dict):
         path = str(params.get("aw_design", "") or "")
         if not path:
             return None
-        from quad_control.aw.design_io import filter_for_node
-
         return filter_for_node(path, "rate_controller", params)
 
     def _push(self, stream: str, msg) -> None:
@@ -91,7 +84,7 @@ class RateControllerNode(QuadNode):
         self._run()
 
     def _on_q(self, msg: WrenchStamped) -> None:
-        self.stage.on_saturation(convert.wrench_values(msg))
+        self.stage.on_saturation(convert.wrench_vector(msg))
         self.sync.add_credit("q_x")
         self._run()
 
@@ -133,7 +126,7 @@ class RateControllerNode(QuadNode):
             except InputError as exc:
                 self.get_logger().error(f"tick refused: {exc}")
                 continue
-            self.pub.publish(convert.wrench_msg(d.stamp, d.values))
+            self.pub.publish(convert.wrench_msg(d.stamp, d.wrench))
 
 
 main = main_for(RateControllerNode)

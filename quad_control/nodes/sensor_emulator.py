@@ -20,28 +20,12 @@ from sensor_msgs.msg import Imu
 from quad_control.loop.configuration import sensor_params
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert
-from quad_control.nodes.common import CONTROL_QOS, SYNC_DESCRIPTION, QuadNode, main_for
-from quad_sim.validation import InputError, check_range
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_sim.validation import InputError
 
 
 class SensorEmulatorNode(QuadNode):
-    NODE_NAME = "sensor_emulator"
-    DESCRIPTIONS = {
-        "physics_rate_hz": "rate of the truth stream [Hz]; read-only",
-        "mocap.rate_hz": "mo-cap sample rate [Hz] (<= imu.rate_hz)",
-        "mocap.position_noise_std": "mo-cap position noise std [m]",
-        "mocap.attitude_noise_std": "mo-cap attitude noise std [rad]",
-        "mocap.latency": "mo-cap latency [s] (whole physics steps)",
-        "mocap.dropout_probability": "probability that a mo-cap sample is lost",
-        "imu.rate_hz": "IMU rate [Hz] = control tick; read-only",
-        "imu.gyro_noise_std": "gyro noise std [rad/s]",
-        "imu.accel_noise_std": "accelerometer noise std [m/s^2]",
-        "imu.latency": "IMU latency [s] (whole physics steps)",
-        "sync": SYNC_DESCRIPTION,
-    }
-    RANGES = {"physics_rate_hz": (10.0, 100000.0)}
-    READ_ONLY = frozenset({"physics_rate_hz", "imu.rate_hz", "mocap.rate_hz", "mocap.seed",
-                           "imu.seed", "mocap.latency", "imu.latency", "sync"})
+    NODE_NAME = "sensor_emulator"  # parameters: quad_control.schema.SENSOR_EMULATOR
 
     def __init__(self) -> None:
         super().__init__()
@@ -56,7 +40,8 @@ class SensorEmulatorNode(QuadNode):
                                   if not seen])
 
     def validate(self, params: dict) -> SensorStage:
-        rate = check_range("physics_rate_hz", params["physics_rate_hz"], 10.0, 100000.0)
+        """The sensor models (whole physics steps per period and latency: across fields)."""
+        rate = float(params["physics_rate_hz"])
         mocap, imu = sensor_params(params)
         # lockstep: mo-cap messages leave as soon as their content is fixed (see SensorStage)
         return SensorStage(mocap, imu, 1.0 / rate, mocap_ahead=not self.latest)

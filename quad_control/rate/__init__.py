@@ -2,7 +2,8 @@
 
 Every module of this package is imported here, so a module that registers a plug-in with
 ``@register("name")`` is found without editing this file: a new plug-in is one new file
-(plus its test, and its parameter section in config/rate_controller.yaml).
+(plus its test, and its parameters in the ``RATE_CONTROLLER`` schema of
+quad_control/schema.py, from which config/rate_controller.yaml is generated).
 """
 
 import importlib

@@ -3,30 +3,49 @@
 The node parameters come from :func:`quad_control.loop.closed_loop.node_parameters`, the same
 mapping the in-process loop is built from (setpoint and disturbance schedules included, as
 parameters of the cascade and the simulator). The runner starts the ``bag_recorder`` first
-(with ``bag=``), then the consumers, the simulator last; it shows progress, and when the
-simulated time reaches the duration it stops the five nodes with SIGINT, lets the recorder
-drain, and stops the recorder with SIGINT (which finalizes the bag). If a node dies, the
-recorder is still stopped with SIGINT (the bag so far is finalized) and
-:class:`PipelineError` names the node and its last log lines.
+(with ``bag=``), then the consumers, the simulator last. It follows the run on ``/quad/status``
+(:mod:`quad_control.nodes.status`: every node's state and per-topic publish counts, the
+simulator's simulated time, the recorder's per-topic record counts), not on a per-topic reader
+(which would cost the chain a delivery per tick) nor on log lines:
 
-:func:`expected_counts` gives the number of messages a lockstep run publishes per topic (from
-the tick count); :func:`check_counts` compares them with the bag's.
+1. until the simulator reports ``state: done`` (the duration is reached) it shows progress;
+2. then it waits until the recorder has recorded, on every topic of :data:`BAG_TOPICS`, as many
+   messages as the publishing node reports, and every chain node's counts have stopped
+   changing (two consecutive reports after ``done`` equal);
+3. only then it stops the chain nodes with SIGINT, then the recorder (which finalizes the bag).
+
+No fixed sleep: a slow machine just takes longer. :class:`PipelineError` (the recorder is still
+stopped with SIGINT, so the bag so far is finalized) names
+
+- a node that died, with its last log lines;
+- a stall: a node that sends no status (``startup_s`` after its start, ``stall_s`` after its
+  last one), or a simulated time that does not advance for ``stall_s`` of wall time, with what
+  the simulator (and every node) reports it waits for;
+- an incomplete drain (``drain_timeout_s`` after ``done``): each topic with the node that
+  published it and both counts ("/control/rate_setpoint: published 301, recorded 173 after
+  60 s");
+- the overall ``timeout_s``.
+
+:func:`check_counts` compares the bag's counts with the published ones (:attr:`PipelineRun.
+published`).
 """
 
 from __future__ import annotations
 
 import importlib
-import re
+import math
 import signal
 import sys
 import time
 from dataclasses import dataclass, field
 from pathlib import Path
 
-from quad_control.config import default_params
-from quad_control.loop.configuration import NODE_PARAM_FILES, node_parameters
+from diagnostic_msgs.msg import DiagnosticStatus
+
+from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario
 from quad_control.nodes import CHAIN_NODES
+from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, NodeReport, StatusBoard
 from quad_control.ros.graph import RosGraph
 
 #: Start order: consumers first, the simulator (which starts the clock) last.
@@ -42,12 +61,19 @@ BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "
 SETPOINT_TOPICS = ("/control/thrust_setpoint", "/control/rate_setpoint",
                    "/control/attitude_setpoint", "/control/position_setpoint", "/estimate/odom")
 
-#: In-process subscriptions by default: none (the report comes from the bag; progress from the
-#: simulator's log, see :func:`sim_progress`).
+#: In-process subscriptions by default: none (the report comes from the bag; progress from
+#: ``/quad/status``).
 RECORDED: dict[str, tuple[str, str]] = {}
 
-#: Wall time [s] the recorder gets after the last tick before its SIGINT.
-DRAIN_S = 1.0
+#: Wall time [s] without progress (no status from a node, or the simulated time standing
+#: still once every node reports) after which the run counts as stalled.
+STALL_S = 20.0
+#: Wall time [s] a node process gets to send its first status (imports, rclpy start-up).
+STARTUP_S = 60.0
+#: Wall time [s] after ``done`` for the recorder to record every published message.
+DRAIN_TIMEOUT_S = 60.0
+#: Poll interval [s] of the wait loops (they wake at once on a new status).
+POLL_S = 0.1
 
 
 class PipelineError(RuntimeError):
@@ -56,7 +82,10 @@ class PipelineError(RuntimeError):
 
 @dataclass
 class PipelineRun:
-    """What a pipeline run produced: in-process topics, exit codes, times [s], logs, bag."""
+    """What a pipeline run produced: in-process topics, exit codes, times [s], logs, bag, and
+    the final ``/quad/status`` figures: the simulator's real-time factor (simulated time over
+    the wall time from its first truth to its last tick), the messages published per topic
+    (summed over the nodes), the recorder's per-topic counts, every node's last report."""
 
     topics: dict[str, list]
     exit_codes: dict[str, int]
@@ -64,51 +93,15 @@ class PipelineRun:
     sim_time_s: float
     node_logs: dict[str, str] = field(default_factory=dict)
     bag: Path | None = None
-
-
-def expected_counts(duration_s: float, params: dict[str, dict] | None = None,
-                    topics: tuple[str, ...] = BAG_TOPICS) -> dict[str, int]:
-    """Messages per topic of a lockstep run of ``duration_s`` [s] with the node parameters
-    ``params`` (:func:`quad_control.loop.closed_loop.node_parameters`; default: the shipped
-    ``config/*.yaml``).
-
-    The simulator publishes truth (``/clock``, ``/sim/odom``) at t = 0 and after every truth
-    step up to the duration: ``duration * truth_hz + 1``; every control tick gives one message
-    on each tick topic (``/sim/imu`` included) (the command of the last one is not applied):
-    ``duration * tick_hz + 1``, and the cascade's setpoints come on every cascade tick:
-    ``duration * cascade_hz + 1``; ``/mocap/pose`` also holds the messages of the ticks up to
-    the mo-cap latency after the last truth sample (they leave that early, see
-    :class:`quad_control.loop.stages.SensorStage`); ``/sim/motors`` is published once per
-    applied command: ``duration * tick_hz``.
-    """
-    if params is None:
-        params = {n: default_params(n) for n in NODE_PARAM_FILES}
-    sim, se = params["dynamics_sim"], params["sensor_emulator"]
-    tick_hz = float(sim["control_rate_hz"])
-    n_tick = round(duration_s * tick_hz)
-    n_truth = round(duration_s * float(sim["truth_rate_hz"]))
-    n_cascade = round(duration_s * float(params["cascade_controller"]["rate_hz"]))
-    physics = float(se["physics_rate_hz"])
-    n_ahead = round(float(se["mocap.latency"]) * physics) // round(physics / tick_hz)
-    out = {}
-    for t in topics:
-        if t in ("/clock", "/sim/odom"):
-            out[t] = n_truth + 1
-        elif t == "/sim/imu":
-            out[t] = n_tick + 1
-        elif t == "/sim/motors":
-            out[t] = n_tick
-        elif t in SETPOINT_TOPICS:
-            out[t] = n_cascade + 1
-        elif t == "/mocap/pose":
-            out[t] = n_tick + 1 + n_ahead
-        else:
-            out[t] = n_tick + 1
-    return out
+    real_time_factor: float | None = None
+    published: dict[str, int] = field(default_factory=dict)
+    recorded: dict[str, int] = field(default_factory=dict)
+    status: dict[str, NodeReport] = field(default_factory=dict)
 
 
 def check_counts(recorded: dict[str, int], expected: dict[str, int]) -> dict[str, dict]:
-    """Per topic ``{expected, recorded, lost}``; raises :class:`PipelineError` on any loss."""
+    """Per topic ``{expected, recorded, lost}``; raises :class:`PipelineError` on any loss.
+    ``expected``: what the publishers report (:attr:`PipelineRun.published`)."""
     table = {t: {"expected": n, "recorded": recorded.get(t, 0), "lost": n - recorded.get(t, 0)}
              for t, n in expected.items()}
     bad = {t: v for t, v in table.items() if v["lost"] != 0}
@@ -125,20 +118,27 @@ def _msg_type(module: str, name: str):
 
 def _fail(procs: dict, name: str, what: str) -> PipelineError:
     p = procs[name]
-    return PipelineError(f"node {name} {what}; last lines of its log:\n{p.log_tail(15)}")
+    sep = "\n" if "\n" in what else "; "  # a multi-line report: the log on lines of its own
+    return PipelineError(f"node {name} {what}{sep}last lines of its log:\n{p.log_tail(15)}")
 
 
 def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict | None = None,
                  record: dict | None = None, timeout_s: float = 600.0, progress: bool = True,
                  log_dir: Path | None = None, extra_nodes=None, bag: Path | None = None,
-                 storage: str = "mcap") -> PipelineRun:
+                 storage: str = "mcap", nodes: tuple[str, ...] = START_ORDER,
+                 stall_s: float = STALL_S, startup_s: float = STARTUP_S,
+                 drain_timeout_s: float = DRAIN_TIMEOUT_S) -> PipelineRun:
     """Run one variant of a scenario through the five node processes.
 
     ``record`` maps topic -> (module, type) to collect in this process (default
-    :data:`RECORDED`); ``bag`` (a folder that must not exist) starts a ``bag_recorder`` of
-    :data:`BAG_TOPICS` before the other nodes; ``extra_nodes(graph)`` may start more processes
-    before the simulator. Raises :class:`PipelineError` if a node dies or the run stalls; the
-    recorder is stopped with SIGINT first, so the bag so far is finalized.
+    :data:`RECORDED`; the runner also waits until each holds every published message);
+    ``bag`` (a folder that must not exist) starts a ``bag_recorder`` of :data:`BAG_TOPICS`
+    before the other nodes; ``extra_nodes(graph)`` may start more processes before the
+    simulator; ``nodes``: the chain nodes to start (default all; a test leaves one out to
+    see the stall error). Raises :class:`PipelineError` if a node dies, the run stalls or the
+    recorder does not get every message (see the module docstring for ``stall_s``,
+    ``startup_s``, ``drain_timeout_s``, ``timeout_s``); the recorder is stopped with SIGINT
+    first, so the bag so far is finalized.
     """
     params = node_parameters(scenario, variant, overrides)
     record = RECORDED if record is None else record
@@ -147,27 +147,30 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     params["dynamics_sim"]["extra_subscribers"] = 1 if bag is not None else 0
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
+        status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
         procs: dict = {}
         recorder = None
+        watch = _Watch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
+                       stall_s=stall_s, startup_s=startup_s)
         try:
             if bag is not None:
-                recorder = g.start("bag_recorder", params={
+                recorder = watch.start(g, "bag_recorder", {
                     "output": str(bag), "storage": storage, "topics": list(BAG_TOPICS)})
-                procs["bag_recorder"] = recorder
-            for name in START_ORDER:
+            for name in nodes:
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)
-                procs[name] = g.start(name, params=params[name])
-            sim_t = _wait_done(scenario, procs, timeout_s, progress)
+                watch.start(g, name, params[name])
+            sim = watch.wait_done(_Progress(scenario.duration, progress))
             wall = time.monotonic() - t0
             if progress:
-                print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s "
-                      f"({wall:.1f} s wall)", file=sys.stderr, flush=True)
-            time.sleep(0.2)  # let the last messages arrive
-            codes = {n: procs[n].stop(signal.SIGINT) for n in reversed(START_ORDER)}
+                print(f"{_Progress.cr()}[quad experiment]   t = {sim.sim_time_s:6.2f} / "
+                      f"{scenario.duration:.2f} s ({wall:.1f} s wall)", file=sys.stderr,
+                      flush=True)
+            watch.wait_drained(BAG_TOPICS if recorder is not None else (), subs,
+                               drain_timeout_s)
+            codes = {n: procs[n].stop(signal.SIGINT) for n in reversed(nodes)}
             if recorder is not None:
-                time.sleep(DRAIN_S)
                 codes["bag_recorder"] = recorder.stop(signal.SIGINT)
                 if codes["bag_recorder"] != 0:
                     raise _fail(procs, "bag_recorder",
@@ -177,41 +180,174 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 recorder.stop(signal.SIGINT)  # finalize the bag so far
         logs = {n: p.log_text() for n, p in procs.items()}
         topics = {t: list(s.messages) for t, s in subs.items()}
-    return PipelineRun(topics=topics, exit_codes=codes, wall_time_s=wall, sim_time_s=sim_t,
-                       node_logs=logs, bag=bag)
+    board = watch.board
+    rec = board.latest.get("bag_recorder")
+    return PipelineRun(topics=topics, exit_codes=codes, wall_time_s=wall,
+                       sim_time_s=round(sim.sim_time_s or 0.0, 9), node_logs=logs, bag=bag,
+                       real_time_factor=sim.real_time_factor,
+                       published={t: board.published(t) for t in board.topics()},
+                       recorded=dict(rec.recorded) if rec else {}, status=dict(board.latest))
 
 
-def sim_progress(log_text: str) -> tuple[float, float | None]:
-    """(simulated time [s], real-time factor or None) from the simulator's log: its last
-    ``progress: t = ... s`` line, or its ``duration reached at t = ... s`` line with the
-    real-time factor since t = 0 (wall time from the first truth to the last tick)."""
-    done = re.search(r"duration reached at t = ([0-9.]+) s; holding \(([0-9.]+) s wall",
-                     log_text)
-    if done:
-        t, wall = float(done.group(1)), float(done.group(2))
-        return t, (t / wall if wall > 0 else float("inf"))
-    steps = re.findall(r"progress: t = ([0-9.]+) s", log_text)
-    return (float(steps[-1]) if steps else 0.0), None
+class _Progress:
+    """Progress on stderr: on a terminal one line rewritten in place (every second); else whole
+    lines, one per tenth of the simulated duration (a log file gets no carriage returns)."""
+
+    def __init__(self, duration: float, enabled: bool) -> None:
+        self.duration = duration
+        self.enabled = enabled
+        self.tty = self.is_tty()
+        self._last_print = 0.0
+        self._tenth = 0
+
+    @staticmethod
+    def is_tty() -> bool:
+        try:
+            return sys.stderr.isatty()
+        except (AttributeError, ValueError):
+            return False
+
+    @classmethod
+    def cr(cls) -> str:
+        """A carriage return before the final line on a terminal (it ends the in-place one)."""
+        return "\r" if cls.is_tty() else ""
+
+    def show(self, t: float) -> None:
+        if not self.enabled:
+            return
+        line = f"[quad experiment]   t = {t:6.2f} / {self.duration:.2f} s"
+        if self.tty:
+            if time.monotonic() - self._last_print > 1.0:
+                self._last_print = time.monotonic()
+                print("\r" + line, end="", file=sys.stderr, flush=True)
+            return
+        tenth = math.floor(10 * t / self.duration + 1e-9) if self.duration > 0 else 0
+        if self._tenth < tenth < 10:  # 100 %: the final line (with the wall time)
+            self._tenth = tenth
+            print(line, file=sys.stderr, flush=True)
 
 
-def _wait_done(scenario: Scenario, procs: dict, timeout_s: float, progress: bool) -> float:
-    """Poll until the simulator logs that the duration is reached; returns the simulated time
-    [s]. Progress comes from the simulator's log, not from a topic: a reader of a per-tick
-    topic in this process would cost the chain a delivery per tick."""
-    deadline = time.monotonic() + timeout_s
-    last_print = 0.0
-    sim_t = 0.0
-    while True:
-        for name, p in procs.items():
+class _Watch:
+    """The node processes of one run and their ``/quad/status`` reports."""
+
+    def __init__(self, status, procs: dict, chain: tuple[str, ...], deadline: float,
+                 stall_s: float, startup_s: float) -> None:
+        self.sub = status
+        self.procs = procs
+        self.chain = chain
+        self.deadline = deadline
+        self.stall_s = stall_s
+        self.startup_s = startup_s
+        self.board = StatusBoard()
+        self.started: dict[str, float] = {}
+        self._seen = 0
+
+    def start(self, g: RosGraph, name: str, params: dict):
+        p = self.procs[name] = g.start(name, params=params)
+        self.started[name] = time.monotonic()
+        return p
+
+    def poll(self) -> None:
+        """Take the new reports (waiting at most :data:`POLL_S` for one); raise if a node
+        died or the overall timeout passed."""
+        try:
+            self.sub.wait_for(until=lambda m: len(m) > self._seen, timeout=POLL_S)
+        except TimeoutError:
+            pass
+        new = self.sub.messages[self._seen:]
+        self._seen += len(new)
+        for m in new:
+            self.board.add(m)
+        for name, p in self.procs.items():
             if not p.alive():
-                raise _fail(procs, name, f"exited with code {p.returncode} at t = {sim_t:.3f} s")
-        sim_t, rtf = sim_progress(procs["dynamics_sim"].log_text())
-        if rtf is not None or sim_t >= scenario.duration - 1e-9:
-            return sim_t
-        if time.monotonic() > deadline:
-            raise _fail(procs, "dynamics_sim", f"stalled: timed out at t = {sim_t:.3f} s")
-        if progress and time.monotonic() - last_print > 1.0:
-            last_print = time.monotonic()
-            print(f"\r[quad experiment]   t = {sim_t:6.2f} / {scenario.duration:.2f} s",
-                  end="", file=sys.stderr, flush=True)
-        time.sleep(0.05)
+                raise _fail(self.procs, name, f"exited with code {p.returncode} at t = "
+                            f"{self.sim_time():.3f} s")
+        if time.monotonic() > self.deadline:
+            raise _fail(self.procs, "dynamics_sim",
+                        f"stalled: timed out at t = {self.sim_time():.3f} s{self.waits()}")
+
+    def sim_time(self) -> float:
+        r = self.board.latest.get("dynamics_sim")
+        return (r.sim_time_s or 0.0) if r else 0.0
+
+    def waits(self) -> str:
+        """What each node reports it waits for (the simulator first)."""
+        order = ["dynamics_sim", *(n for n in self.board.latest if n != "dynamics_sim")]
+        parts = [f"\n  {n} waits for {self.board.latest[n].waiting_for}" for n in order
+                 if n in self.board.latest and self.board.latest[n].waiting_for]
+        return ":" + "".join(parts) if parts else ""
+
+    def check_alive_reports(self) -> None:
+        """Every node sends a status: within ``startup_s`` of its start, then at least every
+        ``stall_s``."""
+        now = time.monotonic()
+        for name, t_start in self.started.items():
+            if name not in self.board.latest:
+                if now - t_start > self.startup_s:
+                    raise _fail(self.procs, name, f"sent no status on {STATUS_TOPIC} in "
+                                f"{self.startup_s:.0f} s after its start")
+            elif now - self.board.arrived[name] > self.stall_s:
+                r = self.board.latest[name]
+                raise _fail(self.procs, name, f"sent no status on {STATUS_TOPIC} for "
+                            f"{now - self.board.arrived[name]:.0f} s (last: {r.state}, "
+                            f"t = {self.sim_time():.3f} s){self.waits()}")
+
+    def wait_done(self, progress: _Progress) -> NodeReport:
+        """Until the simulator reports ``done``; returns its report. Stalled: the simulated
+        time stands still for ``stall_s`` once every node reports."""
+        all_up: float | None = None
+        last_t, moved = -1.0, 0.0
+        while True:
+            self.poll()
+            self.check_alive_reports()
+            now = time.monotonic()
+            sim = self.board.latest.get("dynamics_sim")
+            if sim is not None and sim.state == "done":
+                return sim
+            if all_up is None and all(n in self.board.latest for n in self.started):
+                all_up = now
+            t = self.sim_time()
+            if t != last_t:
+                last_t, moved = t, now
+            if all_up is not None and now - max(moved, all_up) > self.stall_s:
+                state = sim.state if sim is not None else "no status"
+                raise _fail(self.procs, "dynamics_sim",
+                            f"stalled at t = {t:.3f} s ({state}): the simulated time did not "
+                            f"advance for {self.stall_s:.0f} s of wall time{self.waits()}")
+            progress.show(t)
+
+    def wait_drained(self, topics, subs: dict, timeout_s: float) -> None:
+        """After ``done``: until every topic of ``topics`` is recorded as often as it was
+        published, each in-process subscription of ``subs`` holds every published message, and
+        every chain node's counts stood still over two reports after ``done``."""
+        n_done = dict(self.board.n)
+        limit = time.monotonic() + timeout_s
+        while True:
+            self.poll()
+            self.check_alive_reports()
+            b = self.board
+            moving = [n for n in self.chain
+                      if b.n.get(n, 0) < n_done.get(n, 0) + 2 or not b.settled(n)]
+            missing = b.unrecorded(topics)
+            short = {t: (b.published(t), len(s.messages)) for t, s in subs.items()
+                     if len(s.messages) < b.published(t)}
+            if not (moving or missing or short):
+                return
+            if time.monotonic() > min(limit, self.deadline):
+                after = f"after {timeout_s:g} s"
+                lines = [f"  {t}: published {p}, recorded {r} {after} (published by "
+                         f"{', '.join(b.publishers_of(t)) or 'no node'})"
+                         for t, (p, r) in missing.items()]
+                lines += [f"  {t}: published {p}, received in this process {r} {after}"
+                          for t, (p, r) in short.items()]
+                lines += [f"  {n}: its counts still change (or it sends no status) {after}"
+                          for n in moving]
+                if missing:
+                    who, what = "bag_recorder", "did not record every published message"
+                elif moving:
+                    who, what = moving[0], "did not finish publishing"
+                else:
+                    who, what = "dynamics_sim", "ran, but this process missed messages"
+                raise _fail(self.procs, who, f"{what} once the simulator was done:\n" +
+                            "\n".join(lines))
+

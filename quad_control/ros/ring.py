@@ -23,6 +23,10 @@ import sys
 import time
 from pathlib import Path
 
+from quad_control.nodes.common import CONTROL_QOS, make_executor
+from quad_control.nodes.sync import TickSync
+from quad_control.ros.graph import RosGraph
+
 #: The ring, in message order: hop -> (subscribed topic, published topic).
 HOPS = {
     "sim": ("/ring/mixer_out", "/ring/sim_out"),
@@ -38,8 +42,6 @@ def _hop_main(argv: list[str]) -> int:
     import rclpy
     from rclpy.executors import ExternalShutdownException
     from sensor_msgs.msg import Imu
-
-    from quad_control.nodes.common import CONTROL_QOS, make_executor
 
     rclpy.init(args=argv)
     args_only = rclpy.utilities.remove_ros_args(argv)[1:]
@@ -118,7 +120,6 @@ def _hop_main(argv: list[str]) -> int:
     if a.per_hop == 1:  # bare: no pairing at all
         node.create_subscription(Imu, sub_topic, on_msg, CONTROL_QOS)
     else:  # forward once one copy of each arrived, paired as the nodes pair their inputs
-        from quad_control.nodes.sync import TickSync
 
         sync = TickSync([str(i) for i in range(a.per_hop)])
 
@@ -162,8 +163,6 @@ def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
     ``per_hop``: messages per hop (see the module docstring); ``executor``: ``"stock"``
     (rclpy's SingleThreadedExecutor, the ring the issue defines) or ``"lean"``
     (:class:`quad_control.nodes.executor.LeanExecutor`, what the nodes spin)."""
-    from quad_control.ros.graph import RosGraph
-
     with RosGraph(log_dir=log_dir) as g:
         procs = {}
         for hop in ("mixer", "rate", "sensors", "sim"):  # the origin last

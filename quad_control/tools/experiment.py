@@ -9,11 +9,12 @@ Without ``--inprocess``, per variant: the five nodes as processes on an isolated
 ``DIR/logs/<variant>/``. After all variants ran, the report is written from the bags alone
 (:mod:`quad_control.analysis.bag`, :func:`quad_control.analysis.report.write_bag_report`): one
 ``metrics.json`` comparing the variants, ``position_yaw.png`` (overlaid),
-``thrusts_<variant>.png``, ``attitude_error.png``. The recorder's per-topic counts (the bag's)
-are compared with what a lockstep run publishes and reported in ``metrics.json`` under
-``runs.<variant>.messages``; any loss fails the command (exit 1) after the report is written.
-A node that dies stops the command with exit 1 and an error naming the node and its last log
-lines; the bag so far is finalized.
+``thrusts_<variant>.png``, ``attitude_error.png``. The bag's per-topic counts are compared with
+what the publishing nodes report on ``/quad/status`` (``expected`` = published) and reported in
+``metrics.json`` under ``runs.<variant>.messages`` (``expected``, ``recorded``, ``lost``); any
+loss fails the command (exit 1) after the report is written. A node that dies or a stalled run
+stops the command with exit 1 and an error naming the node (and the topic); the bag so far is
+finalized.
 """
 
 from __future__ import annotations
@@ -31,7 +32,7 @@ from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.configuration import build_config, node_parameters
 from quad_control.loop.scenario import Scenario, load_scenario
 from quad_control.loop.variants import available_variants
-from quad_control.ros.pipeline import PipelineError, check_counts, expected_counts, run_pipeline
+from quad_control.ros.pipeline import BAG_TOPICS, PipelineError, check_counts, run_pipeline
 from quad_sim.validation import InputError
 
 
@@ -103,16 +104,15 @@ def run_pipeline_variants(scenario: Scenario, variants: list[str], out: Path) ->
                 print(f"quad experiment: the bag so far: {bag}", file=sys.stderr)
             return 1
         counts = _bag_counts(bag)
-        if lockstep:
-            expected = expected_counts(scenario.duration, params)
-            try:
-                table = check_counts(counts, expected)
-            except PipelineError as exc:
-                lost.append(f"variant {v}: {exc}")
-                table = {t: {"expected": n, "recorded": counts.get(t, 0),
-                             "lost": n - counts.get(t, 0)} for t, n in expected.items()}
-        else:  # realtime: the chain skips samples it has no time for, no count is fixed
-            table = {t: {"expected": None, "recorded": n, "lost": 0} for t, n in counts.items()}
+        # expected = what the publishing nodes report (/quad/status), in either mode (in
+        # realtime the chain skips samples, but the recorder's subscriptions are reliable)
+        expected = {t: r.published.get(t, 0) for t in BAG_TOPICS}
+        try:
+            table = check_counts(counts, expected)
+        except PipelineError as exc:
+            lost.append(f"variant {v}: {exc}")
+            table = {t: {"expected": n, "recorded": counts.get(t, 0),
+                         "lost": n - counts.get(t, 0)} for t, n in expected.items()}
         bags[v] = bag
         runs_info[v] = {"wall_time_s": r.wall_time_s, "sim_time_s": r.sim_time_s,
                         "exit_codes": r.exit_codes, "bag": str(bag), "messages": table,

@@ -19,7 +19,13 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_control.analysis.metrics import trajectory_metrics
 from quad_control.config import CONFIG_DIR
+from quad_control.loop.closed_loop import ClosedLoop
+from quad_control.loop.configuration import build_config
+from quad_control.loop.scenario import load_scenario
+from quad_control.loop.variants import check_variant
+from quad_sim.validation import InputError
 
 METRICS = ("x1_peak_abs_m", "x2_overshoot_pct", "yaw_overshoot_pct", "saturation_fraction")
 
@@ -42,11 +48,6 @@ def perturbed_airframe(af, rng: np.random.Generator, mass=0.15, inertia=0.20, th
 
 def one_run(job: tuple) -> dict:
     scenario_path, variants, index, seed, per_rotor = job
-    from quad_control.analysis.metrics import trajectory_metrics
-    from quad_control.loop.closed_loop import ClosedLoop
-    from quad_control.loop.configuration import build_config
-    from quad_control.loop.scenario import load_scenario
-    from quad_sim.validation import InputError
 
     rng = np.random.default_rng([seed, index])
     sc = load_scenario(scenario_path)
@@ -133,9 +134,6 @@ def histogram(runs: list[dict], base: str, aw: str, path: Path) -> None:
 
 
 def run(args) -> int:
-    from quad_control.loop.variants import check_variant
-    from quad_sim.validation import InputError
-
     if args.runs < 1:
         raise InputError(f"--runs: {args.runs}, need >= 1")
     for v in (args.baseline, args.variant):

@@ -1,0 +1,230 @@
+"""``/quad/status``: what every node reports about itself (state and message counts).
+
+Every :class:`~quad_control.nodes.common.QuadNode` publishes a ``diagnostic_msgs/msg/
+DiagnosticStatus`` on :data:`STATUS_TOPIC` every :data:`STATUS_PERIOD_S` s of wall time and at
+once when its ``state`` or ``waiting_for`` changes. ``name`` is the node name, ``message`` its
+state, ``level`` OK; ``values`` (KeyValue, all strings) hold:
+
+==========================  ===================================================================
+key                         value
+==========================  ===================================================================
+``state``                   ``starting`` (constructed, not spinning yet), ``waiting`` (spinning,
+                            nothing published yet), ``running``, ``done`` (``dynamics_sim``:
+                            the duration is reached)
+``published:<topic>``       messages the node has published on ``<topic>`` (every publisher the
+                            node created, from its creation on; ``/quad/status`` not counted)
+``waiting_for``             what the node waits for ('' when it progressed in the last period;
+                            the text of its ``waiting for ...`` log line)
+``sim_time_s``              ``dynamics_sim``: simulated time [s] (``repr`` of the float)
+``real_time_factor``        ``dynamics_sim``, with ``done``: simulated time over the wall time
+                            from the first truth to the last tick
+``recorded:<topic>``        ``bag_recorder``: messages written to the bag on ``<topic>``
+==========================  ===================================================================
+
+QoS (:data:`STATUS_QOS`): reliable, transient local, keep-last 10 (a late subscriber still gets
+the last reports). The counts cost one Python call per publish (:class:`CountingPublisher`);
+the report itself is built only on the timer.
+
+:func:`parse_status` turns a message into a :class:`NodeReport`; :class:`StatusBoard` keeps the
+latest reports of every node (what the experiment runner waits on).
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+from rclpy.event_handler import PublisherEventCallbacks
+from rclpy.node import Node
+from rclpy.publisher import Publisher
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+STATUS_TOPIC = "/quad/status"
+#: Low rate: reliable and transient local, so the runner gets the last reports whenever it joins.
+STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
+                        depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)
+#: Wall time [s] between two periodic reports.
+STATUS_PERIOD_S = 0.5
+STATES = ("starting", "waiting", "running", "done")
+PUBLISHED = "published:"
+RECORDED = "recorded:"
+#: Keys whose change is reported at once (not only on the timer).
+_IMMEDIATE = ("state", "waiting_for")
+
+
+class CountingPublisher(Publisher):
+    """An rclpy publisher that counts what it publishes (``count``); what
+    :meth:`QuadNode.create_publisher <quad_control.nodes.common.QuadNode.create_publisher>`
+    returns. One extra Python call per publish (measured well under 1 us)."""
+
+    count = 0
+
+    def publish(self, msg) -> None:
+        Publisher.publish(self, msg)
+        self.count += 1
+
+
+def _text(value) -> str:
+    if isinstance(value, float):
+        return repr(value)  # round-trips exactly
+    return str(value)
+
+
+class NodeStatus:
+    """The ``/quad/status`` reporter of one node (``node.status``).
+
+    ``update(**values)`` sets values (``state``, ``waiting_for``, ``sim_time_s``, ...; a change
+    of ``state`` or ``waiting_for`` publishes at once); ``add_source(fn)`` adds a callable
+    returning more ``{key: value}`` read at each report (no per-message cost);
+    :meth:`count` registers a :class:`CountingPublisher`. The first timer tick moves
+    ``starting`` to ``waiting`` (the node spins); a report with any published message moves
+    ``starting``/``waiting`` to ``running``.
+    """
+
+    def __init__(self, node: Node, period: float = STATUS_PERIOD_S) -> None:
+        self._node = node
+        self._name = node.get_name()
+        # Node.create_publisher: not counted; no QoS event handler (one less entity per wait)
+        self._pub = Node.create_publisher(
+            node, DiagnosticStatus, STATUS_TOPIC, STATUS_QOS,
+            event_callbacks=PublisherEventCallbacks(use_default_callbacks=False))
+        self.values: dict[str, object] = {"state": "starting"}
+        self.publishers: list[CountingPublisher] = []
+        self._sources: list[Callable[[], dict]] = []
+        self._sent: tuple = ()
+        node.create_timer(period, self._tick)
+        self.publish()
+
+    @property
+    def state(self) -> str:
+        return str(self.values["state"])
+
+    def count(self, pub: CountingPublisher) -> CountingPublisher:
+        self.publishers.append(pub)
+        return pub
+
+    def add_source(self, fn: Callable[[], dict]) -> None:
+        self._sources.append(fn)
+
+    def update(self, **values) -> None:
+        self.values.update(values)
+        if "state" in values or "waiting_for" in values:
+            if tuple(str(self.values.get(k, "")) for k in _IMMEDIATE) != self._sent:
+                self.publish()
+
+    def published(self) -> dict[str, int]:
+        out: dict[str, int] = {}
+        for p in self.publishers:
+            out[p.topic] = out.get(p.topic, 0) + p.count
+        return out
+
+    def _tick(self) -> None:
+        if self.values["state"] in ("starting", "waiting"):
+            busy = any(p.count for p in self.publishers)
+            self.values["state"] = "running" if busy else "waiting"
+        self.publish()
+
+    def publish(self) -> None:
+        vals = dict(self.values)
+        for topic, n in self.published().items():
+            vals[PUBLISHED + topic] = n
+        for fn in self._sources:
+            vals.update(fn())
+        self._sent = tuple(str(self.values.get(k, "")) for k in _IMMEDIATE)
+        msg = DiagnosticStatus(level=DiagnosticStatus.OK, name=self._name,
+                               message=str(vals["state"]),
+                               values=[KeyValue(key=k, value=_text(v)) for k, v in vals.items()])
+        self._pub.publish(msg)
+
+
+# ---------------------------------------------------------------------- reading the reports
+@dataclass
+class NodeReport:
+    """One ``/quad/status`` message, parsed."""
+
+    name: str
+    state: str
+    published: dict[str, int] = field(default_factory=dict)
+    recorded: dict[str, int] = field(default_factory=dict)
+    values: dict[str, str] = field(default_factory=dict)  # every other key, as sent
+
+    @property
+    def sim_time_s(self) -> float | None:
+        v = self.values.get("sim_time_s")
+        return float(v) if v not in (None, "") else None
+
+    @property
+    def real_time_factor(self) -> float | None:
+        v = self.values.get("real_time_factor")
+        return float(v) if v not in (None, "") else None
+
+    @property
+    def waiting_for(self) -> str:
+        return self.values.get("waiting_for", "")
+
+
+def parse_status(msg) -> NodeReport:
+    """A :class:`NodeReport` from a ``DiagnosticStatus`` (unknown keys kept in ``values``;
+    a count that is not an integer raises ValueError)."""
+    r = NodeReport(name=msg.name, state=msg.message)
+    for kv in msg.values:
+        if kv.key.startswith(PUBLISHED):
+            r.published[kv.key[len(PUBLISHED):]] = int(kv.value)
+        elif kv.key.startswith(RECORDED):
+            r.recorded[kv.key[len(RECORDED):]] = int(kv.value)
+        elif kv.key == "state":
+            r.state = kv.value
+        else:
+            r.values[kv.key] = kv.value
+    return r
+
+
+class StatusBoard:
+    """The reports of every node as they arrive (:meth:`add`): per node the latest, the one
+    before, how many and when (``time.monotonic()``) the latest came."""
+
+    def __init__(self) -> None:
+        self.latest: dict[str, NodeReport] = {}
+        self.previous: dict[str, NodeReport] = {}
+        self.n: dict[str, int] = {}
+        self.arrived: dict[str, float] = {}
+
+    def add(self, msg, now: float | None = None) -> NodeReport:
+        r = parse_status(msg)
+        if r.name in self.latest:
+            self.previous[r.name] = self.latest[r.name]
+        self.latest[r.name] = r
+        self.n[r.name] = self.n.get(r.name, 0) + 1
+        self.arrived[r.name] = time.monotonic() if now is None else now
+        return r
+
+    def published(self, topic: str) -> int:
+        """Messages published on ``topic``, summed over the nodes that report it."""
+        return sum(r.published.get(topic, 0) for r in self.latest.values())
+
+    def topics(self) -> list[str]:
+        """Every topic some node reports a publish count of, sorted."""
+        return sorted({t for r in self.latest.values() for t in r.published})
+
+    def publishers_of(self, topic: str) -> list[str]:
+        return [n for n, r in self.latest.items() if topic in r.published]
+
+    def recorded(self, topic: str, recorder: str = "bag_recorder") -> int:
+        r = self.latest.get(recorder)
+        return r.recorded.get(topic, 0) if r else 0
+
+    def settled(self, name: str) -> bool:
+        """The node's last two reports have the same published counts."""
+        a, b = self.previous.get(name), self.latest.get(name)
+        return a is not None and b is not None and a.published == b.published
+
+    def unrecorded(self, topics, recorder: str = "bag_recorder") -> dict[str, tuple[int, int]]:
+        """``{topic: (published, recorded)}`` for the topics whose counts differ."""
+        out = {}
+        for t in topics:
+            pub, rec = self.published(t), self.recorded(t, recorder)
+            if pub != rec:
+                out[t] = (pub, rec)
+        return out
