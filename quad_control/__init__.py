@@ -1,13 +1,10 @@
 """quad_control: the control side of the project (pure-Python core plus thin ROS nodes).
 
-Folders (each has a README stating its interface):
-
-- ``validation``  -- the one way to refuse bad numbers (names field, value, bound).
-- ``cascade/``    -- PX4-like position and attitude loops, paper 000 (5)-(6).
-- ``rate/``       -- rate controllers, one typed interface (``RateController``).
-- ``mixer/``      -- control allocation with saturation excess q_X (``Mixer``).
-- ``loop/``       -- scenarios and the in-process closed loop.
-- ``analysis/``   -- metrics and figures.
+Folders (each has a README stating its interface): ``interfaces.py`` (the typed plug-in
+protocols), ``config.py`` (the shipped config folder), ``blocks/``, ``cascade/``, ``rate/``,
+``mixer/``, ``estimation/``, ``aw/``, ``loop/``, ``analysis/``, ``bag/``, ``nodes/`` (rclpy),
+``ros/`` (graph orchestration, rclpy), ``bench/``, ``tools/`` (the ``quad`` command line).
+Validation helpers are :mod:`quad_sim.validation`.
 """
 
 __all__ = ["__version__"]

@@ -1,8 +1,8 @@
 """Airframes as data: rigid-body and rotor geometry, and the effectiveness computed from it.
 
 An airframe file (``config/airframes/*.yaml``) lists the mass, the inertia and, per rotor,
-its position and thrust axis in the body frame (FLU), its spin direction, thrust coefficient,
-torque-to-thrust ratio sigma, thrust bound T_max and motor time constants. Nothing derived
+its position and thrust axis in the body frame (FLU), its spin direction, its tilt servo if
+any, torque-to-thrust ratio sigma, thrust bound T_max and motor time constants. Nothing derived
 (the effectiveness matrix, the hover thrust) is ever typed in: it is computed here.
 
 Rotor torque model: rotor i with thrust T_i >= 0 along the unit axis a_i, placed at p_i,
@@ -206,13 +206,18 @@ class Airframe:
 
     @property
     def hover_thrusts(self) -> np.ndarray:
-        """Rotor thrusts [N] that hold the vehicle level and still: X u = (m g, 0, 0, 0)."""
-        y = np.array([self.mass * self.gravity, 0.0, 0.0, 0.0])
+        """Rotor thrusts [N] that hold the vehicle level and still (servos at zero): X u = m g
+        on the f_z axis and 0 on every other controlled axis."""
+        if 2 not in self.controlled_axes:
+            raise InputError(f"airframe {self.name}: controlled_axes must include fz (hover)")
+        iz = self.controlled_axes.index(2)
+        y = np.zeros(len(self.controlled_axes))
+        y[iz] = self.mass * self.gravity
         X = self.effectiveness
         # Symmetric frames hover on an equal split; prefer it when it is a solution, since it is
         # exact in floating point (a solver's answer is off by an ulp and drifts over minutes).
-        equal = np.full(self.n_rotors, y[0] / X[0].sum())
-        if np.allclose(X @ equal, y, rtol=0.0, atol=1e-12 * y[0]):
+        equal = np.full(self.n_rotors, y[iz] / X[iz].sum())
+        if np.allclose(X @ equal, y, rtol=0.0, atol=1e-12 * y[iz]):
             return equal
         if X.shape[0] == X.shape[1]:
             return np.linalg.solve(X, y)

@@ -76,7 +76,7 @@ def plot_thrusts(run: Series, path: Path, title: str = "") -> Path:
 
 def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "") -> list[Path]:
     """The report figures of several labelled trajectories (objects with the fields of
-    :class:`quad_control.loop.closed_loop.Trajectory`): ``position_yaw.png`` (overlaid) and
+    :class:`quad_control.analysis.trajectory.Trajectory`): ``position_yaw.png`` (overlaid) and
     ``thrusts_<label>.png`` each ('#' in a label becomes '_'). Returns the paths."""
     series = [Series(label, tr.t, tr.position, tr.yaw, tr.position_sp, tr.yaw_sp,
                      tr.thrust_cmd, tr.thrust_max) for label, tr in runs]

@@ -103,6 +103,6 @@ def experiment_metrics(t, position, yaw, position_sp, yaw_sp, saturated, t_step:
 
 
 def trajectory_metrics(tr) -> dict:
-    """:func:`experiment_metrics` of a :class:`~quad_control.loop.closed_loop.Trajectory`."""
+    """:func:`experiment_metrics` of a :class:`~quad_control.analysis.trajectory.Trajectory`."""
     return experiment_metrics(tr.t, tr.position, tr.yaw, tr.position_sp, tr.yaw_sp, tr.saturated,
                               tr.step_time)

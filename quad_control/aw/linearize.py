@@ -1,6 +1,6 @@
 """Linearisation near hover of plant (8)-(10) and controller (11)-(15) of paper 000 at t_s.
 
-Everything is derived from a :class:`~quad_control.loop.closed_loop.LoopConfig` (airframe,
+Everything is derived from a :class:`~quad_control.loop.configuration.LoopConfig` (airframe,
 cascade gains, rate-PID gains, sampling time); nothing is typed in. Conventions: world ENU
 (z up), body FLU, R = I + S(alpha) with alpha = (phi, theta, psi) small.
 

@@ -1,4 +1,4 @@
-"""What the block-diagonal Q of the AW synthesis gives up against a full Q (issue 5, point 9).
+"""What the block-diagonal Q of the AW synthesis gives up against a full Q.
 
     pip install cvxopt   # not a dependency of the package
     python -m quad_control.bench.aw_structure [--iters 20,30,38] [--structures block,full]

@@ -4,7 +4,7 @@ In one run it prints
 
 - the in-process closed loop (:func:`quad_control.bench.inprocess.bench_inprocess`);
 - the bare ring of four rclpy processes passing one ``sensor_msgs/Imu`` around
-  (:mod:`quad_control.ros.ring`) with rclpy's stock executor: the floor the issue defines;
+  (:mod:`quad_control.ros.ring`) with rclpy's stock executor: the reference floor;
   the same ring with two messages per hop, whose difference is the cost of one more message
   between two nodes; and the ring spun by the nodes' own
   :class:`~quad_control.nodes.executor.LeanExecutor`, the floor of what the nodes run;
@@ -43,7 +43,7 @@ RATE_CASES = {
 }
 NODE_ORDER = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller",
               "mixer")
-#: Goals of the issue.
+#: Reference goals printed beside the figures.
 RATIO_GOAL = 0.70
 RTF_GOAL = 1.0
 

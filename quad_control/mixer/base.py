@@ -88,7 +88,9 @@ class AllocationAxes:
         q = np.zeros(6)
         if limited:
             q[self.axes] = demand[self.axes] - X @ u
-        if not self._free_zero:
+        if self._free_zero:  # nothing acts on those axes: all of their demand is excess
+            q[self.free] = demand[self.free]
+        else:
             B = (self._free_rows if self.fixed or actuator_state is None
                  else self.airframe.effectiveness_at(actuator_state)[self.free])
             q[self.free] = demand[self.free] - B @ u

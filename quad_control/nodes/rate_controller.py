@@ -60,11 +60,12 @@ class RateControllerNode(QuadNode):
         prefix = str(params["type"]) + "."
         sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
         aw = bool(str(params.get("aw_design", "") or ""))
-        if aw:  # new gains must still fit the design
-            filter_for_node(params["aw_design"], self.NODE_NAME, params)
-        return make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
+        ctrl = make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
                                     airframe=load_airframe(params["airframe"]),
                                     needs_injection=aw)
+        if aw:  # new gains must still fit the design
+            filter_for_node(params["aw_design"], self.NODE_NAME, params)
+        return ctrl
 
     def apply(self, params: dict, validated) -> None:
         old = self.stage.controller

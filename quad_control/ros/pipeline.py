@@ -1,6 +1,6 @@
 """Run a scenario through the ROS pipeline: every node its own process on an isolated domain.
 
-The node parameters come from :func:`quad_control.loop.closed_loop.node_parameters`, the same
+The node parameters come from :func:`quad_control.loop.configuration.node_parameters`, the same
 mapping the in-process loop is built from (setpoint and disturbance schedules included, as
 parameters of the cascade and the simulator). The runner starts the ``bag_recorder`` first
 (with ``bag=``), then the consumers, the simulator last. It follows the run on ``/quad/status``

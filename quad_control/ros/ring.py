@@ -161,7 +161,7 @@ def run_ring(cycles: int = 3000, warmup: int = 500, timeout_s: float = 120.0,
              log_dir: Path | None = None, per_hop: int = 1, executor: str = "stock") -> dict:
     """Start the four hops on an isolated domain; ``{cycles, wall_s, cycles_per_s, hop_ms}``.
     ``per_hop``: messages per hop (see the module docstring); ``executor``: ``"stock"``
-    (rclpy's SingleThreadedExecutor, the ring the issue defines) or ``"lean"``
+    (rclpy's SingleThreadedExecutor, the reference ring) or ``"lean"``
     (:class:`quad_control.nodes.executor.LeanExecutor`, what the nodes spin)."""
     with RosGraph(log_dir=log_dir) as g:
         procs = {}

@@ -1,4 +1,4 @@
-"""``quad montecarlo``: robustness of an AW variant against the baseline (issue 5, point 8).
+"""``quad montecarlo``: robustness of an AW variant against the baseline.
 
 Each run draws a perturbed *plant* (mass +-15 %, each principal inertia +-20 %, each rotor's
 T_max +-10 %, uniform) and a sensor-noise seed, and runs the scenario in process twice: with the
