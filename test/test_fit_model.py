@@ -138,11 +138,56 @@ def test_gamma_hand_value(exact):
     assert np.all(ob.zeros > 0) and np.all(ob.poles > 0)             # stable, minimum phase
 
 
+def test_gamma_sigma_from_covariance(exact):
+    """The noise of gamma~ (gamma_sigma_per_bin, first order) against Monte Carlo: validation
+    sets T^ + W^-1 [D_c; -N_c] Delta [N~ D~] V^-1 (Delta with singular values 0.2, 0.06, 0.02)
+    plus circular complex noise of a known covariance T_cov per bin; the standard deviation of
+    gamma~ over 600 draws within 12 % of the formula on every bin, and gamma~ + 3 sigma above
+    the noise-free gamma~ in >= 99 % of the draws."""
+    w = fm.tustin_w(GRID, DT)
+    wts, C = exact["wts"], exact["C_y"]
+    P_hat = exact["P"]
+    _, Cs = fm.shape(wts, w, P_hat, C)
+    Nl, Dl, Nc, Dc = fm.controller_factors(Cs)
+    W1, W2 = wts.w1(w), wts.w2(w)
+    wl = np.concatenate([W2, 1 / W1], axis=1)
+    vr = np.concatenate([1 / W2, W1], axis=1)
+    rng = np.random.default_rng(3)
+    T_hat = fm.T_of(P_hat, C)
+    Tv = np.empty_like(T_hat)
+    Lc = np.empty((13, 36, 36), complex)
+    for k in range(13):
+        U, _ = np.linalg.qr(rng.standard_normal((3, 3)) + 1j * rng.standard_normal((3, 3)))
+        V, _ = np.linalg.qr(rng.standard_normal((3, 3)) + 1j * rng.standard_normal((3, 3)))
+        Dk = U @ np.diag([0.2, 0.06, 0.02]) @ V.conj().T
+        dWTV = np.vstack([Dc[k], -Nc[k]]) @ Dk @ np.hstack([Nl[k], Dl[k]])
+        Tv[k] = T_hat[k] + dWTV / wl[k][:, None] / vr[k][None, :]
+        # noise in the shaped domain of about 0.004 per entry, mapped back (vec column-major)
+        A = (rng.standard_normal((36, 36)) + 1j * rng.standard_normal((36, 36))) * 0.004 / 6
+        scale = 1.0 / np.kron(vr[k], wl[k])                      # vec(W^-1 X V^-1)
+        Lc[k] = scale[:, None] * A
+    T_cov = Lc @ np.conj(np.transpose(Lc, (0, 2, 1)))
+    g0, _, _ = fm.gamma_per_bin(wts, w, Tv, P_hat, C)
+    sig = fm.gamma_sigma_per_bin(wts, w, Tv, T_cov, P_hat, C)
+    assert np.all(sig > 0)
+    draws = []
+    for _ in range(600):
+        z = (rng.standard_normal((13, 36)) + 1j * rng.standard_normal((13, 36))) / np.sqrt(2)
+        dT = np.einsum("kij,kj->ki", Lc, z).reshape(13, 6, 6, order="F")
+        draws.append(fm.gamma_per_bin(wts, w, Tv + dT, P_hat, C)[0])
+    draws = np.array(draws)
+    emp = draws.std(axis=0)
+    print("sigma formula", np.round(sig, 5), "Monte Carlo", np.round(emp, 5))
+    assert np.all(np.abs(emp / sig - 1) < 0.12)
+    assert np.mean(draws + 3 * sig[None, :] >= g0[None, :]) >= 0.99
+
+
 def _write_frf(path, exact, P=None, **over):
     P = exact["P"] if P is None else P
     arrays = {"format": np.array("quad_control FRF v1"), "freq_hz": GRID,
               "fs_hz": np.array(250.0), "period_s": np.array(4.0), "P": P,
-              "T": fm.T_of(P, exact["C_y"]), "C_r": exact["C_r"], "C_y": exact["C_y"],
+              "T": fm.T_of(P, exact["C_y"]), "T_cov": np.tile(1e-8 * np.eye(36), (13, 1, 1)),
+              "C_r": exact["C_r"], "C_y": exact["C_y"],
               "info": np.array(json.dumps({"truth": {"airframe": "x500"}}))}
     arrays.update(over)
     path.parent.mkdir(parents=True, exist_ok=True)

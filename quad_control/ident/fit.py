@@ -21,6 +21,8 @@ so W T(P, C) V = T(Ps, Cs), Ps = W2 P W1, Cs = W1^-1 C W2^-1 (the *shaped* domai
 * :func:`model_factors` (18): [N^; D^] = [Ps; I](D~ + N~ Ps)^-1, Bezout D~ D^ + N~ N^ = I.
 * :func:`delta` / :func:`gamma_per_bin` (38): Delta = [D_c; -N_c]^H ([N_o; D_o] - [N^; D^]),
   [N_o; D_o] = W T_o V [N~ D~]^H (20); gamma~(w) = sigma_max(Delta(w)) = sigma_max(W (T_o - T^) V).
+* :func:`gamma_sigma_per_bin`: the standard deviation of gamma~(w_k) from the validation FRF's
+  covariance (first order); gamma~ + 3 sigma is the noise-inflated bound.
 * :func:`overbound` (39)-(40): a stable minimum-phase biproper W_gamma(s) of order 2 with
   |W_gamma| >= gamma~ on every bin of every set, as tight as the log-magnitude fit allows.
 * :func:`ncf_right`: state-space normalised right coprime factors of a (shaped) model.
@@ -333,6 +335,35 @@ def gamma_per_bin(wts, w, T_val, P_hat, C):
     D = delta(ND_o, ND_hat, Nc, Dc)
     direct = smax(shaped_T(wts, w, T_val - T_of(P_hat, C)))
     return smax(D), direct, D
+
+
+def gamma_sigma_per_bin(wts, w, T_val, T_cov, P_hat, C):
+    """Standard deviation (K,) of gamma~(w_k) = sigma_max(Delta(w_k)) from the noise of the
+    validation FRF: ``T_cov`` (K, 36, 36) = E[vec(dT) vec(dT)^H] (column-major vec, entry
+    (i, j) at i + 6 j; :func:`quad_control.ident.frf.estimate`, from the period-to-period
+    variance of the DFTs). Delta is affine in T_val, dDelta = R^H W dT V L^H (R = [D_c; -N_c],
+    L = [N~ D~]), and to first order d sigma_max = Re(u^H dDelta v) = Re(c^T vec(dT)) with
+    (u, v) the top singular pair and c = kron(V L^H v, conj(W R u)) (W, V diagonal). For
+    circular noise var(Re z) = E|z|^2 / 2, so sigma = sqrt(c^T T_cov conj(c) / 2)."""
+    Ps, Cs = shape(wts, w, P_hat, C)
+    Nl, Dl, Nc, Dc = controller_factors(Cs)
+    ND_hat = model_factors(Ps, Nl, Dl)
+    ND_o = data_factors(shaped_T(wts, w, T_val), Nl, Dl)
+    D = delta(ND_o, ND_hat, Nc, Dc)
+    W1, W2 = wts.w1(w), wts.w2(w)
+    wl = np.concatenate([W2, 1.0 / W1], axis=1)            # (K, 6): W = diag(wl)
+    vr = np.concatenate([1.0 / W2, W1], axis=1)            # V = diag(vr)
+    R = np.concatenate([Dc, -Nc], axis=1)                  # (K, 6, 3)
+    L = np.concatenate([Nl, Dl], axis=2)                   # (K, 3, 6)
+    out = np.empty(len(w))
+    for k in range(len(w)):
+        U, _, Vh = np.linalg.svd(D[k])
+        u, v = U[:, 0], Vh[0].conj()
+        alpha = np.conj(wl[k]) * (R[k] @ u)                # u^H R^H W = alpha^H
+        beta = vr[k] * (L[k].conj().T @ v)                 # V L^H v
+        c = np.kron(beta, np.conj(alpha))                  # z = c^T vec(dT)
+        out[k] = np.sqrt(max(float(np.real(c @ T_cov[k] @ np.conj(c))), 0.0) / 2.0)
+    return out
 
 
 @dataclass

@@ -10,7 +10,9 @@
   ``lead_in_s`` (the transients of motors, servos and structural modes decay; the rigid body
   only integrates, and its constant offset lies on the DC bin). Any airframe works, servos
   included. The asymmetric motor lag (tau_up != tau_down) is piecewise linear and homogeneous,
-  so this *describing-function* linearisation does not depend on the amplitude.
+  so this *describing-function* linearisation does not depend on the amplitude. A vehicle
+  that does not rest at the mixer's hover (the tiltquad's inexact decoupling) is trimmed
+  first, and its unexcited run subtracted (comments in the code).
 * :func:`linear_model_frf`: the analytic linearisation of :mod:`quad_control.aw.linearize`
   (fixed rotors, one mean motor time constant) for comparison.
 """
@@ -67,31 +69,60 @@ def plant_frf(airframe, harmonics, period_s: float = 4.0, rate_hz: float = 250.0
     Y = np.empty((len(h), 3, 3), complex)
     U = np.empty((len(h), 3, 3), complex)
     hover = np.array([0.0, 0.0, af.mass * af.gravity, 0.0, 0.0, 0.0])
-    for axis in range(3):
+
+    def run(axis: int | None, bias: np.ndarray, n: int) -> tuple[np.ndarray, np.ndarray]:
+        """Gyro samples and torque demands of n ticks, open loop: hover + bias + multisine."""
         sensors = SensorStage(mocap, imu, 1.0 / physics_rate_hz)
         mix = make_mixer(mixer, af)
         plant = PlantStage(af, 1.0 / physics_rate_hz, n_tick, n_tick,
                            State.hover(np.zeros(3), 0.0))
         gyro: list[np.ndarray] = []
 
-        def on_truth(s, sensors=sensors, gyro=gyro) -> None:
+        def on_truth(s) -> None:
             if s.tick:
                 gyro.append(sensors.imu_step(s.t, s.state.angular_velocity,
                                              s.specific_force).gyro)
 
         on_truth(plant.sample())
         last = af.hover_controls
-        taus = np.zeros((n_lead + N, 3))
-        for k in range(n_lead + N):
-            tau = axis_value(k * ts, torque, period_s)
-            taus[k, axis] = tau
+        taus = np.zeros((n, 3))
+        for k in range(n):
             w = hover.copy()
-            w[3 + axis] = tau
+            w[3:] += bias
+            if axis is not None:
+                taus[k, axis] = axis_value(k * ts, torque, period_s)
+                w[3 + axis] += taus[k, axis]
             alloc = mix.allocate(w, last)
             last = alloc.controls
             plant.apply(alloc.controls)
             plant.advance_tick(on_truth)
-        g = np.array(gyro[:n_lead + N])[n_lead:]          # y(k) at the tick of u(k)
+        return np.array(gyro[:n]), taus
+
+    # A vehicle that does not hover at rest open loop (inexact decoupling, plant_errors: a
+    # torque bias that the mixer cannot know) spins up and leaks a ramp into every bin. Then
+    # the bias is trimmed (torque demand -J alpha, alpha the fitted angular acceleration,
+    # until |alpha| < 1e-3 rad/s^2) and the unexcited run of the same trim is subtracted: the
+    # FRF is the small-signal one about the trimmed trajectory. A vehicle at rest (the x500)
+    # takes neither step (its numbers are unchanged).
+    bias = np.zeros(3)
+    base = None
+    n_trim = round(rate_hz)
+    t_trim = np.arange(n_trim) / rate_hz
+    g0, _ = run(None, bias, n_trim)
+    if np.max(np.abs(g0)) > 1e-9:
+        J = np.asarray(af.inertia, float)
+        for _ in range(12):
+            alpha = np.polyfit(t_trim[n_trim // 2:], g0[n_trim // 2:], 1)[0]
+            if np.max(np.abs(alpha)) < 1e-3:
+                break
+            bias = bias - J @ alpha
+            g0, _ = run(None, bias, n_trim)
+        base, _ = run(None, bias, n_lead + N)
+    for axis in range(3):
+        g, taus = run(axis, bias, n_lead + N)
+        if base is not None:
+            g = g - base
+        g = g[n_lead:]                                     # y(k) at the tick of u(k)
         u = taus[n_lead:]
         Y[:, :, axis] = np.fft.rfft(g, axis=0)[h]
         U[:, :, axis] = np.fft.rfft(u, axis=0)[h]

@@ -1,6 +1,6 @@
 """``quad fit-model FRF [FRF ...] --out FILE.yaml [--airframe NAME] [--rate-params FILE]
-[--order N] [--fbw HZ,HZ,HZ]``: nominal model, coprime factors and model-set bound from
-``quad identify`` outputs (paper 001, Sections 4.4-4.5, 7.1.2-7.2;
+[--experiment FILE] [--order N] [--fbw HZ,HZ,HZ]``: nominal model, coprime factors and
+model-set bound from ``quad identify`` outputs (paper 001, Sections 4.4-4.5, 7.1.2-7.2;
 :mod:`quad_control.ident.fit`).
 
 The first FRF (an ``frf.npz`` or the folder holding it) is fitted: P^ = B(w) / a(w) of degree
@@ -9,6 +9,10 @@ loop-shaping weights of Section 7.1.1 (SK iterations, then Lawson). The others a
 validation sets (same grid, same controller): gamma~(w_k) = sigma_max(Delta_u(w_k)) per set, the
 bound gamma (38) = its max over bins and sets, and a dynamic overbound W_gamma (39)-(40). With
 one FRF the bound is computed on the identification data (flagged ``independent: false``).
+Noise inflation: gamma~ + 3 sigma per bin and set, sigma from the validation FRF's covariance
+(:func:`quad_control.ident.fit.gamma_sigma_per_bin`), stored next to the raw values
+(``noise_inflation``: ``gamma_3sigma``, ``W_gamma_3sigma``). With a ``--truth`` FRF the file
+also holds gamma~ of the true plant (``fit_error.truth_gamma_tilde``, ``truth_in_model_set``).
 
 Writes ``FILE`` (YAML: the model as discrete state space, weights, factors on the grid, the
 bound, W_gamma, and the fingerprint of the airframe, C_exp and the sample time,
@@ -28,6 +32,8 @@ import numpy as np
 
 from quad_sim.validation import InputError
 
+NOISE_SIGMAS = 3.0  #: gamma inflated by this many standard deviations of its noise
+
 
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("fit-model", help="control-relevant model, coprime factors and "
@@ -40,6 +46,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
                         "the rate controller's)")
     p.add_argument("--rate-params", default=None,
                    help="rate_controller parameter file of C_exp (default: the shipped one)")
+    p.add_argument("--experiment", default=None, metavar="FILE",
+                   help="the experiment (scenario) file of the runs: C_exp (its rate_controller "
+                        "parameters, under --rate-params) and the airframe")
     p.add_argument("--order", type=int, default=4, help="degree of the common denominator")
     p.add_argument("--fbw", default=None, help="target crossovers roll,pitch,yaw [Hz] "
                                               "(default 3,3,0.5)")
@@ -60,17 +69,22 @@ def _load(path: str) -> dict:
         raise InputError(f"{p}: not an frf.npz ({type(exc).__name__}: {exc})") from None
     if str(d.get("format")) != "quad_control FRF v1":
         raise InputError(f"{p}: format {d.get('format')!r}, need 'quad_control FRF v1'")
+    missing = [k for k in ("freq_hz", "fs_hz", "P", "T", "T_cov", "C_r", "C_y") if k not in d]
+    if missing:
+        raise InputError(f"{p}: no {', '.join(missing)} (an frf.npz of `quad identify` has them)")
     d["path"] = str(p)
     return d
 
 
 def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | None = None,
-              order: int = 4, fbw=None) -> dict:
-    """Everything ``quad fit-model`` computes, nothing written."""
-    from quad_control.config import default_params, load_node_params
+              order: int = 4, fbw=None, experiment: str | None = None) -> dict:
+    """Everything ``quad fit-model`` computes, nothing written. ``experiment``: the scenario
+    file of the runs (C_exp and the airframe, :func:`quad_control.tools.identify.
+    controller_params`)."""
     from quad_control.ident import fit as fm
     from quad_control.ident.modelset import cplx
     from quad_control.ident.truth import rate_controller_frf
+    from quad_control.tools.identify import controller_params
 
     if not 1 <= order <= 8:
         raise InputError(f"--order: {order}, allowed 1..8")
@@ -88,23 +102,22 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
                 np.max(np.abs(d["C_y"] - d0["C_y"])) > 1e-9 * np.max(np.abs(d0["C_y"])):
             raise InputError(f"{d['path']}: identified with another controller or tick rate "
                              f"than {d0['path']}")
-    params = default_params("rate_controller")
-    if rate_params:
-        params.update(load_node_params(rate_params, "rate_controller"))
+    params = controller_params(rate_params, experiment)
+    where = rate_params or experiment or "config/rate_controller.yaml"
     if airframe is None:
         airframe = d0["info"].get("truth", {}).get("airframe") or str(params["airframe"])
     params["airframe"] = airframe
     fs = float(d0["fs_hz"])
     if abs(float(params["rate_hz"]) - fs) > 1e-6 * fs:
         raise InputError(f"{d0['path']}: identified at {fs:g} Hz, the rate controller of "
-                         f"{rate_params or 'config/rate_controller.yaml'} runs at "
+                         f"{where} runs at "
                          f"{params['rate_hz']} Hz")
     C_r, C_y = rate_controller_frf(params, f)
     if np.max(np.abs(C_y - d0["C_y"])) > 1e-6 * np.max(np.abs(C_y)) or \
             np.max(np.abs(C_r - d0["C_r"])) > 1e-6 * np.max(np.abs(C_r)):
         raise InputError(f"{d0['path']}: the FRF was identified with another controller than "
-                         f"the rate controller of {rate_params or 'config/rate_controller.yaml'}"
-                         " (C_exp differs on the grid): pass the --rate-params of the run")
+                         f"the rate controller of {where} (C_exp differs on the grid): pass "
+                         "the --rate-params or --experiment of the run")
     dt = 1.0 / fs
     C = d0["C_y"]
     w = fm.tustin_w(f, dt)
@@ -135,12 +148,19 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     sets = []
     for d in vals:
         g, direct, _ = fm.gamma_per_bin(wts, w, d["T"], P_hat, C)
+        sg = fm.gamma_sigma_per_bin(wts, w, d["T"], d["T_cov"], P_hat, C)
         sets.append({"source": d["path"], "gamma_tilde": g.tolist(),
-                     "gamma_direct": direct.tolist(), "gamma": float(g.max())})
+                     "gamma_direct": direct.tolist(), "gamma": float(g.max()),
+                     "gamma_sigma": sg.tolist(),
+                     "gamma_tilde_3sigma": (g + NOISE_SIGMAS * sg).tolist(),
+                     "gamma_3sigma": float(np.max(g + NOISE_SIGMAS * sg))})
     gt = np.max([s["gamma_tilde"] for s in sets], axis=0)
     gamma = float(gt.max())
+    gi = np.max([s["gamma_tilde_3sigma"] for s in sets], axis=0)
     ob = fm.overbound(f, gt)
     num, den = ob.tf()
+    obi = fm.overbound(f, gi)
+    num_i, den_i = obi.tf()
     P_true = d0.get("P_true")
     out = {
         "source_frf": d0["path"],
@@ -174,10 +194,29 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
                     "poles_rad_s": ob.poles.tolist(), "num": num, "den": den,
                     "on_grid": ob.mag(f).tolist(),
                     "max_ratio_to_gamma_tilde": float(np.max(ob.mag(f) / gt))},
+        "noise_inflation": {
+            "note": f"gamma~ + {NOISE_SIGMAS:g} sigma per bin and set, sigma the standard "
+                    "deviation of gamma~ from the validation FRF's covariance T_cov (the "
+                    "period-to-period variance of the DFTs, first-order propagation, "
+                    "quad_control.ident.fit.gamma_sigma_per_bin); gamma_3sigma = its max over "
+                    "bins and sets, W_gamma_3sigma its overbound (39)-(40)",
+            "sigmas": NOISE_SIGMAS,
+            "gamma_tilde_3sigma": gi.tolist(),
+            "gamma_3sigma": float(gi.max()),
+            "W_gamma_3sigma": {"gain": obi.gain, "zeros_rad_s": obi.zeros.tolist(),
+                               "poles_rad_s": obi.poles.tolist(), "num": num_i, "den": den_i,
+                               "on_grid": obi.mag(f).tolist(),
+                               "max_ratio_to_gamma_tilde_3sigma": float(np.max(obi.mag(f) / gi))},
+        },
     }
     if P_true is not None:
         out["fit_error"]["P_rel_error_to_truth"] = (fm.smax(P_hat - P_true)
                                                     / fm.smax(P_true)).tolist()
+        # the check no flight can make: is the simulated plant in the model set? gamma~ of
+        # T(P_true, C_exp) (the small-signal truth of the fitted FRF) against P^
+        gt_true = fm.gamma_per_bin(wts, w, fm.T_of(P_true, C), P_hat, C)[0]
+        out["fit_error"]["truth_gamma_tilde"] = gt_true.tolist()
+        out["fit_error"]["truth_in_model_set"] = bool(gt_true.max() <= gamma)
     return {"data": out, "airframe": airframe, "params": params}
 
 
@@ -217,7 +256,7 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--fbw: {args.fbw!r} is not three comma-separated Hz") from None
     if not str(args.out).endswith((".yaml", ".yml")):
         raise InputError(f"--out: {args.out!r}, need a .yaml file")
-    r = fit_model(args.frfs, args.airframe, args.rate_params, args.order, fbw)
+    r = fit_model(args.frfs, args.airframe, args.rate_params, args.order, fbw, args.experiment)
     d = r["data"]
     path = save_model_set(args.out, d, r["airframe"], r["params"])
     print(f"[quad fit-model] {r['airframe']}: order {d['method']['order']} "
@@ -228,5 +267,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"[quad fit-model] gamma = {d['gamma']:.4f} ({len(d['validation']['sets'])} "
           f"{'independent ' if d['validation']['independent'] else ''}set(s)); W_gamma over "
           f"gamma~ at most x{d['W_gamma']['max_ratio_to_gamma_tilde']:.2f}")
+    ni = d["noise_inflation"]
+    print(f"[quad fit-model] gamma + {ni['sigmas']:g} sigma (noise-inflated) = "
+          f"{ni['gamma_3sigma']:.4f}; per bin: "
+          + ", ".join(f"{g:.3f}" for g in ni["gamma_tilde_3sigma"]))
     print(f"[quad fit-model] wrote {path}")
     return 0

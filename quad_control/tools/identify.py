@@ -1,6 +1,6 @@
 """``quad identify BAG [BAG ...] --out DIR [--period S] [--transient N] [--grid HZ,...]
-[--rate-params FILE] [--truth AIRFRAME]``: closed-loop FRF of the rate-loop plant P_o from
-bags alone (paper 001, Section 7.1, (30)-(32)).
+[--rate-params FILE] [--experiment FILE] [--truth AIRFRAME]``: closed-loop FRF of the
+rate-loop plant P_o from bags alone (paper 001, Section 7.1, (30)-(32)).
 
 Each bag needs ``/ident/excitation``, ``/imu/data``, ``/control/wrench_demand`` and
 ``/control/rate_setpoint`` (:mod:`quad_control.ident.bagdata`). Every maximal run of ticks
@@ -9,7 +9,10 @@ axes (``config/experiments/paper001_ident.yaml`` gives one per axis). Per experi
 ``--transient`` periods are dropped, the rest averaged, and the noise covariance estimated per
 bin; then T(P_o, C_exp) by (31) and P_o = T_11 T_21^-1 (:mod:`quad_control.ident.frf`).
 C_exp is the rate controller of ``--rate-params`` (a ROS parameter file with a
-``rate_controller`` section; default the shipped ``config/rate_controller.yaml``).
+``rate_controller`` section; default the shipped ``config/rate_controller.yaml``) on top of
+the rate controller of ``--experiment`` (the scenario file of the run, e.g.
+``config/experiments/paper001_ident_tiltquad.yaml``), which also gives the truth its mixer,
+sensor (IMU latency) and physics rate.
 
 Writes ``DIR/frf.npz`` (format in :mod:`quad_control.ident.report`), ``DIR/frf.json`` (grid,
 per-bin relative error against the truth, options) and ``DIR/frf.png`` (3 x 3 Bode magnitude,
@@ -48,15 +51,41 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
                    help="rate_controller parameter file of C_exp (default: the shipped one)")
     p.add_argument("--truth", default=None, metavar="AIRFRAME",
                    help="overlay the simulated plant of this airframe and report the error")
+    p.add_argument("--experiment", default=None, metavar="FILE",
+                   help="the experiment (scenario) file of the run: C_exp (its rate_controller "
+                        "parameters), and the mixer, IMU latency and airframe of --truth")
     p.set_defaults(func=run)
+
+
+def experiment_params(path: str) -> dict[str, dict]:
+    """The flat parameters of every node for the baseline run of the experiment (scenario) file
+    ``path`` (:func:`quad_control.loop.configuration.node_parameters`)."""
+    from quad_control.loop.configuration import node_parameters
+    from quad_control.loop.scenario import load_scenario
+
+    if not Path(path).is_file():
+        raise InputError(f"--experiment: {path}: no such file")
+    return node_parameters(load_scenario(path), "baseline")
+
+
+def controller_params(rate_params: str | None = None, experiment: str | None = None) -> dict:
+    """C_exp's flat ``rate_controller`` parameters: the shipped ones, then the experiment's
+    (``experiment``: a scenario file), then ``rate_params`` (a ROS parameter file)."""
+    from quad_control.config import default_params, load_node_params
+
+    params = (experiment_params(experiment)["rate_controller"] if experiment
+              else default_params("rate_controller"))
+    if rate_params:
+        params.update(load_node_params(rate_params, "rate_controller"))
+    return params
 
 
 def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
              grid_hz: list[float] | None = None, rate_params: str | None = None,
-             truth: str | None = None) -> dict:
+             truth: str | None = None, experiment: str | None = None) -> dict:
     """Everything ``quad identify`` computes, nothing written: ``result`` (FrfResult),
-    ``P_true`` (or None), ``summary`` (the frf.json content), ``params`` (C_exp's)."""
-    from quad_control.config import default_params, load_node_params
+    ``P_true`` (or None), ``summary`` (the frf.json content), ``params`` (C_exp's).
+    ``experiment``: the scenario file of the run (C_exp; the truth's mixer and sensor)."""
     from quad_control.ident import frf
     from quad_control.ident.bagdata import read_signals
     from quad_control.ident.report import entry_error, rel_error
@@ -79,13 +108,16 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
         if bad:
             raise InputError(f"--grid: {bad} Hz are not multiples of 1 / period = "
                              f"{1 / period_s:g} Hz")
-    params = default_params("rate_controller")
-    if rate_params:
-        params.update(load_node_params(rate_params, "rate_controller"))
+    params = controller_params(rate_params, experiment)
+    node = experiment_params(experiment) if experiment else None
+    if truth and node and truth != str(node["mixer"]["airframe"]):
+        raise InputError(f"--truth {truth}: the experiment {experiment} flies "
+                         f"{node['mixer']['airframe']}")
+    where = rate_params or experiment or "config/rate_controller.yaml"
     fs = exps[0].fs
     if abs(float(params["rate_hz"]) - fs) > 1e-6 * fs:
         raise InputError(f"the bags tick at {fs:g} Hz, the rate controller of "
-                         f"{rate_params or 'config/rate_controller.yaml'} at rate_hz = "
+                         f"{where} at rate_hz = "
                          f"{params['rate_hz']} Hz: pass the --rate-params of the run")
     C_r, C_y = rate_controller_frf(params, h / period_s)
     t1 = time.perf_counter()
@@ -95,7 +127,11 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
     t_truth = 0.0
     if truth:
         t2 = time.perf_counter()
-        P_true = plant_frf(truth, h, period_s, fs)
+        P_true = plant_frf(truth, h, period_s, fs,
+                           physics_rate_hz=float(node["dynamics_sim"]["physics_rate_hz"])
+                           if node else 1000.0,
+                           sensor=node["sensor_emulator"] if node else None,
+                           mixer=str(node["mixer"]["strategy"]) if node else "inverse")
         t_truth = time.perf_counter() - t2
     summary = {
         "format": "quad_control FRF v1", "bags": [str(b) for b in bags],
@@ -103,6 +139,7 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
         "freq_hz": res.freq_hz.tolist(), "harmonics": res.harmonics.tolist(),
         "experiments": [{"source": x.source, "axes": "+".join(frf.AXES[a] for a in x.axes),
                          "t0_s": x.t0, "periods_averaged": int(x.w.shape[0])} for x in exps],
+        "experiment": experiment,
         "controller": {k: v for k, v in params.items() if k in ("type", "rate_hz")
                        or k.startswith(str(params["type"]) + ".")},
         "P_std_rel_diag": (np.einsum("kii->ki", res.std_P)
@@ -112,6 +149,7 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
     if P_true is not None:
         summary["truth"] = {"airframe": truth, "method": "simulated plant, small signal "
                             "(quad_control.ident.truth.plant_frf)",
+                            "mixer": str(node["mixer"]["strategy"]) if node else "inverse",
                             "rel_error": rel_error(res.P, P_true).tolist(),
                             "diag_rel_error": entry_error(res.P, P_true).tolist()}
     return {"result": res, "P_true": P_true, "summary": summary, "params": params}
@@ -127,7 +165,8 @@ def run(args: argparse.Namespace) -> int:
         except ValueError:
             raise InputError(f"--grid: {args.grid!r} is not a comma-separated list of "
                              "frequencies [Hz]") from None
-    out = identify(args.bags, args.period, args.transient, grid, args.rate_params, args.truth)
+    out = identify(args.bags, args.period, args.transient, grid, args.rate_params, args.truth,
+                   args.experiment)
     res, P_true, summary = out["result"], out["P_true"], out["summary"]
     d = Path(args.out)
     d.mkdir(parents=True, exist_ok=True)
