@@ -10,6 +10,8 @@
     dt: 0.004                 # [s], refused unless it is 1 / rate_controller.rate_hz
     A: [[...]]  B: [[...]]  C: [[...]]  D: [[...]]
     description: free text    # optional; any other key is kept as information
+    fingerprint: {...}        # optional (quad synth-rate): airframe file values, dt, model
+                              # set; refused when the airframe file's values differ
 
 The state starts at zero (bumpless from hover: the torque demand is zero there). When ticks
 are skipped (``dt`` a multiple m of the design's sample time), the state advances m - 1 steps
@@ -79,6 +81,11 @@ class StateSpaceRateController:
         if airframe is not None and made is not None and made != airframe.name:
             raise InputError(f"rate controller design {params['design']}: made for airframe "
                              f"{made!r}, this is {airframe.name!r}")
+        fp = self.design.get("fingerprint")
+        if isinstance(fp, dict) and airframe is not None:  # quad synth-rate designs
+            from quad_control.robust.design_io import check_design
+
+            check_design(fp, airframe.name, ts, f"rate controller design {params['design']}")
         self.ts = ts
         self.reset()
 

@@ -125,13 +125,15 @@ def run(args: argparse.Namespace) -> int:
 
 
 def run_inprocess_recorded(scenario: Scenario, variant: str = "baseline",
-                           overrides: dict | None = None
+                           overrides: dict | None = None, plant_airframe=None
                            ) -> tuple[Trajectory, np.ndarray, np.ndarray]:
     """:func:`quad_control.loop.closed_loop.run_inprocess` that also records the attitude
     setpoint R_p of every cascade tick (what the pipeline publishes on
     ``/control/attitude_setpoint``) and returns ``(trajectory, att_t [s], att_error (n, 3)
     [rad])``: ``q_e = q_sp^-1 (x) q`` against the true attitude of the same tick, as ZYX
-    angles (:func:`quad_control.analysis.bag.attitude_errors` of a bag)."""
+    angles (:func:`quad_control.analysis.bag.attitude_errors` of a bag). ``plant_airframe``:
+    the simulated vehicle when it differs from the one the controllers were made for
+    (:attr:`quad_control.loop.configuration.LoopConfig.plant_airframe`)."""
     setpoints: list[tuple[float, np.ndarray]] = []
 
     class _Recording(ClosedLoop):
@@ -149,7 +151,10 @@ def run_inprocess_recorded(scenario: Scenario, variant: str = "baseline",
             cascade.on_tick = recorded
             return stages
 
-    tr = _Recording(build_config(scenario, variant, overrides)).run(scenario)
+    cfg = build_config(scenario, variant, overrides)
+    if plant_airframe is not None:
+        cfg.plant_airframe = plant_airframe
+    tr = _Recording(cfg).run(scenario)
     ts, errs = [], []
     for stamp, q_sp in setpoints:  # the tick of the stamp (the IMU sample's time)
         i = int(np.argmin(np.abs(tr.t - stamp)))

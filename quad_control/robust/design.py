@@ -1,0 +1,247 @@
+"""Synthesis of the robust rate controller C_RP and its design file (paper 001, Sections 5, 7.3).
+
+:func:`synthesize` runs, for a :class:`~quad_control.robust.problem.Problem`:
+
+1. the shaped plant Ps(w) = W2 P^ W1 (Tustin variable of dt);
+2. ``loopshape``: the Glover-McFarlane central controller at 1.1 gamma_opt
+   (:mod:`quad_control.robust.loopshape`); ``skewmu``: D-K iterations from it
+   (:mod:`quad_control.robust.skewmu`);
+3. order reduction of the shaped controller Cs by balanced truncation (python-control
+   ``balred``, slycot ab09md; an unstable part is kept whole): the smallest order of
+   ``REDUCTION_ORDERS`` whose J(P^, C) is within ``REDUCTION_TOL`` of the full order's and
+   which stabilises P^ and the true plant (``order`` fixes it instead);
+4. C = W1 Cs W2, mapped to z by the bilinear map at dt (exact on the warped axis), and the
+   two-degree-of-freedom form of the rate controller plug-in: tau = C (omega^d - omega), so the
+   design's B = [B_C, -B_C], D = [D_C, -D_C] on the inputs [omega^d, omega];
+5. the figures: J on the model and on the true linearised plant, crossovers, J_WC over P_dyn
+   and P_sta, per-axis loop-at-a-time gain / phase margins on the true plant.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from quad_control.robust import criterion as cr
+from quad_control.robust import loopshape, lti, skewmu
+
+REDUCTION_ORDERS = (6, 9, 12, 15, 18, 21, 24, 30, 36)
+REDUCTION_TOL = 0.01
+METHODS = ("loopshape", "skewmu")
+
+
+def shaped_to_rate(prob, Cs: lti.Sys) -> lti.Sys:
+    """C(z) = W1 Cs W2 at dt (1-DOF, error -> torque)."""
+    return lti.c2d(lti.series(prob.w1_ss(), lti.series(Cs, prob.w2_ss())), prob.dt)
+
+
+def two_dof(C: lti.Sys) -> lti.Sys:
+    """[omega^d, omega] -> tau of tau = C (omega^d - omega)."""
+    A, B, Cm, D = C
+    return A, np.hstack([B, -B]), Cm, np.hstack([D, -D])
+
+
+def one_dof(C2: lti.Sys) -> lti.Sys:
+    """C_y of a [omega^d, omega] -> tau controller (tau = C_r omega^d - C_y omega)."""
+    A, B, Cm, D = C2
+    return A, -B[:, 3:], Cm, -D[:, 3:]
+
+
+def loop_margins(P: lti.Sys, C: lti.Sys, dt: float, n: int = 3000) -> list[dict]:
+    """Per input channel, loop at a time (the other two closed): upper gain margin, phase
+    margin [deg] and crossover [Hz] of L_i = L_ii - L_io (I + L_oo)^-1 L_oi, L = C P, on a
+    dense log grid 0.05 Hz .. 0.499 / dt."""
+    f = np.logspace(np.log10(0.05), np.log10(0.499 / dt), n)
+    L = cr.frf_z(C, f, dt) @ cr.frf_z(P, f, dt)
+    out = []
+    for i in range(3):
+        o = [j for j in range(3) if j != i]
+        li = np.array([Lk[i, i] - Lk[i, o] @ np.linalg.solve(np.eye(2) + Lk[np.ix_(o, o)],
+                                                             Lk[o, i]) for Lk in L])
+        mag, ph = np.abs(li), np.unwrap(np.angle(li))
+        pm, fc = np.inf, float("nan")
+        for k in np.nonzero((mag[:-1] >= 1) & (mag[1:] < 1))[0]:
+            t = np.log(mag[k]) / (np.log(mag[k]) - np.log(mag[k + 1]))
+            p = ph[k] + t * (ph[k + 1] - ph[k])
+            m = np.degrees((p + np.pi) % (2 * np.pi))
+            m = m - 360.0 if m > 180.0 else m
+            if m < pm:
+                pm, fc = m, float(f[k] * (f[k + 1] / f[k]) ** t)
+        gm = np.inf
+        x = (ph + np.pi) / (2 * np.pi)                # phase crossings of -180 (mod 360)
+        for k in np.nonzero(np.floor(x[:-1]) != np.floor(x[1:]))[0]:
+            t = (np.round(x[k + 1]) - x[k]) / (x[k + 1] - x[k]) if x[k + 1] != x[k] else 0.0
+            t = min(max(t, 0.0), 1.0)
+            g = np.exp(np.log(mag[k]) + t * (np.log(mag[k + 1]) - np.log(mag[k])))
+            if g < 1.0:
+                gm = min(gm, 1.0 / g)
+        out.append({"gain_margin": float(gm), "phase_margin_deg": float(pm),
+                    "crossover_hz": fc})
+    return out
+
+
+def evaluate(prob, C: lti.Sys, true: bool = True) -> dict:
+    """Table 1 figures of a 1-DOF controller C(z). J and J_WC are taken on the identification
+    band (0.01 Hz to the top of the model set's grid, :meth:`Problem.band_grid`); ``*_full``
+    on the whole axis to 0.98 Nyquist, where the Tustin-discretised W2^-1 grows without
+    bound (it has a pole at z = -1), so any controller that does not roll off at Nyquist (the
+    PI / PID C_exp) has a J there that only measures how close the grid comes to Nyquist."""
+    fb, ff = prob.band_grid(), prob.dense_grid()
+    nom = cr.criterion(prob, prob.P_hat, C, fb)
+    out = {"J_model": nom["J"], "J_model_full": cr.criterion(prob, prob.P_hat, C, ff)["J"],
+           "f_peak_hz": nom["f_peak_hz"], "crossovers_hz": nom["crossovers_hz"],
+           "stable_model": nom["stable"],
+           "J_WC_dyn": cr.worst_case(prob, C, fb, dynamic=True)["J_WC"],
+           "J_WC_sta": cr.worst_case(prob, C, fb, dynamic=False)["J_WC"]}
+    if true:
+        tr = cr.criterion(prob, prob.P_true, C, fb)
+        out.update({"J_true": tr["J"],
+                    "J_true_full": cr.criterion(prob, prob.P_true, C, ff)["J"],
+                    "stable_true": tr["stable"], "cl_radius_true": tr["cl_radius"],
+                    "crossovers_true_hz": tr["crossovers_hz"],
+                    "margins_true": loop_margins(prob.P_true, C, prob.dt)})
+    return out
+
+
+@dataclass
+class Synthesis:
+    method: str
+    C: lti.Sys                    # 1-DOF discrete
+    Cs_full_order: int
+    order: int                    # states of C (after reduction)
+    gamma_opt: float
+    gamma: float
+    reduction: list = field(default_factory=list)
+    dk: list = field(default_factory=list)
+    seconds: dict = field(default_factory=dict)
+    figures: dict = field(default_factory=dict)
+
+
+def synthesize(prob, method: str = "loopshape", order: int | None = None, iterations: int = 3,
+               gamma_factor: float = loopshape.GAMMA_FACTOR, d_order: int = 2,
+               log: Callable[[str], None] | None = None) -> Synthesis:
+    """C_RP for ``prob`` by ``method`` (module docstring); ``order``: states of the shaped
+    controller Cs after reduction (None: automatic, 0: no reduction)."""
+    say = log or (lambda _m: None)
+    t0 = time.perf_counter()
+    Ps = skewmu.shaped_plant_w(prob)
+    Cs, g, g0 = loopshape.central(Ps, factor=gamma_factor)
+    secs = {"loopshape_s": time.perf_counter() - t0}
+    say(f"shaped plant: {Ps[0].shape[0]} states; Glover-McFarlane gamma_opt {g0:.4f} "
+        f"(b_opt {1 / g0:.4f}), central controller at {g:.4f}")
+    dk = []
+    if method == "skewmu":
+        t1 = time.perf_counter()
+        r = skewmu.dk_iteration(prob, Cs, iterations=iterations, d_order=d_order, log=say)
+        Cs, dk = r.Cs, r.history
+        secs["dk_s"] = time.perf_counter() - t1
+    elif method != "loopshape":
+        raise ValueError(method)
+    n_full = Cs[0].shape[0]
+    # ---- reduction
+    t2 = time.perf_counter()
+    fgrid = prob.band_grid(200)
+    red = []
+
+    def score(Cs_r):
+        C = shaped_to_rate(prob, Cs_r)
+        ok = cr.loop_stable(prob.P_hat, C)[0] and cr.loop_stable(prob.P_true, C)[0]
+        j = cr.criterion(prob, prob.P_hat, C, fgrid)["J"] if ok else float("inf")
+        return j, C
+
+    j_full, C_full = score(Cs)
+    red.append({"order": n_full, "J_model": j_full})
+    chosen = (Cs, C_full)
+    if order is None:
+        for n in REDUCTION_ORDERS:
+            if n >= n_full:
+                break
+            try:
+                Cs_r = lti.balred(Cs, n)
+            except Exception as exc:  # slycot refuses some orders (unstable part too big)
+                red.append({"order": n, "error": str(exc)[:80]})
+                continue
+            j, C = score(Cs_r)
+            red.append({"order": n, "J_model": j})
+            if j <= j_full * (1.0 + REDUCTION_TOL):
+                chosen = (Cs_r, C)
+                break
+    elif order:
+        Cs_r = lti.balred(Cs, order)
+        j, C = score(Cs_r)
+        red.append({"order": order, "J_model": j})
+        if not np.isfinite(j):
+            from quad_sim.validation import InputError
+            raise InputError(f"--order: {order} states lose closed-loop stability; take more")
+        chosen = (Cs_r, C)
+    secs["reduction_s"] = time.perf_counter() - t2
+    Cs_r, C = chosen
+    say(f"order: shaped controller {n_full} -> {Cs_r[0].shape[0]} states (rate controller "
+        f"{C[0].shape[0]}); J(P^, C) {j_full:.4f} -> "
+        f"{next(r['J_model'] for r in reversed(red) if 'J_model' in r):.4f}")
+    secs["total_s"] = time.perf_counter() - t0
+    return Synthesis(method, C, n_full, int(C[0].shape[0]), g0, g, red, dk, secs)
+
+
+def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
+    """Everything stored besides A, B, C, D, dt, airframe."""
+    from quad_control.robust.design_io import make_fingerprint
+
+    def clean(d):
+        if isinstance(d, dict):
+            return {k: clean(v) for k, v in d.items()}
+        if isinstance(d, list | tuple):
+            return [clean(v) for v in d]
+        if isinstance(d, bool | str) or d is None:
+            return d
+        if isinstance(d, int | np.integer):
+            return int(d)
+        return float(d) if np.isfinite(d) else str(float(d))
+
+    return {
+        "description": f"paper 001 robust rate controller C_RP ({syn.method}) for "
+                       f"{prob.airframe}: tau = C(z) (omega^d - omega), B = [B_C, -B_C], "
+                       "D = [D_C, -D_C]; made by `quad synth-rate`",
+        "method": syn.method,
+        "synthesis": clean({"gamma_opt_loopshape": syn.gamma_opt,
+                            "gamma_loopshape": syn.gamma,
+                            "shaped_controller_order_full": syn.Cs_full_order,
+                            "rate_controller_order": syn.order,
+                            "reduction": syn.reduction, "dk_iterations": syn.dk,
+                            "seconds": syn.seconds}),
+        "table1": clean({"C_RP": figures, "C_exp": cexp}),
+        "fingerprint": make_fingerprint(prob),
+    }
+
+
+def save(path, prob, syn: Synthesis, figures: dict, cexp: dict):
+    from quad_control.blocks import DiscreteStateSpace
+    from quad_control.rate.statespace import save_design
+
+    A, B, C, D = two_dof(syn.C)
+    return save_design(path, DiscreteStateSpace(A, B, C, D, prob.dt), prob.airframe,
+                       design_extra(prob, syn, figures, cexp))
+
+
+def load(path, prob=None) -> tuple[lti.Sys, dict]:
+    """(C 1-DOF, file contents) of a stored design; with ``prob``, refused unless it was made
+    for that airframe, sample time and model set."""
+    from quad_control.rate.statespace import load_design
+    from quad_control.robust.design_io import check_design, check_model
+
+    sys_, data = load_design(path)
+    if prob is not None:
+        fp = data.get("fingerprint") or {}
+        if data.get("airframe") != prob.airframe:
+            from quad_sim.validation import InputError
+            raise InputError(f"design {path}: made for airframe {data.get('airframe')!r}, "
+                             f"not {prob.airframe!r}")
+        check_design(fp, prob.airframe, prob.dt, f"design {path}")
+        if abs(sys_.dt - prob.dt) > 1e-12:
+            from quad_sim.validation import InputError
+            raise InputError(f"design {path}: dt {sys_.dt} s, the rate loop runs at {prob.dt} s")
+        check_model(fp, prob, f"design {path}")
+    return one_dof((sys_.A, sys_.B, sys_.C, sys_.D)), data

@@ -1,0 +1,188 @@
+"""The rate-loop design problem of one airframe: model set, C_exp, weights and the true plant.
+
+:func:`load_problem` gathers, from files only:
+
+* the run configuration of the airframe's reference scenario (``SCENARIOS``: the x500 flies
+  ``config/experiments/paper000_step.yaml``, the tiltquad ``config/experiments/tiltquad_step.yaml``
+  with its mixer ``tiltquad_px4``, C_exp gains and 8 ms gyro delay), through
+  :func:`quad_control.loop.configuration.node_parameters`, so the rate controller C_exp, the
+  rate, the mixer and the IMU latency are the ones the vehicle flies with;
+* the model set (``quad fit-model`` output, :func:`quad_control.ident.modelset.load_model_set`,
+  refused if it was made for another airframe, C_exp or sample time): the nominal model P^
+  (discrete state space at dt, torque demand [N m] -> gyro [rad/s]), the loop-shaping weights
+  W1, W2 (paper 001 7.1.1), the bound gamma (38) and the dynamic overbound W_gamma (40);
+* the *true* linearised plant P_o (:func:`quad_control.bench.tune_cexp.linearise`: the
+  simulator's own tick map differentiated at the trim of the simulated vehicle, mixer, gyro
+  delay), computed on demand (about 3 s) and cached per process.
+
+Units: SI; torques [N m], rates [rad/s], frequencies [Hz] unless named ``_rad_s``.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+from quad_control.config import CONFIG_DIR
+from quad_control.ident.fit import Weights, tustin_w
+from quad_control.robust import lti
+from quad_sim.validation import InputError
+
+#: reference scenario of each airframe (its baseline variant gives C_exp, mixer, IMU delay)
+SCENARIOS = {"x500": CONFIG_DIR / "experiments" / "paper000_step.yaml",
+             "tiltquad": CONFIG_DIR / "experiments" / "tiltquad_step.yaml"}
+RATE_DIR = CONFIG_DIR / "rate"
+
+
+def run_params(airframe: str) -> dict:
+    """{node: flat params} of the airframe's reference scenario, baseline variant."""
+    from quad_control.loop.configuration import node_parameters
+    from quad_control.loop.scenario import load_scenario
+
+    if airframe not in SCENARIOS:
+        raise InputError(f"--airframe: {airframe!r}, allowed: {sorted(SCENARIOS)}")
+    return node_parameters(load_scenario(SCENARIOS[airframe]), "baseline")
+
+
+@dataclass
+class Problem:
+    """Everything a design and Table 1 need for one airframe (module docstring)."""
+
+    airframe: str
+    dt: float                     # [s] rate-loop sample time
+    rate_params: dict             # flat rate_controller params of C_exp
+    mixer: str
+    imu_latency_s: float
+    model_path: Path
+    model_sha256: str             # fingerprint_sha256 of the model file
+    model_file_sha256: str        # SHA-256 of what a design depends on (model_content_sha256)
+    wts: Weights
+    P_hat: lti.Sys                # discrete, dt
+    C_exp_2dof: lti.Sys           # discrete, [omega^d, omega] -> tau
+    gamma: float
+    W_gamma: dict                 # zeros_rad_s, poles_rad_s, gain (continuous s)
+    grid_hz: np.ndarray
+    _true: lti.Sys | None = field(default=None, repr=False)
+
+    @property
+    def C_exp(self) -> lti.Sys:
+        """C_y of C_exp (feedback path, error convention: tau = -C_y omega), discrete."""
+        A, B, C, D = self.C_exp_2dof
+        return A, -B[:, 3:], C, -D[:, 3:]
+
+    @property
+    def P_true(self) -> lti.Sys:
+        if self._true is None:
+            self._true = true_plant(self.airframe, self.mixer, self.imu_latency_s,
+                                    1.0 / self.dt)
+        return self._true
+
+    def w_gamma_mag(self, freq_hz) -> np.ndarray:
+        """|W_gamma(j 2 pi f)| (the dynamic bound of P_dyn (40))."""
+        s = 2j * np.pi * np.asarray(freq_hz, float)
+        h = np.full(s.shape, float(self.W_gamma["gain"]), complex)
+        for z, p in zip(self.W_gamma["zeros_rad_s"], self.W_gamma["poles_rad_s"], strict=True):
+            h *= (s / z + 1.0) / (s / p + 1.0)
+        return np.abs(h)
+
+    def dense_grid(self, n: int = 400, f_min_hz: float = 0.01) -> np.ndarray:
+        """Log grid from f_min to 0.98 Nyquist, plus the identification grid [Hz]."""
+        f = np.logspace(math.log10(f_min_hz), math.log10(0.49 / self.dt), n)
+        return np.unique(np.concatenate([f, self.grid_hz]))
+
+    def band_grid(self, n: int = 400, f_min_hz: float = 0.01) -> np.ndarray:
+        """:meth:`dense_grid` up to the top of the identification grid (the band where the
+        model set is defined and validated; Table 1's J and J_WC are taken on it) [Hz]."""
+        f = self.dense_grid(n, f_min_hz)
+        return f[f <= self.grid_hz.max() * (1 + 1e-12)]
+
+    # ---- weights as state space in the Tustin variable w
+    def w1_ss(self) -> lti.Sys:
+        k, z1 = self.wts.k, self.wts.z1
+        return np.zeros((3, 3)), np.eye(3), np.diag(k * z1), np.diag(k)
+
+    def w1_inv_ss(self) -> lti.Sys:
+        k, z1 = self.wts.k, self.wts.z1
+        return -np.diag(z1), np.eye(3), -np.diag(z1 / k), np.diag(1.0 / k)
+
+    def w2_ss(self) -> lti.Sys:
+        p = self.wts.p2
+        return -np.diag(p), np.eye(3), np.diag(p), np.zeros((3, 3))
+
+    def w_of(self, freq_hz) -> np.ndarray:
+        """The Tustin variable on the grid (where the weights are evaluated)."""
+        return tustin_w(freq_hz, self.dt)
+
+
+@functools.lru_cache(maxsize=8)
+def _true_cached(airframe: str, mixer: str, latency: float, rate_hz: float):
+    from quad_control.bench.tune_cexp import linearise
+
+    P = linearise(airframe, mixer=mixer, rate_hz=rate_hz, imu_latency_s=latency)
+    return lti.ss(P.A, P.B, P.C, P.D)
+
+
+def true_plant(airframe: str, mixer: str, imu_latency_s: float, rate_hz: float) -> lti.Sys:
+    """P_o(z), 3 x 3, torque demand [N m] -> gyro [rad/s] (module docstring)."""
+    return _true_cached(airframe, mixer, float(imu_latency_s), float(rate_hz))
+
+
+def default_model(airframe: str) -> Path:
+    return RATE_DIR / f"{airframe}_model.yaml"
+
+
+def model_content_sha256(data: dict) -> str:
+    """SHA-256 of what a design depends on in a model set: P^ (A, B, C, D), the weights, the
+    grid, gamma and W_gamma (not comments, timings or validation details)."""
+    import hashlib
+    import json
+
+    m = data["model"]
+    wg = data.get("W_gamma") or {}
+    key = {"model": {k: np.round(np.asarray(m[k], float), 12).tolist() for k in "ABCD"},
+           "weights": data["weights"], "grid_hz": list(data["grid_hz"]),
+           "gamma": round(float(data["gamma"]), 12),
+           "W_gamma": {k: wg.get(k) for k in ("gain", "zeros_rad_s", "poles_rad_s")}}
+    return hashlib.sha256(json.dumps(key, sort_keys=True, default=float).encode()).hexdigest()
+
+
+def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
+    """The design problem of ``airframe`` with the model set ``model`` (default
+    ``config/rate/<airframe>_model.yaml``). Refuses a model set made for another airframe,
+    C_exp or sample time (naming what differs)."""
+    from quad_control.config import load_airframe
+    from quad_control.ident.modelset import load_model_set
+    from quad_control.rate import make_rate_controller
+
+    params = run_params(airframe)
+    rp = dict(params["rate_controller"])
+    path = Path(model) if model else default_model(airframe)
+    if not path.is_file():
+        raise InputError(f"--model: no such model-set file {path} (make it with `quad identify` "
+                         "and `quad fit-model`)")
+    data = load_model_set(path, airframe, rp)
+    dt = float(data["dt_s"])
+    if abs(dt - 1.0 / float(rp["rate_hz"])) > 1e-12:
+        raise InputError(f"model set {path}: dt {dt} s, the rate loop runs at "
+                         f"{1.0 / float(rp['rate_hz'])} s")
+    m = data["model"]
+    kind = str(rp["type"])
+    sub = {k[len(kind) + 1:]: v for k, v in rp.items() if k.startswith(kind + ".")}
+    ctrl = make_rate_controller(kind, sub, dt, airframe=load_airframe(airframe),
+                                needs_linear_model=True)
+    lm = ctrl.linear_model()
+    wg = data.get("W_gamma") or {"gain": data["gamma"], "zeros_rad_s": [], "poles_rad_s": []}
+    return Problem(
+        airframe=airframe, dt=dt, rate_params=rp, mixer=str(params["mixer"]["strategy"]),
+        imu_latency_s=float(params["sensor_emulator"]["imu.latency"]),
+        model_path=path, model_sha256=str(data["fingerprint_sha256"]),
+        model_file_sha256=model_content_sha256(data),
+        wts=Weights.from_dict(data["weights"]),
+        P_hat=lti.ss(m["A"], m["B"], m["C"], m["D"]),
+        C_exp_2dof=lti.ss(lm.A, lm.B, lm.C, lm.D),
+        gamma=float(data["gamma"]), W_gamma=wg,
+        grid_hz=np.asarray(data["grid_hz"], float))

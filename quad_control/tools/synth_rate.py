@@ -1,0 +1,156 @@
+"""``quad synth-rate``: paper 001's robust rate controller and Table 1
+(:mod:`quad_control.robust`).
+
+    quad synth-rate --airframe tiltquad|x500 --method loopshape|skewmu|best
+                    [--model FILE] --out FILE.yaml [--order N] [--iterations N]
+                    [--gamma-factor X]
+    quad synth-rate --table [--airframes tiltquad,x500] [--json FILE]
+
+The first form designs C_RP on the model set ``--model`` (default
+``config/rate/<airframe>_model.yaml``, made by ``quad fit-model``; refused if it was made for
+another airframe, C_exp or sample time): ``loopshape`` = Glover-McFarlane on the shaped plant,
+``skewmu`` = D-K iteration on the robust-control-relevant set with the uncertainty fixed at the
+identified gamma (progress per iteration on stderr), ``best`` = both, keeping the one with the
+lower J_WC(P_dyn). The controller is reduced (balanced truncation; ``--order`` fixes the
+shaped controller's states, 0 = no reduction), discretised at the rate-loop sample time and
+written as a ``statespace`` rate-controller design (``rate_controller`` node: ``type:
+statespace``, ``statespace.design: FILE``) with its fingerprint (airframe, model file, dt) and
+its Table 1 figures. The second form prints Table 1 for the stored designs
+``config/rate/<airframe>_robust.yaml`` beside the paper's figures.
+
+Refused (exit code 2, a message, nothing written): an unknown airframe, a missing or
+mismatched model set, ``--out`` not ``.yaml``, ``--order`` outside 0..60, ``--iterations``
+outside 1..10, ``--gamma-factor`` outside (1, 3], a design that does not stabilise the true
+linearised loop.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from quad_sim.validation import InputError
+
+
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("synth-rate", help="robust rate controller (paper 001: Glover-McFarlane "
+                                          "or skewed-mu D-K) and Table 1")
+    p.add_argument("--airframe", default=None, help="tiltquad or x500")
+    p.add_argument("--method", default="best", choices=("loopshape", "skewmu", "best"))
+    p.add_argument("--model", default=None,
+                   help="model set (default config/rate/<airframe>_model.yaml)")
+    p.add_argument("--out", default=None, help="design file to write (.yaml)")
+    p.add_argument("--order", type=int, default=None,
+                   help="states of the shaped controller after reduction (default: automatic, "
+                        "0 = no reduction)")
+    p.add_argument("--iterations", type=int, default=3, help="D-K iterations (skewmu)")
+    p.add_argument("--gamma-factor", type=float, default=1.1,
+                   help="Glover-McFarlane central controller at this factor of gamma_opt")
+    p.add_argument("--table", action="store_true", help="print Table 1 of the stored designs")
+    p.add_argument("--airframes", default="tiltquad,x500", help="airframes of --table")
+    p.add_argument("--json", default=None, help="with --table: also write the rows as JSON")
+    p.set_defaults(func=run)
+
+
+def _err(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def _check(args) -> None:
+    if args.table:
+        return
+    if args.airframe is None:
+        raise InputError("--airframe: required (tiltquad or x500), or use --table")
+    if not args.out:
+        raise InputError("--out: required (a .yaml design file, e.g. "
+                         f"config/rate/{args.airframe}_robust.yaml)")
+    if Path(args.out).suffix != ".yaml":
+        raise InputError(f"--out: {args.out!r} must end in .yaml")
+    if args.order is not None and not 0 <= args.order <= 60:
+        raise InputError(f"--order: {args.order}, allowed 0..60")
+    if not 1 <= args.iterations <= 10:
+        raise InputError(f"--iterations: {args.iterations}, allowed 1..10")
+    if not 1.0 < args.gamma_factor <= 3.0:
+        raise InputError(f"--gamma-factor: {args.gamma_factor}, allowed (1, 3]")
+
+
+def _clean(o):
+    if isinstance(o, dict):
+        return {k: _clean(v) for k, v in o.items()}
+    if isinstance(o, list | tuple):
+        return [_clean(v) for v in o]
+    if isinstance(o, float) and o != o:
+        return None
+    if isinstance(o, float) and o in (float("inf"), float("-inf")):
+        return str(o)
+    return o
+
+
+def run_table(args) -> int:
+    from quad_control.robust import table
+
+    afs = [a.strip() for a in args.airframes.split(",") if a.strip()]
+    rows = []
+    for af in afs:
+        t0 = time.perf_counter()
+        try:
+            rows += table.rows_for(af, log=_err)
+        except InputError as exc:
+            _err(f"{af}: skipped ({exc})")
+            continue
+        _err(f"{af}: evaluated in {time.perf_counter() - t0:.1f} s")
+    if not rows:
+        raise InputError("no airframe could be evaluated")
+    print(table.markdown(rows))
+    for g in table.goals(rows):
+        print(g)
+    if args.json:
+        Path(args.json).write_text(json.dumps(_clean(rows), indent=1, default=float))
+    return 0
+
+
+def run(args) -> int:
+    _check(args)
+    if args.table:
+        return run_table(args)
+    from quad_control.robust import design as dsg
+    from quad_control.robust import table
+    from quad_control.robust.problem import load_problem
+
+    prob = load_problem(args.airframe, args.model)
+    _err(f"{args.airframe}: model set {prob.model_path} (gamma {prob.gamma:.4f}), dt "
+         f"{prob.dt} s, C_exp {prob.rate_params['type']}")
+    methods = ("loopshape", "skewmu") if args.method == "best" else (args.method,)
+    results = []
+    for m in methods:
+        _err(f"[{m}]")
+        t0 = time.perf_counter()
+        syn = dsg.synthesize(prob, m, order=args.order, iterations=args.iterations,
+                             gamma_factor=args.gamma_factor, log=_err)
+        t_syn = time.perf_counter() - t0
+        fig = dsg.evaluate(prob, syn.C)
+        _err(f"[{m}] synthesis {t_syn:.1f} s: J(P^, C) {fig['J_model']:.4f}, J_WC(P_dyn) "
+             f"{fig['J_WC_dyn']:.4f}, J_WC(P_sta) {fig['J_WC_sta']:.4f}, J(P_o, C) "
+             f"{fig['J_true']:.4f}, {syn.order} states")
+        results.append((syn, fig))
+    ok = [r for r in results if r[1]["stable_true"] and r[1]["stable_model"]]
+    if not ok:
+        raise InputError("no design stabilises both the model and the true linearised loop; "
+                         "nothing written")
+    syn, fig = min(ok, key=lambda r: r[1]["J_WC_dyn"])
+    if len(results) > 1:
+        _err(f"kept {syn.method} (lower J_WC(P_dyn))")
+    cexp = dsg.evaluate(prob, prob.C_exp)
+    path = dsg.save(args.out, prob, syn, fig, cexp)
+    rows = [{"airframe": args.airframe, "controller": "C_exp",
+             "minimised": table.cexp_label(prob), **cexp},
+            {"airframe": args.airframe, "controller": "C_RP", "minimised": syn.method,
+             "gamma_opt": syn.gamma_opt, **fig}]
+    print(table.markdown(rows))
+    for g in table.goals(rows):
+        print(g)
+    print(f"wrote {path} ({syn.method}, {syn.order} states, dt {prob.dt} s)")
+    return 0

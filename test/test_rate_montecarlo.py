@@ -1,0 +1,63 @@
+"""``quad montecarlo-rate``: the plant perturbation and the summary (no flights: those are
+the command's own, see the README's paper-001 section)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_control.cli import main
+from quad_control.config import load_airframe
+from quad_control.tools.rate_montecarlo import DEFAULT_RANGES, perturbed_plant, summarize
+
+
+def test_perturbed_plant_applies_every_draw():
+    af = load_airframe("tiltquad")
+    new, d = perturbed_plant(af, np.random.default_rng(1), DEFAULT_RANGES)
+    fj = np.array(d["inertia_factor"])
+    assert np.allclose(np.diag(new.inertia), np.diag(af.inertia) * fj)
+    assert np.all(np.abs(fj - 1) <= 0.2) and abs(d["gyro_delay_factor"] - 1) <= 0.5
+    for r0, r1, f in zip(af.rotors, new.rotors, d["rotor_tau_factor"], strict=True):
+        assert r1.tau_up == pytest.approx(r0.tau_up * f) and abs(f - 1) <= 0.3
+        if r0.tilt is not None:
+            assert r1.tilt.mode_hz == pytest.approx(r0.tilt.mode_hz * d["mode_hz_factor"])
+    assert new.mass == af.mass  # the mass is not perturbed
+    # zero ranges: the nominal plant
+    same, _ = perturbed_plant(af, np.random.default_rng(1), dict.fromkeys(DEFAULT_RANGES, 0.0))
+    assert np.array_equal(same.inertia, af.inertia)
+
+
+def _run(i, c, d, unstable=None):
+    run = {"index": i, "draw": {}}
+    for t in ("hover", "disturbance"):
+        run[t] = {"c_exp": dict(zip(("roll", "pitch", "yaw"), c, strict=True)),
+                  "design": dict(zip(("roll", "pitch", "yaw"), d, strict=True))}
+    if unstable:
+        run["disturbance"]["design"] = {"unstable": unstable}
+    return run
+
+
+def test_summary_counts_better_unstable_and_lists_why():
+    runs = [_run(0, (1, 1, 1), (0.5, 0.5, 0.5)),
+            _run(1, (1, 1, 1), (0.5, 0.995, 0.5)),  # within the 1 % margin: not better
+            _run(2, (1, 1, 1), (0.5, 0.5, 0.5), unstable="attitude error 120 deg")]
+    s = summarize(runs)
+    assert s["stable_share"] == {"c_exp": 1.0, "design": pytest.approx(2 / 3)}
+    assert s["unstable_runs"]["design"] == [2]
+    assert s["share_design_better"]["hover.roll"] == 1.0
+    assert s["share_design_better"]["hover.pitch"] == pytest.approx(2 / 3)
+    assert s["share_design_better"]["disturbance.roll"] == pytest.approx(2 / 3)
+    assert s["share_design_better_everywhere"] == pytest.approx(1 / 3)
+    why = {nb["index"]: nb["why"] for nb in s["not_better"]}
+    assert set(why) == {1, 2}
+    assert any("hover.pitch" in w for w in why[1])
+    assert why[2] == ["disturbance: design unstable (attitude error 120 deg)"]
+
+
+def test_refusals(capsys, tmp_path):
+    assert main(["montecarlo-rate", "--design", str(tmp_path / "none.yaml"), "--runs", "1",
+                 "--out", str(tmp_path / "o")]) == 2
+    assert "none.yaml" in capsys.readouterr().err
+    assert main(["montecarlo-rate", "--design", "x.yaml", "--inertia", "1.5"]) == 2
+    assert "--inertia" in capsys.readouterr().err
+    assert not (tmp_path / "o").exists()
