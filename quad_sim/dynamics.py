@@ -122,6 +122,10 @@ class QuadrotorDynamics:
         self._modes = [(j, 2.0 * math.pi * sv.mode_hz, sv.mode_damping)
                        for j, sv in enumerate(self._servos) if sv.mode_hz is not None]
         self._mode_x = [0.0] * (2 * len(self._modes))
+        #: per rotor, the six wrench-matrix entries of its column (the fixed-geometry hot path)
+        self._Bcols = [tuple(row[i] for row in self._B) for i in range(airframe.n_rotors)]
+        self._lag_exp: dict[float, list[tuple[float, float]]] = {}  # h -> [(e_up, e_down)]
+        self._wrench_memo: tuple = (None, ())  # (thrust list, its body wrench), one step back
 
     # ----------------------------------------------------------------- inputs
     def set_motor_commands(self, thrusts) -> None:
@@ -134,7 +138,9 @@ class QuadrotorDynamics:
         entry clipped to its bounds (:attr:`Airframe.control_lower` / ``control_upper``)."""
         af = self.airframe
         cmd = check_vector("actuator_commands", u, af.n_controls)
-        self.set_motor_commands(cmd[:af.n_rotors])
+        # every entry is finite now: the rotor part needs no second check_vector
+        self._cmd = [min(max(c, 0.0), tm)
+                     for c, tm in zip(cmd[:af.n_rotors].tolist(), self._Tmax, strict=True)]
         self._alpha_cmd = [min(max(c, sv.angle_min), sv.angle_max)
                            for c, sv in zip(cmd[af.n_rotors:].tolist(), self._servos, strict=True)]
 
@@ -170,7 +176,8 @@ class QuadrotorDynamics:
     # ----------------------------------------------------------------- outputs
     @property
     def state(self) -> State:
-        return State.from_vector(np.array(self._s))
+        s = self._s
+        return State(np.array(s[0:3]), np.array(s[3:6]), np.array(s[6:10]), np.array(s[10:13]))
 
     @property
     def motor_thrusts(self) -> np.ndarray:
@@ -185,8 +192,12 @@ class QuadrotorDynamics:
     def linear_acceleration_body(self) -> np.ndarray:
         """Specific force [m/s^2] in body axes (what an accelerometer measures, no noise)."""
         T = self._T
-        B = self._B if not self._servos else self._B_at(self._tilts(self._alpha, self._mode_x))
-        f = [sum(B[r][i] * T[i] for i in range(len(T))) for r in range(3)]
+        if self._wrench_memo[0] is T:  # the force of the last step's end thrusts: the same sums
+            f = self._wrench_memo[1][:3]
+        else:
+            B = self._B if not self._servos else self._B_at(self._tilts(self._alpha,
+                                                                         self._mode_x))
+            f = [sum([b * t for b, t in zip(B[r], T, strict=True)]) for r in range(3)]
         m = self._m
         # external force rotated into body axes
         R = _rot(self._s[6:10])
@@ -197,17 +208,27 @@ class QuadrotorDynamics:
     # ----------------------------------------------------------------- integration
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps of ``dt`` with the held commands and disturbance."""
+        fixed = not (self._servos or self._modes or self._any_speed_lag)
         for _ in range(n):
-            self._rk4()
+            if fixed:
+                self._rk4_fixed()
+            else:
+                self._rk4()
+
+    def _lag_factors(self, h: float) -> list[tuple[float, float]]:
+        """Per rotor (exp(-h / tau_up), exp(-h / tau_down)) for an interval h [s], cached (the
+        same values the lag formula computes each time)."""
+        f = self._lag_exp.get(h)
+        if f is None:
+            f = self._lag_exp[h] = [(math.exp(-h / tu), math.exp(-h / td))
+                                    for tu, td in zip(self._tau_up, self._tau_dn, strict=True)]
+        return f
 
     def _thrusts_at(self, h: float) -> list[float]:
         if self._any_speed_lag:
             return self._thrusts_speed_at(h)
-        out = []
-        for T0, c, tu, td in zip(self._T, self._cmd, self._tau_up, self._tau_dn, strict=True):
-            tau = tu if c > T0 else td
-            out.append(c + (T0 - c) * math.exp(-h / tau))
-        return out
+        return [c + (T0 - c) * (eu if c > T0 else ed) for T0, c, (eu, ed)
+                in zip(self._T, self._cmd, self._lag_factors(h), strict=True)]
 
     def _thrusts_speed_at(self, h: float) -> list[float]:
         out = []
@@ -262,6 +283,98 @@ class QuadrotorDynamics:
         new = [a + c * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
                for a, b1, b2, b3, b4 in zip(s, k1, k2, k3, k4, strict=True)]
         self._finish(new, T1)
+
+    def _rk4_fixed(self) -> None:
+        """:meth:`_rk4` for fixed rotors with the thrust lag (no servos, modes, speed lag): the
+        same operations in the same order, with the wrench matrix taken by columns. The body
+        wrench of a thrust vector is computed once per vector: the half-step thrusts serve
+        stages 2 and 3, and the end thrusts of a step are the start thrusts of the next."""
+        dt = self.dt
+        h = 0.5 * dt
+        s = self._s
+        d = self._deriv_fixed
+        T0 = self._T
+        Th = self._thrusts_at(h)
+        T1 = self._thrusts_at(dt)
+        w0 = self._wrench_memo[1] if self._wrench_memo[0] is T0 else self._wrench_fixed(T0)
+        wh = self._wrench_fixed(Th)
+        w1 = self._wrench_fixed(T1)
+        px, py, pz, vx, vy, vz, qx, qy, qz, qw, wx, wy, wz = s
+        # stage 1 (k1 at s), then s2 = s + h k1 and so on: a + h * b entry by entry; the first
+        # three entries of each k are the stage's velocity (the position derivative)
+        k1 = d(vx, vy, vz, qx, qy, qz, qw, wx, wy, wz, w0)
+        a0, a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = k1
+        k2 = d(vx + h * a3, vy + h * a4, vz + h * a5, qx + h * a6, qy + h * a7, qz + h * a8,
+               qw + h * a9, wx + h * a10, wy + h * a11, wz + h * a12, wh)
+        b0, b1, b2, b3, b4, b5, b6, b7, b8, b9, b10, b11, b12 = k2
+        k3 = d(vx + h * b3, vy + h * b4, vz + h * b5, qx + h * b6, qy + h * b7, qz + h * b8,
+               qw + h * b9, wx + h * b10, wy + h * b11, wz + h * b12, wh)
+        c0, c1, c2, c3, c4, c5, c6, c7, c8, c9, c10, c11, c12 = k3
+        e0, e1, e2, e3, e4, e5, e6, e7, e8, e9, e10, e11, e12 = d(
+            vx + dt * c3, vy + dt * c4, vz + dt * c5, qx + dt * c6, qy + dt * c7,
+            qz + dt * c8, qw + dt * c9, wx + dt * c10, wy + dt * c11, wz + dt * c12, w1)
+        c = dt / 6.0
+        self._finish([
+            px + c * (a0 + 2.0 * b0 + 2.0 * c0 + e0), py + c * (a1 + 2.0 * b1 + 2.0 * c1 + e1),
+            pz + c * (a2 + 2.0 * b2 + 2.0 * c2 + e2), vx + c * (a3 + 2.0 * b3 + 2.0 * c3 + e3),
+            vy + c * (a4 + 2.0 * b4 + 2.0 * c4 + e4), vz + c * (a5 + 2.0 * b5 + 2.0 * c5 + e5),
+            qx + c * (a6 + 2.0 * b6 + 2.0 * c6 + e6), qy + c * (a7 + 2.0 * b7 + 2.0 * c7 + e7),
+            qz + c * (a8 + 2.0 * b8 + 2.0 * c8 + e8), qw + c * (a9 + 2.0 * b9 + 2.0 * c9 + e9),
+            wx + c * (a10 + 2.0 * b10 + 2.0 * c10 + e10),
+            wy + c * (a11 + 2.0 * b11 + 2.0 * c11 + e11),
+            wz + c * (a12 + 2.0 * b12 + 2.0 * c12 + e12)], T1)
+        self._wrench_memo = (T1, w1)
+
+    def _wrench_fixed(self, T: list[float]) -> tuple[float, ...]:
+        """Body wrench (f, tau) [N, N m] of the rotor thrusts T [N]: B T summed rotor by rotor
+        (the order of :meth:`_deriv`)."""
+        fbx = fby = fbz = tbx = tby = tbz = 0.0
+        for Ti, (b0, b1, b2, b3, b4, b5) in zip(T, self._Bcols, strict=True):
+            fbx += b0 * Ti
+            fby += b1 * Ti
+            fbz += b2 * Ti
+            tbx += b3 * Ti
+            tby += b4 * Ti
+            tbz += b5 * Ti
+        return fbx, fby, fbz, tbx, tby, tbz
+
+    def _deriv_fixed(self, vx: float, vy: float, vz: float, qx: float, qy: float, qz: float,
+                     qw: float, wx: float, wy: float, wz: float,
+                     wrench: tuple[float, ...]) -> tuple[float, ...]:
+        """:meth:`_deriv` at the state (v, q, omega) (the position does not enter) given the
+        body wrench of the thrusts (:meth:`_wrench_fixed`)."""
+        fbx, fby, fbz, tbx, tby, tbz = wrench
+        # R(q) f_B
+        xx, yy, zz = qx * qx, qy * qy, qz * qz
+        xy, xz, yz = qx * qy, qx * qz, qy * qz
+        wxq, wyq, wzq = qw * qx, qw * qy, qw * qz
+        fwx = (1 - 2 * (yy + zz)) * fbx + 2 * (xy - wzq) * fby + 2 * (xz + wyq) * fbz
+        fwy = 2 * (xy + wzq) * fbx + (1 - 2 * (xx + zz)) * fby + 2 * (yz - wxq) * fbz
+        fwz = 2 * (xz - wyq) * fbx + 2 * (yz + wxq) * fby + (1 - 2 * (xx + yy)) * fbz
+        m = self._m
+        fe = self._fe
+        # Euler's equation
+        (J00, J01, J02), (J10, J11, J12), (J20, J21, J22) = self._J
+        Jwx = J00 * wx + J01 * wy + J02 * wz
+        Jwy = J10 * wx + J11 * wy + J12 * wz
+        Jwz = J20 * wx + J21 * wy + J22 * wz
+        te = self._te
+        rx = tbx + te[0] - (wy * Jwz - wz * Jwy)
+        ry = tby + te[1] - (wz * Jwx - wx * Jwz)
+        rz = tbz + te[2] - (wx * Jwy - wy * Jwx)
+        (I00, I01, I02), (I10, I11, I12), (I20, I21, I22) = self._Jinv
+        return (
+            vx, vy, vz,
+            (fwx + fe[0]) / m, (fwy + fe[1]) / m, (fwz + fe[2]) / m - self._g,
+            # quaternion kinematics q' = 1/2 q (x) (w, 0)
+            0.5 * (qw * wx + qy * wz - qz * wy),
+            0.5 * (qw * wy + qz * wx - qx * wz),
+            0.5 * (qw * wz + qx * wy - qy * wx),
+            -0.5 * (qx * wx + qy * wy + qz * wz),
+            I00 * rx + I01 * ry + I02 * rz,
+            I10 * rx + I11 * ry + I12 * rz,
+            I20 * rx + I21 * ry + I22 * rz,
+        )
 
     def _mode_deriv(self, mx: list[float], alpha: list[float]) -> list[float]:
         out = []

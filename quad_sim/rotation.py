@@ -13,9 +13,17 @@ import math
 import numpy as np
 
 
+def _floats4(q) -> list[float]:
+    """The four entries of a quaternion as Python floats (``tolist`` for a float array: the
+    same values, cheaper than ``float()`` of each numpy scalar)."""
+    if isinstance(q, np.ndarray) and q.dtype == np.float64 and q.shape == (4,):
+        return q.tolist()
+    return [float(c) for c in q]
+
+
 def quat_to_rot(q: np.ndarray) -> np.ndarray:
     """Rotation matrix R (body -> world) of a unit quaternion (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in q)
+    x, y, z, w = _floats4(q)
     return np.array(
         [
             [1 - 2 * (y * y + z * z), 2 * (x * y - z * w), 2 * (x * z + y * w)],
@@ -27,41 +35,41 @@ def quat_to_rot(q: np.ndarray) -> np.ndarray:
 
 def rot_to_quat(R: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) with w >= 0 of a rotation matrix (Shepperd's method)."""
-    m = np.asarray(R, dtype=float)
-    tr = m[0, 0] + m[1, 1] + m[2, 2]
+    (m00, m01, m02), (m10, m11, m12), (m20, m21, m22) = np.asarray(R, dtype=float).tolist()
+    tr = m00 + m11 + m22
     if tr > 0.0:
         s = 2.0 * math.sqrt(tr + 1.0)
         w = 0.25 * s
-        x = (m[2, 1] - m[1, 2]) / s
-        y = (m[0, 2] - m[2, 0]) / s
-        z = (m[1, 0] - m[0, 1]) / s
-    elif m[0, 0] > m[1, 1] and m[0, 0] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
-        w = (m[2, 1] - m[1, 2]) / s
+        x = (m21 - m12) / s
+        y = (m02 - m20) / s
+        z = (m10 - m01) / s
+    elif m00 > m11 and m00 > m22:
+        s = 2.0 * math.sqrt(1.0 + m00 - m11 - m22)
+        w = (m21 - m12) / s
         x = 0.25 * s
-        y = (m[0, 1] + m[1, 0]) / s
-        z = (m[0, 2] + m[2, 0]) / s
-    elif m[1, 1] > m[2, 2]:
-        s = 2.0 * math.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
-        w = (m[0, 2] - m[2, 0]) / s
-        x = (m[0, 1] + m[1, 0]) / s
+        y = (m01 + m10) / s
+        z = (m02 + m20) / s
+    elif m11 > m22:
+        s = 2.0 * math.sqrt(1.0 + m11 - m00 - m22)
+        w = (m02 - m20) / s
+        x = (m01 + m10) / s
         y = 0.25 * s
-        z = (m[1, 2] + m[2, 1]) / s
+        z = (m12 + m21) / s
     else:
-        s = 2.0 * math.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
-        w = (m[1, 0] - m[0, 1]) / s
-        x = (m[0, 2] + m[2, 0]) / s
-        y = (m[1, 2] + m[2, 1]) / s
+        s = 2.0 * math.sqrt(1.0 + m22 - m00 - m11)
+        w = (m10 - m01) / s
+        x = (m02 + m20) / s
+        y = (m12 + m21) / s
         z = 0.25 * s
     q = np.array([x, y, z, w])
-    q /= np.linalg.norm(q)
+    q /= math.sqrt(q.dot(q))  # np.linalg.norm(q), bit for bit
     return -q if q[3] < 0 else q
 
 
 def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
     """Hamilton product a (x) b, both (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
+    ax, ay, az, aw = a.tolist() if isinstance(a, np.ndarray) else a
+    bx, by, bz, bw = b.tolist() if isinstance(b, np.ndarray) else b
     return np.array(
         [
             aw * bx + ax * bw + ay * bz - az * by,
@@ -74,7 +82,8 @@ def quat_multiply(a: np.ndarray, b: np.ndarray) -> np.ndarray:
 
 def quat_conjugate(q: np.ndarray) -> np.ndarray:
     """Inverse of a unit quaternion."""
-    return np.array([-q[0], -q[1], -q[2], q[3]])
+    x, y, z, w = q.tolist() if isinstance(q, np.ndarray) else q
+    return np.array([-x, -y, -z, w])
 
 
 def quat_from_yaw(yaw: float) -> np.ndarray:
@@ -109,13 +118,14 @@ def euler_from_quat(q: np.ndarray) -> tuple[float, float, float]:
 
 def yaw_from_quat(q: np.ndarray) -> float:
     """Heading [rad] of the body x axis projected on the world xy plane."""
-    x, y, z, w = (float(c) for c in q)
+    x, y, z, w = _floats4(q)
     return math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
 
 
 def quat_exp(phi: np.ndarray) -> np.ndarray:
     """Unit quaternion (x, y, z, w) of the rotation vector ``phi`` [rad]."""
-    x, y, z = float(phi[0]), float(phi[1]), float(phi[2])
+    x, y, z = phi.tolist() if isinstance(phi, np.ndarray) and phi.shape == (3,) else (
+        float(phi[0]), float(phi[1]), float(phi[2]))
     th2 = x * x + y * y + z * z
     th = math.sqrt(th2)
     # sin(th/2)/th, with its Taylor series near zero
@@ -125,7 +135,7 @@ def quat_exp(phi: np.ndarray) -> np.ndarray:
 
 def quat_log(q: np.ndarray) -> np.ndarray:
     """Rotation vector [rad] (angle <= pi) of the unit quaternion ``q`` (x, y, z, w)."""
-    x, y, z, w = (float(c) for c in q)
+    x, y, z, w = _floats4(q)
     if w < 0.0:
         x, y, z, w = -x, -y, -z, -w
     n = math.sqrt(x * x + y * y + z * z)

@@ -80,7 +80,7 @@ def _whole_steps(field: str, seconds: float, physics_dt: float) -> int:
 
 
 def _normalise_hemisphere(q: np.ndarray) -> np.ndarray:
-    n = float(np.linalg.norm(q))
+    n = math.sqrt(q.dot(q))  # np.linalg.norm(q), bit for bit
     if q[3] < 0.0:
         n = -n
     return q / n
@@ -341,16 +341,21 @@ class ImuModel(_SampledSensor):
         n = self._rng.standard_normal(12)
         seq = self._seq
         self._seq += 1
-        gyro = np.array(angular_velocity, dtype=float)
-        acc = np.array(specific_force, dtype=float)
+        # on floats: the operations of the array expressions, in their order (bit for bit)
+        gyro = np.array(angular_velocity, dtype=float).tolist()
+        acc = np.array(specific_force, dtype=float).tolist()
+        nl = n.tolist()
         if p.gyro_bias_walk_std > 0.0 or any(b != 0.0 for b in p.gyro_bias):
-            gyro = gyro + self._bg
+            gyro = [a + b for a, b in zip(gyro, self._bg.tolist(), strict=True)]
         if p.accel_bias_walk_std > 0.0 or any(b != 0.0 for b in p.accel_bias):
-            acc = acc + self._ba
+            acc = [a + b for a, b in zip(acc, self._ba.tolist(), strict=True)]
         if p.gyro_noise_std > 0.0:
-            gyro = gyro + p.gyro_noise_std * n[0:3]
+            sd = p.gyro_noise_std
+            gyro = [a + sd * b for a, b in zip(gyro, nl[0:3], strict=True)]
         if p.accel_noise_std > 0.0:
-            acc = acc + p.accel_noise_std * n[3:6]
+            sd = p.accel_noise_std
+            acc = [a + sd * b for a, b in zip(acc, nl[3:6], strict=True)]
+        gyro, acc = np.array(gyro), np.array(acc)
         sq = math.sqrt(self.period)
         if p.gyro_bias_walk_std > 0.0:
             self._bg = self._bg + (p.gyro_bias_walk_std * sq) * n[6:9]

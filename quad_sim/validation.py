@@ -71,9 +71,18 @@ def check_vector(
         raise InputError(f"{field}: {value!r} is not a vector of numbers") from None
     if length is not None and arr.size != length:
         raise InputError(f"{field}: expected {length} entries, got {arr.size}")
-    for i, x in enumerate(arr):
-        check_range(f"{field}[{i}]", x, lo, hi)
+    if not _all_within(arr.tolist(), lo, hi):  # the loop below names the first bad entry
+        for i, x in enumerate(arr):
+            check_range(f"{field}[{i}]", x, lo, hi)
     return arr
+
+
+def _all_within(values: list[float], lo: float, hi: float) -> bool:
+    """Whether every value is finite and in [lo, hi] (the test of :func:`check_range`, done
+    at once: the hot paths call :func:`check_vector` every tick)."""
+    if math.isfinite(lo) and math.isfinite(hi):  # lo <= x <= hi is False for NaN, +-inf
+        return all(lo <= x <= hi for x in values)
+    return all(lo <= x <= hi and math.isfinite(x) for x in values)
 
 
 def check_divides(field: str, rate: float, into: float, into_name: str) -> int:

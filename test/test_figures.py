@@ -382,7 +382,8 @@ def test_montecarlo_cli_two_runs_pdf(tmp_path, capsys):
     out = tmp_path / "mc"
     assert main(["montecarlo", "--runs", "2", "--scenario", str(path), "--out", str(out),
                  "--format", "pdf"]) == 0
-    assert sorted(p.name for p in out.iterdir()) == ["montecarlo.json", "montecarlo_x1_gain.pdf"]
+    assert sorted(p.name for p in out.iterdir()) == ["montecarlo.json", "montecarlo_x1_gain.pdf",
+                                                     "runs.jsonl"]
     assert (out / "montecarlo_x1_gain.pdf").read_bytes()[:4] == b"%PDF"
     assert "montecarlo_x1_gain.pdf" in capsys.readouterr().out
     with pytest.raises(SystemExit):

@@ -27,9 +27,10 @@ SIM = "dynamics_sim"
 MODULE_KEYS = {"numpy": "numpy", "scipy": "scipy", "yaml": "yaml", "matplotlib": "matplotlib",
                "cvxpy": "cvxpy", "clarabel": "clarabel", "control": "control",
                "slycot": "slycot", "rosbags": "rosbags", "mcap": "mcap",
-               "mcap_ros2": "mcap-ros2-support"}
+               "mcap_ros2": "mcap-ros2-support", "dask": "dask", "distributed": "distributed"}
 #: Imported somewhere, deliberately not declared.
 NOT_DECLARED = {"cvxopt": "optional, only for the aw_structure_bench tool",
+                "rotorpy": "optional, the reference of quad bench --inprocess",
                 "ruamel": "ruamel.yaml comes with rosbags"}
 OWN = {"quad_control", "quad_sim"}
 

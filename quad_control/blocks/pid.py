@@ -98,9 +98,38 @@ class PIDBlock:
         self.integ = self.integ + kits * error
         self.filt = self.filt + nts * (measurement - self.filt)
 
+    def _float_gains(self) -> tuple[list[float], ...]:
+        """(kp, k_d N, k_i t_s, N t_s) as lists of floats, rebuilt when a gain array is
+        replaced (:meth:`set_gains`)."""
+        kp, kdN, kits, nts = self.kp, self._kdN, self._kits, self._Nts
+        cached = self.__dict__.get("_fg")
+        if cached is None or not (cached[0] is kp and cached[1] is kdN and cached[2] is kits
+                                  and cached[3] is nts):
+            cached = self._fg = (kp, kdN, kits, nts, tuple(a.tolist() for a in
+                                                           (kp, kdN, kits, nts)))
+        return cached[4]
+
     def update(self, error: np.ndarray, measurement: np.ndarray,
                dt: float | None = None) -> np.ndarray:
-        """u[k] = output(...), then advance the state (see :meth:`advance`). Returns u[k]."""
+        """u[k] = output(...), then advance the state (see :meth:`advance`). Returns u[k].
+
+        Float arrays of the block's size at the nominal step take a path on Python floats
+        (the same operations in the same order as the array expressions: bit for bit)."""
+        n = self.n
+        if ((dt is None or dt == self.ts) and type(error) is np.ndarray
+                and type(measurement) is np.ndarray and error.shape == (n,)
+                and measurement.shape == (n,) and error.dtype == np.float64
+                and measurement.dtype == np.float64 and self.integ.shape == (n,)
+                and self.filt.shape == (n,)):
+            kp, kdN, kits, nts = self._float_gains()
+            e, y = error.tolist(), measurement.tolist()
+            ig, fl = self.integ.tolist(), self.filt.tolist()
+            u = [a * x + i - d * (m - f)
+                 for a, x, i, d, m, f in zip(kp, e, ig, kdN, y, fl, strict=True)]
+            self.integ = np.array([i + a * x for i, a, x in zip(ig, kits, e, strict=True)])
+            self.filt = np.array([f + b * (m - f)
+                                  for f, b, m in zip(fl, nts, y, strict=True)])
+            return np.array(u)
         u = self.output(error, measurement)
         self.advance(error, measurement, dt)
         return u

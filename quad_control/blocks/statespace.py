@@ -24,7 +24,7 @@ def _matrix(name: str, value, shape: tuple[int | None, int | None]) -> np.ndarra
     for axis, n in enumerate(shape):
         if n is not None and m.shape[axis] != n:
             raise InputError(f"{name}: shape {m.shape}, expected {shape} (None = any)")
-    if not np.all(np.isfinite(m)):
+    if not np.isfinite(m).all():
         raise InputError(f"{name}: entries must be finite")
     return m
 

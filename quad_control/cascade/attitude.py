@@ -79,10 +79,10 @@ def _check_quaternions(q, qp) -> tuple[np.ndarray, np.ndarray]:
     qp = np.asarray(qp, float)
     if q.shape != (4,) or qp.shape != (4,):
         raise InputError(f"attitude: quaternions must have 4 entries, got {q.shape}, {qp.shape}")
-    if not (np.all(np.isfinite(q)) and np.all(np.isfinite(qp))):
+    if not (np.isfinite(q).all() and np.isfinite(qp).all()):
         raise InputError("attitude: quaternions must be finite")
     for name, v in (("attitude", q), ("attitude setpoint", qp)):
-        n = float(np.linalg.norm(v))
+        n = math.sqrt(v.dot(v))  # np.linalg.norm(v), bit for bit
         if abs(n - 1.0) > 1e-3:
             raise InputError(f"{name}: quaternion norm {n:.6g}, allowed 1 +- 1e-3")
     return q, qp
@@ -122,9 +122,12 @@ class AttitudeControl:
                yaw_rate_ff: float = 0.0) -> np.ndarray:
         """Body-rate setpoint [rad/s] from the current and desired quaternions (x, y, z, w)."""
         q, qp = _check_quaternions(attitude, attitude_sp)
-        qe = quat_multiply(quat_conjugate(q), qp)
-        sgn = 1.0 if qe[3] >= 0.0 else -1.0
-        rate = 2.0 * self.kp * sgn * qe[:3]
+        qx, qy, qz, qw = q.tolist()
+        ex, ey, ez, ew = quat_multiply((-qx, -qy, -qz, qw), qp).tolist()
+        sgn = 1.0 if ew >= 0.0 else -1.0
+        kx, ky, kz = self.kp.tolist()
+        # 2 K sgn q_e,vec, in the order of the array expression ((2 K) sgn) q_e,vec
+        rate = np.array([2.0 * kx * sgn * ex, 2.0 * ky * sgn * ey, 2.0 * kz * sgn * ez])
         if self.rate_max is not None:
             rate = np.clip(rate, -self.rate_max, self.rate_max)
         return rate

@@ -101,12 +101,12 @@ class PositionControl:
         x = np.asarray(position, float)
         v = np.asarray(velocity, float)
         xd = np.asarray(position_sp, float)
-        if not (np.all(np.isfinite(xd)) and math.isfinite(yaw_sp)):
+        if not (np.isfinite(xd).all() and math.isfinite(yaw_sp)):
             raise InputError(f"position setpoint: {xd.tolist()}, yaw {yaw_sp}: must be finite")
         e_v = self.kp_pos * (xd - x) - v
         f = self.velocity_pid.update(e_v, v)
         f = f + np.array([0.0, 0.0, self.mass * self.gravity])
-        norm = float(np.linalg.norm(f))
+        norm = math.sqrt(f.dot(f))  # = np.linalg.norm(f), bit for bit
         R = self.attitude_reference(f, yaw_sp)
         return PositionOutput(force=f, thrust=norm, attitude=rot_to_quat(R), rotation=R)
 
@@ -125,17 +125,27 @@ class PositionControl:
                               rotation=R)
 
     def attitude_reference(self, force: np.ndarray, yaw_sp: float) -> np.ndarray:
-        """R_p of (6) from the desired force [N] and heading [rad]."""
-        norm = float(np.linalg.norm(force))
+        """R_p of (6) from the desired force [N] and heading [rad].
+
+        Plain floats for the cross products (the same products and differences as
+        ``np.cross``); the norms stay numpy dot products (``np.linalg.norm``'s own arithmetic,
+        fused multiply-adds where the BLAS uses them), so the result is bit for bit the one of
+        the array formulation."""
+        force = np.asarray(force, float)
+        norm = math.sqrt(force.dot(force))
         b3 = force / norm if norm > 1e-9 else np.array([0.0, 0.0, 1.0])
-        b1d = np.array([math.cos(yaw_sp), math.sin(yaw_sp), 0.0])
-        c = np.cross(b3, b1d)
-        cn = float(np.linalg.norm(c))
+        a0, a1, a2 = b3.tolist()
+        c0, s0 = math.cos(yaw_sp), math.sin(yaw_sp)
+        # b3 x (cos, sin, 0)
+        c = np.array([a1 * 0.0 - a2 * s0, a2 * c0 - a0 * 0.0, a0 * s0 - a1 * c0])
+        cn = math.sqrt(c.dot(c))
         if cn > 1e-9:
             b2 = c / cn
         else:
             b2 = self._b2_prev - b3 * float(b3 @ self._b2_prev)
             b2 /= np.linalg.norm(b2)
         self._b2_prev = b2
-        b1 = np.cross(b2, b3)
-        return np.column_stack([b1, b2, b3])
+        d0, d1, d2 = b2.tolist()
+        # b1 = b2 x b3
+        e0, e1, e2 = d1 * a2 - d2 * a1, d2 * a0 - d0 * a2, d0 * a1 - d1 * a0
+        return np.array([[e0, d0, a0], [e1, d1, a1], [e2, d2, a2]])

@@ -141,16 +141,22 @@ class _Core:
 
     def copy(self) -> _Core:
         c = _Core.__new__(_Core)
-        for k in _Core.__slots__:
-            setattr(c, k, getattr(self, k))
+        c.P, c.accel, c.bg, c.gyro, c.has_imu = self.P, self.accel, self.bg, self.gyro, self.has_imu
+        c.init, c.p, c.q, c.t, c.v = self.init, self.p, self.q, self.t, self.v
         return c
+
+
+def _norm(a: np.ndarray) -> float:
+    """``np.linalg.norm`` of a float vector, bit for bit (the same dot product), without its
+    Python-level dispatch."""
+    return math.sqrt(a.dot(a))
 
 
 def _vec(field: str, value, n: int) -> np.ndarray:
     a = np.array(value, dtype=float).reshape(-1)
     if a.size != n:
         raise InputError(f"{field}: expected {n} entries, got {a.size}")
-    if not np.all(np.isfinite(a)):
+    if not all(map(math.isfinite, a.tolist())):
         raise InputError(f"{field}: {a.tolist()} is not finite (allowed: finite real numbers)")
     return a
 
@@ -193,7 +199,7 @@ class Estimator:
         optional velocity [m/s] (world ENU; used in passthrough or if ``mocap_velocity_std``)."""
         pos = _vec("estimator.mocap_position", position, 3)
         q = _vec("estimator.mocap_quaternion", quaternion, 4)
-        nq = float(np.linalg.norm(q))
+        nq = _norm(q)
         if abs(nq - 1.0) > 1e-3:
             raise InputError(f"estimator.mocap_quaternion: norm {nq:.6g}, allowed: 1 +- 1e-3")
         vel = None if velocity is None else _vec("estimator.mocap_velocity", velocity, 3)
@@ -300,15 +306,21 @@ class Estimator:
         if self._passthrough or not c.init or not h > 0.0:
             return
         if c.has_imu:
-            half = quat_exp((c.gyro - c.bg) * (0.5 * h))
+            # on floats, the operations of the array expressions in their order (bit for bit);
+            # the norm and R(q_mid) a stay numpy (their dot products)
+            hh = 0.5 * h
+            half = quat_exp([(g - b) * hh for g, b in zip(c.gyro.tolist(), c.bg.tolist(),
+                                                          strict=True)])
             q_mid = quat_multiply(c.q, half)
             q = quat_multiply(q_mid, half)
-            n = float(np.linalg.norm(q))
+            n = _norm(q)
             c.q = q / (-n if q[3] < 0.0 else n)
-            a = quat_to_rot(q_mid) @ (c.accel - self._ab)
-            a[2] -= self.params.gravity
-            c.p = c.p + c.v * h + a * (0.5 * h * h)
-            c.v = c.v + a * h
+            ax, ay, az = (quat_to_rot(q_mid) @ (c.accel - self._ab)).tolist()
+            az -= self.params.gravity
+            k = 0.5 * h * h
+            (px, py, pz), (vx, vy, vz) = c.p.tolist(), c.v.tolist()
+            c.p = np.array([px + vx * h + ax * k, py + vy * h + ay * k, pz + vz * h + az * k])
+            c.v = np.array([vx + ax * h, vy + ay * h, vz + az * h])
         else:  # no IMU yet: constant-velocity model
             c.p = c.p + c.v * h
         P00, P01, P11 = c.P
@@ -327,7 +339,7 @@ class Estimator:
                 c.v = vel.copy()
             c.init = True
             return
-        n = float(np.linalg.norm(q_meas))
+        n = _norm(q_meas)
         q_meas = q_meas / (-n if q_meas[3] < 0.0 else n)
         fuse_v = self._rv > 0.0 and vel is not None
         if not c.init:
@@ -341,24 +353,27 @@ class Estimator:
         P00, P01, P11 = c.P
         S = P00 + self._rp
         k0, k1 = P00 / S, P01 / S
-        y = pos - c.p
-        c.p = c.p + k0 * y
-        c.v = c.v + k1 * y
+        # on floats, the array expressions entry by entry (bit for bit)
+        cp, cv = c.p.tolist(), c.v.tolist()
+        y = [a - b for a, b in zip(pos.tolist(), cp, strict=True)]
+        cp = [a + k0 * b for a, b in zip(cp, y, strict=True)]
+        cv = [a + k1 * b for a, b in zip(cv, y, strict=True)]
         P00, P01, P11 = P00 * self._rp / S, P01 * (1.0 - k0), P11 - k1 * P01
         if fuse_v:  # velocity: scalar update with H = [0, 1]
             S = P11 + self._rv
             k0, k1 = P01 / S, P11 / S
-            y = vel - c.v
-            c.p = c.p + k0 * y
-            c.v = c.v + k1 * y
+            y = [a - b for a, b in zip(vel.tolist(), cv, strict=True)]
+            cp = [a + k0 * b for a, b in zip(cp, y, strict=True)]
+            cv = [a + k1 * b for a, b in zip(cv, y, strict=True)]
             P00, P01, P11 = P00 - k0 * P01, P01 * (1.0 - k1), P11 * self._rv / S
+        c.p, c.v = np.array(cp), np.array(cv)
         c.P = (P00, P01, P11)
         # attitude: complementary correction on the body-side error rotation vector
         e = quat_log(quat_multiply(quat_conjugate(c.q), q_meas))
         kq = self.params.attitude_gain
         if kq > 0.0:
             q = quat_multiply(c.q, quat_exp(kq * e))
-            nq = float(np.linalg.norm(q))
+            nq = _norm(q)
             c.q = q / (-nq if q[3] < 0.0 else nq)
         kb = self.params.gyro_bias_gain
         if kb > 0.0:

@@ -104,6 +104,10 @@ class ClosedLoop:
         n_rotors = af.n_rotors
         log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
                                "sat")}
+        # the appends of the log, bound once (the hot loop below calls them every tick)
+        lt, lp, lv, lq, lw, lpsp, lysp, lyc, lcmd, lact, lqx, lsat = (
+            log[k].append for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act",
+                                    "qx", "sat"))
         mocap_fifo: deque = deque()
         ticks: deque = deque()  # (truth, /imu/data) of the ticks not yet controlled
 
@@ -129,18 +133,18 @@ class ClosedLoop:
             rate.on_saturation(alloc.q_x)
             plant.apply(alloc.controls)
             sp = cascade.setpoints.at(imu.stamp)
-            log["t"].append(s.t)
-            log["p"].append(st.position)
-            log["v"].append(st.velocity)
-            log["q"].append(st.quaternion)
-            log["w"].append(st.angular_velocity)
-            log["psp"].append(sp[0] if sp else st.position)
-            log["ysp"].append(sp[1] if sp else 0.0)
-            log["yc"].append(demand.y_c)
-            log["cmd"].append(alloc.controls[:n_rotors])
-            log["act"].append(plant.dyn.motor_thrusts)
-            log["qx"].append(alloc.q_x[2:6])
-            log["sat"].append(alloc.any_saturated)
+            lt(s.t)
+            lp(st.position)
+            lv(st.velocity)
+            lq(st.quaternion)
+            lw(st.angular_velocity)
+            lpsp(sp[0] if sp else st.position)
+            lysp(sp[1] if sp else 0.0)
+            lyc(demand.y_c)
+            lcmd(alloc.controls[:n_rotors])
+            lact(plant.dyn.motor_thrusts)
+            lqx(alloc.q_x[2:6])
+            lsat(alloc.any_saturated)
             if plant.time >= scenario.duration - 1e-9:
                 break
             plant.advance_tick(on_truth)

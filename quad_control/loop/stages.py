@@ -47,6 +47,16 @@ from quad_sim.sensors import (
 from quad_sim.validation import InputError, check_vector
 
 
+def _finite(x) -> bool:
+    """Whether every entry of ``x`` (a float or an array) is finite (``np.isfinite(x).all()``,
+    cheaper for the small float arrays of the hot loop)."""
+    if type(x) is float:
+        return math.isfinite(x)
+    if type(x) is np.ndarray and x.dtype == np.float64:
+        return all(map(math.isfinite, x.tolist())) if x.ndim == 1 else bool(np.isfinite(x).all())
+    return bool(np.isfinite(x).all())
+
+
 def to_ns(t: float) -> int:
     """Seconds -> integer nanoseconds (the stamp on topics)."""
     return round(t * 1e9)
@@ -214,8 +224,8 @@ def disturbances_to_flat(scenario) -> list[float]:
     """A scenario's disturbance windows as the simulator's ``disturbances`` parameter:
     [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per change point."""
     out: list[float] = []
-    cuts = sorted({d.t_start for d in scenario.disturbances}
-                  | {d.t_end for d in scenario.disturbances})
+    windows = scenario.all_disturbances
+    cuts = sorted({d.t_start for d in windows} | {d.t_end for d in windows})
     for c in cuts:
         f, tq = scenario.disturbance_at(c)
         out += [float(c), *(float(x) for x in f), *(float(x) for x in tq)]
@@ -467,12 +477,12 @@ class CascadeStage:
             self._raw = (out.thrust, out.rate_sp, out.attitude_sp)
         self._ticks += 1
         assert self._raw is not None
-        if not (all(np.all(np.isfinite(x)) for x in self._raw[:2])
-                and np.all(np.isfinite(self.cascade.state))):
+        if not (_finite(self._raw[0]) and _finite(self._raw[1])
+                and _finite(self.cascade.state)):
             self._reset(f"cascade output {self._raw[0]}, {np.asarray(self._raw[1]).tolist()} "
                         "or state not finite")
             self._raw = (self.cascade.position.mass * self.cascade.position.gravity,
-                         np.zeros(3), self._raw[2] if np.all(np.isfinite(self._raw[2]))
+                         np.zeros(3), self._raw[2] if np.isfinite(self._raw[2]).all()
                          else np.array([0.0, 0.0, 0.0, 1.0]))
         thrust = self._raw[0] + (float(self.aw.output()[0]) if self.aw is not None else 0.0)
         self._cmd = CascadeCommand(imu.stamp, thrust, self._raw[1], self._raw[2])
@@ -489,7 +499,7 @@ class CascadeStage:
         """q_X (6,) of the tick just computed: advance the AW filter, inject v_x,pos."""
         if self.aw is not None:
             vx_pos, _ = self.aw.update(np.asarray(q_x)[list(YC_AXES)])
-            if not (np.all(np.isfinite(vx_pos)) and np.all(np.isfinite(self.aw.output()))):
+            if not (np.isfinite(vx_pos).all() and np.isfinite(self.aw.output()).all()):
                 self._reset(f"anti-windup correction v_x,pos {np.asarray(vx_pos).tolist()} "
                             "not finite")
                 return
@@ -531,10 +541,10 @@ class RateStage:
         dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
         self._last = imu.stamp
         tau = self._torque(cmd, imu, dt)
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(self.controller.state))):
+        if not (_finite(tau) and _finite(self.controller.state)):
             self._reset(f"torque {np.asarray(tau).tolist()} or controller state not finite")
             tau = self._torque(cmd, imu, dt)
-            if not np.all(np.isfinite(tau)):
+            if not np.isfinite(tau).all():
                 raise InputError(f"rate controller: torque {np.asarray(tau).tolist()} not "
                                  "finite after a reset")
         return Demand(imu.stamp, np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]]))
@@ -560,7 +570,7 @@ class RateStage:
         """q_X (6,) of the tick just computed: advance the AW filter, inject v_x,att."""
         if self.aw is not None:
             _, vx_att = self.aw.update(np.asarray(q_x)[list(YC_AXES)])
-            if not (np.all(np.isfinite(vx_att)) and np.all(np.isfinite(self.aw.output()))):
+            if not (np.isfinite(vx_att).all() and np.isfinite(self.aw.output()).all()):
                 self._reset(f"anti-windup correction v_x,att {np.asarray(vx_att).tolist()} "
                             "not finite")
                 return

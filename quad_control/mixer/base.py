@@ -65,8 +65,9 @@ def check_demand(demand) -> np.ndarray:
         d = check_vector("mixer.demand", demand, 6)  # raises, naming the field
     if d.size != 6:
         raise InputError(f"mixer.demand: expected 6 entries, got {d.size}")
-    for i, x in enumerate(d):
-        check_range(f"mixer.demand[{i}] ({CHANNELS[i]})", x, -1e6, 1e6)
+    if not all(-1e6 <= x <= 1e6 for x in d.tolist()):  # False for NaN and +-inf too
+        for i, x in enumerate(d):
+            check_range(f"mixer.demand[{i}] ({CHANNELS[i]})", x, -1e6, 1e6)
     return d
 
 
@@ -78,6 +79,9 @@ class AllocationAxes:
         self.airframe = airframe
         self.axes = list(airframe.controlled_axes)
         self.free = [a for a in range(6) if a not in self.axes]
+        # the same indices as integer arrays (numpy indexes with these faster than with lists)
+        self._ai = np.array(self.axes, dtype=np.intp)
+        self._fi = np.array(self.free, dtype=np.intp)
         self.lower = airframe.control_lower
         self.upper = airframe.control_upper
         self.fixed = not airframe.servos
@@ -107,10 +111,10 @@ class AllocationAxes:
         the tilt command would alternate from tick to tick)."""
         X, Xi = self.at(actuator_state)
         if not self._linear(actuator_state):
-            return X, Xi @ demand[self.axes]
+            return X, Xi @ demand[self._ai]
         x0 = np.asarray(actuator_state, float)
         w0 = self.airframe.wrench(x0)
-        return X, x0 + Xi @ (demand[self.axes] - w0[self.axes])
+        return X, x0 + Xi @ (demand[self._ai] - w0[self._ai])
 
     def excess(self, demand: np.ndarray, u: np.ndarray, X: np.ndarray, limited: bool,
                actuator_state) -> np.ndarray:
@@ -123,15 +127,15 @@ class AllocationAxes:
             J = self.airframe.effectiveness_at(x0)
             w = self.airframe.wrench(x0) + J @ (u - x0)
             if limited:
-                q[self.axes] = demand[self.axes] - w[self.axes]
-            q[self.free] = demand[self.free] - w[self.free]
+                q[self._ai] = demand[self._ai] - w[self._ai]
+            q[self._fi] = demand[self._fi] - w[self._fi]
             return q
         if limited:
-            q[self.axes] = demand[self.axes] - X @ u
+            q[self._ai] = demand[self._ai] - X @ u
         if self._free_zero:  # nothing acts on those axes: all of their demand is excess
-            q[self.free] = demand[self.free]
+            q[self._fi] = demand[self._fi]
         else:
-            q[self.free] = demand[self.free] - self._free_rows @ u
+            q[self._fi] = demand[self._fi] - self._free_rows @ u
         return q
 
     def flags(self, u: np.ndarray) -> np.ndarray:

@@ -8,14 +8,42 @@ airframe they were tuned and synthesised for, so the design's fingerprint check 
 vehicle does not announce its true mass either). Output: the share of runs in which the AW
 variant lowers the x1 peak, the distribution of the gain (baseline peak / AW peak), a JSON file
 with every run and a histogram figure (png, pdf or svg: ``--format``).
+
+Execution (``--backend``):
+
+* ``dask`` (the default): the runs are tasks of a dask.distributed cluster, a ``LocalCluster``
+  of ``--jobs`` worker processes (one thread each) on this machine, or the existing cluster
+  whose scheduler is ``--scheduler ADDRESS`` (its workers need this package installed). A run
+  that raises is retried up to ``--retries`` times (dask's ``retries=``); a run whose worker
+  dies or is lost is rescheduled on another worker, up to ``--retries`` times as well (the
+  scheduler's ``distributed.scheduler.allowed-failures``; set it in that scheduler's dask
+  configuration for an external cluster);
+* ``processes``: a local ``multiprocessing`` pool of ``--jobs`` processes (``--jobs 1``: in
+  this process, one run after the other); a run that raises is retried ``--retries`` times in
+  its process (a killed pool process is not recovered: use dask for that).
+
+Every run is a pure function of (scenario, variants, seed, index, per_rotor): both backends and
+any worker count give the same numbers for the same seed. A run that still fails after its
+retries is never dropped silently: it is listed under ``failed`` in ``montecarlo.json`` and on
+the terminal, and the command exits with code 1 (the summary covers the runs that finished).
+
+Results are written as they arrive, one JSON line per run, to ``<out>/runs.jsonl`` (first line:
+the study's header). ``--resume`` continues a study from that file: runs already there are not
+flown again (failed ones are), so a long study (``--runs 1000``) can be stopped and started
+again, or extended with a larger ``--runs``; the header must match (scenario file content,
+variants, seed, ``--per-rotor``), else the command refuses with exit code 2.
 """
 
 from __future__ import annotations
 
 import argparse
 import dataclasses
+import hashlib
 import json
+import os
 import time
+import uuid
+from collections.abc import Callable, Iterable
 from pathlib import Path
 
 import numpy as np
@@ -68,6 +96,139 @@ def one_run(job: tuple) -> dict:
         except InputError as exc:  # a diverging run trips a range check (e.g. mixer demand)
             out[v] = {"diverged": True, "error": str(exc)}
     return out
+
+
+BACKENDS = ("dask", "processes")
+#: the results file of a study, one JSON line per run after the header line
+RUNS_FILE = "runs.jsonl"
+
+
+def _retrying(task: Callable[[tuple], dict], job: tuple, retries: int) -> dict:
+    """``task(job)``, called again (up to ``retries`` times) when it raises; after the last
+    attempt a failure record ``{"index", "failed": True, "error", "attempts"}``."""
+    for _ in range(retries + 1):
+        try:
+            return task(job)
+        except Exception as exc:  # recorded, never dropped
+            err = f"{type(exc).__name__}: {exc}"
+    return {"index": job[2], "failed": True, "error": err, "attempts": retries + 1}
+
+
+def _processes(jobs: list[tuple], workers: int, retries: int,
+               task: Callable[[tuple], dict]) -> Iterable[dict]:
+    """Results of the local backend, in completion order."""
+    if workers <= 1:
+        for j in jobs:
+            yield _retrying(task, j, retries)
+        return
+    import functools
+    import multiprocessing as mp
+
+    with mp.get_context("spawn").Pool(workers) as pool:
+        yield from pool.imap_unordered(functools.partial(_retrying, task, retries=retries), jobs)
+
+
+def _dask_client(workers: int, scheduler: str | None, retries: int):
+    """(client, cluster or None): a ``LocalCluster`` of ``workers`` processes (one thread
+    each) whose scheduler allows ``retries`` worker deaths per task, or a client of the
+    cluster at ``scheduler``. InputError when it cannot connect (nothing has been written)."""
+    import logging
+
+    import dask
+    from distributed import Client, LocalCluster
+
+    cluster = None
+    try:
+        with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+            if scheduler is None:
+                cluster = LocalCluster(n_workers=workers, threads_per_worker=1, processes=True,
+                                       dashboard_address=None, silence_logs=logging.ERROR)
+                return Client(cluster), cluster
+            return Client(scheduler, timeout="10s"), None
+    except (OSError, TimeoutError, ValueError) as exc:
+        if cluster is not None:
+            cluster.close()
+        where = f"the scheduler at {scheduler!r}" if scheduler else "a LocalCluster"
+        raise InputError(f"--scheduler: cannot connect to {where}: {exc}") from None
+
+
+def _dask(jobs: list[tuple], client, cluster, retries: int,
+          task: Callable[[tuple], dict]) -> Iterable[dict]:
+    """Results of the dask backend, in completion order. ``retries``: dask's task retries
+    (the task raised); worker deaths are counted by the scheduler (its allowed failures)."""
+    from distributed import as_completed
+
+    try:
+        token = uuid.uuid4().hex[:8]  # unique keys on a shared cluster
+        futures = client.map(task, jobs, retries=retries, pure=False,
+                             key=[f"montecarlo-{token}-{j[2]}" for j in jobs])
+        index = {f.key: j[2] for f, j in zip(futures, jobs, strict=True)}
+        for fut in as_completed(futures):
+            if fut.status == "finished":
+                yield fut.result()
+            else:  # raised retries + 1 times, or its workers died more than allowed
+                exc = fut.exception()
+                yield {"index": index[fut.key], "failed": True,
+                       "error": f"{type(exc).__name__}: {exc}", "attempts": retries + 1}
+            fut.release()
+    finally:
+        client.close()
+        if cluster is not None:
+            cluster.close()
+
+
+def run_jobs(jobs: list[tuple], *, backend: str = "dask", workers: int = 1,
+             scheduler: str | None = None, retries: int = 3,
+             task: Callable[[tuple], dict] = one_run) -> Iterable[dict]:
+    """Every job's result (``task(job)``, default :func:`one_run`), in completion order; a job
+    that fails after its retries gives a record with ``"failed": True`` (never dropped).
+    ``task`` must be importable by the workers (a module-level function)."""
+    if backend not in BACKENDS:
+        raise InputError(f"--backend: {backend!r}, allowed: {list(BACKENDS)}")
+    if retries < 0:
+        raise InputError(f"--retries: {retries}, need >= 0")
+    if workers < 1:
+        raise InputError(f"--jobs: {workers}, need >= 1")
+    if not jobs:
+        return iter(())
+    if backend == "processes":
+        if scheduler is not None:
+            raise InputError("--scheduler: only with --backend dask")
+        return _processes(jobs, workers, retries, task)
+    client, cluster = _dask_client(workers, scheduler, retries)  # connect before any output
+    return _dask(jobs, client, cluster, retries, task)
+
+
+def study_header(scenario_path: str, variants: tuple[str, str], seed: int,
+                 per_rotor: bool) -> dict:
+    """What identifies a study (the first line of ``runs.jsonl``): a run's numbers depend on
+    these and on its index only."""
+    text = Path(scenario_path).read_bytes()
+    return {"scenario": str(scenario_path), "scenario_sha256": hashlib.sha256(text).hexdigest(),
+            "variants": list(variants), "seed": int(seed), "per_rotor": bool(per_rotor)}
+
+
+def load_runs(path: Path, header: dict) -> dict[int, dict]:
+    """The finished runs of a results file (index -> run; failed ones left out, so that they
+    are flown again); InputError when its header is not ``header``. A torn last line (the
+    process was killed while writing) is ignored."""
+    lines = path.read_text().splitlines()
+    try:
+        head = json.loads(lines[0])["header"] if lines else None
+    except (ValueError, KeyError, TypeError):
+        head = None
+    if head != header:
+        raise InputError(f"--resume: {path} belongs to another study (header {head}), this one "
+                         f"is {header}; use another --out or drop --resume")
+    done: dict[int, dict] = {}
+    for line in lines[1:]:
+        try:
+            r = json.loads(line)
+        except ValueError:
+            continue
+        if isinstance(r, dict) and isinstance(r.get("index"), int) and not r.get("failed"):
+            done[r["index"]] = r
+    return done
 
 
 def _peak(r: dict) -> float:
@@ -213,36 +374,73 @@ def run(args) -> int:
     if args.runs < 1:
         raise InputError(f"--runs: {args.runs}, need >= 1")
     fmt = check_format(getattr(args, "format", "png"))
+    backend = getattr(args, "backend", "processes")
+    scheduler = getattr(args, "scheduler", None)
+    retries = getattr(args, "retries", 3)
+    if backend not in BACKENDS:
+        raise InputError(f"--backend: {backend!r}, allowed: {list(BACKENDS)}")
+    if scheduler is not None and backend != "dask":
+        raise InputError("--scheduler: only with --backend dask")
+    if retries < 0:
+        raise InputError(f"--retries: {retries}, need >= 0")
+    workers = args.jobs if args.jobs is not None else (
+        (os.cpu_count() or 1) if backend == "dask" else 1)
+    if workers < 1:
+        raise InputError(f"--jobs: {workers}, need >= 1")
     scenario = load_scenario(args.scenario)  # a bad file: InputError before any run
     for v in (args.baseline, args.variant):  # built in or defined by the scenario
         check_variant(v, scenario)
+    out = Path(args.out)
+    header = study_header(args.scenario, (args.baseline, args.variant), args.seed,
+                          args.per_rotor)
+    results = out / RUNS_FILE
+    done = load_runs(results, header) if getattr(args, "resume", False) and results.exists() \
+        else {}
+    done = {i: r for i, r in done.items() if i < args.runs}
     jobs = [(args.scenario, (args.baseline, args.variant), i, args.seed, args.per_rotor)
-            for i in range(args.runs)]
+            for i in range(args.runs) if i not in done]
+    stream = run_jobs(jobs, backend=backend, workers=workers, scheduler=scheduler,
+                      retries=retries)  # connects to the cluster: refusals come before output
+    out.mkdir(parents=True, exist_ok=True)
+    if not done:  # a new study (or nothing to keep): start the file afresh
+        results.write_text(json.dumps({"header": header}) + "\n")
+    where = (f"dask scheduler {scheduler}" if scheduler else
+             f"dask LocalCluster, {workers} workers" if backend == "dask" else
+             f"{workers} local processes" if workers > 1 else "this process")
+    print(f"[montecarlo] {len(jobs)} runs to fly on {where}"
+          + (f" ({len(done)} already in {results})" if done else ""), flush=True)
     t0 = time.perf_counter()
-    runs: list[dict] = []
-    if args.jobs > 1:
-        import multiprocessing as mp
-
-        with mp.get_context("spawn").Pool(args.jobs) as pool:
-            for r in pool.imap(one_run, jobs):
-                runs.append(r)
-                if len(runs) % 10 == 0:
-                    print(f"[montecarlo] {len(runs)}/{args.runs} runs", flush=True)
-    else:
-        for j in jobs:
-            runs.append(one_run(j))
-            if len(runs) % 10 == 0:
-                print(f"[montecarlo] {len(runs)}/{args.runs} runs", flush=True)
+    runs: dict[int, dict] = dict(done)
+    failed: dict[int, dict] = {}
+    with results.open("a") as f:
+        for k, r in enumerate(stream, 1):
+            f.write(json.dumps(r) + "\n")
+            f.flush()
+            (failed if r.get("failed") else runs)[r["index"]] = r
+            if r.get("failed"):
+                print(f"[montecarlo] run {r['index']} failed after {r['attempts']} attempts: "
+                      f"{r['error']}", flush=True)
+            if k % 10 == 0 or k == len(jobs):
+                el = time.perf_counter() - t0
+                print(f"[montecarlo] {k}/{len(jobs)} runs ({len(failed)} failed), {el:.0f} s, "
+                      f"about {el / k * (len(jobs) - k):.0f} s left", flush=True)
+    if failed:
+        print(f"[montecarlo] {len(failed)} runs failed after {retries} retries: indices "
+              f"{sorted(failed)}; `--resume` flies them again", flush=True)
+    if not runs:
+        print("[montecarlo] no run finished: nothing to summarise", flush=True)
+        return 1
+    runs = [runs[i] for i in sorted(runs)]  # index order, whatever the completion order
     summary = summarize(runs, args.baseline, args.variant)
-    summary.update({"scenario": args.scenario, "seed": args.seed,
+    summary.update({"scenario": args.scenario, "seed": args.seed, "backend": backend,
+                    "failed": sorted(failed),
                     "wall_time_s": round(time.perf_counter() - t0, 1),
                     "perturbation": "mass +-15 %, inertia +-20 % (per axis), T_max +-10 % ("
                                     + ("per rotor" if args.per_rotor else "one factor") +
                                     "), uniform; plant only"})
-    out = Path(args.out)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "montecarlo.json").write_text(json.dumps({"summary": summary, "runs": runs},
-                                                    indent=1))
+    (out / "montecarlo.json").write_text(json.dumps(
+        {"summary": summary, "runs": runs, "failed": [failed[i] for i in sorted(failed)]},
+        indent=1))
     descs = [f"{v}: {d}" for v in (args.variant, args.baseline)
              if (d := _variant_description(v))]
     fig = histogram(runs, args.baseline, args.variant, out / "montecarlo_x1_gain.png",
@@ -256,7 +454,7 @@ def run(args) -> int:
           f"{args.baseline}/{args.variant}: median {g['median']:.3f}, p5 {g['p5']:.3f}, "
           f"p95 {g['p95']:.3f}, min {g['min']:.3f}, max {g['max']:.3f}")
     print(f"[montecarlo] wrote {out / 'montecarlo.json'} and {fig}")
-    return 0
+    return 1 if failed else 0
 
 
 def add_subcommands(sub) -> argparse.ArgumentParser:
@@ -277,7 +475,19 @@ def add_subcommands(sub) -> argparse.ArgumentParser:
     p.add_argument("--variant", default="aw_position",
                    help="variant compared with the baseline (the gain's denominator)")
     p.add_argument("--seed", type=int, default=0, help="master seed of the perturbations")
-    p.add_argument("--jobs", type=int, default=1, help="worker processes")
+    p.add_argument("--jobs", type=int, default=None,
+                   help="worker processes (default: the CPU count with dask, 1 with "
+                        "processes; ignored with --scheduler)")
+    p.add_argument("--backend", choices=BACKENDS, default="dask",
+                   help="dask: dask.distributed (a LocalCluster, or --scheduler); processes: a "
+                        "local multiprocessing pool (--jobs 1: this process)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="address of an existing dask scheduler (tcp://host:8786) instead of a "
+                        "LocalCluster")
+    p.add_argument("--retries", type=int, default=3,
+                   help="attempts again for a run that raised or whose worker was lost")
+    p.add_argument("--resume", action="store_true",
+                   help="continue the study in --out/runs.jsonl: fly only the runs not there")
     p.add_argument("--per-rotor", action="store_true",
                    help="draw T_max per rotor instead of one factor for all rotors")
     p.add_argument("--out", default="out/montecarlo",
