@@ -289,12 +289,22 @@ def print_axis_table(metrics: dict, file: Any = None) -> None:
             if rows_h:
                 table(["variant", "held", "peak dev", "at t [s]", "ss error"], rows_h, file)
     rows = []
+    first_name, first = next(((n, m["attitude_error"]) for n, m in metrics["variants"].items()
+                              if m.get("attitude_error")), ("", {}))
+    several = sum(1 for m in metrics["variants"].values() if m.get("attitude_error")) > 1
     for n, m in metrics["variants"].items():
         for a, e in (m.get("attitude_error") or {}).items():
-            rows.append([n, a, _num(e["rms_deg"]), _num(e["std_deg"]), _num(e["peak_abs_deg"])])
+            row = [n, a, _num(e["rms_deg"]), _num(e["std_deg"]), _num(e["peak_abs_deg"])]
+            if several:
+                ref = (first.get(a) or {}).get("std_deg")
+                row.append(_num(None if not ref else 100.0 * (e["std_deg"] - ref) / ref, 1))
+            rows.append(row)
     if rows:
         print(file=file)
-        table(["variant", "att. error", "rms [deg]", "std [deg]", "peak [deg]"], rows, file,
+        cols = ["variant", "att. error", "rms [deg]", "std [deg]", "peak [deg]"]
+        if several:
+            cols.append(f"std vs {first_name} [%]")
+        table(cols, rows, file,
               title="attitude error q_e = q_sp^-1 q (truth vs. /control/attitude_setpoint), "
                     "ZYX angles")
 

@@ -14,6 +14,9 @@ File format (all keys validated; unknown keys are refused)::
       - {t_s: 1.0, position_m: [0, 4, 2], yaw_deg: 30}
     disturbances:                   # optional wrench windows, world force / body torque
       - {t_start_s: 3.0, t_end_s: 4.0, force_n: [1, 0, 0], torque_nm: [0, 0, 0]}
+    gusts: {t_end_s: 30, correlation_s: 0.5, torque_std_nm: [0.03, 0.03, 0.01], seed: 1}
+                                    # optional seeded turbulence wrench (loop/gusts.py), added
+                                    # to the disturbance windows
     variants: [baseline]            # default variants to run: built-in names, or a mapping
                                     # that also defines new ones (name -> null for a built-in):
                                     #   {baseline: null, my_aw: {description: .., params:
@@ -31,11 +34,12 @@ from pathlib import Path
 import numpy as np
 
 from quad_control.loop import variants as _variants
+from quad_control.loop.gusts import gust_windows
 from quad_control.yaml_load import load_yaml_file
 from quad_sim.validation import InputError, check_keys, check_range, check_vector
 
 _KEYS = ("name", "description", "duration_s", "physics_rate_hz", "airframe", "seed", "initial",
-         "setpoints", "disturbances", "variants", "params")
+         "setpoints", "disturbances", "gusts", "variants", "params")
 _SP_KEYS = ("t_s", "position_m", "yaw_deg")
 _DIST_KEYS = ("t_start_s", "t_end_s", "force_n", "torque_nm")
 _POS_LIMIT = 1000.0  # [m] setpoints beyond this are refused
@@ -66,6 +70,9 @@ class Scenario:
     initial_position: np.ndarray
     initial_yaw: float
     disturbances: tuple[Disturbance, ...] = ()
+    #: the windows generated from the ``gusts`` key (one per hold step), kept apart from the
+    #: explicit ``disturbances`` so that figures shade only those
+    gusts: tuple[Disturbance, ...] = ()
     variants: tuple[str, ...] = ("baseline",)
     seed: int = 0
     params: dict = field(default_factory=dict)
@@ -84,11 +91,17 @@ class Scenario:
                 break
         return current
 
+    @property
+    def all_disturbances(self) -> tuple[Disturbance, ...]:
+        """The explicit disturbance windows, then the gust windows."""
+        return self.disturbances + self.gusts
+
     def disturbance_at(self, t: float) -> tuple[np.ndarray, np.ndarray]:
-        """Sum of the active disturbance wrenches at t: (force world [N], torque body [N m])."""
+        """Sum of the active disturbance wrenches at t (explicit windows and gusts):
+        (force world [N], torque body [N m])."""
         f = np.zeros(3)
         tau = np.zeros(3)
-        for d in self.disturbances:
+        for d in self.all_disturbances:
             if d.t_start <= t + 1e-12 < d.t_end:
                 f = f + d.force
                 tau = tau + d.torque
@@ -143,6 +156,8 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
                                               -1e4, 1e4),
                                  check_vector(f"{f}.torque_nm", d.get("torque_nm", [0, 0, 0]), 3,
                                               -1e3, 1e3)))
+    gusts = tuple(Disturbance(*w) for w in gust_windows(data.get("gusts"), duration,
+                                                         f"{source}: gusts"))
     init = data.get("initial") or {}
     if not isinstance(init, dict):
         raise InputError(f"{source}: initial must be a mapping")
@@ -168,6 +183,7 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         initial_position=p0,
         initial_yaw=y0,
         disturbances=tuple(dists),
+        gusts=gusts,
         variants=variants,
         variant_defs=variant_defs,
         seed=seed,
