@@ -1,4 +1,4 @@
-"""Shipped AW designs (config/aw/*.yaml), checked a posteriori without solving (issue 5, point 5),
+"""Shipped AW designs (config/aw/*.yaml), checked a posteriori without solving,
 the fingerprint refusal and the runtime filter (17)-(18)."""
 
 import dataclasses

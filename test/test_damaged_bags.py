@@ -1,4 +1,4 @@
-"""Damaged and incomplete bags (issue 12, items 14-15): ``quad analyze`` and ``quad bag``
+"""Damaged and incomplete bags: ``quad analyze`` and ``quad bag``
 never print a traceback; they exit 2 naming the bag, topic or offset, or give a result whose
 report and ``metrics.json`` say exactly what was recovered, refused or omitted.
 ``quad bag diff`` proves that two lockstep runs record identical message streams.

@@ -1,4 +1,4 @@
-"""Parameters, parameter files, scenario files and ROS domains (issue 12, items 8-13).
+"""Parameters, parameter files, scenario files and ROS domains.
 
 - ROS domain: ``ROS_DOMAIN_ID`` is respected; otherwise two graphs (one process or two) never
   get the same id (a lock file per id).

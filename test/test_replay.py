@@ -1,4 +1,4 @@
-"""Replaying a whole pipeline bag with ``bag_player`` at full speed (issue 13, item 1).
+"""Replaying a whole pipeline bag with ``bag_player`` at full speed.
 
 Into a ``bag_recorder``: every message arrives, in order per topic, and the new bag holds
 the same message streams as the original (serialized bytes per topic, in order; the log

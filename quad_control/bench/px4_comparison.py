@@ -1,4 +1,4 @@
-"""PX4 fidelity comparison (issue 14, item 4): every mixer with every attitude law, through the
+"""PX4 fidelity comparison: every mixer with every attitude law, through the
 five-node ROS pipeline, on the paper-000 step and the 150 deg yaw step; analysed from the bags.
 
     .venv/bin/python -m quad_control.bench.px4_comparison --out out/px4_comparison

@@ -13,7 +13,7 @@
   ``StateSpaceRateController.update`` / ``RatePID.update``: median over ``--ticks`` calls of
   batches of 100 (the node calls exactly this once per tick).
 
-Targets (issue 16): loop shaping < 5 s, D-K < 3 min, the state-space tick within 50 us of the
+Targets: loop shaping < 5 s, D-K < 3 min, the state-space tick within 50 us of the
 PID's.
 """
 
