@@ -27,3 +27,11 @@ bag_recorder:
     flush_period_s: 0.5
     # [messages] keep-last depth of each subscription; range [1, 1000000]; read-only
     queue_depth: 10000
+    # [-] scheduling hint: 1..99 = SCHED_FIFO at that priority (the experiment runner sets 5 in
+    # realtime mode: below the chain nodes' 10, above everything else, so the recorder keeps up and
+    # loses nothing); 0 = the normal scheduler; range [0, 99]; read-only
+    realtime_priority: 0
+    # [s] take the queued messages every this many seconds (wall time; no executor wake-up per
+    # message; queue_depth must hold one period's messages); 0 = a callback per message; range
+    # [0, 1]; read-only
+    take_period_s: 0.0

@@ -11,6 +11,11 @@ cascade_controller:
     # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest sample,
     # others held (set it with dynamics_sim.mode: realtime); one of: lockstep, latest; read-only
     sync: lockstep
+    # [-] scheduling hint of the node's process: 1..99 = SCHED_FIFO at that priority; 0 = the normal
+    # scheduler; -1 = SCHED_FIFO priority 10 in realtime mode (sync: latest, dynamics_sim mode:
+    # realtime) and the normal scheduler in lockstep. Refused by the OS (no CAP_SYS_NICE): a
+    # warning, normal scheduling; range [-1, 99]; read-only
+    realtime_priority: -1
     # airframe name (config/airframes) or path (mass for m g e3); read-only
     airframe: x500
     # [Hz] cascade frequency; range [1, 10000]; read-only

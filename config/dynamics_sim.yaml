@@ -12,6 +12,11 @@ dynamics_sim:
     airframe: x500
     # lockstep or realtime; one of: lockstep, realtime; read-only
     mode: lockstep
+    # [-] scheduling hint of the node's process: 1..99 = SCHED_FIFO at that priority; 0 = the normal
+    # scheduler; -1 = SCHED_FIFO priority 10 in realtime mode (sync: latest, dynamics_sim mode:
+    # realtime) and the normal scheduler in lockstep. Refused by the OS (no CAP_SYS_NICE): a
+    # warning, normal scheduling; range [-1, 99]; read-only
+    realtime_priority: -1
     # [Hz] integration rate; range [10, 100000]; read-only
     physics_rate_hz: 1000.0
     # [Hz] motor-command tick (= IMU rate), a divisor of physics_rate_hz; range [1, 100000];

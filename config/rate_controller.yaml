@@ -10,16 +10,24 @@ rate_controller:
     # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest sample,
     # others held (set it with dynamics_sim.mode: realtime); one of: lockstep, latest; read-only
     sync: lockstep
+    # [-] scheduling hint of the node's process: 1..99 = SCHED_FIFO at that priority; 0 = the normal
+    # scheduler; -1 = SCHED_FIFO priority 10 in realtime mode (sync: latest, dynamics_sim mode:
+    # realtime) and the normal scheduler in lockstep. Refused by the OS (no CAP_SYS_NICE): a
+    # warning, normal scheduling; range [-1, 99]; read-only
+    realtime_priority: -1
     # airframe name (config/airframes) or path; read-only
     airframe: x500
     # registered rate controller (quad_control/rate): pid or statespace; read-only
     type: pid
     # [Hz] rate-loop frequency = IMU rate; range [1, 10000]; read-only
     rate_hz: 250.0
-    # [Hz] rate of /control/thrust_setpoint and /control/rate_setpoint = cascade_controller.rate_hz,
-    # a divisor of rate_hz (the setpoint is held between); experiments set it; range [1, 10000];
-    # read-only
+    # [Hz] rate of the cascade's setpoints = cascade_controller.rate_hz, a divisor of rate_hz (the
+    # setpoint is held between); experiments set it; range [1, 10000]; read-only
     setpoint_rate_hz: 250.0
+    # fused: the one message /control/vehicle_rates_setpoint (TwistStamped: twist.angular = omega^d
+    # [rad/s], twist.linear.z = T_c^d [N]); split: /control/thrust_setpoint + /control/rate_setpoint
+    # (older bags); one of: fused, split; read-only
+    setpoint_input: fused
     # anti-windup design file (config/aw/*.yaml), "" = none; the cascade_controller and the
     # rate_controller must name the same one; read-only
     aw_design: ""

@@ -15,6 +15,11 @@ sensor_emulator:
     # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest sample,
     # others held (set it with dynamics_sim.mode: realtime); one of: lockstep, latest; read-only
     sync: lockstep
+    # [-] scheduling hint of the node's process: 1..99 = SCHED_FIFO at that priority; 0 = the normal
+    # scheduler; -1 = SCHED_FIFO priority 10 in realtime mode (sync: latest, dynamics_sim mode:
+    # realtime) and the normal scheduler in lockstep. Refused by the OS (no CAP_SYS_NICE): a
+    # warning, normal scheduling; range [-1, 99]; read-only
+    realtime_priority: -1
     # [Hz] rate of the truth stream (physics grid); range [10, 100000]; read-only
     physics_rate_hz: 1000.0
     # Motion capture: world ENU position and attitude of the body.

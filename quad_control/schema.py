@@ -22,6 +22,7 @@ bound a number or every entry of a float array (closed unless ``lo_open``/``hi_o
 from __future__ import annotations
 
 import argparse
+import dataclasses
 import difflib
 import json
 import math
@@ -342,6 +343,14 @@ def differing_configs(config_dir: Path | None = None, nodes=None) -> list[Path]:
 
 
 # ---------------------------------------------------------------------------- the schemas
+def _rt_priority() -> Param:
+    return Param("realtime_priority", "int", -1, "-", (
+        "scheduling hint of the node's process: 1..99 = SCHED_FIFO at that priority; 0 = the "
+        "normal scheduler; -1 = SCHED_FIFO priority 10 in realtime mode (sync: latest, "
+        "dynamics_sim mode: realtime) and the normal scheduler in lockstep. Refused by the OS "
+        "(no CAP_SYS_NICE): a warning, normal scheduling"), True, -1, 99)
+
+
 def _sync() -> Param:
     return Param("sync", "str", "lockstep", description=SYNC_DESCRIPTION, read_only=True,
                  choices=SYNC_MODES)
@@ -366,6 +375,7 @@ Units: rates [Hz]; position [m]; yaw [deg]; duration [s] (0: run until stopped).
     _airframe(),
     Param("mode", "str", "lockstep", description="lockstep or realtime", read_only=True,
           choices=("lockstep", "realtime")),
+    _rt_priority(),
     Param("physics_rate_hz", "float", 1000.0, "Hz", "integration rate", True, 10.0, 100000.0),
     Param("control_rate_hz", "float", 250.0, "Hz",
           "motor-command tick (= IMU rate), a divisor of physics_rate_hz", True, 1.0, 100000.0),
@@ -407,6 +417,7 @@ imu.seed = 2 seed + 2 in experiments.
 Units: rates [Hz]; position noise [m]; attitude noise [rad]; gyro [rad/s]; accel [m/s^2];
 bias walks [unit/sqrt(s)]; latency [s].""", (
     _sync(),
+    _rt_priority(),
     Param("physics_rate_hz", "float", 1000.0, "Hz", "rate of the truth stream (physics grid)",
           True, 10.0, 100000.0),
     Param("mocap.rate_hz", "float", 125.0, "Hz",
@@ -455,6 +466,7 @@ kp_att [1/s]. Axes: world x, y, z for position; body roll, pitch, yaw for attitu
 Tuning ("aggressive but stable", see README): chosen so that the paper-000 step saturates
 the rotors of the x500 airframe.""", (
     _sync(),
+    _rt_priority(),
     _airframe("airframe name (config/airframes) or path (mass for m g e3)"),
     Param("rate_hz", "float", 250.0, "Hz", "cascade frequency", True, 1.0, 10000.0),
     Param("imu_rate_hz", "float", 250.0, "Hz",
@@ -515,15 +527,20 @@ pid: paper 000 (7), tau = PI(z)(omega_d - omega) - D(z) omega, per body axis (ro
 Units: kp [N m/(rad/s)]; ki [N m/rad]; kd [N m s/rad]; n_filter [rad/s].
 statespace: a MIMO discrete state-space controller from a design file (quad_control/rate/).""", (
     _sync(),
+    _rt_priority(),
     _airframe(),
     Param("type", "str", "pid", read_only=True,
           description="registered rate controller (quad_control/rate): pid or statespace"),
     Param("rate_hz", "float", 250.0, "Hz", "rate-loop frequency = IMU rate", True,
           1.0, 10000.0),
     Param("setpoint_rate_hz", "float", 250.0, "Hz",
-          "rate of /control/thrust_setpoint and /control/rate_setpoint = "
+          "rate of the cascade's setpoints = "
           "cascade_controller.rate_hz, a divisor of rate_hz (the setpoint is held between); "
           "experiments set it", True, 1.0, 10000.0),
+    Param("setpoint_input", "str", "fused", read_only=True, choices=("fused", "split"),
+          description="fused: the one message /control/vehicle_rates_setpoint (TwistStamped: "
+                      "twist.angular = omega^d [rad/s], twist.linear.z = T_c^d [N]); split: "
+                      "/control/thrust_setpoint + /control/rate_setpoint (older bags)"),
     _aw_design(),
     Param("pid.kp", "float_array", [0.30, 0.30, 0.25], "N m/(rad/s)",
           "proportional gains roll, pitch, yaw", False, 0.0, 1e6, length=3),
@@ -571,6 +588,7 @@ both ways: roll/pitch-airmode-like; the paper-000 sequential_mixer variant); px4
 px4_airmode1, px4_airmode2 (PX4's ControlAllocationSequentialDesaturation with MC_AIRMODE
 0 / 1 / 2). All publish q_X = y_c - X u (paper 000 (18)).""", (
     _sync(),
+    _rt_priority(),
     _airframe(),
     Param("strategy", "str", "inverse",
           description="registered mixer (quad_control/mixer): inverse (paper 000 (16)), "
@@ -605,6 +623,14 @@ Units: discovery_period_s, flush_period_s [s] of wall time.""", (
           "flush to the file every this many seconds (wall time)", True, 0.01, 60.0),
     Param("queue_depth", "int", 10000, "messages", "keep-last depth of each subscription",
           True, 1, 1_000_000),
+    Param("realtime_priority", "int", 0, "-", (
+        "scheduling hint: 1..99 = SCHED_FIFO at that priority (the experiment runner sets 5 "
+        "in realtime mode: below the chain nodes' 10, above everything else, so the recorder "
+        "keeps up and loses nothing); 0 = the normal scheduler"), True, 0, 99),
+    Param("take_period_s", "float", 0.0, "s",
+          "take the queued messages every this many seconds (wall time; no executor wake-up "
+          "per message; queue_depth must hold one period's messages); 0 = a callback per "
+          "message", True, 0.0, 1.0, lo_open=False),
 ))
 
 BAG_PLAYER = NodeSchema("bag_player", """\
@@ -649,10 +675,36 @@ exit_when_done: stop the node when the bag is played out (exit 0; 2 if not ackno
           description="exit when the bag is played out and acknowledged (0; 2 if not)"),
 ))
 
+ATTITUDE_ALTITUDE_CONTROLLER = NodeSchema("attitude_altitude_controller", """\
+Paper 003's attitude and altitude controllers (quad_control/attitude_altitude/README.md):
+/imu/data + /mocap/pose (paired in order, one per control tick) and the reference
+/setpoint/attitude (PoseStamped: orientation = attitude, position.z = altitude) ->
+/control/wrench_demand (force.z = U1 [N], torque = U2..U4 [N m]) to the mixer. The gains are
+the section `controller` of config/attitude_altitude/<gains>.yaml.""", (
+    _sync(),
+    _rt_priority(),
+    Param("airframe", "str", "xpro", description="airframe name (config/airframes) or path",
+          read_only=True),
+    Param("controller", "str", "aibc", read_only=True,
+          description="gains section: aibc, aibc_fixed, tlc_pid, tlc_pid_retuned, "
+                      "integral_lqr (a registered controller or <controller>_<suffix>)"),
+    Param("gains", "str", "", read_only=True,
+          description="gains file: a name in config/attitude_altitude or a path; \"\" = the "
+                      "airframe's name"),
+    Param("rate_hz", "float", 250.0, "Hz", "control rate = IMU rate (the sample time the "
+          "controller integrates over)", True, 0.0, 10000.0, lo_open=True),
+    Param("references", "float_array", [], "s, deg, deg, deg, m",
+          "reference schedule: t, roll, pitch, yaw, z per entry (5 numbers each); "
+          "/setpoint/attitude adds entries at run time", True, -1e6, 1e6),
+    *(dataclasses.replace(p, read_only=True) for p in CASCADE_CONTROLLER.params
+      if p.name.startswith("estimator.")),
+), groups={"estimator": "State estimator (quad_control/estimation): mo-cap + IMU fusion, as "
+                        "in the cascade_controller (read-only here)."})
+
 #: node name -> schema, in the order of the nodes
 SCHEMAS: dict[str, NodeSchema] = {s.node: s for s in (
     DYNAMICS_SIM, SENSOR_EMULATOR, CASCADE_CONTROLLER, RATE_CONTROLLER, MIXER, BAG_RECORDER,
-    BAG_PLAYER)}
+    BAG_PLAYER, ATTITUDE_ALTITUDE_CONTROLLER)}
 
 
 def main(argv: list[str] | None = None) -> int:

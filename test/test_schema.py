@@ -61,7 +61,7 @@ def test_typo_is_refused_with_the_close_match():
 
 
 def test_unknown_name_without_close_match_lists_the_allowed_ones():
-    with pytest.raises(InputError, match="allowed: airframe, strategy, sync"):
+    with pytest.raises(InputError, match="allowed: airframe, realtime_priority, strategy, sync"):
         check("mixer", {"zzz": 1})
 
 
@@ -120,7 +120,8 @@ def test_missing_keys_get_the_defaults():
     for node, s in SCHEMAS.items():
         assert _typed(check(node, {})) == _typed(s.defaults()), node
     p = check("mixer", {"strategy": "sequential"})
-    assert p == {"sync": "lockstep", "airframe": "x500", "strategy": "sequential"}
+    assert p == {"sync": "lockstep", "realtime_priority": -1, "airframe": "x500",
+                 "strategy": "sequential"}
 
 
 def test_empty_lists_as_rclpy_gives_them():

@@ -54,8 +54,8 @@ def _bad_messages(t: float) -> dict[str, list]:
         "/mocap/pose": [pose(t + 1000.0, [0, 0, 0], q1), pose(max(t - 5.0, 0.0), [0, 0, 0], q1),
                         pose(t, [1e30, 0, 0], q1), pose(t, [0, 0, 0], q1, "base_link"),
                         pose(t, [0, 0, 0], q1, "")],
-        "/control/rate_setpoint": [convert.rate_msg(_cmd(t, rate=(nan, 0, 0)))],
-        "/control/thrust_setpoint": [convert.thrust_msg(_cmd(t, thrust=1e30))],
+        convert.RATES_SETPOINT: [convert.rates_setpoint_msg(_cmd(t, rate=(nan, 0, 0))),
+                                 convert.rates_setpoint_msg(_cmd(t, thrust=1e30))],
         "/mixer/saturation": [convert.wrench_msg(t, [0, 0, v, 0, 0, 0]) for v in (nan, inf, 1e30)],
         "/control/wrench_demand": [convert.wrench_msg(t, [0, 0, nan, 0, 0, 0]),
                                    _frame(convert.wrench_msg(t, [0, 0, 19.6, 0, 0, 0]), "world")],
@@ -81,8 +81,7 @@ def _cmd(t, thrust=19.62, rate=(0.0, 0.0, 0.0)):
 EXPECTED = {
     ("rate_controller", "/imu/data"): 4, ("cascade_controller", "/imu/data"): 4,
     ("cascade_controller", "/mocap/pose"): 5,
-    ("rate_controller", "/control/rate_setpoint"): 1,
-    ("rate_controller", "/control/thrust_setpoint"): 1,
+    ("rate_controller", convert.RATES_SETPOINT): 2,
     ("rate_controller", "/mixer/saturation"): 3, ("cascade_controller", "/mixer/saturation"): 3,
     ("mixer", "/control/wrench_demand"): 2, ("dynamics_sim", "/motors/command"): 4,
 }
@@ -257,9 +256,18 @@ def test_clipped_motor_commands_are_logged(tmp_path):
         g.wait_for_subscriber("/motors/command")
         odom = g.subscribe("/sim/odom", Odometry)
         odom.wait_for(5, timeout=30)
-        t = convert.seconds(odom.messages[-1].header.stamp)
-        g.publish("/motors/command", convert.motor_msg(t, [-3.0, 5.0, 5.0, 50.0]))
-        g._wait(lambda: "clipped" in sim.log_text(), 20.0, "the clipping log line")
+        # the simulator reads /motors/command best effort (realtime): a message sent before
+        # it matched this new publisher is dropped, so send again until the log line comes
+        pub = g.publisher("/motors/command", JointState)
+        for _ in range(40):
+            t = convert.seconds(odom.messages[-1].header.stamp)
+            pub.publish(convert.motor_msg(t, [-3.0, 5.0, 5.0, 50.0]))
+            try:
+                g._wait(lambda: "clipped" in sim.log_text(), 0.5, "the clipping log line")
+                break
+            except TimeoutError:
+                continue
+        g._wait(lambda: "clipped" in sim.log_text(), 1.0, "the clipping log line")
         log = sim.log_text()
         assert "entry 0 = -3 clipped to [0, 8.55]" in log and "entry 3 = 50 clipped" in log
 

@@ -311,26 +311,27 @@ def print_axis_table(metrics: dict, file: Any = None) -> None:
 
 def print_run_table(metrics: dict, file: Any = None) -> None:
     """Per variant: how it ran (``runs.<variant>``: mode, wall time, the simulator's real-time
-    factor, the share of ticks with a fresh motor command and the command ages) and the share
-    of saturated ticks over the whole run."""
+    factor, the share of fresh ticks and the sensor-to-actuator latency) and the share of
+    saturated ticks over the whole run."""
     file = file or sys.stdout
     runs = metrics.get("runs") or {}
     rows = []
     for n, m in metrics["variants"].items():
         rt = (runs.get(n) or {}).get("realtime") or {}
-        age = rt.get("command_age_ms") or {}
-        fresh = rt.get("fresh_command_fraction")
+        lat = rt.get("sensor_to_actuator_ms") or {}
+        fresh = rt.get("fresh_tick_fraction", rt.get("fresh_command_fraction"))
         rows.append([n, str(rt.get("mode", "-")), _num((runs.get(n) or {}).get("wall_time_s"), 2),
                      _num(rt.get("real_time_factor"), 3),
                      _num(None if fresh is None else 100.0 * fresh, 1),
-                     _num(age.get("median"), 1), _num(age.get("p99"), 1), _num(age.get("max"), 1),
+                     _num(lat.get("median"), 2), _num(lat.get("p99"), 2), _num(lat.get("max"), 1),
                      _num(100.0 * m["saturation_fraction"], 1)])
-    cols = ["variant", "mode", "wall [s]", "real-time factor", "fresh cmd [%]",
-            "cmd age median [ms]", "p99 [ms]", "max [ms]", "saturated [%]"]
+    cols = ["variant", "mode", "wall [s]", "real-time factor", "fresh ticks [%]",
+            "latency median [ms]", "p99 [ms]", "max [ms]", "saturated [%]"]
     if not runs:  # bags alone: no run facts
         cols, rows = [cols[0], cols[-1]], [[r[0], r[-1]] for r in rows]
-    table(cols, rows, file, title="runs (simulated time; fresh cmd: ticks whose motor command "
-                                  "was computed for that tick)" if runs else "runs")
+    table(cols, rows, file, title="runs (fresh ticks: motor command computed from that tick's "
+                                  "own sensor sample; latency: sensor to actuator, wall time)"
+          if runs else "runs")
 
 
 def print_tables(metrics: dict, file: Any = None) -> None:

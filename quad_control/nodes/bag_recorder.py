@@ -21,6 +21,12 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
 - **Shutdown**: SIGINT/SIGTERM finalize the bag (MCAP summary/footer, ``metadata.yaml``) in
   :meth:`BagRecorderNode.destroy_node` and the node exits 0. The node logs the per-topic
   counts; they are also the counts in ``metadata.yaml``.
+- **Polling** (``take_period_s`` > 0, the default): the subscriptions wake no executor per
+  message (:class:`quad_control.nodes.executor.PolledGroup`); a wall-clock timer takes every
+  queued message every ``take_period_s`` s (each subscription's keep-last ``queue_depth``
+  must hold what arrives in one period). A recorder beside a 500 Hz chain then costs one
+  wake-up per period instead of one per message (about 7 000 a second). 0: a callback per
+  message as it arrives.
 - **SIGKILL**: a wall-clock timer flushes every ``flush_period_s`` s (BagWriter.flush: the
   pending MCAP chunk is closed and written to the OS, sqlite3 commits). After a SIGKILL every
   message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
@@ -47,6 +53,7 @@ from rosgraph_msgs.msg import Clock
 
 from quad_control.bag import BagWriter
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
+from quad_control.nodes.executor import PolledGroup, drain
 from quad_control.nodes.status import RECORDED
 from quad_sim.validation import InputError
 
@@ -137,6 +144,9 @@ class BagRecorderNode(QuadNode):
         self._stamped: dict[str, bool] = {}
         self._warned: set[str] = set()
         self._subs: list[Any] = []
+        self._take_period = float(p["take_period_s"])
+        #: polled subscriptions (take_period_s > 0): taken by _drain, not per message
+        self._group = PolledGroup() if self._take_period > 0 else None
         # /clock is subscribed from the start (not on discovery): its value is the log time of
         # header-less messages, and a volatile /clock publisher has no history to fetch later.
         self._record_clock = "/clock" in self.wanted or (not self.wanted
@@ -148,7 +158,9 @@ class BagRecorderNode(QuadNode):
                                reliability=CLOCK_QOS.reliability,
                                durability=CLOCK_QOS.durability)
         self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, clock_qos,
-                                                   raw=True)
+                                                   raw=True, callback_group=self._group)
+        if self._group is not None:
+            self.create_timer(self._take_period, self._drain)
         self.create_timer(float(p["discovery_period_s"]), self._discover)
         self.create_timer(float(p["flush_period_s"]), self._flush)
         self.get_logger().info(
@@ -202,7 +214,7 @@ class BagRecorderNode(QuadNode):
             self.subscribed[topic] = msgtype
             self._stamped[topic] = stamp_offset(msgtype, self.writer.typestore.fielddefs)
             self._subs.append(self.create_subscription(cls, topic, self._callback(topic), qos,
-                                                       raw=True))
+                                                       raw=True, callback_group=self._group))
             self.get_logger().info(f"subscribed {topic} ({msgtype}, "
                                    f"{qos.reliability.name.lower()}, "
                                    f"{qos.durability.name.lower()})")
@@ -243,12 +255,23 @@ class BagRecorderNode(QuadNode):
         self.writer.write(topic, self._log_time(topic, raw), raw)
         self.counts[topic] += 1
 
+    def _drain(self) -> None:
+        """Polling: every message queued since the last call (/clock first: its value is the
+        log time of header-less messages)."""
+        if self.writer is not None and self._group is not None:
+            drain([self._clock_sub, *self._subs])
+
     def _flush(self) -> None:
         if self.writer is not None:
             self.writer.flush()
 
     def close(self) -> None:
         """Finalize the bag (idempotent) and log the per-topic counts."""
+        if self.writer is not None:
+            try:
+                self._drain()  # what arrived since the last period
+            except Exception:  # (a context already shut down: nothing more to take)
+                pass
         writer, self.writer = self.writer, None
         if writer is None:
             return

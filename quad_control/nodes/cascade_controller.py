@@ -3,9 +3,11 @@
 Inputs per control tick: /imu/data and /mocap/pose (paired in order); /setpoint/pose
 (schedule: each setpoint takes effect from its stamp); with an AW design, /mixer/saturation.
 Outputs per cascade tick (every imu_rate_hz / rate_hz control ticks; the estimator itself runs
-on every IMU sample): /control/thrust_setpoint, /control/rate_setpoint,
-/control/position_setpoint, /control/attitude_setpoint (R_p) and /estimate/odom (the estimate
-the cascade used).
+on every IMU sample): first the rate loop's input /control/vehicle_rates_setpoint (one
+TwistStamped: twist.angular = omega^d [rad/s], twist.linear.z = T_c^d [N]; like PX4's
+vehicle_rates_setpoint), then the records /control/thrust_setpoint, /control/rate_setpoint
+(the same values, for bags and the analysis), /control/position_setpoint,
+/control/attitude_setpoint (R_p) and /estimate/odom (the estimate the cascade used).
 
 Core: :class:`quad_control.loop.stages.CascadeStage`.
 """
@@ -58,6 +60,9 @@ class CascadeControllerNode(QuadNode):
         self.sync = TickSync(["imu", "mocap"], credit=["q_x"] if aw else None,
                              latest_on="imu" if self.latest else None)
         qos = self.tick_qos()
+        #: the critical path's one message (created first: the rate loop's input)
+        self.pub_fused = self.create_publisher(TwistStamped, convert.RATES_SETPOINT, CONTROL_QOS)
+        self._fused_msg = TwistStamped()  # refilled on every cascade tick (publish copies it)
         self.pub_thrust = self.create_publisher(WrenchStamped, "/control/thrust_setpoint",
                                                 CONTROL_QOS)
         self.pub_rate = self.create_publisher(TwistStamped, "/control/rate_setpoint", CONTROL_QOS)
@@ -200,7 +205,8 @@ class CascadeControllerNode(QuadNode):
             self._log_reset(resets)
             self._report_failsafe(was)
             if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
-                # the rate loop's inputs first: it can start while the records are sent
+                # the rate loop's input first: it can start while the records are sent
+                self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))
                 self.pub_thrust.publish(convert.thrust_msg(cmd))
                 self.pub_rate.publish(convert.rate_msg(cmd))
                 sp = self.stage.setpoint

@@ -190,6 +190,7 @@ class QuadNode(Node):
             self.declare_parameter(p.name, self.params[p.name], descriptor(p),
                                    ignore_override=True)
         self.validate(self.params)  # raises InputError: main() reports and exits 2
+        self.scheduling = self._apply_scheduling()
         self.add_pre_set_parameters_callback(self._pre_set)
         self.add_on_set_parameters_callback(self._on_set)
 
@@ -202,6 +203,39 @@ class QuadNode(Node):
                 continue  # rclpy's own (use_sim_time, ...), declared by rclpy
             given[name] = p.value
         return schema.check(self.schema, given)
+
+    #: SCHED_FIFO priority that ``realtime_priority: -1`` means in realtime mode
+    AUTO_FIFO_PRIORITY = 10
+
+    def _apply_scheduling(self) -> str:
+        """The ``realtime_priority`` hint (chain nodes): SCHED_FIFO at the given priority, or
+        with -1 at :attr:`AUTO_FIFO_PRIORITY` in realtime mode only. Where the OS refuses (no
+        CAP_SYS_NICE, no ``sched_setscheduler``) a warning says so and the node runs on the
+        normal scheduler. Returns what was applied (``"fifo:<priority>"`` or ``"normal"``)."""
+        prio = int(self.params.get("realtime_priority", 0))
+        realtime = self.latest or self.params.get("mode") == "realtime"
+        if prio < 0:
+            prio = self.AUTO_FIFO_PRIORITY if realtime else 0
+        if prio == 0:
+            return "normal"
+        try:
+            # every thread of the process (the DDS receive and event threads exist already:
+            # sched_setscheduler acts on one thread, and only later ones inherit it)
+            try:
+                tids = [int(t) for t in os.listdir("/proc/self/task")]
+            except OSError:
+                tids = [0]
+            for tid in tids:
+                try:
+                    os.sched_setscheduler(tid, os.SCHED_FIFO, os.sched_param(prio))
+                except ProcessLookupError:  # a thread that ended meanwhile
+                    continue
+        except (OSError, AttributeError) as exc:
+            self.get_logger().warning(
+                f"realtime_priority = {prio}: SCHED_FIFO refused by the OS ({exc}); running on "
+                "the normal scheduler (grant CAP_SYS_NICE or set realtime_priority: 0)")
+            return "normal"
+        return f"fifo:{prio}"
 
     @property
     def latest(self) -> bool:

@@ -27,6 +27,12 @@ def stamp(t: float) -> Time:
     return Time(sec=ns // 1_000_000_000, nanosec=ns % 1_000_000_000)
 
 
+def set_stamp(dst: Time, t: float) -> None:
+    """Write the stamp of ``t`` [s] into an existing ``Time`` (no new object)."""
+    ns = to_ns(t)
+    dst.sec, dst.nanosec = divmod(ns, 1_000_000_000)
+
+
 def seconds(st: Time) -> float:
     return from_ns(st.sec * 1_000_000_000 + st.nanosec)
 
@@ -61,10 +67,11 @@ def odometry(t: float, s: State) -> Odometry:
     return m
 
 
-def truth_imu(t: float, s: State, specific_force: np.ndarray) -> Imu:
-    """Noiseless IMU truth: orientation, body rate and specific force (for the emulator)."""
-    m = Imu()
-    m.header.stamp = stamp(t)
+def truth_imu(t: float, s: State, specific_force: np.ndarray, out: Imu | None = None) -> Imu:
+    """Noiseless IMU truth: orientation, body rate and specific force (for the emulator).
+    ``out``: a message to refill (reused: ``publish`` serializes it at once)."""
+    m = Imu() if out is None else out
+    set_stamp(m.header.stamp, t)
     m.header.frame_id = BODY
     _set_q(m.orientation, s.quaternion)
     _set_v3(m.angular_velocity, s.angular_velocity)
@@ -79,9 +86,11 @@ def state_from_odometry(odom: Odometry) -> State:
 
 
 # ------------------------------------------------------------------ sensors
-def imu_msg(s: ImuSample, gyro_var: float = 0.0, accel_var: float = 0.0) -> Imu:
-    m = Imu()
-    m.header.stamp = stamp(s.stamp)
+def imu_msg(s: ImuSample, gyro_var: float = 0.0, accel_var: float = 0.0,
+            out: Imu | None = None) -> Imu:
+    """A sensor IMU sample (no orientation; ``out``: a message to refill)."""
+    m = Imu() if out is None else out
+    set_stamp(m.header.stamp, s.stamp)
     m.header.frame_id = BODY
     m.orientation_covariance[0] = -1.0  # no orientation (REP-145)
     _set_v3(m.angular_velocity, s.gyro)
@@ -136,15 +145,37 @@ def rate_msg(c: CascadeCommand) -> TwistStamped:
     return m
 
 
+#: The rate loop's input on the critical path, one message per cascade tick (like PX4's
+#: ``vehicle_rates_setpoint``): ``geometry_msgs/TwistStamped`` in ``base_link`` with
+#: ``twist.angular`` = omega^d [rad/s] and ``twist.linear.z`` = T_c^d [N] (collective thrust
+#: along body z; ``twist.linear.x``, ``.y`` = 0). The same values as the record topics
+#: ``/control/thrust_setpoint`` and ``/control/rate_setpoint``, published before them.
+RATES_SETPOINT = "/control/vehicle_rates_setpoint"
+
+
+def rates_setpoint_msg(c: CascadeCommand, out: TwistStamped | None = None) -> TwistStamped:
+    """The fused setpoint of :data:`RATES_SETPOINT` (``out``: a message to refill, reused)."""
+    m = TwistStamped() if out is None else out
+    set_stamp(m.header.stamp, c.stamp)
+    m.header.frame_id = BODY
+    tw = m.twist
+    tw.linear.x = 0.0
+    tw.linear.y = 0.0
+    tw.linear.z = float(c.thrust)
+    _set_v3(tw.angular, c.rate_sp)
+    return m
+
+
 def command_from(thrust: WrenchStamped, rate: TwistStamped) -> CascadeCommand:
     return CascadeCommand(seconds(thrust.header.stamp), thrust.wrench.force.z,
                           _v3(rate.twist.angular), np.array([0.0, 0.0, 0.0, 1.0]))
 
 
-def wrench_msg(t: float, w: np.ndarray) -> WrenchStamped:
-    """A 6-axis body wrench w = (f_x, f_y, f_z [N], tau_x, tau_y, tau_z [N m])."""
-    m = WrenchStamped()
-    m.header.stamp = stamp(t)
+def wrench_msg(t: float, w: np.ndarray, out: WrenchStamped | None = None) -> WrenchStamped:
+    """A 6-axis body wrench w = (f_x, f_y, f_z [N], tau_x, tau_y, tau_z [N m]) (``out``: a
+    message to refill)."""
+    m = WrenchStamped() if out is None else out
+    set_stamp(m.header.stamp, t)
     m.header.frame_id = BODY
     _set_v3(m.wrench.force, w[0:3])
     _set_v3(m.wrench.torque, w[3:6])
@@ -161,17 +192,29 @@ def demand_from(m: WrenchStamped) -> Demand:
     return Demand(seconds(m.header.stamp), wrench_vector(m))
 
 
-def motor_msg(t: float, controls: np.ndarray, n_rotors: int | None = None) -> JointState:
+_JOINT_NAMES: dict[tuple[int, int], list[str]] = {}
+
+
+def _joint_names(n: int, total: int) -> list[str]:
+    names = _JOINT_NAMES.get((n, total))
+    if names is None:
+        names = _JOINT_NAMES[n, total] = ([f"rotor_{i}" for i in range(n)]
+                                          + [f"tilt_{j}" for j in range(total - n)])
+    return names
+
+
+def motor_msg(t: float, controls: np.ndarray, n_rotors: int | None = None,
+              out: JointState | None = None) -> JointState:
     """Actuator commands or states: joints ``rotor_i`` with effort = thrust [N] for the first
     ``n_rotors`` entries (default: all), then joints ``tilt_j`` (servo j) with position =
     angle [rad]; with servos the unused field of each joint is NaN (JointState's rule: every
-    filled array has one entry per name)."""
+    filled array has one entry per name). ``out``: a message to refill."""
     u = [float(x) for x in controls]
     n = len(u) if n_rotors is None else n_rotors
-    m = JointState()
-    m.header.stamp = stamp(t)
+    m = JointState() if out is None else out
+    set_stamp(m.header.stamp, t)
     m.header.frame_id = BODY
-    m.name = [f"rotor_{i}" for i in range(n)] + [f"tilt_{j}" for j in range(len(u) - n)]
+    m.name = list(_joint_names(n, len(u)))
     if n == len(u):
         m.effort = u
     else:

@@ -26,7 +26,7 @@ from sensor_msgs.msg import Imu, JointState
 
 from quad_control.config import load_airframe
 from quad_control.failsafe import COMMAND_LOST
-from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule
+from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import (
     CLOCK_QOS,
@@ -37,6 +37,7 @@ from quad_control.nodes.common import (
     main_for,
     schedule_subscription,
 )
+from quad_control.nodes.realtime import RealtimeQuality
 from quad_sim.dynamics import State
 from quad_sim.validation import InputError, check_vector
 
@@ -51,9 +52,16 @@ class DynamicsSimNode(QuadNode):
     NODE_NAME = "dynamics_sim"  # parameters: quad_control.schema.DYNAMICS_SIM
 
     #: lockstep start condition: (topic, publishers >=, subscribers >=), the whole chain
+    #: (the rate controller reads the fused setpoint, or with ``setpoint_input: split`` the
+    #: pair: a tuple of alternatives, one of which must be met; the recorder does not record
+    #: the fused topic, whose values the pair repeats, so ``extra_subscribers`` counts only on
+    #: the pair)
     GRAPH = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1), ("/mocap/pose", 1, 1),
-             ("/imu/data", 1, 2), ("/control/thrust_setpoint", 1, 1),
-             ("/control/rate_setpoint", 1, 1), ("/control/wrench_demand", 1, 1),
+             ("/imu/data", 1, 2),
+             ((("/control/vehicle_rates_setpoint", 1, 1, 0),),
+              (("/control/thrust_setpoint", 1, 1), ("/control/rate_setpoint", 1, 1))),
+             ("/control/thrust_setpoint", 1, 0), ("/control/rate_setpoint", 1, 0),
+             ("/control/wrench_demand", 1, 1),
              ("/motors/command", 1, 1), ("/mixer/saturation", 1, 0))
 
     def __init__(self) -> None:
@@ -75,6 +83,10 @@ class DynamicsSimNode(QuadNode):
         self.commands: deque = deque()
         self._ages: deque = deque(maxlen=AGES_KEPT)  # realtime: command ages [s]
         self._n_commands = 0
+        #: fresh ticks and sensor-to-actuator latency (both modes; logged at the end)
+        self.quality = RealtimeQuality()
+        #: messages refilled on every tick (publish serializes at once: reuse is safe)
+        self._imu_msg, self._motors_msg = Imu(), JointState()
         self.gate = inputs.StampGate("/motors/command")
         self._cmd_time = 0.0  # simulated time of the newest valid command (or the start)
         self.command_lost = False
@@ -124,13 +136,24 @@ class DynamicsSimNode(QuadNode):
         DDS's late-joiner repair (seconds), so lockstep starts only on a complete graph."""
         if not self.params["wait_for_graph"]:
             return []
-        out = []
         extra = int(self.params["extra_subscribers"])
-        for topic, npub, nsub in self.GRAPH:
-            if self.count_publishers(topic) < npub:
-                out.append(self.topic_state(topic, publisher=True))
-            elif self.count_subscribers(topic) < nsub + extra:
-                out.append(self.topic_state(topic, publisher=False))
+
+        def missing(entries) -> list[str]:
+            out = []
+            for topic, npub, nsub, *own in entries:
+                if self.count_publishers(topic) < npub:
+                    out.append(self.topic_state(topic, publisher=True))
+                elif self.count_subscribers(topic) < nsub + (own[0] if own else extra):
+                    out.append(self.topic_state(topic, publisher=False))
+            return out
+
+        out = []
+        for entry in self.GRAPH:
+            if isinstance(entry[0], str):
+                out += missing([entry])
+            else:  # alternatives: the first one met, else what the first one lacks
+                lacks = [missing(alt) for alt in entry]
+                out += [] if not all(lacks) else lacks[0]
         return out
 
     def _try_start(self) -> None:
@@ -168,6 +191,7 @@ class DynamicsSimNode(QuadNode):
         if c is None:  # lockstep: a refused command does not advance the simulation
             return
         t, cmd = c
+        self.quality.command(to_ns(t), time.monotonic())
         af = self.airframe
         clipped = np.clip(cmd, af.control_lower, af.control_upper)
         if np.abs(clipped - cmd).max() > 1e-9:
@@ -267,7 +291,7 @@ class DynamicsSimNode(QuadNode):
 
     def _step_tick(self) -> None:
         applied = convert.motor_msg(self.dyn.time, self.dyn.actuator_state,
-                                    self.airframe.n_rotors)
+                                    self.airframe.n_rotors, out=self._motors_msg)
         self.plant.advance_tick(self._publish_truth)
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         now = time.monotonic()
@@ -285,10 +309,20 @@ class DynamicsSimNode(QuadNode):
             self.get_logger().info(f"progress: t = {self.dyn.time:.3f} s")
 
     def _report_realtime(self) -> None:
-        """Realtime: how many ticks got a fresh command, and how old commands were."""
-        if self.lockstep or not self.started or getattr(self, "_reported", False):
+        """The share of ticks whose command was computed from that tick's sample and the
+        sensor-to-actuator latency (:mod:`quad_control.nodes.realtime`; both modes), on the log
+        and on ``/quad/status``; realtime: also how many commands came and how old they were."""
+        if not self.started or getattr(self, "_reported", False):
             return
         self._reported = True
+        q = self.quality.summary()
+        self.get_logger().info(self.quality.line())
+        self.status.update(fresh_share=q["fresh_share"],
+                           latency_median_ms=q["latency_ms"]["median"],
+                           latency_p99_ms=q["latency_ms"]["p99"],
+                           latency_max_ms=q["latency_ms"]["max"])
+        if self.lockstep:
+            return
         ticks = round(self.dyn.steps / self.n_tick)
         if not self._ages:
             self.get_logger().warning(f"realtime: no motor command in {ticks} ticks")
@@ -309,7 +343,9 @@ class DynamicsSimNode(QuadNode):
         rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
         t, s = sample.t, sample.state
         if sample.tick:
-            self.pub_imu.publish(convert.truth_imu(t, s, sample.specific_force))
+            msg = convert.truth_imu(t, s, sample.specific_force, out=self._imu_msg)
+            self.quality.sample(to_ns(t), time.monotonic())
+            self.pub_imu.publish(msg)
         if sample.truth:
             self.pub_odom.publish(convert.odometry(t, s))
             if self.params["publish_clock"]:

@@ -18,16 +18,52 @@ of the node) and wraps each callback in a task; profiled in the lockstep pipelin
   as the stock executor does.
 
 Coroutine callbacks are not supported on the fast path (none of our nodes has one).
+
+**Polled subscriptions** (:class:`PolledGroup`, :func:`drain`): a subscription in a
+``PolledGroup`` is in no executor's wait set (the stock executor's ``can_execute`` is False
+for it too): a message arriving on it wakes nobody; the node takes what has queued up from a
+timer (:func:`drain`, every message in order). The recorder uses it: its ~10 deliveries per
+control tick then cost no executor wake-up each, only one drain per period.
 """
 
 from __future__ import annotations
 
-from contextlib import ExitStack
-
+from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.subscription import Subscription
+
+
+class PolledGroup(CallbackGroup):
+    """Callback group of subscriptions no executor waits on (see :func:`drain`)."""
+
+    def can_execute(self, entity) -> bool:
+        return False
+
+    def beginning_execution(self, entity) -> bool:
+        return False
+
+
+def drain(subscriptions, limit: int = 100_000) -> int:
+    """Take every queued message of each subscription (in order, per subscription) and call
+    its callback; at most ``limit`` per subscription per call. Returns the messages taken."""
+    n = 0
+    for s in subscriptions:
+        try:
+            with s.handle:
+                for _ in range(limit):
+                    info = s.handle.take_message(s.msg_type, s.raw)
+                    if info is None:
+                        break
+                    n += 1
+                    if s._callback_type is Subscription.CallbackType.MessageOnly:
+                        s.callback(info[0])
+                    else:
+                        s.callback(*info)
+        except InvalidHandle:  # destroyed meanwhile
+            continue
+    return n
 
 
 class LeanExecutor(SingleThreadedExecutor):
@@ -60,7 +96,7 @@ class LeanExecutor(SingleThreadedExecutor):
             guards += g
             waitables += w
         guards += [self._guard, self._sigint_gc]
-        self._subs = subs
+        self._subs = [s for s in subs if not isinstance(s.callback_group, PolledGroup)]
         self._others = (timers, services, clients, guards)
         self._waitables = waitables
         n_events = 0
@@ -84,50 +120,69 @@ class LeanExecutor(SingleThreadedExecutor):
         timers, services, clients, guards = self._others
         # Every handle is held (entered) while rcl waits on it, as the stock executor does: an
         # entity destroyed meanwhile from another thread (the test harness closing) is then
-        # destroyed only after the wait, not under it.
-        with ExitStack() as held:
+        # destroyed only after the wait, not under it. (Plain loops, no ExitStack or closures:
+        # this runs once per delivered message.)
+        held: list = []
+        try:
             ws.clear_entities()
-
-            def hold(items, add, handle=lambda e: e.handle) -> list:
-                """Enter and add each live entity; returns those added."""
-                live = []
+            subs = []
+            for s in self._subs:
+                h = s.handle
+                try:
+                    h.__enter__()
+                except InvalidHandle:  # destroyed already
+                    continue
+                held.append(h)
+                subs.append(s)
+                ws.add_subscription(h)
+            for items, add in ((timers, ws.add_timer), (services, ws.add_service),
+                               (clients, ws.add_client), (guards, ws.add_guard_condition)):
                 for e in items:
+                    h = e.handle
                     try:
-                        held.enter_context(handle(e))
-                    except InvalidHandle:  # destroyed already
+                        h.__enter__()
+                    except InvalidHandle:
                         continue
-                    live.append(e)
-                    add(e)
-                return live
-
-            subs = hold(self._subs, lambda s: ws.add_subscription(s.handle))
-            hold(timers, lambda t: ws.add_timer(t.handle))
-            hold(services, lambda sv: ws.add_service(sv.handle))
-            hold(clients, lambda c: ws.add_client(c.handle))
-            hold(guards, lambda g: ws.add_guard_condition(g.handle))
-            waitables = hold(self._waitables, lambda w: w.add_to_wait_set(ws), lambda w: w)
-            held.enter_context(self._context.handle)
+                    held.append(h)
+                    add(h)
+            waitables = []
+            for w in self._waitables:
+                try:
+                    w.__enter__()
+                except InvalidHandle:
+                    continue
+                held.append(w)
+                waitables.append(w)
+                w.add_to_wait_set(ws)
+            ctx = self._context.handle
+            ctx.__enter__()
+            held.append(ctx)
             timeout_ns = (-1 if timeout_sec is None or timeout_sec < 0
                           else int(timeout_sec * 1e9))
             ws.wait(timeout_ns)
             if not self._context.ok():
                 raise ExternalShutdownException()
             ready = ws.get_ready_entities("subscription")
-            ready_gc = ws.get_ready_entities("guard_condition")
             other = (ws.get_ready_entities("timer") or ws.get_ready_entities("service")
-                     or ws.get_ready_entities("client")
-                     or any(g.handle.pointer in ready_gc for g in guards[:-2])
-                     or any(w.is_ready(ws) for w in waitables)
-                     or bool(self._tasks))  # create_task() work: the stock executor runs it
-            for s in subs if ready else ():
-                if s.handle.pointer in ready:
-                    info = s.handle.take_message(s.msg_type, s.raw)
-                    if info is None:
-                        continue
-                    if s._callback_type is Subscription.CallbackType.MessageOnly:
-                        s.callback(info[0])
-                    else:
-                        s.callback(*info)
+                     or ws.get_ready_entities("client") or bool(self._tasks))
+            if not other:  # create_task() work above: the stock executor runs it
+                ready_gc = ws.get_ready_entities("guard_condition")
+                other = ((ready_gc and any(g.handle.pointer in ready_gc for g in guards[:-2]))
+                         or any(w.is_ready(ws) for w in waitables))
+            if ready:
+                message_only = Subscription.CallbackType.MessageOnly
+                for s in subs:
+                    if s.handle.pointer in ready:
+                        info = s.handle.take_message(s.msg_type, s.raw)
+                        if info is None:
+                            continue
+                        if s._callback_type is message_only:
+                            s.callback(info[0])
+                        else:
+                            s.callback(*info)
+        finally:
+            for h in reversed(held):
+                h.__exit__(None, None, None)
         if other:
             super().spin_once(timeout_sec=0)
             self._cb_iter = None  # a fresh stock wait next time, not its stale generator

@@ -162,6 +162,21 @@ def check_rate_setpoint(m, topic: str = "/control/rate_setpoint", lim: Limits = 
     return t, check_vec3(topic, "twist.angular", m.twist.angular, lim.rate_sp_max)
 
 
+def check_rates_setpoint(m, thrust_max: float, topic: str = "/control/vehicle_rates_setpoint",
+                         lim: Limits = LIMITS) -> tuple[float, float, np.ndarray]:
+    """(stamp, T_c^d [N], omega^d [rad/s]) of the fused setpoint (frame ``base_link``):
+    ``twist.linear.z`` finite in [0, thrust_max], ``twist.angular`` finite within the rate
+    limit (``twist.linear.x``, ``.y`` are not used)."""
+    check_frame(topic, m.header.frame_id, BODY)
+    t = check_stamp(topic, m.header.stamp)
+    f = float(m.twist.linear.z)
+    if not math.isfinite(f):
+        raise _field(topic, "twist.linear.z", f, "not finite")
+    if not 0.0 <= f <= thrust_max:
+        raise _field(topic, "twist.linear.z", f, f"outside [0, {thrust_max:g}] N")
+    return t, f, check_vec3(topic, "twist.angular", m.twist.angular, lim.rate_sp_max)
+
+
 def command(thrust: tuple[float, float], rate: tuple[float, np.ndarray]) -> CascadeCommand:
     """The rate loop's input from two checked setpoints."""
     return CascadeCommand(thrust[0], thrust[1], rate[1], np.array([0.0, 0.0, 0.0, 1.0]))

@@ -23,6 +23,8 @@ class MixerNode(QuadNode):
         self._last = self._airframe.hover_controls
         self.pub_motor = self.create_publisher(JointState, "/motors/command", CONTROL_QOS)
         self.pub_q = self.create_publisher(WrenchStamped, "/mixer/saturation", CONTROL_QOS)
+        #: refilled per demand (publish serializes at once)
+        self._motor_msg, self._q_msg = JointState(), WrenchStamped()
         self.create_subscription(WrenchStamped, "/control/wrench_demand", self._on_demand,
                                  self.tick_qos())
         self.waiting_log(lambda: [self.topic_state("/control/wrench_demand")])
@@ -56,8 +58,8 @@ class MixerNode(QuadNode):
         # the simulator's input first (q_X is counted as a credit, its arrival order is free)
         self._last = alloc.controls
         self.pub_motor.publish(convert.motor_msg(stamp, alloc.controls,
-                                                 self._airframe.n_rotors))
-        self.pub_q.publish(convert.wrench_msg(stamp, alloc.q_x))
+                                                 self._airframe.n_rotors, out=self._motor_msg))
+        self.pub_q.publish(convert.wrench_msg(stamp, alloc.q_x, out=self._q_msg))
         self.count += 1
 
 

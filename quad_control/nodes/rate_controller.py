@@ -1,6 +1,9 @@
-"""``rate_controller`` node: /imu/data + /control/thrust_setpoint + /control/rate_setpoint
--> /control/wrench_demand (y_c = T_c^d, tau_c^d). The setpoints come at the cascade's rate
-(``setpoint_rate_hz``): a new pair every rate_hz / setpoint_rate_hz ticks, held in between.
+"""``rate_controller`` node: /imu/data + /control/vehicle_rates_setpoint -> /control/wrench_demand
+(y_c = T_c^d, tau_c^d). The setpoint comes at the cascade's rate (``setpoint_rate_hz``): a new
+one every rate_hz / setpoint_rate_hz ticks, held in between. ``setpoint_input: fused``
+(default) reads the one fused message (TwistStamped: twist.angular = omega^d [rad/s],
+twist.linear.z = T_c^d [N]; like PX4's vehicle_rates_setpoint), ``split`` the pair
+/control/thrust_setpoint + /control/rate_setpoint instead (what older bags hold).
 With an AW design it also reads /mixer/saturation and applies the v_x,att / v_y,tau slice of
 the filter. With ``excitation.enabled`` it adds the identification multisine
 (:mod:`quad_control.ident.multisine`) to omega^d and publishes the value it added on
@@ -11,6 +14,7 @@ Core: :class:`quad_control.loop.stages.RateStage` around a registered rate contr
 
 from __future__ import annotations
 
+import numpy as np
 from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
@@ -25,6 +29,10 @@ from quad_control.nodes.common import CONTROL_QOS, LATEST_QOS, QuadNode, main_fo
 from quad_control.nodes.sync import TickSync
 from quad_sim.validation import InputError, check_divides
 
+#: the attitude setpoint of a command built here (the rate loop does not use it)
+_NO_ATTITUDE = np.array([0.0, 0.0, 0.0, 1.0])
+_NO_ATTITUDE.setflags(write=False)
+
 
 class RateControllerNode(QuadNode):
     NODE_NAME = "rate_controller"  # parameters: quad_control.schema.RATE_CONTROLLER
@@ -35,16 +43,19 @@ class RateControllerNode(QuadNode):
                                Excitation.from_params(self.params))
         aw = self.stage.aw is not None
         self.every = self._every(self.params)
-        self.sync = TickSync(["imu", "thrust", "rate"], credit=["q_x"] if aw else None,
+        #: fused: one setpoint stream "sp" = (stamp, T_c^d, omega^d); split: "thrust" + "rate"
+        self.fused = self.params.get("setpoint_input", "fused") == "fused"
+        sp_streams = ["sp"] if self.fused else ["thrust", "rate"]
+        self.sync = TickSync(["imu", *sp_streams], credit=["q_x"] if aw else None,
                              latest_on="imu" if self.latest else None,
-                             every={"thrust": self.every, "rate": self.every})
+                             every=dict.fromkeys(sp_streams, self.every))
         qos = self.tick_qos()
         af = load_airframe(self.params["airframe"])
         self._force_max, self._torque_max = inputs.wrench_bounds(af)
         self._hover = af.mass * af.gravity
         gate = inputs.StampGate
         # (an IMU latency holds a sample over the first ticks: its stamp repeats)
-        self.gates = {"imu": gate("/imu/data"),
+        self.gates = {"imu": gate("/imu/data"), "sp": gate(convert.RATES_SETPOINT),
                       "thrust": gate("/control/thrust_setpoint"),
                       "rate": gate("/control/rate_setpoint"), "q_x": gate("/mixer/saturation")}
         #: IMU-lost failsafe (sync latest): watchdog of /imu/data on the simulated time of
@@ -55,16 +66,22 @@ class RateControllerNode(QuadNode):
         self.failsafe = ""
         self._fs_count = 0
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
+        self._demand_msg = WrenchStamped()  # refilled per tick (publish serializes at once)
         self.exc_pub = (self.create_publisher(TwistStamped, "/ident/excitation", CONTROL_QOS)
                         if self.stage.excitation is not None else None)
         self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
-        self.create_subscription(WrenchStamped, "/control/thrust_setpoint",
-                                 lambda m: self._push("thrust", m), qos)
-        self.create_subscription(TwistStamped, "/control/rate_setpoint",
-                                 lambda m: self._push("rate", m), qos)
+        if self.fused:
+            self.create_subscription(TwistStamped, convert.RATES_SETPOINT,
+                                     lambda m: self._push("sp", m), qos)
+        else:
+            self.create_subscription(WrenchStamped, "/control/thrust_setpoint",
+                                     lambda m: self._push("thrust", m), qos)
+            self.create_subscription(TwistStamped, "/control/rate_setpoint",
+                                     lambda m: self._push("rate", m), qos)
         if aw:
             self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, qos)
-        topics = {"imu": "/imu/data", "thrust": "/control/thrust_setpoint",
+        topics = {"imu": "/imu/data", "sp": convert.RATES_SETPOINT,
+                  "thrust": "/control/thrust_setpoint",
                   "rate": "/control/rate_setpoint", "q_x": "/mixer/saturation"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
         if self.imu_watch.timeout > 0:
@@ -105,7 +122,9 @@ class RateControllerNode(QuadNode):
         clock = self.gates["imu"].last
         if stream == "imu":
             return inputs.check_imu(msg)
-        if stream == "thrust":
+        if stream == "sp":
+            out = inputs.check_rates_setpoint(msg, self._force_max)
+        elif stream == "thrust":
             out = inputs.check_thrust_setpoint(msg, self._force_max)
         else:
             out = inputs.check_rate_setpoint(msg)
@@ -188,7 +207,8 @@ class RateControllerNode(QuadNode):
         if (self.sync.ticks - 1) % self.every == 0 and t_sp != t_imu:
             self._sp_warned = True
             self.get_logger().error(
-                f"/control/rate_setpoint of t = {t_sp:.6f} s paired with the IMU sample of "
+                f"{'/control/vehicle_rates_setpoint' if self.fused else '/control/rate_setpoint'}"
+                f" of t = {t_sp:.6f} s paired with the IMU sample of "
                 f"t = {t_imu:.6f} s: set rate_controller.setpoint_rate_hz to "
                 "cascade_controller.rate_hz")
 
@@ -197,7 +217,11 @@ class RateControllerNode(QuadNode):
             self.progressed()
             imu = item["imu"]
             self._check_period(imu.stamp)
-            cmd = inputs.command(item["thrust"], item["rate"])
+            if self.fused:
+                t_sp, thrust, rate = item["sp"]
+                cmd = CascadeCommand(t_sp, thrust, rate, _NO_ATTITUDE)
+            else:
+                cmd = inputs.command(item["thrust"], item["rate"])
             self._check_setpoint(imu.stamp, cmd.stamp)
             resets = self.stage.resets
             try:
@@ -209,7 +233,7 @@ class RateControllerNode(QuadNode):
             if self.exc_pub is not None:  # before the demand: recorded when the tick is
                 self.exc_pub.publish(convert.rate_msg(CascadeCommand(
                     d.stamp, 0.0, self.stage.excitation_value, cmd.attitude_sp)))
-            self.pub.publish(convert.wrench_msg(d.stamp, d.wrench))
+            self.pub.publish(convert.wrench_msg(d.stamp, d.wrench, out=self._demand_msg))
 
 
 main = main_for(RateControllerNode)

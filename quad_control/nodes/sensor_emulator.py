@@ -32,6 +32,7 @@ class SensorEmulatorNode(QuadNode):
         qos = self.tick_qos()
         self.pub_mocap = self.create_publisher(PoseStamped, "/mocap/pose", CONTROL_QOS)
         self.pub_imu = self.create_publisher(Imu, "/imu/data", CONTROL_QOS)
+        self._imu_msg = Imu()  # refilled per sample (publish serializes at once)
         self.create_subscription(Imu, "/sim/imu", self._on_imu, qos)
         self.create_subscription(Odometry, "/sim/odom", self._on_odom, qos)
         self._seen = {"/sim/imu": False, "/sim/odom": False}
@@ -68,7 +69,7 @@ class SensorEmulatorNode(QuadNode):
         if s is not None:
             p = self.stage.suite.imu.params
             self.pub_imu.publish(convert.imu_msg(s, p.gyro_noise_std ** 2,
-                                                 p.accel_noise_std ** 2))
+                                                 p.accel_noise_std ** 2, out=self._imu_msg))
 
     def _on_odom(self, msg: Odometry) -> None:
         """/sim/odom -> /mocap/pose of every tick now fixed."""

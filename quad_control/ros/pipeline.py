@@ -69,6 +69,24 @@ RECORDER_TOPICS = BAG_TOPICS + OPTIONAL_TOPICS
 SETPOINT_TOPICS = ("/control/thrust_setpoint", "/control/rate_setpoint",
                    "/control/attitude_setpoint", "/control/position_setpoint", "/estimate/odom")
 
+def recorder_priority(params: dict[str, dict]) -> int:
+    """The recorder's SCHED_FIFO priority for a run: the highest one a chain node runs at
+    (``realtime_priority``; -1 = ``QuadNode.AUTO_FIFO_PRIORITY`` in realtime mode), 0 if the
+    chain runs on the normal scheduler. A normal recorder beside a FIFO chain gets too little
+    CPU to acknowledge the reliable writers before their keep-last 1000 histories wrap, and
+    messages are lost (measured at 500 Hz, and at a lower FIFO priority too)."""
+    from quad_control.nodes.common import QuadNode
+
+    realtime = params["dynamics_sim"].get("mode") == "realtime"
+    out = 0
+    for name in CHAIN_NODES:
+        p = int(params.get(name, {}).get("realtime_priority", 0))
+        if p < 0:
+            p = QuadNode.AUTO_FIFO_PRIORITY if realtime else 0
+        out = max(out, p)
+    return out
+
+
 #: In-process subscriptions by default: none (the report comes from the bag; progress from
 #: ``/quad/status``).
 RECORDED: dict[str, tuple[str, str]] = {}
@@ -172,8 +190,11 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
             watch.during = lambda: during(g, watch.board)
         try:
             if bag is not None:
-                recorder = watch.start(g, "bag_recorder", {
-                    "output": str(bag), "storage": storage, "topics": list(RECORDER_TOPICS)})
+                rec = {"output": str(bag), "storage": storage, "topics": list(RECORDER_TOPICS)}
+                prio = recorder_priority(params)
+                if prio:  # a chain on SCHED_FIFO would starve a normal recorder
+                    rec["realtime_priority"] = prio
+                recorder = watch.start(g, "bag_recorder", rec)
             for name in nodes:
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)

@@ -59,6 +59,7 @@ from quad_control.loop.closed_loop import ClosedLoop
 from quad_control.loop.configuration import build_config, check_node_parameters, node_parameters
 from quad_control.loop.scenario import Scenario, load_scenario
 from quad_control.loop.variants import available_variants
+from quad_control.nodes.realtime import parse_line as parse_quality
 from quad_control.ros.graph import user_domain_id
 from quad_control.ros.pipeline import BAG_TOPICS, PipelineError, check_counts, run_pipeline
 from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
@@ -101,6 +102,7 @@ def run(args: argparse.Namespace) -> int:
     if not args.inprocess:
         return run_pipeline_variants(scenario, variants, out, fmt)
     runs, runs_info = [], {}
+    no_latency = {"median": 0.0, "p99": 0.0, "max": 0.0}
     for v in variants:
         t0 = time.perf_counter()
         print(f"[quad experiment] {scenario.name}: variant {v} (in-process) ...", flush=True)
@@ -114,8 +116,15 @@ def run(args: argparse.Namespace) -> int:
                                      "ticks": int(tr.t.size), "commands": int(tr.t.size),
                                      "fresh_command_fraction": 1.0,
                                      "command_age_ms": {"median": 0.0, "p99": 0.0, "max": 0.0},
+                                     "fresh_tick_fraction": 1.0,
+                                     "sensor_to_actuator_ms": dict(no_latency),
+                                     "quality": {"ticks": int(tr.t.size),
+                                                 "fresh": int(tr.t.size), "fresh_share": 1.0,
+                                                 "commands": int(tr.t.size), "unmatched": 0,
+                                                 "latency_ms": dict(no_latency)},
                                      "source": "in-process loop: every tick computes its "
-                                               "command from that tick's samples"}}
+                                               "command from that tick's samples (no "
+                                               "transport: latency 0)"}}
         print(f"[quad experiment]   done in {wall:.2f} s", flush=True)
     extra = {"mode": "inprocess", "runs": runs_info}
     metrics = write_report(out, scenario, runs, extra, fmt=fmt)
@@ -181,6 +190,12 @@ def realtime_stats(lockstep: bool, real_time_factor: float | None, sim_log: str,
     ``_report_realtime``; lockstep: every tick waits for its own command, age 0)."""
     out: dict = {"mode": "lockstep" if lockstep else "realtime",
                  "real_time_factor": real_time_factor}
+    # the simulator's "realtime quality:" line (both modes): ticks whose command was computed
+    # from that tick's sample, sensor-to-actuator latency [ms, wall time]
+    q = parse_quality(sim_log or "")
+    if q is not None:
+        out.update({"fresh_tick_fraction": q["fresh_share"],
+                    "sensor_to_actuator_ms": q["latency_ms"], "quality": q})
     if lockstep:
         out.update({"ticks": ticks, "commands": ticks, "fresh_command_fraction": 1.0,
                     "command_age_ms": {"median": 0.0, "p99": 0.0, "max": 0.0},
