@@ -15,6 +15,8 @@ _names = {}
 exec((Path(__file__).parent / "quad_control/nodes/__init__.py").read_text(), _names)  # two tuples of strings
 NODES = {name: f"quad_control.nodes.{name}:main"
          for name in (*_names["CHAIN_NODES"], *_names["BAG_NODES"])}
+# paper 003's attitude/altitude controller (not part of the five-node chain)
+NODES["attitude_altitude_controller"] = "quad_control.nodes.attitude_altitude_controller:main"
 
 setup(
     name=package_name,
@@ -28,6 +30,8 @@ setup(
         ("share/" + package_name + "/config/experiments", glob("config/experiments/*.yaml")),
         ("share/" + package_name + "/config/aw", glob("config/aw/*.yaml")),
         ("share/" + package_name + "/config/rate", glob("config/rate/*.yaml")),
+        ("share/" + package_name + "/config/attitude_altitude",
+         glob("config/attitude_altitude/*.yaml")),
         ("share/" + package_name + "/launch", glob("launch/*.launch.py")),
     ],
     install_requires=["setuptools"],

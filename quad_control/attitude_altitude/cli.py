@@ -1,0 +1,242 @@
+"""``quad paper003``: paper 003's experiments, Table 2, the Monte Carlo study and the TLC retune.
+
+    quad paper003 experiment config/experiments/paper003_roll_step.yaml --out out/p003_roll
+    quad paper003 table2 --out out/p003_table2          # the four steps, three controllers
+    quad paper003 montecarlo --runs 100 --out out/p003_mc
+    quad paper003 tlc-tune --airframe xpro               # Ku, Pu and TLC gains per axis
+
+Every command runs in one process (the in-process loop of
+:mod:`quad_control.loop.stages_attalt`) and writes ``metrics.json`` and figures into ``--out``.
+A bad file, name or number: exit code 2, a message naming the field and the bound, nothing
+written.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+
+from quad_control.attitude_altitude.experiment import (
+    AXIS_NAMES,
+    PAPER_HOVER,
+    PAPER_TABLE2,
+    axis_signal,
+    load_experiment,
+    report,
+    run_experiment,
+    step_axes,
+)
+from quad_sim.validation import InputError
+
+TABLE2_FILES = {"roll": "paper003_roll_step", "pitch": "paper003_pitch_step",
+                "yaw": "paper003_yaw_step", "altitude": "paper003_altitude_step"}
+LABELS = {"aibc": "AIBC", "aibc_fixed": "AIBC, no adaptation", "tlc_pid": "PID (Table 1)",
+          "tlc_pid_retuned": "PID (TLC retune)", "integral_lqr": "integral LQR"}
+
+
+def _out_dir(path: str) -> Path:
+    p = Path(path)
+    if p.exists() and not p.is_dir():
+        raise InputError(f"--out: {p} exists and is not a folder")
+    return p
+
+
+def _fmt(v: float) -> str:
+    return f"> {v}" if not math.isfinite(v) else f"{v:.2f}"
+
+
+def figure(exp, runs: dict, path: Path) -> None:
+    """The stepped axes (or roll / pitch / yaw in hover) of every controller against time,
+    the reference dashed (paper 003 Figs. 5-8, 9-11)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    if exp.metrics == "step":
+        axes = sorted({i for _, i, *_ in step_axes(exp)})
+    else:
+        axes = [0, 1, 2]
+    fig, ax = plt.subplots(len(axes), 1, figsize=(7, 2.6 * len(axes)), squeeze=False)
+    for k, i in enumerate(axes):
+        a = ax[k, 0]
+        scale = 180 / math.pi if i < 3 else 1.0
+        for c, tr in runs.items():
+            a.plot(tr.t, scale * axis_signal(tr, i), label=LABELS.get(c, c), lw=1.2)
+        tr = next(iter(runs.values()))
+        ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
+        a.plot(tr.t, scale * ref, "k--", lw=0.8, label="reference")
+        a.set_ylabel(f"{AXIS_NAMES[i]} [{'deg' if i < 3 else 'm'}]")
+        a.grid(alpha=0.3)
+    ax[-1, 0].set_xlabel("t [s]")
+    ax[0, 0].legend(fontsize=8)
+    ax[0, 0].set_title(f"{exp.name}: {exp.description}", fontsize=9)
+    fig.tight_layout()
+    fig.savefig(path)
+    plt.close(fig)
+
+
+def _pipeline_runs(exp, out: Path) -> dict:
+    """Every controller of ``exp`` through the four-node ROS graph, recorded to
+    ``out/bags/<controller>``; the runs are read back from the bags."""
+    from quad_control.attitude_altitude.experiment import trajectory_from_bag
+    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
+
+    runs = {}
+    for c in exp.controllers:
+        bag = out / "bags" / c
+        if bag.exists():
+            raise InputError(f"--out: {bag} exists; choose a new --out folder")
+    for c in exp.controllers:
+        bag = out / "bags" / c
+        bag.parent.mkdir(parents=True, exist_ok=True)
+        print(f"[quad paper003] {c}: ROS pipeline, recording {bag}", flush=True)
+        run_attalt_pipeline(exp, c, timeout_s=max(120.0, 20.0 * exp.duration), bag=bag)
+        runs[c] = trajectory_from_bag(bag, exp, c)
+    return runs
+
+
+def cmd_experiment(args) -> int:
+    exp = load_experiment(args.file)
+    out = _out_dir(args.out)
+    runs = _pipeline_runs(exp, out) if args.pipeline else run_experiment(exp)
+    res = report(exp, runs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps({"experiment": exp.name, "results": res},
+                                                 indent=2, default=float))
+    figure(exp, runs, out / f"{exp.name}.{args.format}")
+    print(f"{exp.name}: {exp.description}")
+    for c, r in res.items():
+        parts = []
+        for name in AXIS_NAMES:
+            if name in r and "settling_time_s" in r[name]:
+                parts.append(f"{name} settling {_fmt(r[name]['settling_time_s'])} s, "
+                             f"overshoot {r[name]['overshoot_pct']:.1f} %")
+            elif name in r:
+                unit = "deg" if name != "altitude" else "m"
+                parts.append(f"{name} +-{r[name]['range_true']:.2f} {unit} "
+                             f"(measured +-{r[name]['range_measured']:.2f})")
+        print(f"  {LABELS.get(c, c):22s} " + "; ".join(parts))
+    if exp.metrics == "hover":
+        print("  paper (roll/pitch): " + ", ".join(f"{LABELS[c]} +-{v} deg"
+                                                  for c, v in PAPER_HOVER.items()))
+    print(f"wrote {out / 'metrics.json'}")
+    return 0
+
+
+def table2(controllers=("aibc", "tlc_pid", "integral_lqr"),
+           airframe: str | None = None) -> tuple[dict, dict]:
+    """Settling time [s] per controller and axis from the four step experiments (on
+    ``airframe`` and its gains file instead of the files' xpro), and the runs (for figures)."""
+    from dataclasses import replace
+
+    table: dict = {c: {} for c in controllers}
+    runs_by_axis = {}
+    for axis, name in TABLE2_FILES.items():
+        exp = load_experiment(name)
+        if airframe:
+            exp = replace(exp, airframe=airframe, gains=airframe)
+        runs = run_experiment(exp, tuple(controllers))
+        res = report(exp, runs)
+        runs_by_axis[axis] = (exp, runs)
+        for c in controllers:
+            table[c][axis] = res[c][axis]["settling_time_s"]
+    return table, runs_by_axis
+
+
+def cmd_table2(args) -> int:
+    out = _out_dir(args.out)
+    ctrls = tuple(args.controller or ("aibc", "tlc_pid", "integral_lqr"))
+    table, runs = table2(ctrls, args.airframe)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "table2.json").write_text(json.dumps({"ours": table, "paper": PAPER_TABLE2},
+                                                indent=2, default=float))
+    for axis, (exp, r) in runs.items():
+        figure(exp, r, out / f"step_{axis}.{args.format}")
+    print(f"Table 2: 2 % settling time [s] on {args.airframe or 'xpro'}, ours (paper), "
+          "roll / pitch / yaw / altitude")
+    for c in ctrls:
+        paper = PAPER_TABLE2.get(c.replace("_retuned", ""), (math.nan,) * 4)
+        cells = [f"{_fmt(table[c][a])} ({p})" for a, p in zip(TABLE2_FILES, paper, strict=True)]
+        print(f"  {LABELS.get(c, c):18s} " + " | ".join(cells))
+    print(f"wrote {out / 'table2.json'}")
+    return 0
+
+
+def cmd_montecarlo(args) -> int:
+    from quad_control.attitude_altitude.montecarlo import CONTROLLERS, run_one, summarise
+
+    if args.runs < 1 or args.runs > 10000:
+        raise InputError(f"--runs: {args.runs}, allowed 1 .. 10000")
+    out = _out_dir(args.out)
+    runs = []
+    for i in range(args.runs):
+        runs.append(run_one(args.airframe, args.seed, i))
+        if (i + 1) % 10 == 0:
+            print(f"  {i + 1}/{args.runs} runs", flush=True)
+    s = summarise(runs)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "montecarlo.json").write_text(json.dumps({"summary": s, "runs": runs}, indent=2,
+                                                    default=float))
+    print(f"Monte Carlo, {args.runs} runs on {args.airframe} (mass x U(0.75, 1.25), inertia x "
+          "U(0.8, 1.2), constant torque): steady-state errors over t in [4, 5] s")
+    print(f"  {'controller':22s} {'best alt':>8s} {'best att':>8s} {'alt med [m]':>11s} "
+          f"{'alt p95':>8s} {'att med [deg]':>13s} {'att p95':>8s}")
+    for c in CONTROLLERS:
+        r = s[c]
+        print(f"  {LABELS.get(c, c):22s} {100 * r['best_altitude_share']:7.0f}% "
+              f"{100 * r['best_attitude_share']:7.0f}% {r['altitude_median_m']:11.4f} "
+              f"{r['altitude_p95_m']:8.4f} {r['attitude_median_deg']:13.3f} "
+              f"{r['attitude_p95_deg']:8.3f}")
+    print(f"  IAE over [0, 5] s: {'controller':22s} {'best alt':>8s} {'best att':>8s} "
+          f"{'alt med [m s]':>13s} {'att med [deg s]':>15s}")
+    for c in CONTROLLERS:
+        r = s[c]
+        print(f"  {'':19s}{LABELS.get(c, c):22s} {100 * r['best_altitude_iae_share']:7.0f}% "
+              f"{100 * r['best_attitude_iae_share']:7.0f}% {r['altitude_iae_median_m_s']:13.4f} "
+              f"{r['attitude_iae_median_deg_s']:15.3f}")
+    print(f"wrote {out / 'montecarlo.json'}")
+    return 0
+
+
+def cmd_tlc(args) -> int:
+    from quad_control.attitude_altitude.tlc_tune import AXES, print_table, retune
+
+    axes = tuple(AXES.index(a) for a in args.axis) if args.axis else (0, 1, 2, 3)
+    print_table(retune(args.airframe, axes))
+    return 0
+
+
+def add_subcommands(sub) -> None:
+    p = sub.add_parser("paper003", help="paper 003: attitude/altitude controllers (AIBC, PID, "
+                       "integral LQR)", description=__doc__.split("\n")[0])
+    s = p.add_subparsers(dest="paper003_command", required=True)
+    e = s.add_parser("experiment", help="run one paper003_*.yaml experiment in process")
+    e.add_argument("file")
+    e.add_argument("--out", default="out/paper003")
+    e.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    e.add_argument("--pipeline", action="store_true",
+                   help="fly it through the ROS nodes (lockstep), record bags in OUT/bags/, "
+                        "report from the bags (else: in process, the same numbers)")
+    e.set_defaults(func=cmd_experiment)
+    t = s.add_parser("table2", help="Table 2: the four steps, settling times vs the paper")
+    t.add_argument("--out", default="out/paper003_table2")
+    t.add_argument("--controller", action="append", help="gains section (repeatable)")
+    t.add_argument("--airframe", help="fly the steps on this airframe with its gains file "
+                   "(config/attitude_altitude/<airframe>.yaml) instead of xpro")
+    t.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    t.set_defaults(func=cmd_table2)
+    m = s.add_parser("montecarlo", help="perturbed mass / inertia / torque study")
+    m.add_argument("--runs", type=int, default=100)
+    m.add_argument("--seed", type=int, default=0)
+    m.add_argument("--airframe", default="xpro")
+    m.add_argument("--out", default="out/paper003_mc")
+    m.set_defaults(func=cmd_montecarlo)
+    u = s.add_parser("tlc-tune", help="ultimate gain / period by a gain sweep, TLC gains")
+    u.add_argument("--airframe", default="xpro")
+    u.add_argument("--axis", action="append", choices=AXIS_NAMES)
+    u.set_defaults(func=cmd_tlc)
+
+
+__all__ = ["add_subcommands", "table2"]

@@ -1,0 +1,97 @@
+"""PID attitude and altitude control of paper 003, Section 4.1.1, Table 1 (TLC tuning).
+
+Four independent loops, one per axis (roll, pitch, yaw, altitude), each
+
+    u_i = Kp_i e_i + Ki_i int(e_i) dt - Kd_i y_dot_i,      e_i = y_d,i - y_i,
+
+with the derivative on the measurement (the Euler-angle rate of paper 003 (3), or z_dot), so a
+reference step gives no derivative kick. U2..U4 = u_roll, u_pitch, u_yaw [N m]; the altitude
+loop gives U1 = (m g + u_z) / (cos phi cos theta) [N] with the gravity feed-forward
+(``gravity_feedforward``), else U1 = u_z + m g (the paper's Fig. 4 does not say; the
+integrator carries the weight either way at steady state).
+
+State ``[int e_roll, int e_pitch, int e_yaw, int e_z]`` [rad s, rad s, rad s, m s], each
+clamped to +-``integral_limit``.
+
+Gains: Kp [N m/rad | N/m], Ki [N m/(rad s) | N/(m s)], Kd [N m s/rad | N s/m]. Table 1 prints
+them for the paper's X-Pro; the Tyreus-Luyben rules (:func:`tlc_gains`) Kp = Ku / 2.2,
+Ti = 2.2 Pu, Td = Pu / 6.3 reproduce it with Ku = 22.0 / 12.0 / 20.0 and Pu = 0.79 / 0.71 /
+2.0 s (roll-pitch / yaw / altitude; Kd within 4 %).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.attitude_altitude.base import (
+    AttAltEstimate,
+    AttAltReference,
+    Param,
+    check_params,
+    register,
+    tilt_factor,
+    wrap_angle,
+)
+
+PARAMS = (
+    Param("kp", 4, 0.0, 1e4, "N m/rad | N/m", "proportional gain per axis (roll, pitch, yaw, "
+          "altitude)"),
+    Param("ki", 4, 0.0, 1e4, "N m/(rad s) | N/(m s)", "integral gain per axis"),
+    Param("kd", 4, 0.0, 1e3, "N m s/rad | N s/m", "derivative gain per axis (on the measured "
+          "rate)"),
+    Param("integral_limit", 4, 0.0, 1e3, "rad s | m s", "clamp of each integrator",
+          lo_open=True),
+    Param("gravity_feedforward", 0, 0, 0, "-", "U1 = (m g + u_z) / (cos phi cos theta)",
+          kind="bool"),
+)
+
+
+def tlc_gains(ku: float, pu: float) -> tuple[float, float, float]:
+    """Tyreus-Luyben PID rules: ultimate gain ``ku`` and period ``pu`` [s] -> (Kp, Ki, Kd)
+    with Kp = Ku / 2.2, Ti = 2.2 Pu, Td = Pu / 6.3 (Ki = Kp / Ti, Kd = Kp Td)."""
+    kp = ku / 2.2
+    return kp, kp / (2.2 * pu), kp * pu / 6.3
+
+
+@register("tlc_pid")
+class TlcPID:
+    """Paper 003's PID loops (see the module docstring)."""
+
+    name = "tlc_pid"
+
+    def __init__(self, params: dict, ts: float, airframe, section: str = "tlc_pid",
+                 **_context) -> None:
+        p = check_params(section, params, PARAMS)
+        self.ts = float(ts)
+        self.kp, self.ki, self.kd = p["kp"], p["ki"], p["kd"]
+        self.limit = p["integral_limit"]
+        self.feedforward = bool(p["gravity_feedforward"])
+        self.mass = float(airframe.mass)
+        self.gravity = float(airframe.gravity)
+        self._integ = np.zeros(4)
+
+    @property
+    def state(self) -> np.ndarray:
+        return self._integ.copy()
+
+    def reset(self) -> None:
+        self._integ[:] = 0.0
+
+    def errors(self, ref: AttAltReference, est: AttAltEstimate) -> np.ndarray:
+        """(e_roll, e_pitch, e_yaw [rad], e_z [m]); the yaw error wrapped to [-pi, pi)."""
+        e = np.empty(4)
+        e[0:2] = np.asarray(ref.euler[:2], float) - est.euler[:2]
+        e[2] = wrap_angle(float(ref.euler[2]) - float(est.euler[2]))
+        e[3] = float(ref.z) - float(est.z)
+        return e
+
+    def update(self, ref: AttAltReference, est: AttAltEstimate, dt: float) -> np.ndarray:
+        e = self.errors(ref, est)
+        self._integ = np.clip(self._integ + e * dt, -self.limit, self.limit)
+        rate = np.empty(4)
+        rate[0:3] = est.euler_rates
+        rate[3] = float(est.z_dot)
+        u = self.kp * e + self.ki * self._integ - self.kd * rate
+        weight = self.mass * self.gravity
+        u1 = ((weight + u[3]) / tilt_factor(est.euler) if self.feedforward else weight + u[3])
+        return np.array([u1, u[0], u[1], u[2]])

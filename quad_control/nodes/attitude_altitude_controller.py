@@ -1,0 +1,123 @@
+"""``attitude_altitude_controller`` node (paper 003): /imu/data + /mocap/pose (paired in order,
+one per control tick) and the reference schedule -> /control/wrench_demand for the ``mixer``.
+
+The reference comes from the ``references`` parameter ([t, roll, pitch, yaw [deg], z [m]] per
+entry) and from ``/setpoint/attitude`` (geometry_msgs/PoseStamped, frame ``world``:
+orientation = the attitude reference (quaternion of the ZYX angles), position.z = the altitude
+reference [m]; effective from its stamp; schedule QoS). The demand is force.z = U1 [N],
+torque = (U2, U3, U4) [N m], stamped with the IMU sample it was computed from.
+
+The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
+simulator with ``wait_for_graph: false``: its start condition names the five-node chain).
+
+Core: :class:`quad_control.loop.stages_attalt.AttitudeAltitudeStage` around a registered
+controller of :mod:`quad_control.attitude_altitude`.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from geometry_msgs.msg import PoseStamped, WrenchStamped
+from sensor_msgs.msg import Imu
+
+from quad_control.attitude_altitude import controller_from_gains, load_gains
+from quad_control.config import load_airframe
+from quad_control.loop.configuration import estimator_params
+from quad_control.loop.stages_attalt import AttitudeAltitudeStage, AttitudeSchedule
+from quad_control.nodes import convert, inputs
+from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for, schedule_subscription
+from quad_control.nodes.sync import TickSync
+from quad_sim.rotation import euler_from_quat
+from quad_sim.validation import InputError
+
+
+class AttitudeAltitudeControllerNode(QuadNode):
+    # parameters: quad_control.schema.ATTITUDE_ALTITUDE_CONTROLLER
+    NODE_NAME = "attitude_altitude_controller"
+
+    def __init__(self) -> None:
+        super().__init__()
+        ctrl, est = self.validate(self.params)
+        self.stage = AttitudeAltitudeStage(ctrl, est,
+                                           AttitudeSchedule.from_flat(self.params["references"]))
+        gate = inputs.StampGate
+        self.gates = {"imu": gate("/imu/data"), "mocap": gate("/mocap/pose")}
+        self.sync = TickSync(["imu", "mocap"], latest_on="imu" if self.latest else None)
+        qos = self.tick_qos()
+        self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
+        self._msg = WrenchStamped()
+        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
+        self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
+                                 qos)
+        schedule_subscription(self, PoseStamped, "/setpoint/attitude", self._on_reference)
+        topics = {"imu": "/imu/data", "mocap": "/mocap/pose"}
+        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+
+    def validate(self, params: dict):
+        """The airframe, its gains file and the controller section build; the estimator
+        parameters parse (InputError naming the key and the bound)."""
+        af = load_airframe(params["airframe"])
+        gains = load_gains(str(params["gains"] or params["airframe"]))
+        ctrl = controller_from_gains(str(params["controller"]), af, 1.0 / float(params["rate_hz"]),
+                                     gains)
+        AttitudeSchedule.from_flat(params["references"])
+        return ctrl, estimator_params(params, af.gravity)
+
+    def apply(self, params: dict, validated) -> None:
+        pass  # every parameter is read-only: nothing changes at run time
+
+    def _on_reference(self, msg: PoseStamped) -> None:
+        t, p, q = convert.pose_parts(msg)
+        try:
+            if msg.header.frame_id != convert.WORLD:
+                raise InputError(f"reference.header.frame_id: {msg.header.frame_id!r}, "
+                                 f"expected {convert.WORLD!r}")
+            n = float(np.linalg.norm(q))
+            if not abs(n - 1.0) <= 1e-3:
+                raise InputError(f"reference.orientation: quaternion norm {n:.6g}, allowed "
+                                 "1 +- 1e-3")
+            stored = self.stage.references.add(t, np.array(euler_from_quat(q / n)), p[2])
+        except InputError as exc:
+            self.refuse("/setpoint/attitude", exc, "keeping the current reference")
+            return
+        if not stored:
+            self.warn_throttled("/setpoint/attitude superseded",
+                                f"/setpoint/attitude: reference stamped t={t:.3f} s arrived "
+                                "after a newer one took effect: superseded")
+
+    def _check(self, stream: str, msg):
+        if stream == "imu":
+            return inputs.check_imu(msg)
+        s = inputs.check_mocap(msg)
+        clock = self.gates["imu"].last
+        if clock is not None and s.stamp - clock > 1.0:
+            raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than 1 s "
+                             f"ahead of the node's clock t = {clock:.6f} s (newest /imu/data)")
+        return s
+
+    def _push(self, stream: str, msg) -> None:
+        gate = self.gates[stream]
+        sample = self.checked(gate.topic, lambda: self._check(stream, msg), gate)
+        if sample is None:
+            return
+        self.sync.push(stream, sample)
+        self._run()
+
+    def _run(self) -> None:
+        while (item := self.sync.pop()) is not None:
+            self.progressed()
+            resets = self.stage.resets
+            try:
+                demand = self.stage.on_tick(item["imu"], item["mocap"])
+            except InputError as exc:
+                self.get_logger().error(f"tick refused: {exc}")
+                continue
+            if self.stage.resets != resets:
+                self.get_logger().error(f"controller states reset: {self.stage.reset_reason}")
+            self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
+
+
+main = main_for(AttitudeAltitudeControllerNode)
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,290 @@
+"""Paper 003's attitude/altitude controllers: closed forms on the Euler design model, the
+integral LQR against python-control, adaptive estimates, refusals, in-process steps."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.linalg import expm
+
+from quad_control.analysis.settling import hover_range, settling_time
+from quad_control.attitude_altitude import (
+    AttAltEstimate,
+    AttAltReference,
+    AttitudeAltitudeController,
+    available,
+    load_gains,
+    make_attitude_altitude_controller,
+)
+from quad_control.attitude_altitude.aibc import (
+    characteristic_polynomial,
+    error_matrix,
+    lyapunov,
+    triple_pole_gains,
+)
+from quad_control.attitude_altitude.base import euler_rates
+from quad_control.attitude_altitude.experiment import (
+    experiment_from_dict,
+    load_experiment,
+    report,
+    run_experiment,
+)
+from quad_control.attitude_altitude.integral_lqr import axis_model, bryson
+from quad_control.attitude_altitude.tlc_pid import tlc_gains
+from quad_control.config import load_airframe
+from quad_sim.validation import InputError
+
+TS = 0.004
+
+
+@pytest.fixture(scope="module")
+def xpro():
+    return load_airframe("xpro")
+
+
+def _gains(name: str) -> dict:
+    return {k: (list(v) if isinstance(v, list) else v) for k, v in load_gains("xpro")[name].items()}
+
+
+def test_registry_and_interface(xpro):
+    assert {"aibc", "tlc_pid", "integral_lqr"} <= set(available())
+    for name in ("aibc", "aibc_fixed", "tlc_pid", "integral_lqr"):
+        c = make_attitude_altitude_controller(name, _gains(name), TS, airframe=xpro)
+        assert isinstance(c, AttitudeAltitudeController)
+        u = c.update(AttAltReference(np.zeros(3), 0.0),
+                     AttAltEstimate(np.zeros(3), np.zeros(3), 0.0, 0.0), TS)
+        # hover at the reference: U1 = m g, no torque
+        assert u[0] == pytest.approx(xpro.mass * xpro.gravity, rel=1e-12)
+        np.testing.assert_allclose(u[1:], 0.0, atol=1e-12)
+    with pytest.raises(InputError, match="unknown, allowed"):
+        make_attitude_altitude_controller("nope", {}, TS, airframe=xpro)
+
+
+def test_triple_pole_gains_give_the_stated_polynomial():
+    assert triple_pole_gains(6.0) == pytest.approx((10.0, 8.0, 27.0), abs=1e-9)
+    # the notes round these (p = 10: lambda 81.24)
+    assert triple_pole_gains(8.0) == pytest.approx((13.8, 10.2, 50.4), rel=5e-3)
+    assert triple_pole_gains(10.0) == pytest.approx((17.7, 12.3, 81.0), rel=5e-3)
+    for p in (1.0, 3.0, 6.0, 10.0, 25.0):
+        c1, c2, lam = triple_pole_gains(p)
+        np.testing.assert_allclose(characteristic_polynomial(c1, c2, lam),
+                                   [1.0, 3 * p, 3 * p * p, p ** 3], rtol=1e-10)
+        # the matrix of the error dynamics has that characteristic polynomial
+        np.testing.assert_allclose(np.poly(error_matrix(c1, c2, lam)),
+                                   [1.0, 3 * p, 3 * p * p, p ** 3], rtol=1e-6)
+    with pytest.raises(InputError, match="triple_pole"):
+        triple_pole_gains(0.5)
+
+
+def _roll_model(ctrl, ixx: float, phi0: float, disturbance: float, t_end: float,
+                h: float = 1e-4, every: int = 1):
+    """The roll axis of the design model (10): phi_ddot = U2 / Ixx + A, the controller sampled
+    every ``every`` integration steps (zero-order hold), Euler-rate = p at zero pitch."""
+    phi, dphi = phi0, 0.0
+    out = []
+    u = np.zeros(4)
+    n = round(t_end / h)
+    for k in range(n):
+        if k % every == 0:
+            est = AttAltEstimate(np.array([phi, 0.0, 0.0]), np.array([dphi, 0.0, 0.0]), 0.0, 0.0)
+            u = ctrl.update(AttAltReference(np.zeros(3), 0.0), est, h * every)
+            out.append((k * h, phi, dphi, ctrl.state.copy(), ctrl.e1[0], ctrl.e2[0]))
+        dphi += h * (u[1] / ixx + disturbance)
+        phi += h * dphi
+    return out
+
+
+def _aibc(xpro, roll_gains, *, adaptation=True, gamma=0.0):
+    g = _gains("aibc")
+    c1, c2, lam = roll_gains
+    g["c1"][0], g["c2"][0], g["lambda"][0], g["triple_pole"][0] = c1, c2, lam, 0.0
+    g["gamma"][0] = gamma
+    g["adaptation"] = adaptation
+    return make_attitude_altitude_controller("aibc", g, 1e-4, airframe=xpro)
+
+
+def test_aibc_follows_its_closed_form_error_dynamics(xpro):
+    """Without disturbance and adaptation, e = [chi1, e1, e2] obeys x_dot = M x exactly
+    (up to the integration step): compare with expm(M t) x0."""
+    c1, c2, lam = triple_pole_gains(6.0)
+    ctrl = _aibc(xpro, (c1, c2, lam), adaptation=False)
+    phi0 = 0.2
+    rows = _roll_model(ctrl, float(xpro.inertia[0, 0]), phi0, 0.0, 1.5)
+    m = error_matrix(c1, c2, lam)
+    x0 = np.array([0.0, -phi0, -c1 * phi0])  # e1 = -phi0, e2 = c1 e1 - phi_dot
+    for t, phi, _dphi, _st, e1, _e2 in rows[::500]:
+        expected = expm(m * t) @ x0
+        assert e1 == pytest.approx(expected[1], abs=2e-3 * phi0)
+        assert -phi == pytest.approx(expected[1], abs=2e-3 * phi0)
+
+
+def test_aibc_lyapunov_decreases_and_the_disturbance_estimate_converges(xpro):
+    """With a constant unknown angular acceleration A, V of (37) (with A~ = A^ - A) does not
+    increase along the trajectory and A^ -> A (lambda = 0 makes A^ the only integral)."""
+    c1, c2, gamma, dist = 8.0, 6.0, 40.0, 3.0  # A [rad/s^2]
+    ctrl = _aibc(xpro, (c1, c2, 0.0), adaptation=True, gamma=gamma)
+    rows = _roll_model(ctrl, float(xpro.inertia[0, 0]), 0.1, dist, 6.0)
+    v = []
+    for _t, _phi, _dphi, st, e1, e2 in rows:
+        a_hat = -gamma * st[4]  # chi2 of roll
+        v.append(lyapunov(st[0], e1, e2, 0.0, a_hat - dist, gamma))
+    v = np.array(v)
+    assert v[0] > 10 * v[-1]
+    assert np.all(np.diff(v) <= 1e-6 * v[0])  # non-increasing up to the integration error
+    assert -gamma * rows[-1][3][4] == pytest.approx(dist, rel=0.01)
+    # with lambda > 0 the theorem holds too: V_dot = -c1 e1^2 - c2 e2^2
+    c1, c2, lam = triple_pole_gains(6.0)
+    ctrl = _aibc(xpro, (c1, c2, lam), adaptation=True, gamma=gamma)
+    rows = _roll_model(ctrl, float(xpro.inertia[0, 0]), 0.1, dist, 3.0)
+    v = np.array([lyapunov(st[0], e1, e2, lam, -gamma * st[4] - dist, gamma)
+                  for _t, _p, _d, st, e1, e2 in rows])
+    assert np.all(np.diff(v) <= 1e-6 * v[0]) and v[-1] < 0.05 * v[0]
+
+
+def test_aibc_mass_estimate_converges(xpro):
+    """Altitude of the design model with a true mass 30 % above nominal: m^ -> m (lambda_z =
+    gamma_z = 0, so the mass estimate is the only integral action on the altitude)."""
+    g = _gains("aibc")
+    g["c1"][3], g["c2"][3], g["lambda"][3], g["triple_pole"][3], g["gamma"][3] = 3, 3, 0, 0, 0
+    g["eta_m"] = 0.2
+    ctrl = make_attitude_altitude_controller("aibc", g, 1e-3, airframe=xpro)
+    m_true = 1.3 * xpro.mass
+    z, dz = 0.0, 0.0
+    for _ in range(20000):
+        u = ctrl.update(AttAltReference(np.zeros(3), 0.5),
+                        AttAltEstimate(np.zeros(3), np.zeros(3), z, dz), 1e-3)
+        dz += 1e-3 * (u[0] / m_true - xpro.gravity)
+        z += 1e-3 * dz
+    assert ctrl.mass_estimate == pytest.approx(m_true, rel=1e-3)
+    assert z == pytest.approx(0.5, abs=1e-3)
+    # without adaptation the estimate stays nominal
+    g["adaptation"] = False
+    fixed = make_attitude_altitude_controller("aibc", g, 1e-3, airframe=xpro)
+    fixed.update(AttAltReference(np.zeros(3), 0.5),
+                 AttAltEstimate(np.zeros(3), np.zeros(3), 0.0, 0.0), 1e-3)
+    assert fixed.mass_estimate == xpro.mass and np.all(fixed.a_hat == 0)
+
+
+def test_integral_lqr_gains_match_python_control(xpro):
+    control = pytest.importorskip("control")
+    g = _gains("integral_lqr")
+    ctrl = make_attitude_altitude_controller("integral_lqr", g, TS, airframe=xpro)
+    bs = [1 / xpro.inertia[0, 0], 1 / xpro.inertia[1, 1], 1 / xpro.inertia[2, 2], 1 / xpro.mass]
+    for i, b in enumerate(bs):
+        a, bb = axis_model(b)
+        q, r = bryson(g["chi_max"][i], g["e_max"][i], g["edot_max"][i], g["u_max"][i])
+        k, _s, _e = control.lqr(a, bb, q, r)
+        np.testing.assert_allclose(ctrl.gains[i], np.asarray(k)[0], rtol=1e-8)
+    # the law: u = -K x with x = [chi, e, -y_dot]; one sample from rest with a roll error
+    ctrl.reset()
+    u = ctrl.update(AttAltReference(np.array([0.1, 0, 0]), 0.0),
+                    AttAltEstimate(np.zeros(3), np.array([0.5, 0, 0]), 0.0, 0.0), TS)
+    k = ctrl.gains[0]
+    assert u[1] == pytest.approx(-(k[0] * 0.1 * TS + k[1] * 0.1 + k[2] * -0.5), rel=1e-12)
+    # the discrete (DARE) variant approaches the CARE gains as ts -> 0
+    g["discrete"] = True
+    d = make_attitude_altitude_controller("integral_lqr", g, 1e-4, airframe=xpro)
+    np.testing.assert_allclose(d.gains, ctrl.gains, rtol=2e-2)
+
+
+def test_tlc_pid_closed_form_and_table1(xpro):
+    g = _gains("tlc_pid")
+    ctrl = make_attitude_altitude_controller("tlc_pid", g, TS, airframe=xpro)
+    euler = np.array([0.05, -0.02, 0.3])
+    rates = np.array([0.2, 0.1, -0.1])
+    est = AttAltEstimate(euler, rates, 0.9, 0.3)
+    ref = AttAltReference(np.array([0.1, 0.0, 0.2]), 1.0)
+    u = ctrl.update(ref, est, TS)
+    e = np.array([0.05, 0.02, -0.1, 0.1])
+    r = np.append(euler_rates(euler, rates), 0.3)
+    kp, ki, kd = (np.array(g[k]) for k in ("kp", "ki", "kd"))
+    v = kp * e + ki * e * TS - kd * r
+    tilt = math.cos(0.05) * math.cos(-0.02)
+    np.testing.assert_allclose(u, [(xpro.mass * xpro.gravity + v[3]) / tilt, *v[:3]],
+                               rtol=1e-12)
+    # Table 1 is TLC of Ku = 22 / 12 / 20, Pu = 0.792 / 0.712 / 1.996 s (Kd within 4 %)
+    for (ku, pu), col in zip(((22.0, 0.792), (12.0, 0.712), (20.0, 1.996)), (0, 2, 3),
+                             strict=True):
+        kp_, ki_, kd_ = tlc_gains(ku, pu)
+        assert kp_ == pytest.approx(g["kp"][col], rel=2e-3)
+        assert ki_ == pytest.approx(g["ki"][col], rel=2e-3)
+        assert kd_ == pytest.approx(g["kd"][col], rel=0.04)
+
+
+@pytest.mark.parametrize("name,key,value,match", [
+    ("tlc_pid", "kp", [-1.0, 1.0, 1.0, 1.0], r"attitude_altitude\.tlc_pid\.kp"),
+    ("tlc_pid", "kd", [1.0, 1.0, 1.0], r"attitude_altitude\.tlc_pid\.kd"),
+    ("tlc_pid", "gravity_feedforward", 1, "true or false"),
+    ("integral_lqr", "u_max", [0.0, 1.0, 1.0, 1.0], r"integral_lqr\.u_max.*\(0, "),
+    ("integral_lqr", "e_max", [math.nan, 1.0, 1.0, 1.0], r"integral_lqr\.e_max"),
+    ("aibc", "c1", [0.0, 1.0, 1.0, 1.0], r"aibc\.c1"),
+    ("aibc", "gamma", [1.0, 1.0, 1.0, 1e9], r"aibc\.gamma.*1e\+06|aibc\.gamma"),
+    ("aibc", "mass_bounds", [1.2, 2.0], r"aibc\.mass_bounds"),
+    ("aibc", "bogus", 1.0, r"aibc\.bogus: unknown parameter"),
+])
+def test_bad_gains_are_refused(xpro, name, key, value, match):
+    g = _gains(name)
+    g[key] = value
+    with pytest.raises(InputError, match=match):
+        make_attitude_altitude_controller(name, g, TS, airframe=xpro)
+
+
+def test_missing_gain_is_named(xpro):
+    g = _gains("aibc")
+    del g["eta_m"]
+    with pytest.raises(InputError, match=r"attitude_altitude\.aibc\.eta_m: missing"):
+        make_attitude_altitude_controller("aibc", g, TS, airframe=xpro)
+
+
+def test_settling_time_closed_form():
+    t = np.linspace(0.0, 10.0, 100001)
+    tau = 0.5
+    y = np.where(t < 1.0, 0.0, 1.0 - np.exp(-(t - 1.0) / tau))
+    assert settling_time(t, y, 1.0, 0.0, 1.0) == pytest.approx(tau * math.log(50), abs=2e-4)
+    assert settling_time(t, 2 * y, 1.0, 0.0, 2.0) == pytest.approx(tau * math.log(50), abs=2e-4)
+    assert settling_time(t[:20000], y[:20000], 1.0, 0.0, 1.0) == math.inf
+    assert hover_range(t, np.sin(t), 0.0) == pytest.approx(1.0, abs=1e-6)
+    with pytest.raises(InputError, match="step size"):
+        settling_time(t, y, 1.0, 1.0, 1.0)
+
+
+def test_experiment_refusals():
+    base = {"references": [{"t_s": 0.0}], "controllers": ["aibc"]}
+    experiment_from_dict(base)
+    for bad, match in (({"bogus": 1}, "bogus"), ({"controllers": ["nope"]}, "no section"),
+                       ({"references": [{"t_s": 0.5}]}, "first reference"),
+                       ({"duration_s": -1}, "duration_s"), ({"sensors": "noisy"}, "sensors"),
+                       ({"references": [{"t_s": 0.0, "attitude_deg": [90, 0, 0]}]},
+                        "attitude_deg")):
+        with pytest.raises(InputError, match=match):
+            experiment_from_dict({**base, **bad})
+
+
+def test_inprocess_roll_step_every_controller_settles_and_aibc_is_fastest():
+    exp = load_experiment("paper003_roll_step")
+    runs = run_experiment(exp, ("aibc", "tlc_pid", "integral_lqr"))
+    res = report(exp, runs)
+    ts = {c: r["roll"]["settling_time_s"] for c, r in res.items()}
+    assert all(math.isfinite(v) and v < 3.0 for v in ts.values()), ts
+    assert ts["aibc"] < ts["integral_lqr"] and ts["aibc"] < ts["tlc_pid"], ts
+    assert ts["aibc"] < 0.61 * 1.3  # the paper's 0.61 s, within 30 %
+    for tr in runs.values():  # pitch and yaw held, altitude held
+        assert np.max(np.abs(tr.euler[:, 1:])) < math.radians(1.0)
+        assert np.max(np.abs(tr.z - 1.0)) < 0.05
+    # determinism: the same run twice gives the same numbers
+    again = run_experiment(exp, ("aibc",))["aibc"]
+    assert np.array_equal(again.euler, runs["aibc"].euler)
+
+
+def test_inprocess_altitude_step():
+    exp = experiment_from_dict({"duration_s": 6.0, "airframe": "xpro", "initial":
+                                {"altitude_m": 1.0}, "references": [
+                                    {"t_s": 0.0, "altitude_m": 1.0},
+                                    {"t_s": 0.5, "altitude_m": 2.0}],
+                                "controllers": ["aibc", "integral_lqr"]})
+    runs = run_experiment(exp)
+    res = report(exp, runs)
+    assert res["aibc"]["altitude"]["settling_time_s"] < 3.5
+    assert abs(runs["integral_lqr"].z[-1] - 2.0) < 0.1

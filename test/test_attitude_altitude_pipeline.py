@@ -1,0 +1,59 @@
+"""Paper 003's ROS graph (dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer)
+in lockstep equals the in-process loop bit for bit, per controller."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from quad_control.attitude_altitude.experiment import experiment_from_dict, run_experiment
+
+pytestmark = pytest.mark.integration
+
+
+def _exp(controller: str):
+    return experiment_from_dict({
+        "name": "p003_short", "duration_s": 0.6, "airframe": "xpro", "seed": 1,
+        "initial": {"altitude_m": 1.0}, "sensors": "shipped",
+        "references": [{"t_s": 0.0, "altitude_m": 1.0},
+                       {"t_s": 0.1, "attitude_deg": [10, -5, 8], "altitude_m": 1.2}],
+        "disturbances": [{"t_start_s": 0.3, "t_end_s": 0.5, "torque_nm": [0.05, 0, 0]}],
+        "controllers": [controller]}, "test")
+
+
+@pytest.mark.parametrize("controller", ["aibc", "tlc_pid", "integral_lqr"])
+def test_lockstep_pipeline_reproduces_inprocess(controller):
+    from quad_control.nodes import convert
+    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
+
+    exp = _exp(controller)
+    tr = run_experiment(exp)[controller]
+    got = run_attalt_pipeline(exp, controller, timeout_s=120.0)
+    demand = got["/control/wrench_demand"]
+    assert len(demand) == len(tr.t)
+    stamps = np.array([convert.seconds(m.header.stamp) for m in demand])
+    np.testing.assert_array_equal(stamps, [round(t * 1e9) / 1e9 for t in tr.t])
+    u = np.array([convert.wrench_vector(m)[2:6] for m in demand])
+    assert np.array_equal(u, tr.u), np.max(np.abs(u - tr.u))
+    cmd = np.array([convert.motor_controls(m, 4) for m in got["/motors/command"]])
+    assert np.array_equal(cmd, tr.thrust_cmd)
+    assert np.abs(tr.u[:, 1:]).max() > 0.01  # the step and the disturbance moved the torques
+
+
+def test_bag_of_the_pipeline_gives_the_inprocess_report(tmp_path):
+    from quad_control.attitude_altitude.experiment import report, trajectory_from_bag
+    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
+
+    exp = _exp("aibc")
+    tr = run_experiment(exp)["aibc"]
+    run_attalt_pipeline(exp, "aibc", timeout_s=120.0, bag=tmp_path / "bag")
+    back = trajectory_from_bag(tmp_path / "bag", exp, "aibc")
+    np.testing.assert_array_equal(back.t, [round(t * 1e9) / 1e9 for t in tr.t])  # stamps
+    assert np.array_equal(back.u, tr.u)
+    assert np.array_equal(back.z, tr.z)
+    np.testing.assert_allclose(back.euler, tr.euler, rtol=0, atol=1e-15)
+    a, b = report(exp, {"aibc": back}), report(exp, {"aibc": tr})
+    # (the bag's times are the stamps: equal to the loop's up to the nanosecond rounding)
+    assert a["aibc"]["roll"]["settling_time_s"] == pytest.approx(
+        b["aibc"]["roll"]["settling_time_s"], abs=1e-9)
+    assert a["aibc"]["roll"]["overshoot_pct"] == b["aibc"]["roll"]["overshoot_pct"]
