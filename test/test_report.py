@@ -168,7 +168,8 @@ def test_experiment_table_for_user_scenarios(tmp_path, capsys, name):
         assert segs[1]["axes"]["x1"]["step"] == 1.5 and "x1 dev" not in cols
     # units in every column of the per-axis and run tables
     assert "ss error" in text and " m " in text + " " and "rms [deg]" in text
-    assert "real-time factor" in text and "fresh ticks [%]" in text and "latency median [ms]" in text
+    assert "real-time factor" in text and "fresh ticks [%]" in text
+    assert "latency median [ms]" in text
     assert {f.rsplit(".", 1)[1] for f in m["figures"]} == {"svg"}
     assert "attitude_error.svg" in m["figures"]
     for f in m["figures"]:
