@@ -288,3 +288,23 @@ def test_inprocess_altitude_step():
     res = report(exp, runs)
     assert res["aibc"]["altitude"]["settling_time_s"] < 3.5
     assert abs(runs["integral_lqr"].z[-1] - 2.0) < 0.1
+
+
+def test_quad_experiment_hands_a_paper003_file_over(tmp_path, capsys):
+    """`quad experiment FILE` flies a paper-003 file (references, not setpoints) through the
+    paper-003 runner; `--variant` is refused there, and the position-setpoint tools refuse the
+    file naming the command that flies it."""
+    import json
+
+    from quad_control.cli import main
+    from quad_control.config import CONFIG_DIR
+    from quad_control.loop.scenario import load_scenario
+
+    f = CONFIG_DIR / "experiments" / "paper003_roll_step.yaml"
+    assert main(["experiment", str(f), "--inprocess", "--out", str(tmp_path / "o")]) == 0
+    res = json.loads((tmp_path / "o" / "metrics.json").read_text())["results"]
+    assert res["aibc"]["roll"]["settling_time_s"] < res["tlc_pid"]["roll"]["settling_time_s"]
+    assert main(["experiment", str(f), "--variant", "baseline"]) == 2
+    assert "no variants" in capsys.readouterr().err
+    with pytest.raises(InputError, match="quad paper003 experiment"):
+        load_scenario(f)

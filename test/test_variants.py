@@ -10,7 +10,7 @@ import pytest
 from quad_control.config import CONFIG_DIR, default_params
 from quad_control.loop import variants
 from quad_control.loop.configuration import build_config, node_parameters
-from quad_control.loop.scenario import load_scenario, scenario_from_dict
+from quad_control.loop.scenario import is_attitude_altitude_file, load_scenario, scenario_from_dict
 from quad_sim.validation import InputError
 
 #: the overrides of the built-in variants as they were hard-coded in loop/variants.py
@@ -152,6 +152,10 @@ def test_aw_misfit_refused_before_any_variant_runs(tmp_path, capsys, monkeypatch
 
 def test_shipped_scenarios_still_resolve():
     for f in sorted((CONFIG_DIR / "experiments").glob("*.yaml")):
+        if is_attitude_altitude_file(f):  # paper 003: its own format (test_attitude_altitude)
+            with pytest.raises(InputError, match="quad paper003 experiment"):
+                load_scenario(f)
+            continue
         sc = load_scenario(f)
         for v in sc.variants:
             node_parameters(sc, v)

@@ -212,30 +212,41 @@ def add_subcommands(sub) -> None:
     p = sub.add_parser("paper003", help="paper 003: attitude/altitude controllers (AIBC, PID, "
                        "integral LQR)", description=__doc__.split("\n")[0])
     s = p.add_subparsers(dest="paper003_command", required=True)
-    e = s.add_parser("experiment", help="run one paper003_*.yaml experiment in process")
-    e.add_argument("file")
-    e.add_argument("--out", default="out/paper003")
-    e.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    e = s.add_parser("experiment", help="run one paper003_*.yaml experiment in process (or "
+                     "through the ROS nodes with --pipeline); `quad experiment FILE` does the "
+                     "same with --pipeline as its default")
+    e.add_argument("file", help="experiment file (config/experiments/paper003_*.yaml; format "
+                                "in config/README.md)")
+    e.add_argument("--out", default="out/paper003",
+                   help="output folder: metrics.json, the figure, bags/ (default out/paper003)")
+    e.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                   help="figure format (default png)")
     e.add_argument("--pipeline", action="store_true",
                    help="fly it through the ROS nodes (lockstep), record bags in OUT/bags/, "
                         "report from the bags (else: in process, the same numbers)")
     e.set_defaults(func=cmd_experiment)
     t = s.add_parser("table2", help="Table 2: the four steps, settling times vs the paper")
-    t.add_argument("--out", default="out/paper003_table2")
+    t.add_argument("--out", default="out/paper003_table2",
+                   help="output folder: table2.json and one figure per step (default "
+                        "out/paper003_table2)")
     t.add_argument("--controller", action="append", help="gains section (repeatable)")
     t.add_argument("--airframe", help="fly the steps on this airframe with its gains file "
                    "(config/attitude_altitude/<airframe>.yaml) instead of xpro")
-    t.add_argument("--format", choices=("png", "pdf", "svg"), default="png")
+    t.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                   help="figure format (default png)")
     t.set_defaults(func=cmd_table2)
     m = s.add_parser("montecarlo", help="perturbed mass / inertia / torque study")
-    m.add_argument("--runs", type=int, default=100)
-    m.add_argument("--seed", type=int, default=0)
-    m.add_argument("--airframe", default="xpro")
-    m.add_argument("--out", default="out/paper003_mc")
+    m.add_argument("--runs", type=int, default=100, help="perturbed plants (default 100)")
+    m.add_argument("--seed", type=int, default=0, help="master seed (default 0)")
+    m.add_argument("--airframe", default="xpro",
+                   help="nominal airframe, with its gains file (default xpro)")
+    m.add_argument("--out", default="out/paper003_mc",
+                   help="output folder: montecarlo.json (default out/paper003_mc)")
     m.set_defaults(func=cmd_montecarlo)
     u = s.add_parser("tlc-tune", help="ultimate gain / period by a gain sweep, TLC gains")
-    u.add_argument("--airframe", default="xpro")
-    u.add_argument("--axis", action="append", choices=AXIS_NAMES)
+    u.add_argument("--airframe", default="xpro", help="airframe to tune for (default xpro)")
+    u.add_argument("--axis", action="append", choices=AXIS_NAMES,
+                   help="axis to tune (repeatable; default all four)")
     u.set_defaults(func=cmd_tlc)
 
 

@@ -220,11 +220,33 @@ def _parse_variants(raw, f: str) -> tuple[tuple[str, ...], dict]:
     return names, defs
 
 
+#: the key that marks a paper-003 attitude/altitude experiment file
+#: (``quad_control/attitude_altitude/experiment.py``): references instead of setpoints
+ATTITUDE_ALTITUDE_KEY = "references"
+
+
+def is_attitude_altitude_file(path: str | Path) -> bool:
+    """True for a paper-003 attitude/altitude experiment file (a mapping with a
+    ``references`` schedule and no ``setpoints``); such a file is flown by
+    ``quad paper003 experiment`` (``quad experiment`` hands it over)."""
+    try:
+        data = load_yaml_file(Path(path), "experiment")
+    except InputError:
+        return False
+    return (isinstance(data, dict) and ATTITUDE_ALTITUDE_KEY in data
+            and "setpoints" not in data)
+
+
 def load_scenario(path: str | Path) -> Scenario:
     """Read and validate a scenario file. A missing or binary file, a YAML syntax error or a
-    key given twice in one mapping is refused (InputError naming the file, and the line)."""
+    key given twice in one mapping is refused (InputError naming the file, and the line); so
+    is a paper-003 attitude/altitude experiment file, naming the command that flies it."""
     p = Path(path)
     if not p.is_file():
         raise InputError(f"scenario: no such file {p}")
     data = load_yaml_file(p, "scenario")
+    if isinstance(data, dict) and ATTITUDE_ALTITUDE_KEY in data and "setpoints" not in data:
+        raise InputError(f"{p}: a paper-003 attitude/altitude experiment (attitude and "
+                         f"altitude references, no position setpoints): fly it with "
+                         f"`quad experiment {p}` or `quad paper003 experiment {p}`")
     return scenario_from_dict(data, source=str(p))

@@ -57,7 +57,7 @@ from quad_control.analysis.trajectory import Trajectory
 from quad_control.bag import open_bag
 from quad_control.loop.closed_loop import ClosedLoop
 from quad_control.loop.configuration import build_config, check_node_parameters, node_parameters
-from quad_control.loop.scenario import Scenario, load_scenario
+from quad_control.loop.scenario import Scenario, is_attitude_altitude_file, load_scenario
 from quad_control.loop.variants import available_variants
 from quad_control.nodes.realtime import parse_line as parse_quality
 from quad_control.ros.graph import user_domain_id
@@ -88,6 +88,16 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    if is_attitude_altitude_file(args.scenario):  # paper 003: references, not setpoints
+        if args.variant:
+            raise InputError("--variant: a paper-003 experiment flies the controllers of its "
+                             "`controllers` list, it has no variants")
+        from quad_control.attitude_altitude.cli import cmd_experiment
+
+        out = args.out or str(Path("out") / Path(args.scenario).stem)
+        return cmd_experiment(argparse.Namespace(file=args.scenario, out=out,
+                                                 format=getattr(args, "fmt", "png"),
+                                                 pipeline=not args.inprocess))
     scenario = load_scenario(args.scenario)
     variants = args.variant or list(scenario.variants)
     for v in variants:  # built in (config/variants.yaml) or defined by the scenario
