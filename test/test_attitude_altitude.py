@@ -308,3 +308,42 @@ def test_quad_experiment_hands_a_paper003_file_over(tmp_path, capsys):
     assert "no variants" in capsys.readouterr().err
     with pytest.raises(InputError, match="quad paper003 experiment"):
         load_scenario(f)
+
+
+def test_position_loop_above_paper003_controllers():
+    """The position loop above a paper-003 controller (``quad paper003 compare``): tilt
+    references limited to 45 deg; a 0.5 m lateral step is tracked (within 5 %, no
+    saturation) by each controller on the x500."""
+    import math
+
+    from quad_control.attitude_altitude.base import controller_from_gains, load_gains
+    from quad_control.attitude_altitude.position_outer import PositionOuterLoop
+    from quad_control.config import default_params
+    from quad_control.loop.configuration import build_config
+    from quad_control.loop.scenario import scenario_from_dict
+    from quad_control.loop.stages import SetpointSchedule, WrenchSchedule
+    from quad_control.loop.stages_attalt import AttAltLoopConfig, run_attalt_loop
+
+    sc = scenario_from_dict({"duration_s": 5.0, "airframe": "x500", "setpoints": [
+        {"t_s": 0.0, "position_m": [0, 0, 0]}, {"t_s": 0.5, "position_m": [0, 0.5, 0]}]})
+    base = build_config(sc, "baseline")
+    af, ts = base.airframe, 1.0 / base.imu.rate_hz
+    far = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
+                            SetpointSchedule.from_scenario(scenario_from_dict(
+                                {"duration_s": 1.0, "setpoints": [
+                                    {"t_s": 0.0, "position_m": [0, 500, 0]}]})))
+    ref = far.reference(0.0, np.zeros(3), np.zeros(3))
+    assert abs(ref.euler[0]) == pytest.approx(math.radians(45.0))  # clipped, not refused
+    with pytest.raises(InputError, match="tilt_max"):
+        PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
+                          SetpointSchedule.from_scenario(sc), tilt_max=2.0)
+    for c in ("aibc", "tlc_pid", "integral_lqr"):
+        cfg = AttAltLoopConfig(af, controller_from_gains(c, af, ts, load_gains("x500")),
+                               base.mocap, base.imu, base.estimator, mixer="px4_airmode0",
+                               truth_rate_hz=float(default_params("dynamics_sim")
+                                                   ["truth_rate_hz"]))
+        outer = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
+                                  SetpointSchedule.from_scenario(sc))
+        tr = run_attalt_loop(cfg, None, WrenchSchedule.from_scenario(sc), sc.duration, outer)
+        assert abs(tr.position[-1, 1] - 0.5) < 0.025, (c, tr.position[-1])
+        assert not tr.saturated.any(), c

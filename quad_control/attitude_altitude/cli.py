@@ -27,6 +27,7 @@ from quad_control.attitude_altitude.experiment import (
     run_experiment,
     step_axes,
 )
+from quad_control.config import CONFIG_DIR
 from quad_sim.validation import InputError
 
 TABLE2_FILES = {"roll": "paper003_roll_step", "pitch": "paper003_pitch_step",
@@ -208,6 +209,12 @@ def cmd_tlc(args) -> int:
     return 0
 
 
+def _cmd_compare(args) -> int:
+    from quad_control.attitude_altitude.compare import cmd_compare
+
+    return cmd_compare(args)
+
+
 def add_subcommands(sub) -> None:
     p = sub.add_parser("paper003", help="paper 003: attitude/altitude controllers (AIBC, PID, "
                        "integral LQR)", description=__doc__.split("\n")[0])
@@ -243,6 +250,19 @@ def add_subcommands(sub) -> None:
     m.add_argument("--out", default="out/paper003_mc",
                    help="output folder: montecarlo.json (default out/paper003_mc)")
     m.set_defaults(func=cmd_montecarlo)
+    c = s.add_parser("compare", help="every controller of the package on paper 000's step "
+                     "(in process): cascade + rate PID / C_RP, position loop + AIBC / TLC PID "
+                     "/ integral LQR")
+    c.add_argument("--scenario", default=str(CONFIG_DIR / "experiments" / "paper000_step.yaml"),
+                   help="position-setpoint scenario (default paper000_step.yaml, x500)")
+    c.add_argument("--gains", default=None,
+                   help="paper-003 gains file (default: the scenario airframe's)")
+    c.add_argument("--out", default="out/paper003_compare",
+                   help="output folder: compare.json and the figure (default "
+                        "out/paper003_compare)")
+    c.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
+                   help="figure format (default png)")
+    c.set_defaults(func=_cmd_compare)
     u = s.add_parser("tlc-tune", help="ultimate gain / period by a gain sweep, TLC gains")
     u.add_argument("--airframe", default="xpro", help="airframe to tune for (default xpro)")
     u.add_argument("--axis", action="append", choices=AXIS_NAMES,

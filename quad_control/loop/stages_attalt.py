@@ -100,7 +100,12 @@ class AttitudeAltitudeStage:
     heading and altitude (the reference of the first tick)."""
 
     def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
-                 references: AttitudeSchedule | None = None) -> None:
+                 references: AttitudeSchedule | None = None, outer=None) -> None:
+        #: optional position loop above the controller (an object with
+        #: ``reference(t, position, velocity) -> AttAltReference | None``, e.g.
+        #: :class:`quad_control.attitude_altitude.position_outer.PositionOuterLoop`); it
+        #: replaces ``references``
+        self.outer = outer
         self.controller = controller
         self.estimator = Estimator(estimator)
         self.references = references if references is not None else AttitudeSchedule()
@@ -122,7 +127,11 @@ class AttitudeAltitudeStage:
             self._last_imu = imu.stamp
         est = estimate_from(self.estimator.estimate, imu.gyro)
         self.estimate = est
-        ref = self.references.at(imu.stamp)
+        if self.outer is not None:
+            e = self.estimator.estimate
+            ref = self.outer.reference(imu.stamp, e.position, e.velocity)
+        else:
+            ref = self.references.at(imu.stamp)
         if ref is None:
             if self._hold is None:
                 self._hold = AttAltReference(np.array([0.0, 0.0, est.euler[2]]), est.z)
@@ -181,10 +190,12 @@ class AttAltLoopConfig:
     initial_yaw: float = 0.0
 
 
-def run_attalt_loop(cfg: AttAltLoopConfig, references: AttitudeSchedule,
-                    disturbances: WrenchSchedule, duration: float) -> AttAltTrajectory:
+def run_attalt_loop(cfg: AttAltLoopConfig, references: AttitudeSchedule | None,
+                    disturbances: WrenchSchedule, duration: float,
+                    outer=None) -> AttAltTrajectory:
     """Fly ``duration`` [s] in one process: the plant and sensor stages of paper 000's loop,
-    the :class:`AttitudeAltitudeStage`, the mixer (linearised about the previous command)."""
+    the :class:`AttitudeAltitudeStage`, the mixer (linearised about the previous command).
+    ``outer``: a position loop above the controller (see :class:`AttitudeAltitudeStage`)."""
     af = cfg.airframe
     dt = 1.0 / cfg.physics_rate_hz
     n_tick = check_divides("imu.rate_hz", cfg.imu.rate_hz, cfg.physics_rate_hz,
@@ -197,7 +208,7 @@ def run_attalt_loop(cfg: AttAltLoopConfig, references: AttitudeSchedule,
         raise InputError(f"attitude_altitude: controller ts {cfg.controller.ts} s differs from "
                          f"the IMU period {1.0 / cfg.imu.rate_hz} s (the control tick)")
     sensors = SensorStage(cfg.mocap, cfg.imu, dt)
-    stage = AttitudeAltitudeStage(cfg.controller, cfg.estimator, references)
+    stage = AttitudeAltitudeStage(cfg.controller, cfg.estimator, references, outer)
     mixer = make_mixer(cfg.mixer, af)
     plant = PlantStage(cfg.plant_airframe or af, dt, n_tick, n_truth,
                        State.hover(cfg.initial_position, cfg.initial_yaw), disturbances)
