@@ -78,16 +78,20 @@ def _effort(msg, effort: list[float]):
 
 
 def _inside_a_chunk(f: Path, rng: random.Random) -> int:
-    """A seeded byte position inside the records of a chunk of the middle 80 % of the file
-    (chunk data is what the CRCs protect; the message-index records between chunks, whose
-    position in the file depends on how the topics interleaved, are not)."""
+    """A seeded byte position inside the records of a chunk of the middle 80 % of the file,
+    neither the first nor the last chunk (chunk data is what the CRCs protect; the
+    message-index records between chunks, whose position in the file depends on how the
+    topics interleaved, are not)."""
     from mcap.reader import make_reader
 
     with f.open("rb") as fh:
         chunks = make_reader(fh).get_summary().chunk_indexes
     size = f.stat().st_size
-    mid = [c for c in chunks if size // 10 <= c.chunk_start_offset <= size * 8 // 10]
-    c = rng.choice(mid or chunks)
+    # never the first or the last chunk: a damaged last chunk only shortens the run (no tick
+    # gap to report), and that chunk may start within the middle 80 % of a file of few chunks
+    inner = sorted(chunks, key=lambda c: c.chunk_start_offset)[1:-1] or list(chunks)
+    mid = [c for c in inner if size // 10 <= c.chunk_start_offset <= size * 8 // 10]
+    c = rng.choice(mid or inner)
     return c.chunk_start_offset + 64 + rng.randrange(max(1, c.chunk_length - 128))
 
 
