@@ -61,3 +61,47 @@ def test_refusals(capsys, tmp_path):
     assert main(["montecarlo-rate", "--design", "x.yaml", "--inertia", "1.5"]) == 2
     assert "--inertia" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
+
+
+def _settings(design, seed=0):
+    import hashlib
+
+    from quad_control.config import CONFIG_DIR
+
+    ex = CONFIG_DIR / "experiments"
+    return {"design": str(design), "design_sha256": hashlib.sha256(design.read_bytes()).hexdigest(),
+            "scenarios": [str(ex / "paper001_hover.yaml"), str(ex / "paper001_disturbance.yaml")],
+            "ranges": dict(DEFAULT_RANGES), "hover_s": 10.0, "seed": seed, "lost_deg": 90.0}
+
+
+def test_report_and_resume_read_the_run_log(tmp_path, capsys):
+    """``--report`` summarises ``runs.jsonl`` without flying (a line cut by a stop is
+    skipped); a log of other settings is refused by ``--report`` and ``--resume``."""
+    import json
+
+    from quad_control.config import CONFIG_DIR
+    from quad_control.tools.rate_montecarlo import read_log
+
+    design = CONFIG_DIR / "rate" / "tiltquad_robust.yaml"
+    out = tmp_path / "mc"
+    out.mkdir()
+    runs = [_run(0, (1, 1, 1), (0.5, 0.5, 0.5)), _run(3, (1, 1, 1), (0.5, 0.995, 0.5))]
+    lines = [json.dumps({"settings": _settings(design)})] + [json.dumps(r) for r in runs]
+    (out / "runs.jsonl").write_text("\n".join(lines) + "\n" + lines[1][:40])
+    assert sorted(read_log(out / "runs.jsonl", _settings(design))) == [0, 3]
+    assert main(["montecarlo-rate", "--design", str(design), "--out", str(out),
+                 "--report"]) == 0
+    text = capsys.readouterr().out
+    assert "not better: [3]" in text
+    data = json.loads((out / "montecarlo_rate.json").read_text())
+    assert [r["index"] for r in data["runs"]] == [0, 3]
+    assert data["summary"]["share_design_better"]["hover.pitch"] == pytest.approx(0.5)
+    assert (out / "montecarlo_rate.png").stat().st_size > 5000
+    for flag in ("--report", "--resume"):
+        assert main(["montecarlo-rate", "--design", str(design), "--out", str(out),
+                     "--seed", "1", flag]) == 2
+        assert "other settings" in capsys.readouterr().err
+    assert main(["montecarlo-rate", "--design", str(design), "--out", str(tmp_path / "none"),
+                 "--report"]) == 2
+    assert "no finished run" in capsys.readouterr().err
+    assert not (tmp_path / "none").exists()

@@ -6,6 +6,9 @@
                     [--gamma-factor X]
     quad synth-rate --table [--airframes tiltquad,x500] [--json FILE]
 
+    quad synth-rate --airframe A [--design FILE] --plot-gains FIG.png
+    quad synth-rate [--design FILE] --loop SCENARIO [--plot-loop FIG.png]
+
 The first form designs C_RP on the model set ``--model`` (default
 ``config/rate/<airframe>_model.yaml``, made by ``quad fit-model``; refused if it was made for
 another airframe, C_exp or sample time): ``loopshape`` = Glover-McFarlane on the shaped plant,
@@ -16,7 +19,13 @@ shaped controller's states, 0 = no reduction), discretised at the rate-loop samp
 written as a ``statespace`` rate-controller design (``rate_controller`` node: ``type:
 statespace``, ``statespace.design: FILE``) with its fingerprint (airframe, model file, dt) and
 its Table 1 figures. The second form prints Table 1 for the stored designs
-``config/rate/<airframe>_robust.yaml`` beside the paper's figures.
+``config/rate/<airframe>_robust.yaml`` beside the paper's figures. ``--plot-gains`` draws
+paper 001's Fig. 13 (|C_ij| of C_exp and of the design ``--design``, default the stored one;
+:func:`quad_control.robust.figures.plot_gains`). ``--loop SCENARIO`` prints, for the
+scenario's airframe, attitude gains, gyro noise and gusts, what the true linearised attitude
+loop predicts for C_exp and the design: the attitude-error std from the gust torque and from the
+gyro noise per axis, where the gust error energy lies and the torque-to-attitude-error gains
+(:func:`quad_control.robust.figures.shortfall`); ``--plot-loop`` draws those gains.
 
 Refused (exit code 2, a message, nothing written): an unknown airframe, a missing or
 mismatched model set, ``--out`` not ``.yaml``, ``--order`` outside 0..60, ``--iterations``
@@ -39,7 +48,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("synth-rate", help="robust rate controller (paper 001: Glover-McFarlane "
                                           "or skewed-mu D-K) and Table 1")
     p.add_argument("--airframe", default=None, help="tiltquad or x500")
-    p.add_argument("--method", default="best", choices=("loopshape", "skewmu", "best"))
+    p.add_argument("--method", default="best", choices=("loopshape", "skewmu", "best"),
+                   help="loopshape (Glover-McFarlane), skewmu (D-K on the model set) or best "
+                        "(both, the lower J_WC kept; default)")
     p.add_argument("--model", default=None,
                    help="model set (default config/rate/<airframe>_model.yaml)")
     p.add_argument("--out", default=None, help="design file to write (.yaml)")
@@ -52,6 +63,17 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--table", action="store_true", help="print Table 1 of the stored designs")
     p.add_argument("--airframes", default="tiltquad,x500", help="airframes of --table")
     p.add_argument("--json", default=None, help="with --table: also write the rows as JSON")
+    p.add_argument("--design", default=None,
+                   help="with --plot-gains / --loop: the design file (default "
+                        "config/rate/<airframe>_robust.yaml)")
+    p.add_argument("--plot-gains", default=None, metavar="FIG",
+                   help="draw paper 001's Fig. 13 (|C_ij| of C_exp and the design) to FIG "
+                        "(.png, .pdf or .svg)")
+    p.add_argument("--loop", default=None, metavar="SCENARIO",
+                   help="print the attitude loop's predicted errors for this scenario's gusts "
+                        "and gyro noise, C_exp vs the design")
+    p.add_argument("--plot-loop", default=None, metavar="FIG",
+                   help="with --loop: draw torque -> attitude error per axis to FIG")
     p.set_defaults(func=run)
 
 
@@ -59,8 +81,24 @@ def _err(msg: str) -> None:
     print(msg, file=sys.stderr, flush=True)
 
 
+def _fig_format(path: str, key: str) -> str:
+    fmt = Path(path).suffix.lstrip(".")
+    if fmt not in ("png", "pdf", "svg"):
+        raise InputError(f"{key}: {path!r} must end in .png, .pdf or .svg")
+    return fmt
+
+
 def _check(args) -> None:
     if args.table:
+        return
+    if args.plot_loop and not args.loop:
+        raise InputError("--plot-loop: needs --loop SCENARIO")
+    if args.plot_gains or args.loop:
+        for key, v in (("--plot-gains", args.plot_gains), ("--plot-loop", args.plot_loop)):
+            if v:
+                _fig_format(v, key)
+        if args.plot_gains and args.airframe is None and not args.loop:
+            raise InputError("--airframe: required with --plot-gains (tiltquad or x500)")
         return
     if args.airframe is None:
         raise InputError("--airframe: required (tiltquad or x500), or use --table")
@@ -112,10 +150,56 @@ def run_table(args) -> int:
     return 0
 
 
+def run_plots(args) -> int:
+    """``--plot-gains`` and ``--loop`` (module docstring)."""
+    import yaml
+
+    from quad_control.robust import design as dsg
+    from quad_control.robust import figures
+    from quad_control.robust.problem import RATE_DIR, load_problem
+
+    airframe, raw, params = args.airframe, None, None
+    if args.loop:
+        from quad_control.loop.configuration import node_parameters
+        from quad_control.loop.scenario import load_scenario
+
+        sc = load_scenario(args.loop)
+        if airframe is not None and airframe != sc.airframe:
+            raise InputError(f"--loop: {args.loop} flies {sc.airframe!r}, not --airframe "
+                             f"{airframe!r}")
+        airframe = sc.airframe
+        raw = yaml.safe_load(Path(args.loop).read_text()) or {}
+        params = node_parameters(sc, sc.variants[0])
+    prob = load_problem(airframe, args.model)
+    path = Path(args.design) if args.design else RATE_DIR / f"{airframe}_robust.yaml"
+    if not path.is_file():
+        raise InputError(f"--design: no such design file {path}")
+    C, _ = dsg.load(path, prob)
+    if args.plot_gains:
+        out = figures.plot_gains(prob, C, args.plot_gains, _fig_format(args.plot_gains,
+                                                                       "--plot-gains"))
+        print(f"wrote {out}")
+    if args.loop:
+        kp = params["cascade_controller"]["kp_att"]
+        noise = float(params["sensor_emulator"]["imu.gyro_noise_std"])
+        res = figures.shortfall(prob, C, kp, raw.get("gusts"), noise)
+        print(f"{airframe}: {path.name} vs C_exp on the true linearised attitude loop "
+              f"(kp_att {list(kp)}, gyro noise {noise} rad/s, gusts "
+              f"{'of ' + args.loop if raw.get('gusts') else 'none'})")
+        print(figures.shortfall_text(res))
+        if args.plot_loop:
+            out = figures.plot_loop(prob, res, args.plot_loop,
+                                    _fig_format(args.plot_loop, "--plot-loop"))
+            print(f"wrote {out}")
+    return 0
+
+
 def run(args) -> int:
     _check(args)
     if args.table:
         return run_table(args)
+    if args.plot_gains or args.loop:
+        return run_plots(args)
     from quad_control.robust import design as dsg
     from quad_control.robust import table
     from quad_control.robust.problem import load_problem
