@@ -86,14 +86,8 @@ class AttitudeAltitudeControllerNode(QuadNode):
                                 "after a newer one took effect: superseded")
 
     def _check(self, stream: str, msg):
-        if stream == "imu":
-            return inputs.check_imu(msg)
-        s = inputs.check_mocap(msg)
-        clock = self.gates["imu"].last
-        if clock is not None and s.stamp - clock > 1.0:
-            raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than 1 s "
-                             f"ahead of the node's clock t = {clock:.6f} s (newest /imu/data)")
-        return s
+        """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
 
     def _push(self, stream: str, msg) -> None:
         gate = self.gates[stream]

@@ -148,16 +148,8 @@ class CascadeControllerNode(QuadNode):
         self._run()
 
     def _check(self, stream: str, msg):
-        """The checked sample (:mod:`quad_control.nodes.inputs`); a mo-cap stamp may not lie
-        more than 1 s ahead of the newest IMU sample (the node's clock)."""
-        if stream == "imu":
-            return inputs.check_imu(msg)
-        s = inputs.check_mocap(msg)
-        clock = self.gates["imu"].last
-        if clock is not None and s.stamp - clock > 1.0:
-            raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than 1 s "
-                             f"ahead of the node's clock t = {clock:.6f} s (newest /imu/data)")
-        return s
+        """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
 
     def _push(self, stream: str, msg) -> None:
         gate = self.gates[stream]

@@ -127,6 +127,19 @@ def check_mocap(m, topic: str = "/mocap/pose", lim: Limits = LIMITS) -> MocapSam
     return MocapSample(t, p, q)
 
 
+def check_estimator_input(stream: str, msg, imu_clock: float | None):
+    """The checked sample of an estimator input (``stream`` ``imu``: :func:`check_imu`, else
+    :func:`check_mocap`); a mo-cap stamp may not lie more than 1 s ahead of ``imu_clock``, the
+    newest accepted IMU stamp [s] (the node's clock; None before the first)."""
+    if stream == "imu":
+        return check_imu(msg)
+    s = check_mocap(msg)
+    if imu_clock is not None and s.stamp - imu_clock > 1.0:
+        raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than 1 s "
+                         f"ahead of the node's clock t = {imu_clock:.6f} s (newest /imu/data)")
+    return s
+
+
 def check_odometry(m, topic: str = "/sim/odom", lim: Limits = LIMITS) -> float:
     """Ground truth odometry (pose in ``world``, twist in ``base_link``): returns the stamp."""
     check_frame(topic, m.header.frame_id, WORLD)
