@@ -105,3 +105,36 @@ def test_report_and_resume_read_the_run_log(tmp_path, capsys):
                  "--report"]) == 2
     assert "no finished run" in capsys.readouterr().err
     assert not (tmp_path / "none").exists()
+
+
+def test_runs_fly_on_dask_and_processes_alike(tmp_path):
+    """Two perturbed plants on tiny copies of the tests (0.5 s each): the dask backend (a
+    LocalCluster of one worker) and the local one give the same runs, written to runs.jsonl."""
+    import json
+
+    import yaml
+
+    from quad_control.config import CONFIG_DIR
+
+    short = {}
+    for t in ("hover", "disturbance"):
+        data = yaml.safe_load((CONFIG_DIR / "experiments" / f"paper001_{t}.yaml").read_text())
+        data["duration_s"] = 0.5
+        data.pop("gusts", None)
+        data["disturbances"] = [{"t_start_s": 0.1, "t_end_s": 0.3, "torque_nm": [0, 2.0, 0]}]
+        data["variants"] = {"c_exp": data["variants"]["c_exp"]}
+        short[t] = tmp_path / f"{t}.yaml"
+        short[t].write_text(yaml.safe_dump(data))
+    design = str(CONFIG_DIR / "rate" / "tiltquad_robust.yaml")
+    outs = {}
+    for backend in ("processes", "dask"):
+        out = tmp_path / backend
+        assert main(["montecarlo-rate", "--design", design, "--hover", str(short["hover"]),
+                     "--disturbance", str(short["disturbance"]), "--hover-s", "0.5",
+                     "--runs", "2", "--jobs", "1", "--backend", backend,
+                     "--out", str(out)]) == 0
+        lines = (out / "runs.jsonl").read_text().splitlines()
+        outs[backend] = sorted((json.loads(x) for x in lines[1:]), key=lambda r: r["index"])
+    assert [r["index"] for r in outs["dask"]] == [0, 1]
+    assert outs["dask"] == outs["processes"]
+    assert outs["dask"][0]["disturbance"]["design"]["pitch"] > 0.0

@@ -20,6 +20,9 @@ announce its true inertia). Metrics per run, test and axis: the standard deviati
 attitude error [deg] (Tables 2-3). A run is *unstable* when it stops on a range check
 (a diverging state), when an attitude error exceeds ``--lost-deg`` (90 deg) or the position
 leaves a 10 m box; the design is *better* on a metric when its std is more than 1 % lower.
+The runs fly as tasks like those of ``quad montecarlo`` (:func:`quad_control.tools.montecarlo.
+run_jobs`: dask by default, ``--scheduler``, ``--retries``; the same runs with
+``--backend processes``); a run that still fails is listed, never dropped.
 Output: ``montecarlo_rate.json`` (every run, its draw, the summary, and
 the runs where the design is not better, with their draws) and ``montecarlo_rate.png``.
 Each run is also appended to ``runs.jsonl`` as soon as it ends (first line: the settings), so a
@@ -38,7 +41,6 @@ import json
 import os
 import sys
 import time
-from concurrent.futures import ProcessPoolExecutor, as_completed
 from pathlib import Path
 
 import numpy as np
@@ -47,6 +49,7 @@ from quad_control.analysis.bag import attitude_metrics
 from quad_control.analysis.figures import FORMATS, check_format
 from quad_control.config import CONFIG_DIR, default_params
 from quad_control.loop.scenario import load_scenario
+from quad_control.tools.montecarlo import BACKENDS, run_jobs
 from quad_sim.validation import InputError
 
 TESTS = ("hover", "disturbance")
@@ -251,6 +254,16 @@ def add_subcommands(sub) -> argparse.ArgumentParser:
                             f"(default {v:g})")
     p.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
                    help="worker processes (default: the number of CPUs)")
+    p.add_argument("--backend", choices=BACKENDS, default="dask",
+                   help="dask (a LocalCluster of --jobs workers, or --scheduler) or processes "
+                        "(a local pool; --jobs 1: in this process); the same runs either way "
+                        "(default dask)")
+    p.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing dask scheduler, e.g. tcp://host:8786 (its workers need "
+                        "this package)")
+    p.add_argument("--retries", type=int, default=3,
+                   help="times a run that raises or whose worker dies is flown again; a run "
+                        "that still fails is listed under `failed` (exit code 1) (default 3)")
     p.add_argument("--out", default="out/montecarlo_rate", metavar="DIR",
                    help="output folder (default out/montecarlo_rate)")
     p.add_argument("--format", default="png", choices=FORMATS, dest="fmt",
@@ -310,21 +323,27 @@ def run(args: argparse.Namespace) -> int:
     jobs = [(paths, str(design), i, args.seed, args.hover_s, ranges, args.lost_deg)
             for i in todo]
     t0 = time.perf_counter()
+    failed: list[dict] = []
     if todo:
         print(f"[quad montecarlo-rate] {len(todo)} runs to fly ({len(done)} kept), "
               f"{args.jobs} workers", file=sys.stderr, flush=True)
-        with ProcessPoolExecutor(max_workers=args.jobs) as pool:
-            futures = [pool.submit(one_run, j) for j in jobs]
-            for k, fut in enumerate(as_completed(futures), 1):
-                r = fut.result()
+        results = run_jobs(jobs, backend=args.backend, workers=args.jobs,
+                           scheduler=args.scheduler, retries=args.retries, task=one_run)
+        for k, r in enumerate(results, 1):
+            if r.get("failed"):
+                failed.append(r)
+            else:
                 done[r["index"]] = r
                 with log.open("a") as fh:
                     fh.write(json.dumps(r) + "\n")
-                el = time.perf_counter() - t0
-                print(f"[quad montecarlo-rate] run {r['index']} done: {k}/{len(todo)}, "
-                      f"{el:.0f} s, about {el / k * (len(todo) - k):.0f} s left",
-                      file=sys.stderr, flush=True)
+            el = time.perf_counter() - t0
+            print(f"[quad montecarlo-rate] run {r['index']} "
+                  f"{'FAILED' if r.get('failed') else 'done'}: {k}/{len(todo)}, "
+                  f"{el:.0f} s, about {el / k * (len(todo) - k):.0f} s left",
+                  file=sys.stderr, flush=True)
     runs = [done[i] for i in sorted(done)]
+    if not runs:
+        raise InputError(f"no run finished; failed: {[f['error'] for f in failed][:3]}")
     if args.report:
         print(f"[quad montecarlo-rate] report of {len(runs)} finished runs", file=sys.stderr)
     summary = summarize(runs)
@@ -333,7 +352,7 @@ def run(args: argparse.Namespace) -> int:
                f"+-{ranges['gyro_delay']:.0%}, mode +-{ranges['mode_hz']:.0%}, rotor tau "
                f"+-{ranges['rotor_tau']:.0%})", fmt)
     (out / "montecarlo_rate.json").write_text(json.dumps(
-        {**settings, "summary": summary, "runs": runs},
+        {**settings, "summary": summary, "runs": runs, "failed": failed},
         indent=1))
     s = summary
     print(f"stable: C_exp {s['stable_share']['c_exp']:.0%}, design "
@@ -345,4 +364,9 @@ def run(args: argparse.Namespace) -> int:
     print(f"design better on every axis of both tests: {s['share_design_better_everywhere']:.0%}"
           f"; not better: {[nb['index'] for nb in s['not_better']]}")
     print(f"[quad montecarlo-rate] {out / 'montecarlo_rate.json'}, {fig}")
+    if failed:  # listed, never dropped: fly them again with --resume
+        print(f"[quad montecarlo-rate] {len(failed)} runs failed after {args.retries} retries: "
+              f"{[f['index'] for f in failed]} ({failed[0]['error']}); --resume flies them "
+              "again", file=sys.stderr)
+        return 1
     return 0
