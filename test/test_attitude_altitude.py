@@ -347,3 +347,21 @@ def test_position_loop_above_paper003_controllers():
         tr = run_attalt_loop(cfg, None, WrenchSchedule.from_scenario(sc), sc.duration, outer)
         assert abs(tr.position[-1, 1] - 0.5) < 0.025, (c, tr.position[-1])
         assert not tr.saturated.any(), c
+
+
+def test_paper003_montecarlo_on_dask_and_processes_alike(tmp_path):
+    """`quad paper003 montecarlo` flies its runs on the runner of `quad montecarlo`: the dask
+    backend (one worker) and the in-process one give the same runs and summary."""
+    import json
+
+    from quad_control.cli import main
+
+    res = {}
+    for backend in ("processes", "dask"):
+        out = tmp_path / backend
+        assert main(["paper003", "montecarlo", "--runs", "2", "--jobs", "1", "--backend",
+                     backend, "--out", str(out)]) == 0
+        res[backend] = json.loads((out / "montecarlo.json").read_text())
+    assert [r["index"] for r in res["dask"]["runs"]] == [0, 1]
+    assert res["dask"]["runs"] == res["processes"]["runs"]
+    assert res["dask"]["summary"] == res["processes"]["summary"] and not res["dask"]["failed"]

@@ -15,6 +15,8 @@ from __future__ import annotations
 
 import json
 import math
+import os
+import sys
 from pathlib import Path
 
 from quad_control.attitude_altitude.experiment import (
@@ -166,19 +168,31 @@ def cmd_table2(args) -> int:
 
 
 def cmd_montecarlo(args) -> int:
-    from quad_control.attitude_altitude.montecarlo import CONTROLLERS, run_one, summarise
+    from quad_control.attitude_altitude.montecarlo import CONTROLLERS, run_job, summarise
+    from quad_control.tools.montecarlo import run_jobs
 
     if args.runs < 1 or args.runs > 10000:
         raise InputError(f"--runs: {args.runs}, allowed 1 .. 10000")
     out = _out_dir(args.out)
-    runs = []
-    for i in range(args.runs):
-        runs.append(run_one(args.airframe, args.seed, i))
-        if (i + 1) % 10 == 0:
-            print(f"  {i + 1}/{args.runs} runs", flush=True)
+    done: dict[int, dict] = {}
+    failed: list[dict] = []
+    jobs = [(args.airframe, args.seed, i) for i in range(args.runs)]
+    results = run_jobs(jobs, backend=args.backend, workers=args.jobs,
+                       scheduler=args.scheduler, retries=args.retries, task=run_job)
+    for k, r in enumerate(results, 1):
+        if r.get("failed"):
+            failed.append(r)
+        else:
+            done[r["index"]] = r
+        if k % 10 == 0 or k == args.runs:
+            print(f"  {k}/{args.runs} runs", flush=True)
+    if not done:
+        raise InputError(f"no run finished; failed: {[f['error'] for f in failed][:3]}")
+    runs = [done[i] for i in sorted(done)]
     s = summarise(runs)
     out.mkdir(parents=True, exist_ok=True)
-    (out / "montecarlo.json").write_text(json.dumps({"summary": s, "runs": runs}, indent=2,
+    (out / "montecarlo.json").write_text(json.dumps({"summary": s, "runs": runs,
+                                                     "failed": failed}, indent=2,
                                                     default=float))
     print(f"Monte Carlo, {args.runs} runs on {args.airframe} (mass x U(0.75, 1.25), inertia x "
           "U(0.8, 1.2), constant torque): steady-state errors over t in [4, 5] s")
@@ -198,6 +212,10 @@ def cmd_montecarlo(args) -> int:
               f"{100 * r['best_attitude_iae_share']:7.0f}% {r['altitude_iae_median_m_s']:13.4f} "
               f"{r['attitude_iae_median_deg_s']:15.3f}")
     print(f"wrote {out / 'montecarlo.json'}")
+    if failed:  # listed in montecarlo.json, never dropped
+        print(f"{len(failed)} runs failed after {args.retries} retries: "
+              f"{[f['index'] for f in failed]} ({failed[0]['error']})", file=sys.stderr)
+        return 1
     return 0
 
 
@@ -249,6 +267,16 @@ def add_subcommands(sub) -> None:
                    help="nominal airframe, with its gains file (default xpro)")
     m.add_argument("--out", default="out/paper003_mc",
                    help="output folder: montecarlo.json (default out/paper003_mc)")
+    m.add_argument("--jobs", type=int, default=os.cpu_count() or 1,
+                   help="worker processes (default: the number of CPUs)")
+    m.add_argument("--backend", choices=("dask", "processes"), default="dask",
+                   help="dask (LocalCluster or --scheduler) or processes (a local pool; "
+                        "--jobs 1: in this process); the same runs either way (default dask)")
+    m.add_argument("--scheduler", default=None, metavar="ADDRESS",
+                   help="an existing dask scheduler, e.g. tcp://host:8786")
+    m.add_argument("--retries", type=int, default=3,
+                   help="times a failed run is flown again before it is listed as failed "
+                        "(default 3)")
     m.set_defaults(func=cmd_montecarlo)
     c = s.add_parser("compare", help="every controller of the package on paper 000's step "
                      "(in process): cascade + rate PID / C_RP, position loop + AIBC / TLC PID "

@@ -76,6 +76,13 @@ def run_one(airframe: str, seed: int, index: int,
     return out
 
 
+def run_job(job: tuple) -> dict:
+    """:func:`run_one` of a ``(airframe, seed, index)`` job: the task that
+    :func:`quad_control.tools.montecarlo.run_jobs` hands to its workers (the index third)."""
+    airframe, seed, index = job
+    return run_one(airframe, seed, index)
+
+
 def summarise(runs: list[dict], controllers: tuple[str, ...] = CONTROLLERS) -> dict:
     """Per controller: share of runs with the smallest altitude / attitude / both errors,
     median and 95th percentile of each error."""
