@@ -18,7 +18,9 @@ from quad_control.attitude_altitude.base import (
     make_attitude_altitude_controller,
 )
 
-_SKIP = {"base", "tlc_tune", "montecarlo", "experiment", "cli", "report"}
+# the modules that are not controller plug-ins (some import the loop, which imports base)
+_SKIP = {"base", "tlc_tune", "montecarlo", "experiment", "cli", "report", "compare",
+         "position_outer"}
 for _m in pkgutil.iter_modules(__path__):
     if _m.name not in _SKIP:
         importlib.import_module(f"{__name__}.{_m.name}")
