@@ -42,25 +42,38 @@ def _num(x):
     return float(f"{float(x):.12g}")
 
 
-def fingerprint(airframe: str, rate_params: dict) -> dict:
-    """Airframe file values (flattened), C_exp and the sample time, as plain data."""
+def _airframe_file(airframe: str):
+    """The content of the airframe file (name or path); InputError when there is none."""
     p = airframe_path(airframe)
     if not p.is_file():
         raise InputError(f"airframe {airframe!r}: no such file {p}")
     with p.open() as fh:
-        af = yaml.safe_load(fh)
+        return yaml.safe_load(fh)
+
+
+def airframe_values(airframe: str) -> dict:
+    """The airframe file's values, flattened (``airframe.<key>``: numbers to 12 digits): what a
+    fingerprint holds of the vehicle (model sets here, robust designs in
+    :mod:`quad_control.robust.design_io`)."""
+    return {f"airframe.{k}": v for k, v in _flat(_airframe_file(airframe)).items()}
+
+
+def fingerprint(airframe: str, rate_params: dict) -> dict:
+    """Airframe file values (flattened), C_exp and the sample time, as plain data."""
+    af = _airframe_file(airframe)
     kind = str(rate_params["type"])
     ctrl = {k: ([_num(x) for x in v] if isinstance(v, list | tuple) else _num(v))
             for k, v in sorted(rate_params.items()) if k.startswith(kind + ".")}
     return {
         "airframe": str(af.get("name", Path(airframe).stem)) if isinstance(af, dict) else airframe,
-        "airframe_params": {f"airframe.{k}": v for k, v in _flat(af).items()},
+        "airframe_params": airframe_values(airframe),
         "controller": {"type": kind, **{f"controller.{k}": v for k, v in ctrl.items()}},
         "dt_s": _num(1.0 / float(rate_params["rate_hz"])),
     }
 
 
 def fingerprint_hash(fp: dict) -> str:
+    """SHA-256 of a fingerprint's canonical JSON (sorted keys)."""
     return hashlib.sha256(json.dumps(fp, sort_keys=True).encode()).hexdigest()
 
 

@@ -20,30 +20,11 @@ be those of this design).
 
 from __future__ import annotations
 
-import hashlib
-import json
 from pathlib import Path
 
-import yaml
-
-from quad_control.config import airframe_path
+from quad_control.ident.modelset import airframe_values
+from quad_control.ident.modelset import fingerprint_hash as _sha
 from quad_sim.validation import InputError
-
-
-def airframe_values(airframe: str) -> dict:
-    """Flattened values of the airframe file ``config/airframes/<airframe>.yaml``."""
-    from quad_control.ident.modelset import _flat
-
-    p = airframe_path(airframe)
-    if not p.is_file():
-        raise InputError(f"airframe {airframe!r}: no such file {p}")
-    with p.open() as fh:
-        af = yaml.safe_load(fh)
-    return {f"airframe.{k}": v for k, v in _flat(af).items()}
-
-
-def _sha(d) -> str:
-    return hashlib.sha256(json.dumps(d, sort_keys=True).encode()).hexdigest()
 
 
 def make_fingerprint(prob) -> dict:
