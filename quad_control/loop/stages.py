@@ -122,6 +122,16 @@ class Demand:
 SCHEDULE_MAX_ENTRIES = 100_000
 
 
+def flat_groups(name: str, flat, n: int, layout: str) -> list[np.ndarray]:
+    """A schedule parameter (a flat float array, ``n`` numbers per entry, laid out as
+    ``layout``) as its entries; refused (InputError naming ``name``) when not finite, beyond
+    +-1e6 or not a whole number of entries."""
+    v = check_vector(name, [] if flat is None else flat, None, -1e6, 1e6)
+    if v.size % n:
+        raise InputError(f"{name}: {v.size} numbers, need groups of {n} ({layout})")
+    return [v[i:i + n] for i in range(0, v.size, n)]
+
+
 @dataclass
 class _Schedule:
     """Entries ordered by stamp [s]; the entry in force at ``t`` is the last one with
@@ -202,13 +212,9 @@ class SetpointSchedule(_Schedule):
     @classmethod
     def from_flat(cls, flat) -> SetpointSchedule:
         """From the ``setpoints`` parameter: [t [s], x, y, z [m], yaw [deg]] per entry."""
-        v = check_vector("setpoints", [] if flat is None else flat, None, -1e6, 1e6)
-        if v.size % 5:
-            raise InputError(f"setpoints: {v.size} numbers, need groups of 5 "
-                             "(t [s], x, y, z [m], yaw [deg])")
         s = cls()
-        for i in range(0, v.size, 5):
-            s.add(canonical_time(v[i]), v[i + 1:i + 4], quat_from_yaw(math.radians(v[i + 4])))
+        for r in flat_groups("setpoints", flat, 5, "t [s], x, y, z [m], yaw [deg]"):
+            s.add(canonical_time(r[0]), r[1:4], quat_from_yaw(math.radians(r[4])))
         return s
 
 
@@ -259,13 +265,10 @@ class WrenchSchedule(_Schedule):
 
     @classmethod
     def from_flat(cls, flat) -> WrenchSchedule:
-        v = check_vector("disturbances", [] if flat is None else flat, None, -1e6, 1e6)
-        if v.size % 7:
-            raise InputError(f"disturbances: {v.size} numbers, need groups of 7 "
-                             "(t [s], force xyz [N] world, torque xyz [N m] body)")
         s = cls()
-        for i in range(0, v.size, 7):
-            s.add(canonical_time(v[i]), v[i + 1:i + 4], v[i + 4:i + 7])
+        for r in flat_groups("disturbances", flat, 7,
+                             "t [s], force xyz [N] world, torque xyz [N m] body"):
+            s.add(canonical_time(r[0]), r[1:4], r[4:7])
         return s
 
 

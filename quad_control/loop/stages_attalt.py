@@ -37,6 +37,7 @@ from quad_control.loop.stages import (
     _Schedule,
     canonical_time,
     elapsed_periods,
+    flat_groups,
 )
 from quad_control.mixer import make_mixer
 from quad_sim.airframe import Airframe
@@ -71,13 +72,9 @@ class AttitudeSchedule(_Schedule):
     @classmethod
     def from_flat(cls, flat) -> AttitudeSchedule:
         """From the ``references`` parameter: [t [s], roll, pitch, yaw [deg], z [m]] per entry."""
-        v = check_vector("references", [] if flat is None else flat, None, -1e6, 1e6)
-        if v.size % 5:
-            raise InputError(f"references: {v.size} numbers, need groups of 5 "
-                             "(t [s], roll, pitch, yaw [deg], z [m])")
         s = cls()
-        for i in range(0, v.size, 5):
-            s.add(canonical_time(v[i]), np.radians(v[i + 1:i + 4]), v[i + 4])
+        for r in flat_groups("references", flat, 5, "t [s], roll, pitch, yaw [deg], z [m]"):
+            s.add(canonical_time(r[0]), np.radians(r[1:4]), r[4])
         return s
 
 
