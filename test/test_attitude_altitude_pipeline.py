@@ -57,3 +57,26 @@ def test_bag_of_the_pipeline_gives_the_inprocess_report(tmp_path):
     assert a["aibc"]["roll"]["settling_time_s"] == pytest.approx(
         b["aibc"]["roll"]["settling_time_s"], abs=1e-9)
     assert a["aibc"]["roll"]["overshoot_pct"] == b["aibc"]["roll"]["overshoot_pct"]
+
+
+def test_quad_analyze_of_the_pipeline_bag_gives_the_inprocess_report(tmp_path):
+    """From the bag alone (the reference the node tracked is in it): the in-process report."""
+    import json
+
+    from quad_control.attitude_altitude.experiment import report
+    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
+    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
+    from quad_control.tools import analyze
+
+    exp = _exp("integral_lqr")
+    want = report(exp, run_experiment(exp))["integral_lqr"]
+    bag = tmp_path / "integral_lqr"
+    run_attalt_pipeline(exp, "integral_lqr", timeout_s=120.0, bag=bag)
+    assert analyze.main([str(bag), "--out", str(tmp_path / "out")]) == 0
+    got = json.loads((tmp_path / "out" / "metrics.json").read_text())["bags"]["integral_lqr"]
+    assert got["messages"][REFERENCE_TOPIC] == 2  # the first tick's reference and the step
+    for axis in ("roll", "pitch", "yaw", "altitude"):
+        assert got[axis]["settling_time_s"] == pytest.approx(want[axis]["settling_time_s"],
+                                                             abs=1e-9), axis
+        assert got[axis]["overshoot_pct"] == pytest.approx(want[axis]["overshoot_pct"],
+                                                           abs=1e-6), axis

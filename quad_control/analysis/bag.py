@@ -109,9 +109,10 @@ def message_problem(topic: str, msg: Any, n_rotors: int | None = None) -> str | 
             return "non-finite position or twist"
         if not _unit(msg.pose.pose.orientation):
             return "orientation is not a finite unit quaternion"
-    elif topic in ("/control/attitude_setpoint", "/control/position_setpoint"):
+    elif topic in ("/control/attitude_setpoint", "/control/position_setpoint",
+                   "/control/attitude_altitude_reference"):
         p = msg.pose.position
-        if topic == "/control/position_setpoint" and not _finite(p.x, p.y, p.z):
+        if topic != "/control/attitude_setpoint" and not _finite(p.x, p.y, p.z):
             return "non-finite position"
         if not _unit(msg.pose.orientation):
             return "orientation is not a finite unit quaternion"

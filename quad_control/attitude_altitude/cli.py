@@ -2,11 +2,13 @@
 
     quad paper003 experiment config/experiments/paper003_roll_step.yaml --out out/p003_roll
     quad paper003 table2 --out out/p003_table2          # the four steps, three controllers
+    quad paper003 table2 --pipeline --out out/p003_t2   # the same through the ROS nodes, bags
     quad paper003 montecarlo --runs 100 --out out/p003_mc
     quad paper003 tlc-tune --airframe xpro               # Ku, Pu and TLC gains per axis
 
 Every command runs in one process (the in-process loop of
-:mod:`quad_control.loop.stages_attalt`) and writes ``metrics.json`` and figures into ``--out``.
+:mod:`quad_control.loop.stages_attalt`; ``experiment`` and ``table2`` through the ROS nodes
+with ``--pipeline``) and writes ``metrics.json`` and figures into ``--out``.
 A bad file, name or number: exit code 2, a message naming the field and the bound, nothing
 written.
 """
@@ -49,35 +51,42 @@ def _fmt(v: float) -> str:
     return f"> {v}" if not math.isfinite(v) else f"{v:.2f}"
 
 
-def figure(exp, runs: dict, path: Path) -> None:
-    """The stepped axes (or roll / pitch / yaw in hover) of every controller against time,
-    the reference dashed (paper 003 Figs. 5-8, 9-11)."""
+def plot_runs(runs: dict, axes: list[int], path: Path, title: str = "",
+              only: dict[str, set[int]] | None = None) -> None:
+    """Axes ``axes`` (0-2 roll / pitch / yaw [deg], 3 altitude [m]) of every run against time,
+    the reference (of the first run drawn on that axis) dashed (paper 003 Figs. 5-11).
+    ``only``: per run label the axes it is drawn on (default: all)."""
     import matplotlib
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
 
-    if exp.metrics == "step":
-        axes = sorted({i for _, i, *_ in step_axes(exp)})
-    else:
-        axes = [0, 1, 2]
     fig, ax = plt.subplots(len(axes), 1, figsize=(7, 2.6 * len(axes)), squeeze=False)
     for k, i in enumerate(axes):
         a = ax[k, 0]
         scale = 180 / math.pi if i < 3 else 1.0
-        for c, tr in runs.items():
+        drawn = [(c, tr) for c, tr in runs.items() if only is None or i in only.get(c, ())]
+        for c, tr in drawn:
             a.plot(tr.t, scale * axis_signal(tr, i), label=LABELS.get(c, c), lw=1.2)
-        tr = next(iter(runs.values()))
-        ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
-        a.plot(tr.t, scale * ref, "k--", lw=0.8, label="reference")
+        if drawn:
+            tr = drawn[0][1]
+            ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
+            a.plot(tr.t, scale * ref, "k--", lw=0.8, label="reference")
+            a.legend(fontsize=8)
         a.set_ylabel(f"{AXIS_NAMES[i]} [{'deg' if i < 3 else 'm'}]")
         a.grid(alpha=0.3)
     ax[-1, 0].set_xlabel("t [s]")
-    ax[0, 0].legend(fontsize=8)
-    ax[0, 0].set_title(f"{exp.name}: {exp.description}", fontsize=9)
+    if title:
+        ax[0, 0].set_title(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path)
     plt.close(fig)
+
+
+def figure(exp, runs: dict, path: Path) -> None:
+    """The stepped axes (or roll / pitch / yaw in hover) of every controller of ``exp``."""
+    axes = sorted({i for _, i, *_ in step_axes(exp)}) if exp.metrics == "step" else [0, 1, 2]
+    plot_runs(runs, axes, path, f"{exp.name}: {exp.description}")
 
 
 def _pipeline_runs(exp, out: Path) -> dict:
@@ -118,8 +127,9 @@ def cmd_experiment(args) -> int:
                              f"overshoot {r[name]['overshoot_pct']:.1f} %")
             elif name in r:
                 unit = "deg" if name != "altitude" else "m"
-                parts.append(f"{name} +-{r[name]['range_true']:.2f} {unit} "
-                             f"(measured +-{r[name]['range_measured']:.2f})")
+                meas = r[name].get("range_measured")
+                parts.append(f"{name} +-{r[name]['range_true']:.2f} {unit}"
+                             + (f" (measured +-{meas:.2f})" if meas is not None else ""))
         print(f"  {LABELS.get(c, c):22s} " + "; ".join(parts))
     if exp.metrics == "hover":
         print("  paper (roll/pitch): " + ", ".join(f"{LABELS[c]} +-{v} deg"
@@ -129,18 +139,26 @@ def cmd_experiment(args) -> int:
 
 
 def table2(controllers=("aibc", "tlc_pid", "integral_lqr"),
-           airframe: str | None = None) -> tuple[dict, dict]:
+           airframe: str | None = None, bags: Path | None = None) -> tuple[dict, dict]:
     """Settling time [s] per controller and axis from the four step experiments (on
-    ``airframe`` and its gains file instead of the files' xpro), and the runs (for figures)."""
+    ``airframe`` and its gains file instead of the files' xpro), and the runs (for figures).
+    ``bags``: fly them through the ROS nodes, recorded to ``bags/<axis>/bags/<controller>``,
+    and read the runs back from the bags."""
     from dataclasses import replace
 
     table: dict = {c: {} for c in controllers}
     runs_by_axis = {}
+    exps = {}
     for axis, name in TABLE2_FILES.items():
         exp = load_experiment(name)
         if airframe:
             exp = replace(exp, airframe=airframe, gains=airframe)
-        runs = run_experiment(exp, tuple(controllers))
+        exps[axis] = replace(exp, controllers=tuple(controllers))
+        if bags is not None and (bags / axis / "bags").exists():
+            raise InputError(f"--out: {bags / axis / 'bags'} exists; choose a new --out folder")
+    for axis, exp in exps.items():
+        runs = (run_experiment(exp) if bags is None
+                else _pipeline_runs(exp, bags / axis))
         res = report(exp, runs)
         runs_by_axis[axis] = (exp, runs)
         for c in controllers:
@@ -151,7 +169,7 @@ def table2(controllers=("aibc", "tlc_pid", "integral_lqr"),
 def cmd_table2(args) -> int:
     out = _out_dir(args.out)
     ctrls = tuple(args.controller or ("aibc", "tlc_pid", "integral_lqr"))
-    table, runs = table2(ctrls, args.airframe)
+    table, runs = table2(ctrls, args.airframe, out if args.pipeline else None)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(json.dumps({"ours": table, "paper": PAPER_TABLE2},
                                                 indent=2, default=float))
@@ -259,6 +277,10 @@ def add_subcommands(sub) -> None:
                    "(config/attitude_altitude/<airframe>.yaml) instead of xpro")
     t.add_argument("--format", choices=("png", "pdf", "svg"), default="png",
                    help="figure format (default png)")
+    t.add_argument("--pipeline", action="store_true",
+                   help="fly the steps through the ROS nodes (lockstep), record bags in "
+                        "OUT/<axis>/bags/<controller>/, report from the bags (`quad analyze "
+                        "OUT/*/bags/*` gives the same table); else in process, the same numbers")
     t.set_defaults(func=cmd_table2)
     m = s.add_parser("montecarlo", help="perturbed mass / inertia / torque study")
     m.add_argument("--runs", type=int, default=100, help="perturbed plants (default 100)")

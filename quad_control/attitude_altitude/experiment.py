@@ -23,7 +23,9 @@ File format (every key checked; unknown keys refused)::
     hover_from_s: 1.0                  # hover metrics: the window start
 
 :func:`run_experiment` flies each controller and returns the trajectories; :func:`report`
-computes the metrics (2 % settling time of every stepped axis, or the hover ranges).
+computes the metrics (2 % settling time of every stepped axis, or the hover ranges);
+:func:`bag_trajectory` reads a run back from a bag, and :func:`run_metrics` with
+:func:`reference_steps` computes the same metrics from the bag alone (``quad analyze``).
 """
 
 from __future__ import annotations
@@ -40,12 +42,14 @@ from quad_control.config import CONFIG_DIR, default_params, load_airframe
 from quad_control.loop.configuration import estimator_params, sensor_params
 from quad_control.loop.stages import WrenchSchedule
 from quad_control.loop.stages_attalt import (
+    REFERENCE_TOPIC,
     AttAltLoopConfig,
     AttAltTrajectory,
     AttitudeSchedule,
     run_attalt_loop,
 )
 from quad_control.yaml_load import load_yaml_file
+from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import InputError, check_keys, check_range, check_vector
 
 _KEYS = ("name", "description", "duration_s", "airframe", "gains", "seed", "initial", "sensors",
@@ -247,85 +251,161 @@ def axis_signal(tr: AttAltTrajectory, i: int, estimate: bool = False) -> np.ndar
     return tr.z_est if estimate else tr.z
 
 
+Step = tuple[str, int, float, float, float, float]  # axis, index, t_step, y0, y1, t_end [s]
+
+
+def experiment_steps(exp: Experiment) -> list[Step]:
+    """:func:`step_axes` of ``exp`` with the end of each step's window: the next reference
+    entry's time (``inf``: the end of the run)."""
+    out = []
+    for name, i, ts, y0, y1 in step_axes(exp):
+        nxt = [t for t, *_ in exp.references if t > ts]
+        out.append((name, i, ts, y0, y1, nxt[0] if nxt else math.inf))
+    return out
+
+
+def reference_steps(tr: AttAltTrajectory, tol: float = 1e-9) -> list[Step]:
+    """The steps of a trajectory's own reference series (a bag's): every tick where an axis's
+    reference changes by more than ``tol`` [rad | m] from the tick before; the window ends at
+    the next tick where any axis's reference changes (``inf``: the end of the run)."""
+    ref = np.column_stack([tr.euler_ref, tr.z_ref])
+    ticks = np.flatnonzero(np.any(np.abs(np.diff(ref, axis=0)) > tol, axis=1)) + 1
+    out = []
+    for k, j in enumerate(ticks):
+        end = float(tr.t[ticks[k + 1]]) if k + 1 < ticks.size else math.inf
+        for i in range(4):
+            if abs(ref[j, i] - ref[j - 1, i]) > tol:
+                out.append((AXIS_NAMES[i], i, float(tr.t[j]), float(ref[j - 1, i]),
+                            float(ref[j, i]), end))
+    return out
+
+
+def run_metrics(tr: AttAltTrajectory, steps: list[Step], metrics: str = "step",
+                hover_from: float = 1.0) -> dict:
+    """Metrics of one run: per step (see :func:`experiment_steps`) the 2 % settling time [s]
+    within its window and the overshoot [%]; with ``metrics="hover"`` per axis the ranges
+    max |y - y_ref| [deg | m] after ``hover_from`` [s] of the true attitude and altitude and of
+    the controller's estimate (``range_measured``: left out when the run holds no estimate, as
+    a bag does), and the standard deviation of the true error."""
+    r: dict = {"saturated_fraction": float(tr.saturated.mean())}
+    if metrics == "step":
+        for name, i, ts, y0, y1, end in steps:
+            m = tr.t < (end if math.isfinite(end) else tr.t[-1] + 1e-9)
+            y = axis_signal(tr, i)[m]
+            s = settling_time(tr.t[m], y, ts, y0, y1)
+            over = 100.0 * max(0.0, float(np.max((y[tr.t[m] >= ts] - y1) * np.sign(y1 - y0))))
+            r[name] = {"settling_time_s": s, "overshoot_pct": over / abs(y1 - y0),
+                       "step": [y0, y1]}
+        return r
+    for i, name in enumerate(AXIS_NAMES):
+        ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
+        scale = 180.0 / math.pi if i < 3 else 1.0
+        r[name] = {"range_true": scale * hover_range(tr.t, axis_signal(tr, i), ref, hover_from),
+                   "std_true": scale * float(np.std(
+                       (axis_signal(tr, i) - ref)[tr.t >= hover_from]))}
+        est = axis_signal(tr, i, True)
+        if not np.all(np.isnan(est)):
+            r[name]["range_measured"] = scale * hover_range(tr.t, est, ref, hover_from)
+    return r
+
+
 def report(exp: Experiment, runs: dict[str, AttAltTrajectory]) -> dict:
-    """Metrics of every run: per stepped axis the 2 % settling time [s] (the window to the
-    next reference change or the end) and overshoot [%]; with ``metrics: hover`` the ranges
-    max |y - y_ref| [deg | m] after ``hover_from_s`` of the true and the estimated attitude."""
-    res: dict = {}
-    for c, tr in runs.items():
-        r: dict = {"saturated_fraction": float(tr.saturated.mean())}
-        if exp.metrics == "step":
-            for name, i, ts, y0, y1 in step_axes(exp):
-                nxt = [t for t, *_ in exp.references if t > ts]
-                end = nxt[0] if nxt else tr.t[-1] + 1e-9
-                m = tr.t < end
-                y = axis_signal(tr, i)[m]
-                s = settling_time(tr.t[m], y, ts, y0, y1)
-                over = 100.0 * max(0.0, float(np.max((y[tr.t[m] >= ts] - y1) * np.sign(y1 - y0))))
-                r[name] = {"settling_time_s": s, "overshoot_pct": over / abs(y1 - y0),
-                           "step": [y0, y1]}
-        else:
-            for i, name in enumerate(AXIS_NAMES):
-                ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
-                scale = 180.0 / math.pi if i < 3 else 1.0
-                r[name] = {"range_true": scale * hover_range(tr.t, axis_signal(tr, i), ref,
-                                                             exp.hover_from),
-                           "range_measured": scale * hover_range(
-                               tr.t, axis_signal(tr, i, True), ref, exp.hover_from),
-                           "std_true": scale * float(np.std(
-                               (axis_signal(tr, i) - ref)[tr.t >= exp.hover_from]))}
-        res[c] = r
-    return res
+    """:func:`run_metrics` of every run against the steps of ``exp``'s references (the window
+    of a step: to the next reference entry or the end), or its hover metrics after
+    ``hover_from_s``."""
+    steps = experiment_steps(exp)
+    return {c: run_metrics(tr, steps, exp.metrics, exp.hover_from) for c, tr in runs.items()}
 
 
-def trajectory_from_bag(path: str | Path, exp: Experiment, controller: str) -> AttAltTrajectory:
-    """A run of ``exp`` read back from a bag of :data:`quad_control.ros.pipeline_attalt.
-    BAG_TOPICS`: the true attitude and altitude from /sim/odom at the control ticks (the
-    stamps of /control/wrench_demand), U from the demand, rotor commands from /motors/command
-    (saturated: a command at 0 or T_max). The estimate is not recorded: ``euler_est`` and
-    ``z_est`` hold the truth."""
-    from quad_control.bag import open_bag
-    from quad_sim.rotation import euler_from_quat
+#: what a paper-003 trajectory is read from (besides REFERENCE_TOPIC, when the bag has it)
+BAG_REQUIRED = ("/sim/odom", "/control/wrench_demand", "/motors/command")
+
+
+def bag_trajectory(path: str | Path, airframe: str, controller: str = "",
+                   exp: Experiment | None = None) -> tuple[AttAltTrajectory, list[str], dict]:
+    """A paper-003 run read back from a bag (of :data:`quad_control.ros.pipeline_attalt.
+    BAG_TOPICS`, or ``ros2 bag record`` of the same topics), its warnings and per-topic
+    message counts.
+
+    Per control tick (the stamps of ``/control/wrench_demand``): the true attitude and
+    altitude from the ``/sim/odom`` of the same stamp, U from the demand, the rotor commands
+    from ``/motors/command`` (saturated: a command at 0 or T_max of ``airframe``), the
+    reference from the latest ``/control/attitude_altitude_reference`` stamped at or before
+    the tick (what the controller tracked; from ``exp``'s references when the bag has none).
+    The estimate is not recorded: ``euler_est`` and ``z_est`` are NaN. Messages that do not
+    decode, are not finite or hold no unit quaternion are refused and counted in the
+    warnings.
+
+    Raises:
+        InputError: A needed topic is missing or unusable (named), the bag has no reference
+            and no ``exp`` is given, or a control tick has no ``/sim/odom`` sample.
+    """
+    from quad_control.analysis.bag import load_bag
+    from quad_control.analysis.topics import rotor_efforts
+
+    af = load_airframe(airframe)
+    b = load_bag(path, BAG_REQUIRED, (REFERENCE_TOPIC,), n_rotors=int(af.thrust_max.size))
+    warnings = list(b.warnings)
 
     def stamp(m) -> float:
         return (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) / 1e9
 
-    odom: dict[float, tuple] = {}
-    demand: list[tuple[float, np.ndarray]] = []
-    cmds: list[np.ndarray] = []
-    with open_bag(path) as bag:
-        for topic, msgtype, _t, raw in bag.messages(["/sim/odom", "/control/wrench_demand",
-                                                     "/motors/command"]):
-            m = bag.deserialize(raw, msgtype)
-            if topic == "/sim/odom":
-                o = m.pose.pose.orientation
-                odom[stamp(m)] = (euler_from_quat(np.array([o.x, o.y, o.z, o.w])),
-                                  (m.pose.pose.position.x, m.pose.pose.position.y,
-                                   m.pose.pose.position.z))
-            elif topic == "/control/wrench_demand":
-                w = m.wrench
-                demand.append((stamp(m), np.array([w.force.z, w.torque.x, w.torque.y,
-                                                   w.torque.z])))
-            else:
-                cmds.append(np.array(m.effort, float))
-    if not demand:
-        raise InputError(f"{path}: no /control/wrench_demand messages")
+    odom = {}
+    for m in b.topics["/sim/odom"]:
+        o = m.pose.pose.orientation
+        odom[stamp(m)] = (euler_from_quat(np.array([o.x, o.y, o.z, o.w])),
+                          (m.pose.pose.position.x, m.pose.pose.position.y,
+                           m.pose.pose.position.z))
+    demand = []
+    for m in b.topics["/control/wrench_demand"]:
+        w = m.wrench
+        demand.append((stamp(m), np.array([w.force.z, w.torque.x, w.torque.y, w.torque.z])))
     t = np.array([d[0] for d in demand])
     missing = [x for x in t if x not in odom]
     if missing:
-        raise InputError(f"{path}: /sim/odom has no sample at {len(missing)} control ticks "
+        raise InputError(f"bag {path}: /sim/odom has no sample at {len(missing)} control ticks "
                          f"(first t = {missing[0]:.3f} s)")
-    eu = np.unwrap(np.array([odom[x][0] for x in t]), axis=0)
-    pos = np.array([odom[x][1] for x in t])
-    refs = []
-    for x in t:
-        r = [rr for rr in exp.references if rr[0] <= x + 1e-12][-1]
-        refs.append(r)
-    af = load_airframe(exp.airframe)
-    cmd = np.array(cmds[:t.size])
+    cmd = np.array([rotor_efforts(m) for m in b.topics["/motors/command"]][:t.size], float)
+    if cmd.shape[0] != t.size:
+        raise InputError(f"bag {path}: /motors/command has {cmd.shape[0]} usable messages for "
+                         f"{t.size} control ticks")
+    refs = sorted((stamp(m), m) for m in b.topics.get(REFERENCE_TOPIC, []))
+    if refs:
+        times = np.array([r[0] for r in refs])
+        k = np.searchsorted(times, t + 1e-12, side="right") - 1
+        if k[0] < 0:
+            warnings.append(f"{REFERENCE_TOPIC}: no reference before t = {times[0]:.3f} s; "
+                            f"the {int(np.sum(k < 0))} control ticks before it are left out")
+            keep = k >= 0
+            t, k, cmd = t[keep], k[keep], cmd[keep]
+            demand = [d for d, kk in zip(demand, keep, strict=True) if kk]
+        ref_e = []
+        for m in (refs[j][1] for j in k):
+            q = m.pose.orientation
+            ref_e.append((euler_from_quat(np.array([q.x, q.y, q.z, q.w])), m.pose.position.z))
+        euler_ref = np.array([r[0] for r in ref_e], float)
+        z_ref = np.array([r[1] for r in ref_e], float)
+    elif exp is not None:
+        rr = [[r for r in exp.references if r[0] <= x + 1e-12][-1] for x in t]
+        euler_ref = np.array([r[1] for r in rr])
+        z_ref = np.array([r[2] for r in rr])
+    else:
+        raise InputError(f"bag {path}: needed topic {REFERENCE_TOPIC} missing or empty (the "
+                         "reference the attitude_altitude_controller tracked); the bag has: "
+                         + ", ".join(sorted(b.counts)))
+    eu = np.unwrap(np.array([odom[x][0] for x in t]).reshape(-1, 3), axis=0)
+    pos = np.array([odom[x][1] for x in t]).reshape(-1, 3)
     sat = np.any((cmd <= 1e-9) | (cmd >= af.thrust_max - 1e-9), axis=1)
-    return AttAltTrajectory(controller=controller, t=t, euler=eu, z=pos[:, 2], euler_est=eu,
-                            z_est=pos[:, 2], euler_ref=np.array([r[1] for r in refs]),
-                            z_ref=np.array([r[2] for r in refs]),
-                            u=np.array([d[1] for d in demand]), thrust_cmd=cmd, saturated=sat,
-                            ctrl_state=np.zeros((t.size, 0)), position=pos)
+    nan = np.full(t.size, np.nan)
+    tr = AttAltTrajectory(controller=controller, t=t, euler=eu, z=pos[:, 2],
+                          euler_est=np.full((t.size, 3), np.nan), z_est=nan,
+                          euler_ref=euler_ref, z_ref=z_ref,
+                          u=np.array([d[1] for d in demand]).reshape(-1, 4), thrust_cmd=cmd,
+                          saturated=sat, ctrl_state=np.zeros((t.size, 0)), position=pos)
+    return tr, warnings, dict(b.counts)
+
+
+def trajectory_from_bag(path: str | Path, exp: Experiment, controller: str) -> AttAltTrajectory:
+    """The run of ``exp`` flown by ``controller`` read back from its bag (see
+    :func:`bag_trajectory`)."""
+    return bag_trajectory(path, exp.airframe, controller, exp)[0]

@@ -78,6 +78,11 @@ class AttitudeSchedule(_Schedule):
         return s
 
 
+#: the reference in force, published by the ``attitude_altitude_controller`` node when it
+#: changes (PoseStamped, see :func:`reference_pose`); bags of it are read by ``quad analyze``
+REFERENCE_TOPIC = "/control/attitude_altitude_reference"
+
+
 def reference_pose(euler: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
     """The ``/setpoint/attitude`` PoseStamped content of a reference: position (0, 0, z) [m],
     orientation = quaternion (x, y, z, w) of the ZYX Euler angles [rad]."""

@@ -7,6 +7,11 @@ orientation = the attitude reference (quaternion of the ZYX angles), position.z 
 reference [m]; effective from its stamp; schedule QoS). The demand is force.z = U1 [N],
 torque = (U2, U3, U4) [N m], stamped with the IMU sample it was computed from.
 
+The reference the controller tracks goes out on ``/control/attitude_altitude_reference``
+(PoseStamped, frame ``world``, the same content as ``/setpoint/attitude``) on the first tick
+and on every tick where it changes, stamped with that tick, after the demand: a bag of it is
+what ``quad analyze`` computes settling times and hover ranges against.
+
 The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
 simulator with ``wait_for_graph: false``: its start condition names the five-node chain).
 
@@ -23,7 +28,12 @@ from sensor_msgs.msg import Imu
 from quad_control.attitude_altitude import controller_from_gains, load_gains
 from quad_control.config import load_airframe
 from quad_control.loop.configuration import estimator_params
-from quad_control.loop.stages_attalt import AttitudeAltitudeStage, AttitudeSchedule
+from quad_control.loop.stages_attalt import (
+    REFERENCE_TOPIC,
+    AttitudeAltitudeStage,
+    AttitudeSchedule,
+    reference_pose,
+)
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for, schedule_subscription
 from quad_control.nodes.sync import TickSync
@@ -46,6 +56,8 @@ class AttitudeAltitudeControllerNode(QuadNode):
         qos = self.tick_qos()
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
         self._msg = WrenchStamped()
+        self.ref_pub = self.create_publisher(PoseStamped, REFERENCE_TOPIC, CONTROL_QOS)
+        self._sent: tuple[np.ndarray, float] | None = None  # the last reference published
         self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
         self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
                                  qos)
@@ -109,6 +121,12 @@ class AttitudeAltitudeControllerNode(QuadNode):
             if self.stage.resets != resets:
                 self.get_logger().error(f"controller states reset: {self.stage.reset_reason}")
             self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
+            ref = self.stage.reference
+            if self._sent is None or not (ref.z == self._sent[1]
+                                          and np.array_equal(ref.euler, self._sent[0])):
+                self._sent = (np.array(ref.euler, float), float(ref.z))
+                self.ref_pub.publish(convert.pose_msg(demand.stamp,
+                                                      *reference_pose(ref.euler, ref.z)))
 
 
 main = main_for(AttitudeAltitudeControllerNode)

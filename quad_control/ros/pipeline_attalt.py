@@ -23,12 +23,14 @@ from sensor_msgs.msg import JointState
 
 from quad_control.attitude_altitude.experiment import Experiment, schedules, sensor_settings
 from quad_control.config import default_params
+from quad_control.loop.stages_attalt import REFERENCE_TOPIC
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, StatusBoard
 from quad_control.ros.graph import RosGraph
 from quad_sim.validation import InputError
 
-#: what ``bag=`` records (the report reads the true attitude and altitude from /sim/odom)
-BAG_TOPICS = ("/sim/odom", "/control/wrench_demand", "/motors/command")
+#: what ``bag=`` records (the report reads the true attitude and altitude from /sim/odom and
+#: the reference the controller tracked from REFERENCE_TOPIC)
+BAG_TOPICS = ("/sim/odom", "/control/wrench_demand", "/motors/command", REFERENCE_TOPIC)
 
 NODES = ("mixer", "attitude_altitude_controller", "sensor_emulator", "dynamics_sim")
 
@@ -95,6 +97,8 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
         g.wait_for_subscriber("/mocap/pose", 1, timeout=60.0)
         g.wait_for_subscriber("/sim/imu", 1, timeout=60.0)
         g.wait_for_subscriber("/sim/odom", 2 + extra, timeout=60.0)
+        if rec is not None:
+            g.wait_for_subscriber(REFERENCE_TOPIC, 1, timeout=60.0)
         g.start("dynamics_sim", params=params["dynamics_sim"])
         demand.wait_for(ticks, timeout=timeout_s)
         motors.wait_for(ticks, timeout=timeout_s)
@@ -107,7 +111,10 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
                     board.add(m)
                 seen = len(status.messages)
                 pub = {t: board.published(t) for t in BAG_TOPICS}
-                if (pub["/motors/command"] >= ticks and pub["/sim/odom"] > 0
+                # (the controller publishes its last reference in the callback of its last
+                # demand, so a status that counts every demand counts every reference)
+                if (pub["/motors/command"] >= ticks and pub["/control/wrench_demand"] >= ticks
+                        and pub["/sim/odom"] > 0
                         and all(board.recorded(t) >= n for t, n in pub.items())
                         and len(odom.messages) >= pub["/sim/odom"]):
                     break

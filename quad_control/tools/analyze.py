@@ -31,11 +31,23 @@ refused: effort has 3 entries, airframe has 4``, non-finite values, non-unit qua
 undecodable CDR), the gaps in the control ticks, and the missing optional topics. Without
 ``/control/position_setpoint`` the step metrics are omitted (``omitted_metrics``) instead of
 being computed against a made-up setpoint.
+
+Bags of paper 003's graph (they hold ``/control/attitude_altitude_reference``, the reference
+the ``attitude_altitude_controller`` tracked, and no ``/control/attitude_setpoint``; recorded
+by ``quad paper003 experiment --pipeline`` or ``ros2 bag record`` of ``/sim/odom``,
+``/control/wrench_demand``, ``/motors/command`` and that topic) get paper 003's metrics: per
+reference step found in the bag the 2 % settling time and overshoot of the stepped axis (Table
+2), or without a step the hover ranges max |error| after ``--hover-from`` (default 1 s) and
+the error std per axis (Figs. 9-10); ``metrics.json`` (``kind: paper003``), the table (per bag
+folder name, one row per controller when the folders are named after them, the paper's
+figures in brackets) and ``attitude_altitude.png``. ``--airframe`` defaults to ``xpro`` for
+them. Paper-003 and cascade bags are not mixed in one call.
 """
 
 from __future__ import annotations
 
 import argparse
+import math
 import sys
 from pathlib import Path
 from typing import Any
@@ -54,11 +66,15 @@ def add_subcommands(sub: Any) -> argparse.ArgumentParser:
                    help="bag folder, metadata.yaml, .mcap or .db3 (several: overlaid)")
     p.add_argument("--out", default="out/analyze", metavar="DIR",
                    help="output folder (default out/analyze)")
-    p.add_argument("--airframe", default="x500",
-                   help="airframe name or file for T_max (default x500)")
+    p.add_argument("--airframe", default=None,
+                   help="airframe name or file for T_max (default x500; xpro for paper-003 "
+                        "bags)")
     p.add_argument("--step-time", type=float, default=None,
                    help="time of the step [s] (default: first change of "
                         "/control/position_setpoint)")
+    p.add_argument("--hover-from", type=float, default=1.0, metavar="S",
+                   help="paper-003 bags without a reference step: hover ranges after S "
+                        "seconds (default 1)")
     p.add_argument("--title", default="", help="figure title (default: none)")
     p.add_argument("--format", default="png", choices=FORMATS, dest="fmt",
                    help="file format of the figures (default png)")
@@ -95,13 +111,136 @@ def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | No
     return runs
 
 
+def _is_attalt(path: str | Path) -> bool:
+    """True for a bag of paper 003's graph (see the module docstring)."""
+    from quad_control.bag import open_bag
+    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
+
+    try:
+        with open_bag(path) as bag:
+            return (REFERENCE_TOPIC in bag.topics
+                    and "/control/attitude_setpoint" not in bag.topics)
+    except Exception:  # unreadable: the cascade path reports it, naming the bag
+        return False
+
+
+def _cell(v: float | None, paper: float | None = None, unit: str = "") -> str:
+    txt = "-" if v is None else (f"> {v}" if not math.isfinite(v) else f"{v:.2f}{unit}")
+    return txt + (f" ({paper})" if paper is not None else "")
+
+
+def run_attalt(args: argparse.Namespace) -> int:
+    """``quad analyze`` of paper-003 bags (see the module docstring)."""
+    import json
+
+    from quad_control.attitude_altitude.cli import LABELS, plot_runs
+    from quad_control.attitude_altitude.experiment import (
+        AXIS_NAMES,
+        PAPER_HOVER,
+        PAPER_TABLE2,
+        bag_trajectory,
+        reference_steps,
+        run_metrics,
+    )
+
+    af = args.airframe or "xpro"
+    load_airframe(af)
+    if not math.isfinite(args.hover_from) or args.hover_from < 0:
+        raise InputError(f"--hover-from: {args.hover_from}, allowed a time >= 0 s")
+    out = Path(args.out)
+    if out.exists() and not out.is_dir():
+        raise InputError(f"--out: {out} exists and is not a folder")
+    paths = [Path(p) for p in args.bags]
+    runs, res, stepped = {}, {}, {}
+    for p, label in zip(paths, _labels(paths), strict=True):
+        try:
+            tr, warnings, counts = bag_trajectory(p, af, label)
+        except InputError:
+            raise
+        except Exception as exc:  # last line of defence: name the bag, no traceback
+            raise InputError(f"bag {p}: cannot be analysed ({type(exc).__name__}: {exc}); "
+                             f"`quad bag info {p}` shows what the bag holds") from None
+        steps = reference_steps(tr)
+        kind = "step" if steps else "hover"
+        m = run_metrics(tr, steps, kind, args.hover_from)
+        if kind == "hover" and tr.t[-1] < args.hover_from:
+            raise InputError(f"bag {p}: no reference step and no tick after --hover-from "
+                             f"{args.hover_from} s (the run ends at {tr.t[-1]:.3f} s)")
+        m.update(metrics=kind, control_ticks=int(tr.t.size), messages=counts,
+                 warnings=warnings)
+        runs[label], res[label], stepped[label] = tr, m, {s[1] for s in steps}
+        for w in warnings:
+            print(f"[quad analyze] warning: {label}: {w}", file=sys.stderr)
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "metrics.json").write_text(json.dumps(
+        {"kind": "paper003", "airframe": af, "bags": res,
+         "paper_table2_s": PAPER_TABLE2, "paper_hover_range_deg": PAPER_HOVER},
+        indent=2, default=float))
+    axes = sorted(set().union(*stepped.values())) or [0, 1, 2]
+    only = {c: (stepped[c] or {0, 1, 2}) for c in runs}
+    fig = out / f"attitude_altitude.{getattr(args, 'fmt', 'png')}"
+    plot_runs(runs, axes, fig, args.title, only)
+    rows: dict[str, dict] = {}  # controller (bag folder name without #k) -> axis -> metrics
+    for label, m in res.items():
+        if m["metrics"] == "step":
+            row = rows.setdefault(label.split("#")[0], {})
+            for a in AXIS_NAMES:
+                if a in m and a not in row:
+                    row[a] = m[a]
+    if rows:
+        print(f"2 % settling time [s] of the reference steps in the bags, airframe {af}; "
+              "(paper 003 Table 2); overshoot [%]")
+        print(f"  {'bags':22s} " + " | ".join(f"{a:>18s}" for a in AXIS_NAMES))
+        for c, row in rows.items():
+            paper = PAPER_TABLE2.get(c)
+            cells = []
+            for k, a in enumerate(AXIS_NAMES):
+                r = row.get(a)
+                if r is None:
+                    cells.append(f"{'-':>18s}")
+                    continue
+                cell = _cell(r["settling_time_s"], paper[k] if paper else None)
+                cells.append(f"{cell:>12s} {r['overshoot_pct']:4.0f}%")
+            print(f"  {LABELS.get(c, c):22s} " + " | ".join(cells))
+    hover = [lab for lab, m in res.items() if m["metrics"] == "hover"]
+    if hover:
+        print(f"hover: largest |error| after {args.hover_from} s, roll / pitch / yaw [deg], "
+              "altitude [m] (paper 003 Section 5.2: roll/pitch range); error std")
+        for lab in hover:
+            m = res[lab]
+            paper = PAPER_HOVER.get(lab.split("#")[0])
+            rng = " / ".join(f"{m[a]['range_true']:.2f}" for a in AXIS_NAMES)
+            std = " / ".join(f"{m[a]['std_true']:.3f}" for a in AXIS_NAMES)
+            print(f"  {LABELS.get(lab, lab):22s} +-{rng}"
+                  + (f" (paper +-{paper} deg)" if paper is not None else "") + f"; std {std}")
+    print(f"[quad analyze] report: {out / 'metrics.json'} and {fig.name}")
+    return 0
+
+
 def run(args: argparse.Namespace) -> int:
     """``quad analyze``: 0 on success; InputError (exit 2 via ``quad``) on bad input."""
+    kinds = [_is_attalt(p) for p in args.bags]
+    if any(kinds):
+        if not all(kinds):
+            a = [b for b, k in zip(args.bags, kinds, strict=True) if k]
+            c = [b for b, k in zip(args.bags, kinds, strict=True) if not k]
+            raise InputError(f"bags {', '.join(map(str, a))} are paper-003 runs "
+                             f"(/control/attitude_altitude_reference), {', '.join(map(str, c))}"
+                             " are not: analyse each kind in its own `quad analyze`")
+        return run_attalt(args)
+    args.airframe = args.airframe or "x500"
     airframe = load_airframe(args.airframe)
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a folder")
-    runs = analyse_bags(args.bags, airframe.thrust_max, args.step_time)
+    try:
+        runs = analyse_bags(args.bags, airframe.thrust_max, args.step_time)
+    except InputError as exc:
+        if "/control/attitude_setpoint missing" in str(exc) and "/control/wrench_demand" in str(
+                exc):
+            raise InputError(f"{exc} (a bag of paper 003's graph is analysed against "
+                             "/control/attitude_altitude_reference instead)") from None
+        raise
     for r in runs:
         for w in r.warnings:
             print(f"[quad analyze] warning: {r.label}: {w}", file=sys.stderr)
