@@ -151,7 +151,9 @@ def test_flipped_bytes_via_the_real_cli_no_traceback(pipeline_bags, tmp_path):
     bag = _copy(pipeline_bags[0], tmp_path / "flipped")
     f = _mcap(bag)
     data = bytearray(f.read_bytes())
-    data[len(data) // 2] ^= 0x5A
+    # inside a chunk (CRC-protected): the file's middle byte may fall on a message-index
+    # record between chunks, whose place depends on how the topics of the run interleaved
+    data[_inside_a_chunk(f, random.Random(0))] ^= 0x5A
     f.write_bytes(bytes(data))
     quad = Path(sys.executable).with_name("quad")
     r = subprocess.run([str(quad), "analyze", str(bag), "--out", str(tmp_path / "r")],
