@@ -40,6 +40,10 @@ dynamics_sim:
     # [-] lockstep: also wait for this many more subscribers on every chain topic (recorders, test
     # collectors); range [0, inf)
     extra_subscribers: 0
+    # the graph wait_for_graph waits for: chain (sensor_emulator, cascade_controller,
+    # rate_controller, mixer) or attitude_altitude (paper 003: sensor_emulator,
+    # attitude_altitude_controller, mixer); one of: chain, attitude_altitude; read-only
+    start_graph: chain
     # [s, N, N m] disturbance schedule, [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per
     # change point (experiments fill it); /sim/disturbance adds entries at run time; each in
     # [-1e+06, 1e+06]; read-only

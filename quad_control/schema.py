@@ -396,6 +396,11 @@ Units: rates [Hz]; position [m]; yaw [deg]; duration [s] (0: run until stopped).
     Param("extra_subscribers", "int", 0, "-",
           "lockstep: also wait for this many more subscribers on every chain topic "
           "(recorders, test collectors)", lo=0),
+    Param("start_graph", "str", "chain",
+          description="the graph wait_for_graph waits for: chain (sensor_emulator, "
+          "cascade_controller, rate_controller, mixer) or attitude_altitude (paper 003: "
+          "sensor_emulator, attitude_altitude_controller, mixer)", read_only=True,
+          choices=("chain", "attitude_altitude")),
     Param("disturbances", "float_array", [0.0] * 7, "s, N, N m",
           "disturbance schedule, [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per "
           "change point (experiments fill it); /sim/disturbance adds entries at run time",

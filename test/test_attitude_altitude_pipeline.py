@@ -80,3 +80,44 @@ def test_quad_analyze_of_the_pipeline_bag_gives_the_inprocess_report(tmp_path):
                                                              abs=1e-9), axis
         assert got[axis]["overshoot_pct"] == pytest.approx(want[axis]["overshoot_pct"],
                                                            abs=1e-6), axis
+
+
+def test_table2_through_the_pipeline_equals_the_inprocess_table(tmp_path):
+    """``quad paper003 table2 --pipeline`` (AIBC only: four bags) gives the in-process Table 2,
+    and ``quad analyze`` of its bags the same settling times."""
+    import json
+
+    from quad_control.attitude_altitude.cli import table2
+    from quad_control.cli import main
+
+    want, _ = table2(("aibc",))
+    out = tmp_path / "t2"
+    assert main(["paper003", "table2", "--pipeline", "--controller", "aibc",
+                 "--out", str(out)]) == 0
+    got = json.loads((out / "table2.json").read_text())["ours"]["aibc"]
+    bags = sorted(out.glob("*/bags/aibc"))
+    assert [b.parts[-3] for b in bags] == ["altitude", "pitch", "roll", "yaw"]
+    assert main(["analyze", *map(str, bags), "--out", str(tmp_path / "an")]) == 0
+    an = json.loads((tmp_path / "an" / "metrics.json").read_text())["bags"]
+    for axis, bag in zip(("altitude", "pitch", "roll", "yaw"), bags, strict=True):
+        label = {"altitude": "aibc", "pitch": "aibc#2", "roll": "aibc#3", "yaw": "aibc#4"}[axis]
+        assert got[axis] == pytest.approx(want["aibc"][axis], abs=1e-9), axis
+        assert an[label][axis]["settling_time_s"] == pytest.approx(want["aibc"][axis],
+                                                                   abs=1e-9), (axis, bag)
+
+
+def test_a_missing_node_is_named_within_seconds():
+    """Without the mixer the simulator never starts: the run stops after ``stall_s`` naming
+    the topic nobody reads, not after the overall timeout."""
+    import time
+
+    from quad_control.ros.pipeline import PipelineError
+    from quad_control.ros.pipeline_attalt import NODES, run_attalt_pipeline
+
+    t0 = time.monotonic()
+    with pytest.raises(PipelineError) as err:
+        run_attalt_pipeline(_exp("aibc"), "aibc", timeout_s=300.0,
+                            nodes=tuple(n for n in NODES if n != "mixer"), stall_s=5.0)
+    msg = str(err.value)
+    assert "/control/wrench_demand" in msg and "Traceback" not in msg
+    assert time.monotonic() - t0 < 120.0  # the stall, long before the timeout

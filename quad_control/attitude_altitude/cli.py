@@ -67,7 +67,9 @@ def plot_runs(runs: dict, axes: list[int], path: Path, title: str = "",
         scale = 180 / math.pi if i < 3 else 1.0
         drawn = [(c, tr) for c, tr in runs.items() if only is None or i in only.get(c, ())]
         for c, tr in drawn:
-            a.plot(tr.t, scale * axis_signal(tr, i), label=LABELS.get(c, c), lw=1.2)
+            # (a label "aibc#2": the second bag folder named aibc, from another experiment)
+            a.plot(tr.t, scale * axis_signal(tr, i), label=LABELS.get(c.split("#")[0], c),
+                   lw=1.2)
         if drawn:
             tr = drawn[0][1]
             ref = tr.euler_ref[:, i] if i < 3 else tr.z_ref
@@ -93,7 +95,7 @@ def _pipeline_runs(exp, out: Path) -> dict:
     """Every controller of ``exp`` through the four-node ROS graph, recorded to
     ``out/bags/<controller>``; the runs are read back from the bags."""
     from quad_control.attitude_altitude.experiment import trajectory_from_bag
-    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
+    from quad_control.ros.pipeline_attalt import PipelineError, run_attalt_pipeline
 
     runs = {}
     for c in exp.controllers:
@@ -104,15 +106,32 @@ def _pipeline_runs(exp, out: Path) -> dict:
         bag = out / "bags" / c
         bag.parent.mkdir(parents=True, exist_ok=True)
         print(f"[quad paper003] {c}: ROS pipeline, recording {bag}", flush=True)
-        run_attalt_pipeline(exp, c, timeout_s=max(120.0, 20.0 * exp.duration), bag=bag)
+        try:
+            run_attalt_pipeline(exp, c, timeout_s=max(120.0, 20.0 * exp.duration), bag=bag,
+                                log_dir=out / "logs" / c)
+        except PipelineError as exc:
+            raise RunFailedError(f"{exp.name}, controller {c}: {exc}"
+                            + (f"\nthe bag so far: {bag}" if bag.exists() else "")) from None
         runs[c] = trajectory_from_bag(bag, exp, c)
     return runs
+
+
+class RunFailedError(RuntimeError):
+    """A pipeline run failed (a node died, the chain stalled): exit code 1, not 2."""
+
+
+def _run_failed(exc: RunFailedError) -> int:
+    print(f"quad paper003: error: {exc}", file=sys.stderr)
+    return 1
 
 
 def cmd_experiment(args) -> int:
     exp = load_experiment(args.file)
     out = _out_dir(args.out)
-    runs = _pipeline_runs(exp, out) if args.pipeline else run_experiment(exp)
+    try:
+        runs = _pipeline_runs(exp, out) if args.pipeline else run_experiment(exp)
+    except RunFailedError as exc:
+        return _run_failed(exc)
     res = report(exp, runs)
     out.mkdir(parents=True, exist_ok=True)
     (out / "metrics.json").write_text(json.dumps({"experiment": exp.name, "results": res},
@@ -169,7 +188,10 @@ def table2(controllers=("aibc", "tlc_pid", "integral_lqr"),
 def cmd_table2(args) -> int:
     out = _out_dir(args.out)
     ctrls = tuple(args.controller or ("aibc", "tlc_pid", "integral_lqr"))
-    table, runs = table2(ctrls, args.airframe, out if args.pipeline else None)
+    try:
+        table, runs = table2(ctrls, args.airframe, out if args.pipeline else None)
+    except RunFailedError as exc:
+        return _run_failed(exc)
     out.mkdir(parents=True, exist_ok=True)
     (out / "table2.json").write_text(json.dumps({"ours": table, "paper": PAPER_TABLE2},
                                                 indent=2, default=float))

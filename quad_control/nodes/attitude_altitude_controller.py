@@ -13,7 +13,7 @@ and on every tick where it changes, stamped with that tick, after the demand: a 
 what ``quad analyze`` computes settling times and hover ranges against.
 
 The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
-simulator with ``wait_for_graph: false``: its start condition names the five-node chain).
+simulator with ``start_graph: attitude_altitude``: it starts on this graph).
 
 Core: :class:`quad_control.loop.stages_attalt.AttitudeAltitudeStage` around a registered
 controller of :mod:`quad_control.attitude_altitude`.

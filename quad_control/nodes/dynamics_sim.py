@@ -63,6 +63,12 @@ class DynamicsSimNode(QuadNode):
              ("/control/thrust_setpoint", 1, 0), ("/control/rate_setpoint", 1, 0),
              ("/control/wrench_demand", 1, 1),
              ("/motors/command", 1, 1), ("/mixer/saturation", 1, 0))
+    #: the same for paper 003's graph (``start_graph: attitude_altitude``): sensor_emulator,
+    #: attitude_altitude_controller, mixer; ``extra_subscribers`` counts on the topics its
+    #: bags record (the sensor streams carry their own 0)
+    GRAPH_ATTALT = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1, 0), ("/mocap/pose", 1, 1, 0),
+                    ("/imu/data", 1, 1, 0), ("/control/wrench_demand", 1, 1),
+                    ("/motors/command", 1, 1))
 
     def __init__(self) -> None:
         super().__init__()
@@ -148,7 +154,9 @@ class DynamicsSimNode(QuadNode):
             return out
 
         out = []
-        for entry in self.GRAPH:
+        graph = self.GRAPH_ATTALT if self.params["start_graph"] == "attitude_altitude" \
+            else self.GRAPH
+        for entry in graph:
             if isinstance(entry[0], str):
                 out += missing([entry])
             else:  # alternatives: the first one met, else what the first one lacks

@@ -4,9 +4,11 @@ lockstep. :func:`run_attalt_pipeline` returns the messages of the recorded topic
 they equal the in-process loop (:func:`quad_control.attitude_altitude.experiment.run_experiment`)
 bit for bit.
 
-The simulator runs with ``wait_for_graph: false`` (its start condition names the five-node
-chain of paper 000), so the consumers are started first and the runner waits until each has
-matched its input topic before it starts the simulator.
+The consumers are started first and the runner waits until each has matched its input topic
+before it starts the simulator, which itself starts only when it sees the four-node graph and
+the recorder (``start_graph: attitude_altitude``, ``extra_subscribers``): a recorder the
+simulator had not matched yet would only get the last 1000 messages of a topic's
+transient-local history.
 """
 
 from __future__ import annotations
@@ -24,9 +26,17 @@ from sensor_msgs.msg import JointState
 from quad_control.attitude_altitude.experiment import Experiment, schedules, sensor_settings
 from quad_control.config import default_params
 from quad_control.loop.stages_attalt import REFERENCE_TOPIC
-from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, StatusBoard
+from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC
 from quad_control.ros.graph import RosGraph
-from quad_sim.validation import InputError
+from quad_control.ros.pipeline import (
+    DRAIN_TIMEOUT_S,
+    STALL_S,
+    STARTUP_S,
+    PipelineError,  # noqa: F401  (raised through _Watch; importable from here)
+    _fail,
+    _Progress,
+    _Watch,
+)
 
 #: what ``bag=`` records (the report reads the true attitude and altitude from /sim/odom and
 #: the reference the controller tracked from REFERENCE_TOPIC)
@@ -52,7 +62,8 @@ def attalt_node_parameters(exp: Experiment, controller: str) -> dict[str, dict]:
               control_rate_hz=float(se["imu.rate_hz"]), duration_s=exp.duration,
               initial_position=[0.0, 0.0, float(exp.initial_altitude)],
               initial_yaw_deg=math.degrees(exp.initial_yaw), disturbances=dist_flat,
-              mode="lockstep", wait_for_graph=False, extra_subscribers=0)
+              mode="lockstep", wait_for_graph=True, start_graph="attitude_altitude",
+              extra_subscribers=0)
     cp = default_params("cascade_controller")
     aa = default_params("attitude_altitude_controller")
     aa.update(airframe=exp.airframe, controller=controller, gains=exp.gains,
@@ -67,62 +78,63 @@ def attalt_node_parameters(exp: Experiment, controller: str) -> dict[str, dict]:
 
 
 def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300.0,
-                        log_dir: Path | None = None, bag: Path | None = None) -> dict[str, list]:
+                        log_dir: Path | None = None, bag: Path | None = None,
+                        nodes: tuple[str, ...] = NODES, stall_s: float = STALL_S,
+                        startup_s: float = STARTUP_S,
+                        drain_timeout_s: float = DRAIN_TIMEOUT_S) -> dict[str, list]:
     """Fly ``exp`` with ``controller`` through the four node processes; returns
     ``{"/control/wrench_demand": [...], "/motors/command": [...], "/sim/odom": [...]}`` (every
     message of the run: one demand and one command per control tick). ``bag`` (a folder that
-    must not exist): a ``bag_recorder`` records :data:`BAG_TOPICS` there (MCAP); the run ends
-    when it has recorded every message published."""
+    must not exist): a ``bag_recorder`` records :data:`BAG_TOPICS` there (MCAP).
+
+    The run is followed on ``/quad/status`` as :func:`quad_control.ros.pipeline.run_pipeline`
+    follows paper 000's chain (the same watcher): until the simulator is done, then until the
+    recorder holds every published message and this process every collected one; then the
+    nodes get SIGINT, the recorder last. ``nodes``: the nodes to start (a test leaves one out).
+
+    Raises:
+        PipelineError: A node died, sent no status, or the chain stalled (the simulated time
+            stood still for ``stall_s`` s: the node where it stopped and what each waits
+            for), the recorder did not get every message, or ``timeout_s`` passed.
+    """
     params = attalt_node_parameters(exp, controller)
-    ticks = round(exp.duration * float(params["sensor_emulator"]["imu.rate_hz"])) + 1
-    extra = 1 if bag is not None else 0
+    # the simulator waits for this runner's collectors (/sim/odom, the demand, the commands)
+    # and the recorder: a reader it had not matched would get only the transient-local history
+    params["dynamics_sim"]["extra_subscribers"] = 1 + (1 if bag is not None else 0)
+    t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
         status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
-        demand = g.subscribe("/control/wrench_demand", WrenchStamped)
-        motors = g.subscribe("/motors/command", JointState)
-        odom = g.subscribe("/sim/odom", Odometry)
-        rec = None
-        if bag is not None:
-            rec = g.start("bag_recorder", params={"output": str(bag), "storage": "mcap",
-                                                  "topics": list(BAG_TOPICS)})
-        for name in NODES[:-1]:
-            g.start(name, params=params[name])
-        if rec is not None:
-            # the recorder takes a topic's type from the graph: announce /sim/odom (this
-            # publisher never publishes) so that it subscribes before the simulator starts
-            g.publisher("/sim/odom", Odometry)
-        g.wait_for_subscriber("/control/wrench_demand", 2 + extra, timeout=60.0)
-        g.wait_for_subscriber("/motors/command", 1 + extra, timeout=60.0)
-        g.wait_for_subscriber("/imu/data", 1, timeout=60.0)
-        g.wait_for_subscriber("/mocap/pose", 1, timeout=60.0)
-        g.wait_for_subscriber("/sim/imu", 1, timeout=60.0)
-        g.wait_for_subscriber("/sim/odom", 2 + extra, timeout=60.0)
-        if rec is not None:
-            g.wait_for_subscriber(REFERENCE_TOPIC, 1, timeout=60.0)
-        g.start("dynamics_sim", params=params["dynamics_sim"])
-        demand.wait_for(ticks, timeout=timeout_s)
-        motors.wait_for(ticks, timeout=timeout_s)
-        if rec is not None:  # until the recorder has written everything that was published
-            board = StatusBoard()
-            seen = 0
-            limit = time.monotonic() + 60.0
-            while True:
-                for m in status.messages[seen:]:
-                    board.add(m)
-                seen = len(status.messages)
-                pub = {t: board.published(t) for t in BAG_TOPICS}
-                # (the controller publishes its last reference in the callback of its last
-                # demand, so a status that counts every demand counts every reference)
-                if (pub["/motors/command"] >= ticks and pub["/control/wrench_demand"] >= ticks
-                        and pub["/sim/odom"] > 0
-                        and all(board.recorded(t) >= n for t, n in pub.items())
-                        and len(odom.messages) >= pub["/sim/odom"]):
-                    break
-                if time.monotonic() > limit:
-                    raise InputError(f"bag_recorder: recorded {[board.recorded(t) for t in pub]}"
-                                     f" of {list(pub.values())} messages of {BAG_TOPICS}")
-                time.sleep(0.05)
-            if rec.stop(signal.SIGINT) != 0:
-                raise InputError(f"bag_recorder exited with an error: {rec.log_tail(10)}")
-        return {"/control/wrench_demand": list(demand.messages),
-                "/motors/command": list(motors.messages), "/sim/odom": list(odom.messages)}
+        subs = {"/control/wrench_demand": g.subscribe("/control/wrench_demand", WrenchStamped),
+                "/motors/command": g.subscribe("/motors/command", JointState),
+                "/sim/odom": g.subscribe("/sim/odom", Odometry)}
+        procs: dict = {}
+        watch = _Watch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
+                       stall_s=stall_s, startup_s=startup_s)
+        recorder = None
+        try:
+            if bag is not None:
+                recorder = watch.start(g, "bag_recorder", {
+                    "output": str(bag), "storage": "mcap", "topics": list(BAG_TOPICS)})
+                # the recorder takes a topic's type from the graph: announce /sim/odom (this
+                # publisher never publishes) so that it subscribes before the simulator starts
+                g.publisher("/sim/odom", Odometry)
+            for name in nodes:
+                if name == "dynamics_sim" and recorder is not None and \
+                        "attitude_altitude_controller" in nodes:
+                    # the reference is published twice or so: not in the simulator's start
+                    # condition, so wait here for the recorder to subscribe to it
+                    g.wait_for_subscriber(REFERENCE_TOPIC, 1, timeout=startup_s)
+                watch.start(g, name, params[name])
+            watch.wait_done(_Progress(exp.duration, False))
+            watch.wait_drained(BAG_TOPICS if recorder is not None else (), subs,
+                               drain_timeout_s)
+            for n in reversed(nodes):
+                procs[n].stop(signal.SIGINT)
+            if recorder is not None:
+                code = recorder.stop(signal.SIGINT)
+                if code != 0:
+                    raise _fail(procs, "bag_recorder", f"exited with code {code} on SIGINT")
+        finally:
+            if recorder is not None and recorder.alive():
+                recorder.stop(signal.SIGINT)  # finalize the bag so far
+        return {t: list(sub.messages) for t, sub in subs.items()}

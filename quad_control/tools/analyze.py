@@ -211,7 +211,7 @@ def run_attalt(args: argparse.Namespace) -> int:
             paper = PAPER_HOVER.get(lab.split("#")[0])
             rng = " / ".join(f"{m[a]['range_true']:.2f}" for a in AXIS_NAMES)
             std = " / ".join(f"{m[a]['std_true']:.3f}" for a in AXIS_NAMES)
-            print(f"  {LABELS.get(lab, lab):22s} +-{rng}"
+            print(f"  {LABELS.get(lab.split('#')[0], lab):22s} +-{rng}"
                   + (f" (paper +-{paper} deg)" if paper is not None else "") + f"; std {std}")
     print(f"[quad analyze] report: {out / 'metrics.json'} and {fig.name}")
     return 0
