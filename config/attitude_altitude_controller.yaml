@@ -43,3 +43,28 @@ attitude_altitude_controller:
       attitude_gain: 0.2
       # [s] how far back delayed inputs are re-propagated (0 disables); range [0, 10]; read-only
       history_length: 0.1
+    # fly position setpoints: paper 000's position/velocity loop (5)-(6) (gains kp_pos .. n_vel, as
+    # the cascade's) above the controller; its attitude reference = the ZYX angles of R_p (roll,
+    # pitch within +-tilt_max_deg), its altitude reference = the setpoint's z; /setpoint/attitude
+    # and references are then refused; read-only
+    position_loop: false
+    # [deg] position_loop: largest roll and pitch reference (PX4's MPC_TILTMAX_AIR); range (0, 60];
+    # read-only
+    tilt_max_deg: 45.0
+    # [s, m, deg] setpoint schedule, [t [s], x, y, z [m], yaw [deg]] per entry (experiments fill
+    # it); /setpoint/pose adds entries at run time. Empty: level, current heading and altitude until
+    # one arrives (position_loop only); each in [-1e+06, 1e+06]; read-only
+    setpoints: []
+    # [1/s] position P gains x, y, z (position_loop only); 3 entries; each in [0, 10000]; read-only
+    kp_pos: [1.1, 1.1, 1.1]
+    # [N/(m/s)] velocity P gains x, y, z (position_loop only); 3 entries; each in [0, 10000];
+    # read-only
+    kp_vel: [4.0, 4.0, 8.0]
+    # [N/m] velocity I gains x, y, z (position_loop only); 3 entries; each in [0, 10000]; read-only
+    ki_vel: [0.8, 0.8, 4.0]
+    # [N s/m] velocity D gains x, y, z (position_loop only); 3 entries; each in [0, 10000];
+    # read-only
+    kd_vel: [0.3, 0.3, 0.3]
+    # [rad/s] velocity D filter bandwidth (N ts <= 1) (position_loop only); 3 entries; each in
+    # [0, 10000]; read-only
+    n_vel: [50.0, 50.0, 50.0]

@@ -703,6 +703,20 @@ the section `controller` of config/attitude_altitude/<gains>.yaml.""", (
           "/setpoint/attitude adds entries at run time", True, -1e6, 1e6),
     *(dataclasses.replace(p, read_only=True) for p in CASCADE_CONTROLLER.params
       if p.name.startswith("estimator.")),
+    Param("position_loop", "bool", False, read_only=True,
+          description="fly position setpoints: paper 000's position/velocity loop (5)-(6) "
+          "(gains kp_pos .. n_vel, as the cascade's) above the controller; its attitude "
+          "reference = the ZYX angles of R_p (roll, pitch within +-tilt_max_deg), its altitude "
+          "reference = the setpoint's z; /setpoint/attitude and references are then refused"),
+    Param("tilt_max_deg", "float", 45.0, "deg", "position_loop: largest roll and pitch "
+          "reference (PX4's MPC_TILTMAX_AIR)", True, 0.0, 60.0, lo_open=True),
+    *(dataclasses.replace(p, read_only=True, default=[] if p.name == "setpoints" else p.default,
+                          description=p.description.replace(
+                              "Empty: hold the first estimated pose",
+                              "Empty: level, current heading and altitude until one arrives")
+                          + " (position_loop only)")
+      for p in CASCADE_CONTROLLER.params
+      if p.name in ("setpoints", "kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel")),
 ), groups={"estimator": "State estimator (quad_control/estimation): mo-cap + IMU fusion, as "
                         "in the cascade_controller (read-only here)."})
 

@@ -121,3 +121,26 @@ def test_a_missing_node_is_named_within_seconds():
     msg = str(err.value)
     assert "/control/wrench_demand" in msg and "Traceback" not in msg
     assert time.monotonic() - t0 < 120.0  # the stall, long before the timeout
+
+
+def test_position_loop_in_the_node_equals_the_inprocess_loop():
+    """``position_loop: true``: the node flies position setpoints under paper 000's position
+    loop, bit for bit as :func:`run_position_inprocess` (the paper-003 rows of
+    ``quad paper003 compare``)."""
+    from quad_control.attitude_altitude.compare import (
+        position_node_parameters,
+        run_position_inprocess,
+    )
+    from quad_control.loop.scenario import scenario_from_dict
+    from quad_control.nodes import convert
+    from quad_control.ros.pipeline_attalt import run_attalt_graph
+
+    sc = scenario_from_dict({"name": "p003_position", "duration_s": 1.2, "setpoints": [
+        {"t_s": 0.0}, {"t_s": 0.3, "position_m": [0.4, -0.3, 0.3], "yaw_deg": 10.0}]})
+    tr = run_position_inprocess(sc, "aibc")
+    got = run_attalt_graph(position_node_parameters(sc, "aibc"), timeout_s=120.0)
+    u = np.array([convert.wrench_vector(m)[2:6] for m in got["/control/wrench_demand"]])
+    assert u.shape == tr.u.shape and np.array_equal(u, tr.u), np.max(np.abs(u - tr.u))
+    cmd = np.array([convert.motor_controls(m, 4) for m in got["/motors/command"]])
+    assert np.array_equal(cmd, tr.thrust_cmd)
+    assert tr.position[-1, 0] > 0.05 and tr.position[-1, 1] < -0.05  # it flies the setpoint

@@ -208,6 +208,53 @@ def test_cascade_refuses_bad_setpoints_and_keeps_the_current_one():
 
 
 @pytest.mark.integration
+def test_attitude_altitude_position_loop_takes_setpoints_and_refuses_attitude():
+    """``position_loop: true``: /setpoint/pose is checked as the cascade checks it, and
+    /setpoint/attitude is refused naming the position loop; the tracked reference follows
+    the setpoint (altitude reference = its z)."""
+    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
+    from quad_control.ros import RosGraph
+
+    node = "attitude_altitude_controller"
+    with RosGraph() as g:
+        proc = g.start(node, params={"position_loop": True, "airframe": "xpro"})
+        status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
+        ref = g.subscribe(REFERENCE_TOPIC, PoseStamped)
+        g.wait_for_subscriber("/setpoint/pose")
+        g.publish("/setpoint/pose", _setpoint(0, [0.2, 0.1, 1.5]), SCHEDULE_QOS)
+        status.wait_for(until=lambda ms: _value(ms, node, "received:/setpoint/pose") >= 1,
+                        timeout=20)
+        _refuse(g, proc, status, node, "/setpoint/pose",
+                _setpoint(0, [5.0, 5.0, 5.0], frame="base_link"),
+                ["/setpoint/pose refused: setpoint.header.frame_id: 'base_link', expected "
+                 "'world'"])
+        _refuse(g, proc, status, node, "/setpoint/attitude", _setpoint(0, [0.0, 0.0, 3.0]),
+                ["/setpoint/attitude refused: position_loop is on"])
+        g.publish("/imu/data", convert.imu_msg(ImuSample(0.004, np.zeros(3),
+                                                         np.array([0.0, 0.0, 9.81]))))
+        g.publish("/mocap/pose", convert.mocap_msg(MocapSample(0.004, np.array([0.0, 0.0, 1.0]),
+                                                               np.array(Q0))))
+        out = ref.wait_for(1, timeout=20)[0]
+        assert out.pose.position.z == 1.5  # the good setpoint's z, not 5 or 3
+        assert proc.log_text().count("setpoint from t=") == 1
+        codes = g.close()
+    assert codes == {node: 0}
+
+
+@pytest.mark.integration
+def test_attitude_altitude_position_loop_refuses_references_at_start(tmp_path):
+    from quad_control.ros import RosGraph
+
+    with RosGraph(log_dir=tmp_path) as g:
+        p = g.start("attitude_altitude_controller",
+                    params={"position_loop": True, "references": [0.0, 5.0, 0.0, 0.0, 1.0]})
+        p.popen.wait(30)
+        log = p.log_text()
+    assert p.returncode == 2, log
+    assert "references: not empty with position_loop on" in log and "Traceback" not in log
+
+
+@pytest.mark.integration
 def test_simulator_refuses_bad_disturbances():
     from quad_control.ros import RosGraph
 

@@ -39,7 +39,7 @@ from quad_control.config import CONFIG_DIR, default_params
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import load_scenario
-from quad_control.loop.stages import SetpointSchedule, WrenchSchedule
+from quad_control.loop.stages import WrenchSchedule
 from quad_control.loop.stages_attalt import AttAltLoopConfig, run_attalt_loop
 from quad_sim.rotation import euler_from_quat
 
@@ -72,6 +72,49 @@ def _max_tilt_deg(euler: np.ndarray) -> float:
     return float(np.degrees(np.max(np.abs(euler[:, :2])))) if euler.size else 0.0
 
 
+def position_node_parameters(sc, controller: str, gains: str | None = None
+                             ) -> dict[str, dict]:
+    """The parameters of paper 003's four nodes flying scenario ``sc`` (its setpoints,
+    disturbances, sensors, estimator and position gains: those of its ``baseline`` variant)
+    with ``controller`` under the position loop (``position_loop: true``) and PX4's mixer;
+    :func:`run_position_inprocess` is built from the same parameters."""
+    from quad_control.loop.configuration import node_parameters
+
+    params = node_parameters(sc, "baseline")
+    cas = params["cascade_controller"]
+    aa = default_params("attitude_altitude_controller")
+    aa.update(airframe=sc.airframe, controller=controller, gains=gains or sc.airframe,
+              rate_hz=float(params["sensor_emulator"]["imu.rate_hz"]), position_loop=True,
+              references=[], sync="lockstep")
+    for k in aa:
+        if k.startswith("estimator.") or k in ("setpoints", "kp_pos", "kp_vel", "ki_vel",
+                                               "kd_vel", "n_vel"):
+            aa[k] = cas[k]
+    ds = dict(params["dynamics_sim"], start_graph="attitude_altitude")
+    mx = dict(params["mixer"], strategy=PX4_MIXER)
+    return {"dynamics_sim": ds, "sensor_emulator": dict(params["sensor_emulator"]),
+            "attitude_altitude_controller": aa, "mixer": mx}
+
+
+def run_position_inprocess(sc, controller: str, gains: str | None = None):
+    """``sc`` flown in process by ``controller`` under the position loop, PX4's mixer (the
+    loop of :func:`position_node_parameters`)."""
+    params = position_node_parameters(sc, controller, gains)
+    aa = params["attitude_altitude_controller"]
+    base = build_config(sc, "baseline")
+    af = base.airframe
+    ts = 1.0 / float(aa["rate_hz"])
+    ctrl = controller_from_gains(controller, af, ts, load_gains(str(aa["gains"])))
+    cfg = AttAltLoopConfig(af, ctrl, base.mocap, base.imu, base.estimator,
+                           mixer=str(params["mixer"]["strategy"]),
+                           physics_rate_hz=sc.physics_rate_hz,
+                           truth_rate_hz=float(params["dynamics_sim"]["truth_rate_hz"]),
+                           initial_position=tuple(float(x) for x in sc.initial_position),
+                           initial_yaw=sc.initial_yaw)
+    outer = PositionOuterLoop.from_params(aa, af.mass, af.gravity, ts)
+    return run_attalt_loop(cfg, None, WrenchSchedule.from_scenario(sc), sc.duration, outer)
+
+
 def compare(scenario_path=SCENARIO, gains: str | None = None) -> tuple[dict, dict]:
     """(metrics per run, (t, signals) per run) for the runs of the module docstring."""
     sc = load_scenario(scenario_path)
@@ -90,21 +133,8 @@ def compare(scenario_path=SCENARIO, gains: str | None = None) -> tuple[dict, dic
         sigs[label] = (tr.t, _signals(tr.t, tr.position, tr.yaw, sc))
         runs[label] = _metrics(tr.t, sigs[label][1], sc.step_time, tr.saturated,
                                _max_tilt_deg(eu))
-    base = build_config(sc, "baseline")
-    af = base.airframe
-    g = load_gains(gains or sc.airframe)
-    ts = 1.0 / base.imu.rate_hz
     for c in PAPER003:
-        cfg = AttAltLoopConfig(af, controller_from_gains(c, af, ts, g), base.mocap, base.imu,
-                               base.estimator, mixer=PX4_MIXER,
-                               physics_rate_hz=sc.physics_rate_hz,
-                               truth_rate_hz=float(default_params("dynamics_sim")
-                                                   ["truth_rate_hz"]),
-                               initial_position=tuple(float(x) for x in sc.initial_position),
-                               initial_yaw=sc.initial_yaw)
-        outer = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
-                                  SetpointSchedule.from_scenario(sc))
-        tr = run_attalt_loop(cfg, None, WrenchSchedule.from_scenario(sc), sc.duration, outer)
+        tr = run_position_inprocess(sc, c, gains)
         label = f"position loop + {c}, PX4 mixer"
         sigs[label] = (tr.t, _signals(tr.t, tr.position, tr.euler[:, 2], sc))
         runs[label] = _metrics(tr.t, sigs[label][1], sc.step_time, tr.saturated,

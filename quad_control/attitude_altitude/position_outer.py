@@ -21,7 +21,7 @@ from quad_control.attitude_altitude.base import AttAltReference
 from quad_control.cascade.position import PositionControl, PositionGains
 from quad_control.loop.stages import SetpointSchedule
 from quad_sim.rotation import euler_from_quat
-from quad_sim.validation import check_range
+from quad_sim.validation import check_range, check_vector
 
 
 class PositionOuterLoop:
@@ -35,6 +35,19 @@ class PositionOuterLoop:
         self.setpoints = setpoints
         self.tilt_max = check_range("position_outer.tilt_max", tilt_max, 0.0,
                                     math.radians(60.0), lo_open=True)
+
+    @classmethod
+    def from_params(cls, params: dict, mass: float, gravity: float,
+                    ts: float) -> PositionOuterLoop:
+        """From the ``attitude_altitude_controller`` parameters (``kp_pos`` .. ``n_vel`` as the
+        cascade's, ``setpoints`` flat [t, x, y, z, yaw [deg]] per entry, ``tilt_max_deg``);
+        InputError naming the key and the bound."""
+        f = "attitude_altitude_controller"
+        v = {k: check_vector(f"{f}.{k}", params[k], 3, 0.0, 1e4)
+             for k in ("kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel")}
+        gains = PositionGains(v["kp_pos"], v["kp_vel"], v["ki_vel"], v["kd_vel"], v["n_vel"])
+        return cls(gains, mass, gravity, ts, SetpointSchedule.from_flat(params["setpoints"]),
+                   math.radians(float(params["tilt_max_deg"])))
 
     def reference(self, t: float, position, velocity) -> AttAltReference | None:
         sp = self.setpoints.at(t)

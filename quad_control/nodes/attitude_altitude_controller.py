@@ -7,6 +7,12 @@ orientation = the attitude reference (quaternion of the ZYX angles), position.z 
 reference [m]; effective from its stamp; schedule QoS). The demand is force.z = U1 [N],
 torque = (U2, U3, U4) [N m], stamped with the IMU sample it was computed from.
 
+With ``position_loop: true`` the node flies position setpoints instead: paper 000's
+position/velocity loop (5)-(6) (:class:`quad_control.attitude_altitude.position_outer.
+PositionOuterLoop`, gains ``kp_pos`` .. ``n_vel`` as the cascade's) runs above the controller on
+every tick, from the ``setpoints`` parameter and ``/setpoint/pose`` (as the cascade_controller
+takes them); ``references`` must then be empty and ``/setpoint/attitude`` is refused.
+
 The reference the controller tracks goes out on ``/control/attitude_altitude_reference``
 (PoseStamped, frame ``world``, the same content as ``/setpoint/attitude``) on the first tick
 and on every tick where it changes, stamped with that tick, after the demand: a bag of it is
@@ -26,6 +32,7 @@ from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import Imu
 
 from quad_control.attitude_altitude import controller_from_gains, load_gains
+from quad_control.attitude_altitude.position_outer import PositionOuterLoop
 from quad_control.config import load_airframe
 from quad_control.loop.configuration import estimator_params
 from quad_control.loop.stages_attalt import (
@@ -47,9 +54,10 @@ class AttitudeAltitudeControllerNode(QuadNode):
 
     def __init__(self) -> None:
         super().__init__()
-        ctrl, est = self.validate(self.params)
+        ctrl, est, outer = self.validate(self.params)
         self.stage = AttitudeAltitudeStage(ctrl, est,
-                                           AttitudeSchedule.from_flat(self.params["references"]))
+                                           AttitudeSchedule.from_flat(self.params["references"]),
+                                           outer=outer)
         gate = inputs.StampGate
         self.gates = {"imu": gate("/imu/data"), "mocap": gate("/mocap/pose")}
         self.sync = TickSync(["imu", "mocap"], latest_on="imu" if self.latest else None)
@@ -62,6 +70,9 @@ class AttitudeAltitudeControllerNode(QuadNode):
         self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
                                  qos)
         schedule_subscription(self, PoseStamped, "/setpoint/attitude", self._on_reference)
+        if outer is not None:
+            schedule_subscription(self, PoseStamped, "/setpoint/pose",
+                                  lambda m: self.take_setpoint(outer.setpoints, m))
         topics = {"imu": "/imu/data", "mocap": "/mocap/pose"}
         self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
 
@@ -70,16 +81,26 @@ class AttitudeAltitudeControllerNode(QuadNode):
         parameters parse (InputError naming the key and the bound)."""
         af = load_airframe(params["airframe"])
         gains = load_gains(str(params["gains"] or params["airframe"]))
-        ctrl = controller_from_gains(str(params["controller"]), af, 1.0 / float(params["rate_hz"]),
-                                     gains)
+        ts = 1.0 / float(params["rate_hz"])
+        ctrl = controller_from_gains(str(params["controller"]), af, ts, gains)
         AttitudeSchedule.from_flat(params["references"])
-        return ctrl, estimator_params(params, af.gravity)
+        outer = None
+        if params["position_loop"]:
+            if len(params["references"]):
+                raise InputError("references: not empty with position_loop on (the position "
+                                 "loop makes the attitude and altitude references)")
+            outer = PositionOuterLoop.from_params(params, af.mass, af.gravity, ts)
+        return ctrl, estimator_params(params, af.gravity), outer
 
     def apply(self, params: dict, validated) -> None:
         pass  # every parameter is read-only: nothing changes at run time
 
     def _on_reference(self, msg: PoseStamped) -> None:
         t, p, q = convert.pose_parts(msg)
+        if self.stage.outer is not None:
+            self.refuse("/setpoint/attitude", "position_loop is on: the attitude and altitude "
+                        "references come from the position loop (send /setpoint/pose)")
+            return
         try:
             if msg.header.frame_id != convert.WORLD:
                 raise InputError(f"reference.header.frame_id: {msg.header.frame_id!r}, "

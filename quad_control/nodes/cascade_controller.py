@@ -14,7 +14,6 @@ Core: :class:`quad_control.loop.stages.CascadeStage`.
 
 from __future__ import annotations
 
-import numpy as np
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
@@ -106,29 +105,8 @@ class CascadeControllerNode(QuadNode):
 
     # ------------------------------------------------------------------ callbacks
     def _on_setpoint(self, msg: PoseStamped) -> None:
-        """A schedule entry, world ENU, effective from its stamp. Refused (nothing changed,
-        ERROR naming the field and the bound, ``refused:/setpoint/pose`` counted): frame_id
-        not "world", a stamp with nanosec >= 1e9, and what :class:`SetpointSchedule` refuses
-        (non-finite, position beyond +-1000 m, quaternion norm not 1 +- 1e-3, stamp < 0)."""
-        t, p, q = convert.pose_parts(msg)
-        sched = self.stage.setpoints
-        try:
-            if msg.header.frame_id != convert.WORLD:
-                raise InputError(f"setpoint.header.frame_id: {msg.header.frame_id!r}, expected "
-                                 f"{convert.WORLD!r} (setpoints are world ENU poses)")
-            if msg.header.stamp.nanosec >= 1_000_000_000:
-                raise InputError(f"setpoint.header.stamp.nanosec: {msg.header.stamp.nanosec}, "
-                                 "allowed < 1e9")
-            stored = sched.add(t, p, q)
-        except InputError as exc:
-            self.refuse("/setpoint/pose", exc, "keeping the current setpoint")
-            return
-        if not stored:
-            self.warn_throttled("/setpoint/pose superseded", (
-                f"/setpoint/pose: setpoint stamped t={t:.3f} s arrived after a newer one took "
-                f"effect (tick t={sched.now:.3f} s): superseded, not flown"))
-            return
-        self.get_logger().info(f"setpoint from t={t:.3f} s: position {np.round(p, 3).tolist()} m")
+        """A schedule entry (:meth:`QuadNode.take_setpoint`: checked, refused or stored)."""
+        self.take_setpoint(self.stage.setpoints, msg)
 
     def _on_truth(self, msg: Odometry) -> None:
         if self.ground_truth and self.checked(

@@ -381,6 +381,36 @@ class QuadNode(Node):
             gate.accept(stamp(sample))
         return sample
 
+    def take_setpoint(self, schedule, msg) -> None:
+        """A ``/setpoint/pose`` message into ``schedule`` (a
+        :class:`~quad_control.loop.stages.SetpointSchedule`): world ENU, effective from its
+        stamp. Refused (nothing changed, ERROR naming the field and the bound,
+        ``refused:/setpoint/pose`` counted): frame_id not "world", a stamp with nanosec >= 1e9,
+        and what the schedule refuses (non-finite, position beyond +-1000 m, quaternion norm
+        not 1 +- 1e-3, stamp < 0). One that arrives after a newer one took effect: WARN,
+        superseded."""
+        from quad_control.nodes import convert
+
+        t, p, q = convert.pose_parts(msg)
+        try:
+            if msg.header.frame_id != convert.WORLD:
+                raise InputError(f"setpoint.header.frame_id: {msg.header.frame_id!r}, expected "
+                                 f"{convert.WORLD!r} (setpoints are world ENU poses)")
+            if msg.header.stamp.nanosec >= 1_000_000_000:
+                raise InputError(f"setpoint.header.stamp.nanosec: {msg.header.stamp.nanosec}, "
+                                 "allowed < 1e9")
+            stored = schedule.add(t, p, q)
+        except InputError as exc:
+            self.refuse("/setpoint/pose", exc, "keeping the current setpoint")
+            return
+        if not stored:
+            self.warn_throttled("/setpoint/pose superseded", (
+                f"/setpoint/pose: setpoint stamped t={t:.3f} s arrived after a newer one took "
+                f"effect (tick t={schedule.now:.3f} s): superseded, not flown"))
+            return
+        pos = [round(float(x), 3) for x in p]
+        self.get_logger().info(f"setpoint from t={t:.3f} s: position {pos} m")
+
     def warn_throttled(self, key: str, text: str, period: float = REFUSAL_LOG_PERIOD_S) -> None:
         """A WARN line at most once per ``period`` s of wall time per ``key`` (with the number
         of repeats not logged in between)."""

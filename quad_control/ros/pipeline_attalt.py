@@ -82,7 +82,20 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
                         nodes: tuple[str, ...] = NODES, stall_s: float = STALL_S,
                         startup_s: float = STARTUP_S,
                         drain_timeout_s: float = DRAIN_TIMEOUT_S) -> dict[str, list]:
-    """Fly ``exp`` with ``controller`` through the four node processes; returns
+    """Fly ``exp`` with ``controller`` through the four node processes (see
+    :func:`run_attalt_graph`)."""
+    return run_attalt_graph(attalt_node_parameters(exp, controller), timeout_s, log_dir, bag,
+                            nodes, stall_s, startup_s, drain_timeout_s)
+
+
+def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
+                     log_dir: Path | None = None, bag: Path | None = None,
+                     nodes: tuple[str, ...] = NODES, stall_s: float = STALL_S,
+                     startup_s: float = STARTUP_S,
+                     drain_timeout_s: float = DRAIN_TIMEOUT_S) -> dict[str, list]:
+    """Fly the four node processes with ``params`` (:func:`attalt_node_parameters`, or
+    :func:`quad_control.attitude_altitude.compare.position_node_parameters` for a scenario
+    under the position loop); returns
     ``{"/control/wrench_demand": [...], "/motors/command": [...], "/sim/odom": [...]}`` (every
     message of the run: one demand and one command per control tick). ``bag`` (a folder that
     must not exist): a ``bag_recorder`` records :data:`BAG_TOPICS` there (MCAP).
@@ -97,7 +110,7 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
             stood still for ``stall_s`` s: the node where it stopped and what each waits
             for), the recorder did not get every message, or ``timeout_s`` passed.
     """
-    params = attalt_node_parameters(exp, controller)
+    params = {k: dict(v) for k, v in params.items()}
     # the simulator waits for this runner's collectors (/sim/odom, the demand, the commands)
     # and the recorder: a reader it had not matched would get only the transient-local history
     params["dynamics_sim"]["extra_subscribers"] = 1 + (1 if bag is not None else 0)
@@ -125,7 +138,7 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
                     # condition, so wait here for the recorder to subscribe to it
                     g.wait_for_subscriber(REFERENCE_TOPIC, 1, timeout=startup_s)
                 watch.start(g, name, params[name])
-            watch.wait_done(_Progress(exp.duration, False))
+            watch.wait_done(_Progress(float(params["dynamics_sim"]["duration_s"]), False))
             watch.wait_drained(BAG_TOPICS if recorder is not None else (), subs,
                                drain_timeout_s)
             for n in reversed(nodes):
