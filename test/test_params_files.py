@@ -13,6 +13,7 @@
 
 from __future__ import annotations
 
+import signal
 import subprocess
 import sys
 import time
@@ -66,6 +67,27 @@ def test_parallel_processes_never_share_a_domain(monkeypatch):
     finally:
         child.stdin.close()
         child.wait(10)
+
+
+def test_a_node_that_outlives_its_graph_keeps_the_domain_claimed(monkeypatch, tmp_path):
+    """A node process inherits the graph's domain lock: if the runner goes (its claim is
+    released) while the node still runs, no new graph takes that id and meets the stray node;
+    once the node exits the id is free again."""
+    from quad_control.ros.graph import _lock
+
+    monkeypatch.delenv("ROS_DOMAIN_ID", raising=False)
+    g = RosGraph(log_dir=tmp_path)
+    try:
+        d = g.domain_id
+        stray = g.start("stray", command=[sys.executable, "-c", "import time; time.sleep(120)"])
+        g._claim.release()  # what the kernel does when the runner is killed
+        assert _lock(d, exclusive=True) is None  # still held, by the stray node
+        stray.stop(signal.SIGKILL)
+        fh = _lock(d, exclusive=True)
+        assert fh is not None  # free once the node is gone
+        fh.close()
+    finally:
+        g.close()
 
 
 def test_set_ros_domain_id_is_used(monkeypatch):

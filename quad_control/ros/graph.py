@@ -6,7 +6,9 @@ is, for every graph of the process (so for a whole ``quad experiment`` run). Oth
 graph claims the first free id of :data:`DOMAIN_IDS` with an exclusive, non-blocking
 ``fcntl.flock`` on ``<tmp>/quad_control_domains_<uid>/<id>.lock``, held for the graph's life
 (the kernel drops it when the process dies): two graphs on this machine, in one process or in
-parallel runs, never share a domain.
+parallel runs, never share a domain. The node processes inherit the open lock file, so a node
+that outlives its graph (its runner was killed) keeps the id claimed until it exits: a new
+graph never joins a stray node of an old one.
 """
 
 from __future__ import annotations
@@ -62,13 +64,17 @@ class DomainClaim:
         self.user_set = user_set
         self._fh = fh
 
+    def fileno(self) -> int | None:
+        """The lock file's descriptor (None without a lock): node processes inherit it."""
+        return self._fh.fileno() if self._fh is not None else None
+
     def release(self) -> None:
+        """Close this process's lock file. The lock itself goes when no process holds the
+        file any more (a node process that inherited it and still runs keeps the id claimed:
+        no explicit unlock, which would free it for every holder)."""
         if self._fh is not None:
-            try:
-                fcntl.flock(self._fh, fcntl.LOCK_UN)
-            finally:
-                self._fh.close()
-                self._fh = None
+            self._fh.close()
+            self._fh = None
 
 
 def _lock(domain_id: int, exclusive: bool):
@@ -166,14 +172,15 @@ class NodeProcess:
     """One node process (``python -m quad_control.nodes.<name> --ros-args ...``)."""
 
     def __init__(self, name: str, args: list[str], env: dict, log_path: Path,
-                 command: list[str] | None = None) -> None:
+                 command: list[str] | None = None, pass_fds: tuple[int, ...] = ()) -> None:
         self.name = name
         self.log_path = log_path
         self._log = log_path.open("wb")
         cmd = command or [sys.executable, "-m", f"quad_control.nodes.{name}"]
         self.popen = subprocess.Popen([*cmd, "--ros-args", *args], env=env,
                                       stdout=self._log, stderr=subprocess.STDOUT,
-                                      stdin=subprocess.DEVNULL, start_new_session=True)
+                                      stdin=subprocess.DEVNULL, start_new_session=True,
+                                      pass_fds=pass_fds)
 
     @property
     def returncode(self) -> int | None:
@@ -351,8 +358,9 @@ class RosGraph:
         if self.wrap is not None:
             command = [*self.wrap(name),
                        *(command or [sys.executable, "-m", f"quad_control.nodes.{name}"])]
+        fd = self._claim.fileno()  # the domain stays claimed while the process lives
         p = NodeProcess(name, args, self.env, self.log_dir / f"{name}_{len(self.processes)}.log",
-                        command)
+                        command, pass_fds=(fd,) if fd is not None else ())
         self.processes.append(p)
         return p
 
