@@ -107,8 +107,9 @@ def _pipeline_runs(exp, out: Path) -> dict:
         bag.parent.mkdir(parents=True, exist_ok=True)
         print(f"[quad paper003] {c}: ROS pipeline, recording {bag}", flush=True)
         try:
+            # (the report reads the bag: nothing collected in this process)
             run_attalt_pipeline(exp, c, timeout_s=max(120.0, 20.0 * exp.duration), bag=bag,
-                                log_dir=out / "logs" / c)
+                                log_dir=out / "logs" / c, collect=False)
         except PipelineError as exc:
             raise RunFailedError(f"{exp.name}, controller {c}: {exc}"
                             + (f"\nthe bag so far: {bag}" if bag.exists() else "")) from None

@@ -81,24 +81,29 @@ def run_attalt_pipeline(exp: Experiment, controller: str, timeout_s: float = 300
                         log_dir: Path | None = None, bag: Path | None = None,
                         nodes: tuple[str, ...] = NODES, stall_s: float = STALL_S,
                         startup_s: float = STARTUP_S,
-                        drain_timeout_s: float = DRAIN_TIMEOUT_S) -> dict[str, list]:
+                        drain_timeout_s: float = DRAIN_TIMEOUT_S,
+                        collect: bool = True) -> dict[str, list]:
     """Fly ``exp`` with ``controller`` through the four node processes (see
     :func:`run_attalt_graph`)."""
     return run_attalt_graph(attalt_node_parameters(exp, controller), timeout_s, log_dir, bag,
-                            nodes, stall_s, startup_s, drain_timeout_s)
+                            nodes, stall_s, startup_s, drain_timeout_s, collect)
 
 
 def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
                      log_dir: Path | None = None, bag: Path | None = None,
                      nodes: tuple[str, ...] = NODES, stall_s: float = STALL_S,
                      startup_s: float = STARTUP_S,
-                     drain_timeout_s: float = DRAIN_TIMEOUT_S) -> dict[str, list]:
+                     drain_timeout_s: float = DRAIN_TIMEOUT_S,
+                     collect: bool = True) -> dict[str, list]:
     """Fly the four node processes with ``params`` (:func:`attalt_node_parameters`, or
     :func:`quad_control.attitude_altitude.compare.position_node_parameters` for a scenario
     under the position loop); returns
     ``{"/control/wrench_demand": [...], "/motors/command": [...], "/sim/odom": [...]}`` (every
-    message of the run: one demand and one command per control tick). ``bag`` (a folder that
-    must not exist): a ``bag_recorder`` records :data:`BAG_TOPICS` there (MCAP).
+    message of the run: one demand and one command per control tick); ``collect=False``:
+    ``{}`` (nothing collected in this process: for long runs recorded to a bag, where this
+    process's Python readers could fall more than their 1000-message history behind the
+    chain). ``bag`` (a folder that must not exist): a ``bag_recorder`` records
+    :data:`BAG_TOPICS` there (MCAP).
 
     The run is followed on ``/quad/status`` as :func:`quad_control.ros.pipeline.run_pipeline`
     follows paper 000's chain (the same watcher): until the simulator is done, then until the
@@ -111,15 +116,16 @@ def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
             for), the recorder did not get every message, or ``timeout_s`` passed.
     """
     params = {k: dict(v) for k, v in params.items()}
-    # the simulator waits for this runner's collectors (/sim/odom, the demand, the commands)
-    # and the recorder: a reader it had not matched would get only the transient-local history
-    params["dynamics_sim"]["extra_subscribers"] = 1 + (1 if bag is not None else 0)
+    # the simulator waits for this runner's collectors (/sim/odom, the demand, the commands;
+    # with ``collect``) and the recorder: a reader it had not matched would get only the
+    # transient-local history
+    params["dynamics_sim"]["extra_subscribers"] = int(collect) + (1 if bag is not None else 0)
     t0 = time.monotonic()
     with RosGraph(log_dir=log_dir) as g:
         status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
-        subs = {"/control/wrench_demand": g.subscribe("/control/wrench_demand", WrenchStamped),
-                "/motors/command": g.subscribe("/motors/command", JointState),
-                "/sim/odom": g.subscribe("/sim/odom", Odometry)}
+        types = {"/control/wrench_demand": WrenchStamped, "/motors/command": JointState,
+                 "/sim/odom": Odometry}
+        subs = {t: g.subscribe(t, ty) for t, ty in types.items()} if collect else {}
         procs: dict = {}
         watch = _Watch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
                        stall_s=stall_s, startup_s=startup_s)
