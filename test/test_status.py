@@ -92,10 +92,10 @@ class _FakeProc:
 
 
 def _watch(messages: list, chain=("cascade_controller",)):
-    from quad_control.ros.pipeline import _Watch
+    from quad_control.ros.pipeline import RunWatch
 
     procs = {n: _FakeProc() for n in (*chain, "bag_recorder")}
-    return _Watch(_FakeSub(messages), procs, chain=chain, deadline=time.monotonic() + 60,
+    return RunWatch(_FakeSub(messages), procs, chain=chain, deadline=time.monotonic() + 60,
                   stall_s=20.0, startup_s=60.0)
 
 
@@ -153,7 +153,7 @@ def test_progress_lines_without_a_terminal(monkeypatch) -> None:
 
     err = io.StringIO()  # not a TTY
     monkeypatch.setattr(pipeline.sys, "stderr", err)
-    p = pipeline._Progress(2.0, enabled=True)
+    p = pipeline.Progress(2.0, enabled=True)
     assert not p.tty
     for t in (0.0, 0.1, 0.25, 0.41, 0.45, 1.0, 1.99, 2.0):
         p.show(t)
@@ -161,7 +161,7 @@ def test_progress_lines_without_a_terminal(monkeypatch) -> None:
     assert "\r" not in lines
     assert lines.splitlines() == [f"[quad experiment]   t = {t:6.2f} / 2.00 s"
                                   for t in (0.25, 0.41, 1.0, 1.99)]  # one per tenth reached
-    assert pipeline._Progress.cr() == ""
+    assert pipeline.Progress.cr() == ""
 
 
 @pytest.fixture()

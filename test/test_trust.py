@@ -277,14 +277,14 @@ def test_stall_names_the_node_and_topic_where_the_chain_stopped():
     whose input nobody publishes, and names that node and topic."""
     from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
 
-    from quad_control.ros.pipeline import _Watch
+    from quad_control.ros.pipeline import RunWatch
 
     def report(name, waiting, published):
         vals = [KeyValue(key="waiting_for", value=waiting)]
         vals += [KeyValue(key=f"published:{t}", value="7") for t in published]
         return DiagnosticStatus(name=name, message="running", values=vals)
 
-    w = _Watch(None, {}, CHAIN_NODES, 0.0, 1.0, 1.0)
+    w = RunWatch(None, {}, CHAIN_NODES, 0.0, 1.0, 1.0)
     for msg in (report("dynamics_sim", "/motors/command for t = 0.500 s", ["/sim/odom"]),
                 report("mixer", "/control/wrench_demand (1 publisher)", ["/motors/command"]),
                 report("rate_controller", "/imu/data (0 publishers)",

@@ -47,7 +47,8 @@ def _out_dir(path: str) -> Path:
     return p
 
 
-def _fmt(v: float) -> str:
+def fmt_time(v: float) -> str:
+    """A settling time [s]: ``> T`` when not settled (non-finite), else two decimals."""
     return f"> {v}" if not math.isfinite(v) else f"{v:.2f}"
 
 
@@ -95,7 +96,8 @@ def _pipeline_runs(exp, out: Path) -> dict:
     """Every controller of ``exp`` through the four-node ROS graph, recorded to
     ``out/bags/<controller>``; the runs are read back from the bags."""
     from quad_control.attitude_altitude.experiment import trajectory_from_bag
-    from quad_control.ros.pipeline_attalt import PipelineError, run_attalt_pipeline
+    from quad_control.ros.pipeline import PipelineError
+    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
 
     runs = {}
     for c in exp.controllers:
@@ -143,7 +145,7 @@ def cmd_experiment(args) -> int:
         parts = []
         for name in AXIS_NAMES:
             if name in r and "settling_time_s" in r[name]:
-                parts.append(f"{name} settling {_fmt(r[name]['settling_time_s'])} s, "
+                parts.append(f"{name} settling {fmt_time(r[name]['settling_time_s'])} s, "
                              f"overshoot {r[name]['overshoot_pct']:.1f} %")
             elif name in r:
                 unit = "deg" if name != "altitude" else "m"
@@ -202,7 +204,7 @@ def cmd_table2(args) -> int:
           "roll / pitch / yaw / altitude")
     for c in ctrls:
         paper = PAPER_TABLE2.get(c.replace("_retuned", ""), (math.nan,) * 4)
-        cells = [f"{_fmt(table[c][a])} ({p})" for a, p in zip(TABLE2_FILES, paper, strict=True)]
+        cells = [f"{fmt_time(table[c][a])} ({p})" for a, p in zip(TABLE2_FILES, paper, strict=True)]
         print(f"  {LABELS.get(c, c):18s} " + " | ".join(cells))
     print(f"wrote {out / 'table2.json'}")
     return 0

@@ -37,7 +37,7 @@ from quad_control.attitude_altitude.base import controller_from_gains, load_gain
 from quad_control.attitude_altitude.position_outer import PositionOuterLoop
 from quad_control.config import CONFIG_DIR, default_params
 from quad_control.loop.closed_loop import run_inprocess
-from quad_control.loop.configuration import build_config
+from quad_control.loop.configuration import build_config, node_parameters
 from quad_control.loop.scenario import load_scenario
 from quad_control.loop.stages import WrenchSchedule
 from quad_control.loop.stages_attalt import AttAltLoopConfig, run_attalt_loop
@@ -78,8 +78,6 @@ def position_node_parameters(sc, controller: str, gains: str | None = None
     disturbances, sensors, estimator and position gains: those of its ``baseline`` variant)
     with ``controller`` under the position loop (``position_loop: true``) and PX4's mixer;
     :func:`run_position_inprocess` is built from the same parameters."""
-    from quad_control.loop.configuration import node_parameters
-
     params = node_parameters(sc, "baseline")
     cas = params["cascade_controller"]
     aa = default_params("attitude_altitude_controller")

@@ -36,7 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_control.analysis.bag import load_bag
 from quad_control.analysis.settling import hover_range, settling_time
+from quad_control.analysis.topics import rotor_efforts, stamp_ns
 from quad_control.attitude_altitude.base import controller_from_gains, gains_path, load_gains
 from quad_control.config import CONFIG_DIR, default_params, load_airframe
 from quad_control.loop.configuration import estimator_params, sensor_params
@@ -340,15 +342,12 @@ def bag_trajectory(path: str | Path, airframe: str, controller: str = "",
         InputError: A needed topic is missing or unusable (named), the bag has no reference
             and no ``exp`` is given, or a control tick has no ``/sim/odom`` sample.
     """
-    from quad_control.analysis.bag import load_bag
-    from quad_control.analysis.topics import rotor_efforts
-
     af = load_airframe(airframe)
     b = load_bag(path, BAG_REQUIRED, (REFERENCE_TOPIC,), n_rotors=int(af.thrust_max.size))
     warnings = list(b.warnings)
 
     def stamp(m) -> float:
-        return (m.header.stamp.sec * 1_000_000_000 + m.header.stamp.nanosec) / 1e9
+        return stamp_ns(m) / 1e9
 
     odom = {}
     for m in b.topics["/sim/odom"]:

@@ -45,7 +45,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from quad_control import schema
 from quad_control.config import default_params
-from quad_control.nodes import timing
+from quad_control.nodes import convert, inputs, timing
 from quad_control.nodes.executor import LeanExecutor
 from quad_control.nodes.status import CountingPublisher, NodeStatus
 from quad_sim.validation import InputError
@@ -389,16 +389,9 @@ class QuadNode(Node):
         and what the schedule refuses (non-finite, position beyond +-1000 m, quaternion norm
         not 1 +- 1e-3, stamp < 0). One that arrives after a newer one took effect: WARN,
         superseded."""
-        from quad_control.nodes import convert
-
         t, p, q = convert.pose_parts(msg)
         try:
-            if msg.header.frame_id != convert.WORLD:
-                raise InputError(f"setpoint.header.frame_id: {msg.header.frame_id!r}, expected "
-                                 f"{convert.WORLD!r} (setpoints are world ENU poses)")
-            if msg.header.stamp.nanosec >= 1_000_000_000:
-                raise InputError(f"setpoint.header.stamp.nanosec: {msg.header.stamp.nanosec}, "
-                                 "allowed < 1e9")
+            inputs.check_schedule_header("setpoint", msg.header, "setpoints are world ENU poses")
             stored = schedule.add(t, p, q)
         except InputError as exc:
             self.refuse("/setpoint/pose", exc, "keeping the current setpoint")

@@ -251,13 +251,8 @@ class DynamicsSimNode(QuadNode):
         w = msg.wrench
         t = convert.seconds(msg.header.stamp)
         try:
-            if msg.header.frame_id != convert.WORLD:
-                raise InputError(f"disturbance.header.frame_id: {msg.header.frame_id!r}, expected "
-                                 f"{convert.WORLD!r} (the force is in world ENU, the torque in "
-                                 "base_link)")
-            if msg.header.stamp.nanosec >= 1_000_000_000:
-                raise InputError(f"disturbance.header.stamp.nanosec: {msg.header.stamp.nanosec}, "
-                                 "allowed < 1e9")
+            inputs.check_schedule_header("disturbance", msg.header,
+                                         "the force is in world ENU, the torque in base_link")
             stored = self.wrench.add(t, [w.force.x, w.force.y, w.force.z],
                                      [w.torque.x, w.torque.y, w.torque.z])
         except InputError as exc:

@@ -127,6 +127,17 @@ def check_mocap(m, topic: str = "/mocap/pose", lim: Limits = LIMITS) -> MocapSam
     return MocapSample(t, p, q)
 
 
+def check_schedule_header(name: str, header, why: str) -> None:
+    """The header of a schedule entry (``/setpoint/pose``, ``/sim/disturbance``): frame
+    ``world`` (``why`` says what is in it) and a stamp with nanosec < 1e9; InputError naming
+    ``<name>.header.<field>`` otherwise."""
+    if header.frame_id != WORLD:
+        raise InputError(f"{name}.header.frame_id: {header.frame_id!r}, expected {WORLD!r} "
+                         f"({why})")
+    if header.stamp.nanosec >= 1_000_000_000:
+        raise InputError(f"{name}.header.stamp.nanosec: {header.stamp.nanosec}, allowed < 1e9")
+
+
 def check_estimator_input(stream: str, msg, imu_clock: float | None):
     """The checked sample of an estimator input (``stream`` ``imu``: :func:`check_imu`, else
     :func:`check_mocap`); a mo-cap stamp may not lie more than 1 s ahead of ``imu_clock``, the

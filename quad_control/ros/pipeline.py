@@ -142,7 +142,7 @@ def _msg_type(module: str, name: str):
     return getattr(importlib.import_module(module), name)
 
 
-def _fail(procs: dict, name: str, what: str) -> PipelineError:
+def node_failure(procs: dict, name: str, what: str) -> PipelineError:
     p = procs[name]
     sep = "\n" if "\n" in what else "; "  # a multi-line report: the log on lines of its own
     return PipelineError(f"node {name} {what}{sep}last lines of its log:\n{p.log_tail(15)}")
@@ -184,7 +184,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
         subs = {topic: g.subscribe(topic, _msg_type(*mt)) for topic, mt in record.items()}
         procs: dict = {}
         recorder = None
-        watch = _Watch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
+        watch = RunWatch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
                        stall_s=stall_s, startup_s=startup_s)
         if during is not None:
             watch.during = lambda: during(g, watch.board)
@@ -199,10 +199,10 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 if name == "dynamics_sim" and extra_nodes is not None:
                     extra_nodes(g)
                 watch.start(g, name, params[name])
-            sim = watch.wait_done(_Progress(scenario.duration, progress))
+            sim = watch.wait_done(Progress(scenario.duration, progress))
             wall = time.monotonic() - t0
             if progress:
-                print(f"{_Progress.cr()}[quad experiment]   t = {sim.sim_time_s:6.2f} / "
+                print(f"{Progress.cr()}[quad experiment]   t = {sim.sim_time_s:6.2f} / "
                       f"{scenario.duration:.2f} s ({wall:.1f} s wall)", file=sys.stderr,
                       flush=True)
             watch.wait_drained(RECORDER_TOPICS if recorder is not None else (), subs,
@@ -211,7 +211,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
             if recorder is not None:
                 codes["bag_recorder"] = recorder.stop(signal.SIGINT)
                 if codes["bag_recorder"] != 0:
-                    raise _fail(procs, "bag_recorder",
+                    raise node_failure(procs, "bag_recorder",
                                 f"exited with code {codes['bag_recorder']} on SIGINT")
         finally:
             if recorder is not None and recorder.alive():
@@ -227,7 +227,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        recorded=dict(rec.recorded) if rec else {}, status=dict(board.latest))
 
 
-class _Progress:
+class Progress:
     """Progress on stderr: on a terminal one line rewritten in place (every second); else whole
     lines, one per tenth of the simulated duration (a log file gets no carriage returns)."""
 
@@ -265,8 +265,9 @@ class _Progress:
             print(line, file=sys.stderr, flush=True)
 
 
-class _Watch:
-    """The node processes of one run and their ``/quad/status`` reports."""
+class RunWatch:
+    """The node processes of one run and their ``/quad/status`` reports (paper 000's runner
+    and paper 003's, :mod:`quad_control.ros.pipeline_attalt`)."""
 
     def __init__(self, status, procs: dict, chain: tuple[str, ...], deadline: float,
                  stall_s: float, startup_s: float) -> None:
@@ -299,10 +300,10 @@ class _Watch:
             self.board.add(m)
         for name, p in self.procs.items():
             if not p.alive():
-                raise _fail(self.procs, name, f"exited with code {p.returncode} at t = "
+                raise node_failure(self.procs, name, f"exited with code {p.returncode} at t = "
                             f"{self.sim_time():.3f} s")
         if time.monotonic() > self.deadline:
-            raise _fail(self.procs, "dynamics_sim",
+            raise node_failure(self.procs, "dynamics_sim",
                         f"stalled: timed out at t = {self.sim_time():.3f} s{self.waits()}")
 
     def sim_time(self) -> float:
@@ -349,15 +350,15 @@ class _Watch:
         for name, t_start in self.started.items():
             if name not in self.board.latest:
                 if now - t_start > self.startup_s:
-                    raise _fail(self.procs, name, f"sent no status on {STATUS_TOPIC} in "
+                    raise node_failure(self.procs, name, f"sent no status on {STATUS_TOPIC} in "
                                 f"{self.startup_s:.0f} s after its start")
             elif now - self.board.arrived[name] > self.stall_s:
                 r = self.board.latest[name]
-                raise _fail(self.procs, name, f"sent no status on {STATUS_TOPIC} for "
+                raise node_failure(self.procs, name, f"sent no status on {STATUS_TOPIC} for "
                             f"{now - self.board.arrived[name]:.0f} s (last: {r.state}, "
                             f"t = {self.sim_time():.3f} s){self.waits()}")
 
-    def wait_done(self, progress: _Progress) -> NodeReport:
+    def wait_done(self, progress: Progress) -> NodeReport:
         """Until the simulator reports ``done``; returns its report. Stalled: the simulated
         time stands still for ``stall_s`` once every node reports."""
         all_up: float | None = None
@@ -379,7 +380,7 @@ class _Watch:
             if all_up is not None and now - max(moved, all_up) > self.stall_s:
                 state = sim.state if sim is not None else "no status"
                 who, why = self.culprit()
-                raise _fail(self.procs, who,
+                raise node_failure(self.procs, who,
                             f"stopped the chain: {why}; the simulator stalled at t = {t:.3f} s "
                             f"({state}): the simulated time did not advance for "
                             f"{self.stall_s:.0f} s of wall time{self.waits()}")
@@ -417,6 +418,6 @@ class _Watch:
                     who, what = moving[0], "did not finish publishing"
                 else:
                     who, what = "dynamics_sim", "ran, but this process missed messages"
-                raise _fail(self.procs, who, f"{what} once the simulator was done:\n" +
+                raise node_failure(self.procs, who, f"{what} once the simulator was done:\n" +
                             "\n".join(lines))
 

@@ -32,10 +32,9 @@ from quad_control.ros.pipeline import (
     DRAIN_TIMEOUT_S,
     STALL_S,
     STARTUP_S,
-    PipelineError,  # noqa: F401  (raised through _Watch; importable from here)
-    _fail,
-    _Progress,
-    _Watch,
+    Progress,
+    RunWatch,
+    node_failure,
 )
 
 #: what ``bag=`` records (the report reads the true attitude and altitude from /sim/odom and
@@ -127,7 +126,7 @@ def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
                  "/sim/odom": Odometry}
         subs = {t: g.subscribe(t, ty) for t, ty in types.items()} if collect else {}
         procs: dict = {}
-        watch = _Watch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
+        watch = RunWatch(status, procs, chain=tuple(nodes), deadline=t0 + timeout_s,
                        stall_s=stall_s, startup_s=startup_s)
         recorder = None
         try:
@@ -144,7 +143,7 @@ def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
                     # condition, so wait here for the recorder to subscribe to it
                     g.wait_for_subscriber(REFERENCE_TOPIC, 1, timeout=startup_s)
                 watch.start(g, name, params[name])
-            watch.wait_done(_Progress(float(params["dynamics_sim"]["duration_s"]), False))
+            watch.wait_done(Progress(float(params["dynamics_sim"]["duration_s"]), False))
             watch.wait_drained(BAG_TOPICS if recorder is not None else (), subs,
                                drain_timeout_s)
             for n in reversed(nodes):
@@ -152,7 +151,8 @@ def run_attalt_graph(params: dict[str, dict], timeout_s: float = 300.0,
             if recorder is not None:
                 code = recorder.stop(signal.SIGINT)
                 if code != 0:
-                    raise _fail(procs, "bag_recorder", f"exited with code {code} on SIGINT")
+                    raise node_failure(procs, "bag_recorder",
+                                       f"exited with code {code} on SIGINT")
         finally:
             if recorder is not None and recorder.alive():
                 recorder.stop(signal.SIGINT)  # finalize the bag so far

@@ -47,6 +47,7 @@ them. Paper-003 and cascade bags are not mixed in one call.
 from __future__ import annotations
 
 import argparse
+import json
 import math
 import sys
 from pathlib import Path
@@ -54,7 +55,18 @@ from typing import Any
 
 from quad_control.analysis.bag import BagRun, analyse_bag
 from quad_control.analysis.report import FORMATS, print_tables, write_bag_report
+from quad_control.attitude_altitude.cli import LABELS, fmt_time, plot_runs
+from quad_control.attitude_altitude.experiment import (
+    AXIS_NAMES,
+    PAPER_HOVER,
+    PAPER_TABLE2,
+    bag_trajectory,
+    reference_steps,
+    run_metrics,
+)
+from quad_control.bag import open_bag
 from quad_control.config import load_airframe
+from quad_control.loop.stages_attalt import REFERENCE_TOPIC
 from quad_sim.validation import InputError
 
 
@@ -113,9 +125,6 @@ def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | No
 
 def _is_attalt(path: str | Path) -> bool:
     """True for a bag of paper 003's graph (see the module docstring)."""
-    from quad_control.bag import open_bag
-    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
-
     try:
         with open_bag(path) as bag:
             return (REFERENCE_TOPIC in bag.topics
@@ -124,25 +133,8 @@ def _is_attalt(path: str | Path) -> bool:
         return False
 
 
-def _cell(v: float | None, paper: float | None = None, unit: str = "") -> str:
-    txt = "-" if v is None else (f"> {v}" if not math.isfinite(v) else f"{v:.2f}{unit}")
-    return txt + (f" ({paper})" if paper is not None else "")
-
-
 def run_attalt(args: argparse.Namespace) -> int:
     """``quad analyze`` of paper-003 bags (see the module docstring)."""
-    import json
-
-    from quad_control.attitude_altitude.cli import LABELS, plot_runs
-    from quad_control.attitude_altitude.experiment import (
-        AXIS_NAMES,
-        PAPER_HOVER,
-        PAPER_TABLE2,
-        bag_trajectory,
-        reference_steps,
-        run_metrics,
-    )
-
     af = args.airframe or "xpro"
     load_airframe(af)
     if not math.isfinite(args.hover_from) or args.hover_from < 0:
@@ -199,7 +191,7 @@ def run_attalt(args: argparse.Namespace) -> int:
                 if r is None:
                     cells.append(f"{'-':>18s}")
                     continue
-                cell = _cell(r["settling_time_s"], paper[k] if paper else None)
+                cell = fmt_time(r["settling_time_s"]) + (f" ({paper[k]})" if paper else "")
                 cells.append(f"{cell:>12s} {r['overshoot_pct']:4.0f}%")
             print(f"  {LABELS.get(c, c):22s} " + " | ".join(cells))
     hover = [lab for lab, m in res.items() if m["metrics"] == "hover"]
