@@ -1,5 +1,7 @@
 """ament_python set-up for quad_control (colcon build / pip install -e .)."""
 
+import importlib.util
+import sys
 from glob import glob
 from pathlib import Path
 
@@ -8,15 +10,15 @@ from setuptools import find_packages, setup
 package_name = "quad_control"
 
 # Every node is its own executable, installed in lib/quad_control so that
-# `ros2 run quad_control <node>` finds it. The node names are those of quad_control/nodes
-# (CHAIN_NODES + BAG_NODES in quad_control/nodes/__init__.py); setup.py reads them from that
-# file's text so that it needs no import of the package.
-_names = {}
-exec((Path(__file__).parent / "quad_control/nodes/__init__.py").read_text(), _names)  # two tuples of strings
-NODES = {name: f"quad_control.nodes.{name}:main"
-         for name in (*_names["CHAIN_NODES"], *_names["BAG_NODES"])}
-# paper 003's attitude/altitude controller (not part of the five-node chain)
-NODES["attitude_altitude_controller"] = "quad_control.nodes.attitude_altitude_controller:main"
+# `ros2 run quad_control <node>` finds it. The node names are ALL_NODES of quad_control/topics.py
+# (the one table of topics and graphs, pure data); setup.py loads that one file on its own, so
+# that it needs no import of the package.
+_spec = importlib.util.spec_from_file_location("_quad_control_topics",
+                                               Path(__file__).parent / "quad_control/topics.py")
+_topics = importlib.util.module_from_spec(_spec)
+sys.modules[_spec.name] = _topics  # (dataclasses look their module up while it executes)
+_spec.loader.exec_module(_topics)
+NODES = {name: f"quad_control.nodes.{name}:main" for name in _topics.ALL_NODES}
 
 setup(
     name=package_name,

@@ -40,10 +40,11 @@ dynamics_sim:
     # [-] lockstep: also wait for this many more subscribers on every chain topic (recorders, test
     # collectors); range [0, inf)
     extra_subscribers: 0
-    # the graph wait_for_graph waits for: chain (sensor_emulator, cascade_controller,
-    # rate_controller, mixer) or attitude_altitude (paper 003: sensor_emulator,
-    # attitude_altitude_controller, mixer); one of: chain, attitude_altitude; read-only
-    start_graph: chain
+    # the controller stack whose graph wait_for_graph waits for (quad_control/topics.py):
+    # cascade_rate (sensor_emulator, cascade_controller, rate_controller, mixer) or
+    # attitude_altitude (sensor_emulator, attitude_altitude_controller, mixer); one of:
+    # cascade_rate, attitude_altitude; read-only
+    start_graph: cascade_rate
     # [s, N, N m] disturbance schedule, [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per
     # change point (experiments fill it); /sim/disturbance adds entries at run time; each in
     # [-1e+06, 1e+06]; read-only

@@ -1,7 +1,8 @@
 # The built-in variants of `quad experiment --variant NAME` (quad_control/loop/variants.py).
-# A variant is a name, a description and node-parameter overrides `params: {node: {param:
-# value}}`, applied on top of config/<node>.yaml for both the in-process loop and the ROS
-# pipeline. A scenario can define more under its `variants:` key (config/README.md); it may
+# A variant is a name, a description, the controller stack it flies (`stack`: cascade_rate,
+# the default, or attitude_altitude; quad_control/loop/stacks) and node-parameter overrides
+# `params: {node: {param: value}}`, applied on top of config/<node>.yaml for both the
+# in-process loop and the ROS pipeline. A scenario can define more under its `variants:` key (config/README.md); it may
 # not redefine these names. The aw_* variants name the shipped designs config/aw/<name>.yaml.
 baseline:
   description: PX4-like cascade (5)-(7), saturated inverse mixer (16)
@@ -51,3 +52,32 @@ px4_full:
   params:
     mixer: {strategy: px4_airmode0}
     cascade_controller: {attitude_law: px4}
+# Paper 003's attitude/altitude controllers (stack attitude_altitude): the gains are the
+# section `controller` of config/attitude_altitude/<airframe>.yaml. A scenario with
+# `references` is flown as it is; one with `setpoints` gets paper 000's position loop above the
+# controller (attitude_altitude_controller position_loop).
+aibc:
+  description: paper 003 adaptive integral backstepping (AIBC), (20)-(45)
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: aibc}
+aibc_fixed:
+  description: paper 003 AIBC without adaptation (A^ = 0, m^ = m)
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: aibc_fixed}
+tlc_pid:
+  description: paper 003 PID, Table 1 (TLC tuning as printed)
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: tlc_pid}
+tlc_pid_retuned:
+  description: paper 003 PID, TLC retune for the airframe (gains section tlc_pid_retuned)
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: tlc_pid_retuned}
+integral_lqr:
+  description: paper 003 integral LQR, Bryson weights (16), CARE (14)
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: integral_lqr}

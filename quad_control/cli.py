@@ -17,11 +17,11 @@ _TOOLS = (
     "quad_control.bag.cli",
     "quad_control.aw.cli",
     "quad_control.tools.montecarlo",
-    "quad_control.tools.rate_montecarlo",
     "quad_control.tools.identify",
     "quad_control.tools.fit_model",
     "quad_control.tools.synth_rate",
-    "quad_control.attitude_altitude.cli",
+    "quad_control.tools.synth_pid",
+    "quad_control.tools.reproduce",
 )
 
 

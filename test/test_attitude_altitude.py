@@ -216,7 +216,7 @@ def test_tlc_pid_closed_form_and_table1(xpro):
 @pytest.mark.parametrize("name,key,value,match", [
     ("tlc_pid", "kp", [-1.0, 1.0, 1.0, 1.0], r"attitude_altitude\.tlc_pid\.kp"),
     ("tlc_pid", "kd", [1.0, 1.0, 1.0], r"attitude_altitude\.tlc_pid\.kd"),
-    ("tlc_pid", "gravity_feedforward", 1, "true or false"),
+    ("tlc_pid", "gravity_feedforward", 1, r"gravity_feedforward: 1 is not a boolean"),
     ("integral_lqr", "u_max", [0.0, 1.0, 1.0, 1.0], r"integral_lqr\.u_max.*\(0, "),
     ("integral_lqr", "e_max", [math.nan, 1.0, 1.0, 1.0], r"integral_lqr\.e_max"),
     ("aibc", "c1", [0.0, 1.0, 1.0, 1.0], r"aibc\.c1"),

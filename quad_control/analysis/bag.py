@@ -1,63 +1,54 @@
-"""Bags -> topic message lists -> trajectories, attitude errors and metrics (no rclpy).
+"""Bags -> topic message lists -> the run of one bag, for either controller stack (no rclpy).
 
-A bag recorded by ``bag_recorder`` (or by ``ros2 bag record`` from the same pipeline) holds
-the pipeline topics as standard messages; :func:`load_topics` deserializes the needed ones
-with the bag's type store (ROS 2 Jazzy), and the duck-typed
+A bag recorded by ``bag_recorder`` (or by ``ros2 bag record`` from the same graph) holds the
+topics of :mod:`quad_control.topics` as standard messages; :func:`load_bag` deserializes the
+needed ones with the bag's type store (ROS 2 Jazzy), and the duck-typed
 :func:`quad_control.analysis.topics.trajectory_from_topics` builds the per-tick trajectory.
 
 Needed topics: ``/sim/odom`` (truth) and ``/motors/command`` (rotor commands [N]) for the
-trajectory; ``/control/attitude_setpoint`` (R_p) for the attitude errors;
-``/control/position_setpoint``, ``/mixer/saturation`` and ``/control/wrench_demand`` are used
-when present. A missing needed topic raises an :class:`InputError` naming it; without
-``/control/position_setpoint`` the step metrics are omitted (and said so). A message that does
-not decode or fails :func:`message_problem` (non-finite, not a unit quaternion, a
-``/motors/command`` effort of the wrong length) is refused and counted, never used.
+trajectory, and what the controller tracked: ``/control/attitude_setpoint`` (the cascade's
+R_p) or ``/control/attitude_altitude_reference`` (an attitude/altitude controller's reference).
+``/control/position_setpoint``, ``/mixer/saturation``, ``/control/wrench_demand`` and
+``/estimate/odom`` are used when present. A missing needed topic raises an :class:`InputError`
+naming it; without ``/control/position_setpoint`` the position-step metrics are omitted (and
+said so). A message that does not decode or fails :func:`message_problem` (non-finite, not a
+unit quaternion, a ``/motors/command`` effort of the wrong length) is refused and counted,
+never used.
 
-Attitude error (paper 001, Figs. 14-15): ``q_e = q_sp^-1 ⊗ q`` per control tick (truth
+Attitude error (paper 001, Figs. 14-15): ``q_e = q_sp^-1 (x) q`` per attitude setpoint (truth
 attitude ``q`` of ``/sim/odom`` against the ``/control/attitude_setpoint`` of the same stamp),
-as roll, pitch and yaw (ZYX Euler angles of ``q_e``) [rad].
+or per tick against the attitude of the reference in force, as roll, pitch and yaw (ZYX Euler
+angles of ``q_e``) [rad].
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, field
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
-from quad_control.analysis.metrics import trajectory_metrics
+from quad_control.analysis import metrics
+from quad_control.analysis.run import Run
 from quad_control.analysis.topics import rotor_efforts, stamp_ns, trajectory_from_topics
-from quad_control.analysis.trajectory import Trajectory
 from quad_control.bag import open_bag
+from quad_control.topics import ATTALT_REFERENCE
 from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
 from quad_sim.validation import InputError
 
 #: Topics a trajectory cannot be built without.
-REQUIRED = ("/sim/odom", "/motors/command", "/control/attitude_setpoint")
-#: Topics used when present.
-OPTIONAL = ("/control/position_setpoint", "/mixer/saturation", "/control/wrench_demand")
-ATT_AXES = ("roll", "pitch", "yaw")
-
-
-@dataclass
-class BagRun:
-    """One analysed bag: its label, trajectory, attitude error and bag facts.
-
-    ``missing``: optional topics the bag lacks (or whose every message was refused);
-    ``recovery``: what the reader and the checks could not use (see :func:`recovery_report`).
-    """
-
-    label: str
-    path: Path
-    trajectory: Trajectory
-    att_t: np.ndarray  # [s] stamps of the attitude errors
-    att_error: np.ndarray  # (n, 3) roll, pitch, yaw error [rad]
-    counts: dict[str, int]
-    warnings: list[str]
-    missing: list[str] = field(default_factory=list)
-    recovery: dict[str, Any] = field(default_factory=dict)
+REQUIRED = ("/sim/odom", "/motors/command")
+#: What a controller tracked: one of these is needed (the cascade's, an attitude/altitude
+#: controller's).
+TRACKED = ("/control/attitude_setpoint", ATTALT_REFERENCE)
+#: Topics used when present (the first four: the cascade's records).
+OPTIONAL = ("/control/position_setpoint", "/mixer/saturation", "/control/wrench_demand",
+            "/estimate/odom", *TRACKED)
+#: The optional topics whose absence a run's warnings name (an attitude/altitude controller's
+#: bag has no position setpoint: not named there).
+_EXPECTED = ("/control/position_setpoint", "/mixer/saturation", "/control/wrench_demand")
 
 
 @dataclass
@@ -236,11 +227,6 @@ def step_time_of(topics: dict[str, list], default: float = 0.0) -> float:
     return default
 
 
-#: Metrics that need ``/control/position_setpoint`` (omitted without it).
-STEP_METRICS = ("axes", "x1_peak_abs_m", "x2_peak_abs_m", "x2_overshoot_pct", "x3_overshoot_pct",
-                "yaw_overshoot_pct", "settling_time_s", "cross_axis_peak_m", "segments")
-
-
 def tick_gaps(t: np.ndarray) -> list[list[float]]:
     """``[t_before, t_after]`` [s] of the holes in a tick series (a step > 1.5 x the median)."""
     t = np.asarray(t, float)
@@ -252,36 +238,52 @@ def tick_gaps(t: np.ndarray) -> list[list[float]]:
 
 
 def analyse_bag(path: str | Path, thrust_max: np.ndarray, label: str | None = None,
-                step_time: float | None = None) -> BagRun:
-    """Trajectory and attitude errors of one bag (``label`` default: the bag folder name).
+                step_time: float | None = None) -> Run:
+    """The run of one bag (``label`` default: the bag folder name): trajectory and attitude
+    errors.
 
     Messages that do not decode or fail :func:`message_problem` (``/motors/command`` must
     have one effort per rotor of ``thrust_max``) are refused and counted; damaged parts of
-    the file are skipped by the reader. Both are listed in :attr:`BagRun.warnings` and
-    :attr:`BagRun.recovery`. Without ``/control/position_setpoint`` the step metrics are
-    omitted (see :func:`bag_metrics`), never computed against a made-up setpoint.
+    the file are skipped by the reader. Both are listed in :attr:`Run.warnings` and
+    :attr:`Run.recovery`. Without ``/control/position_setpoint`` the position-step metrics
+    are omitted (see :func:`quad_control.analysis.run.run_metrics`), never computed against a
+    made-up setpoint.
     """
     p = Path(path)
     tmax = np.atleast_1d(np.asarray(thrust_max, float))
     b = load_bag(p, n_rotors=tmax.size)
     topics, counts, warnings = b.topics, b.counts, list(b.warnings)
+    if not any(topics.get(t) for t in TRACKED):
+        raise InputError(f"bag {p}: needed topic /control/attitude_setpoint (the cascade) or "
+                         f"{ATTALT_REFERENCE} (an attitude/altitude controller) missing or "
+                         "empty (what the controller tracked); the bag has: "
+                         + ", ".join(sorted(counts)))
     name = label or (p.parent.name if p.is_file() else p.name)
-    missing = [t for t in OPTIONAL if not topics.get(t)]
+    cascade = bool(topics.get("/control/attitude_setpoint"))
+    expected = _EXPECTED if cascade else _EXPECTED[1:]  # (no position setpoint: a reference)
+    missing = [t for t in expected if not topics.get(t)]
     st = step_time if step_time is not None else step_time_of(topics)
     tr = trajectory_from_topics(topics, tmax, name, st)
-    att_t, att = attitude_errors(topics)
+    att_t, att = (attitude_errors(topics) if cascade
+                  else metrics.attitude_errors(tr.select(np.isfinite(tr.reference[:, 0]))))
     gaps = tick_gaps(tr.t)
     if gaps:
         warnings.append(f"{len(gaps)} gap(s) in the control ticks (no usable "
                         "/motors/command + /sim/odom pair): "
                         + ", ".join(f"{a:.3f}-{b_:.3f} s" for a, b_ in gaps[:10])
                         + ("" if len(gaps) <= 10 else ", ..."))
-    if "/control/position_setpoint" in missing:
+    if "/control/position_setpoint" in missing and cascade:
         warnings.append("no usable /control/position_setpoint: step metrics omitted ("
-                        + ", ".join(STEP_METRICS) + ")")
+                        + ", ".join(metrics.STEP_METRICS) + ")")
     for t in missing:
         if t != "/control/position_setpoint":
             warnings.append(f"no usable {t}: its columns in the figures are empty")
+    if not cascade:
+        k = int(np.argmax(np.isfinite(tr.reference[:, 0])))
+        if k:
+            warnings.append(f"{ATTALT_REFERENCE}: no reference before t = {tr.t[k]:.3f} s; "
+                            f"the {k} control ticks before it are left out of the reference "
+                            "metrics")
     recovery = {
         "mode": b.mode,
         "complete": not (b.recovery or b.refused or gaps),
@@ -293,50 +295,9 @@ def analyse_bag(path: str | Path, thrust_max: np.ndarray, label: str | None = No
         "control_ticks": int(tr.t.size),
         "chunks_with_crc": list(b.crc_coverage),  # [with CRC, all]: flips detectable there
     }
-    return BagRun(name, p, tr, att_t, att, counts, warnings, missing, recovery)
+    return Run(name, p, tr, att_t, att, counts, warnings, missing, recovery)
 
 
-def attitude_metrics(att_error: np.ndarray) -> dict[str, dict[str, float]]:
-    """RMS, standard deviation and peak |error| [deg] per axis (roll, pitch, yaw)."""
-    deg = np.degrees(np.asarray(att_error, float))
-    return {a: {"rms_deg": float(np.sqrt(np.mean(deg[:, i] ** 2))),
-                "std_deg": float(np.std(deg[:, i])),
-                "peak_abs_deg": float(np.max(np.abs(deg[:, i])))}
-            for i, a in enumerate(ATT_AXES)}
-
-
-def bag_metrics(run: BagRun) -> dict:
-    """The keys of :func:`~quad_control.analysis.metrics.experiment_metrics` plus
-    ``attitude_error`` (see :func:`attitude_metrics`), ``messages`` (count per topic),
-    ``warnings`` (what was damaged, refused or missing, as printed) and ``recovery``
-    (the same, structured: see :func:`analyse_bag`).
-
-    Without a usable ``/control/position_setpoint`` the keys of :data:`STEP_METRICS` are
-    left out and listed in ``omitted_metrics``; the other metrics stay.
-    """
-    m = trajectory_metrics(run.trajectory)
-    if "/control/position_setpoint" in run.missing:
-        for k in STEP_METRICS:
-            m.pop(k, None)
-        m["omitted_metrics"] = {"keys": list(STEP_METRICS),
-                                "reason": "no usable /control/position_setpoint in the bag"}
-    m["attitude_error"] = attitude_metrics(run.att_error)
-    m["messages"] = dict(run.counts)
-    m["warnings"] = list(run.warnings)
-    m["recovery"] = dict(run.recovery)
-    return m
-
-
-def plot_attitude_errors(runs: list[BagRun], path: Path, title: str = "",
-                         fmt: str = "png", **kw: Any) -> Path:
-    """Roll, pitch and yaw attitude errors [deg] against time, runs overlaid (paper 001
-    Figs. 14-15 style): :func:`quad_control.analysis.figures.plot_attitude_errors`."""
-    from quad_control.analysis import figures
-
-    return figures.plot_attitude_errors(runs, path, title, fmt=fmt, **kw)
-
-
-__all__ = ["OPTIONAL", "REQUIRED", "STEP_METRICS", "BagRun", "LoadedBag", "analyse_bag",
-           "attitude_errors", "attitude_metrics", "bag_metrics", "load_bag", "load_topics",
-           "message_problem", "plot_attitude_errors", "refusal_lines", "step_time_of",
+__all__ = ["OPTIONAL", "REQUIRED", "TRACKED", "LoadedBag", "analyse_bag", "attitude_errors",
+           "load_bag", "load_topics", "message_problem", "refusal_lines", "step_time_of",
            "tick_gaps"]

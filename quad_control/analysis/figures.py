@@ -1,5 +1,8 @@
-"""Figures in the style of paper 000: position/heading histories (Figs. 3-5, 7), normalised
-rotor thrusts per run (Fig. 6) and across runs, and attitude errors (paper 001 Figs. 14-15).
+"""The package's figures: position/heading histories (paper 000 Figs. 3-5, 7), normalised
+rotor thrusts per run (Fig. 6) and across runs, attitude errors (paper 001 Figs. 14-15),
+attitude and altitude against their references (paper 003 Figs. 5-11,
+:func:`plot_attitude_altitude`) and step responses of many runs on one scenario
+(:func:`plot_step_comparison`).
 Inputs are plain arrays (or objects with the fields of
 :class:`~quad_control.analysis.trajectory.Trajectory`) so that bags and in-process runs share
 them.
@@ -47,7 +50,7 @@ _DIST_STYLE = {"facecolor": "tab:orange", "alpha": 0.15, "hatch": "//", "edgecol
 _SAT_COLOR = "0.6"
 
 #: How the attitude error of the figures and of ``metrics.json`` is computed
-#: (:func:`quad_control.analysis.bag.attitude_errors`), and its sign.
+#: (:func:`quad_control.analysis.metrics.attitude_errors`), and its sign.
 ATTITUDE_ERROR_NOTE = (
     "attitude error: ZYX Euler angles (roll e_phi, pitch e_theta, yaw e_psi) of "
     "R_e = R_p^T R, i.e. q_e = q_p^-1 * q (w >= 0), with R the true attitude (body to world, "
@@ -401,7 +404,7 @@ def plot_attitude_errors(runs: Sequence[Any], path: Path, title: str = "", *,
     """Roll, pitch and yaw attitude errors [deg] against time, runs overlaid (paper 001
     Figs. 14-15 style); the definition and sign (:data:`ATTITUDE_ERROR_NOTE`) in the axis
     labels and the footnote. ``runs``: objects with ``label``, ``att_t`` [s] and
-    ``att_error`` (n, 3) [rad] (e.g. :class:`~quad_control.analysis.bag.BagRun`).
+    ``att_error`` (n, 3) [rad] (e.g. :class:`~quad_control.analysis.run.Run`).
     ``caption`` default: :func:`setpoint_caption` of the first run's ``trajectory`` if it has
     one."""
     check_format(fmt)
@@ -432,6 +435,85 @@ def plot_attitude_errors(runs: Sequence[Any], path: Path, title: str = "", *,
     return _save(fig, path, fmt)
 
 
+#: the axes of :func:`plot_attitude_altitude`: roll, pitch, yaw [deg], altitude [m]
+ATTALT_AXES = ("roll", "pitch", "yaw", "altitude")
+
+
+def plot_attitude_altitude(runs: Sequence[tuple[str, Any]], path: Path, title: str = "", *,
+                           axes: Sequence[int] | None = None,
+                           only: Mapping[str, set[int]] | None = None,
+                           descriptions: Mapping[str, str] | None = None,
+                           labels: Mapping[str, str] | None = None,
+                           disturbances: Any = (), caption: str = "",
+                           fmt: str = "png") -> Path:
+    """Attitude (roll, pitch, yaw [deg]) and altitude [m] of labelled trajectories against
+    time, the reference of the first run drawn on each axis dashed (paper 003 Figs. 5-11).
+    ``axes``: which of 0-3 (default: those whose reference steps in some run, else roll,
+    pitch, yaw); ``only``: per label the axes it is drawn on (default: all); ``labels``: the
+    legend text per label (default the label and its description)."""
+    check_format(fmt)
+    descriptions = descriptions or {}
+    labels = labels or {}
+    if axes is None:
+        stepped = set()
+        for _, tr in runs:
+            ref = tr.reference[np.isfinite(tr.reference[:, 0])]
+            if ref.shape[0] > 1:
+                stepped |= {i for i in range(4) if np.ptp(ref[:, i]) > 1e-9}
+        axes = sorted(stepped) or [0, 1, 2]
+    windows = _windows(disturbances)
+    tm = _t_max([tr for _, tr in runs])
+    fig, ax = plt.subplots(len(axes), 1, figsize=(7, 2.6 * len(axes) + 0.8), squeeze=False,
+                           sharex=True, layout="constrained")
+    for k, i in enumerate(axes):
+        a = ax[k, 0]
+        _shade(a, windows, tm)
+        scale = 180 / math.pi if i < 3 else 1.0
+        drawn = [(c, tr) for c, tr in runs if only is None or i in only.get(c, ())]
+        for j, (c, tr) in enumerate(drawn):
+            y = tr.euler[:, i] if i < 3 else tr.position[:, 2]
+            a.plot(tr.t, scale * y, lw=1.2, ls=_STYLES[j % len(_STYLES)],
+                   color=_COLORS[j % len(_COLORS)],
+                   label=labels.get(c) or _legend_label(c, descriptions.get(c, "")))
+        if drawn:
+            tr = drawn[0][1]
+            a.plot(tr.t, scale * tr.reference[:, i], "k--", lw=0.8, label="reference")
+            a.legend(fontsize=7.5)
+        a.set_ylabel(f"{ATTALT_AXES[i]} [{'deg' if i < 3 else 'm'}]")
+        a.grid(alpha=0.3)
+    ax[-1, 0].set_xlabel("t [s]")
+    _headline(fig, title, "", caption)
+    return _save(fig, path, fmt)
+
+
+def plot_step_comparison(signals: Mapping[str, tuple[np.ndarray, Mapping[str, tuple]]],
+                         path: Path, title: str = "", *, lost: Sequence[str] = (),
+                         units: Mapping[str, str] | None = None, fmt: str = "png") -> Path:
+    """Many runs of one step on shared axes: ``signals`` maps a label to ``(t, {axis: (y,
+    y_sp)})``; one panel per axis, the setpoint (of the first run) dotted; the runs in
+    ``lost`` are not drawn (named in the title). ``units``: per axis (default m)."""
+    check_format(fmt)
+    units = units or {}
+    names = list(next(iter(signals.values()))[1]) if signals else []
+    fig, axes = plt.subplots(len(names), 1, figsize=(8, 2.5 * len(names)), sharex=True,
+                             layout="constrained", squeeze=False)
+    for k, name in enumerate(names):
+        ax = axes[k, 0]
+        for j, (label, (t, s)) in enumerate(signals.items()):
+            if label in lost:
+                continue
+            ax.plot(t, s[name][0], label=label, lw=1.2, ls="-" if j < 3 else "--")
+        t0, s0 = next(iter(signals.values()))
+        ax.plot(t0, s0[name][1], "k:", lw=1, label="setpoint")
+        ax.set_ylabel(f"{name} [{units.get(name, 'm')}]")
+        ax.grid(alpha=0.3)
+    if names:
+        axes[0, 0].legend(fontsize=7, ncol=2)
+        axes[-1, 0].set_xlabel("t [s]")
+    fig.suptitle(title + (f"\nlost (not drawn): {', '.join(lost)}" if lost else ""), fontsize=9)
+    return _save(fig, path, fmt)
+
+
 def _airframe_of(airframe: Any, scenario: Any) -> Any:
     if airframe is None and scenario is not None:
         airframe = getattr(scenario, "airframe", None)
@@ -448,9 +530,10 @@ def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "", *,
               disturbances: Any = None, caption: str | None = None,
               fmt: str = "png") -> list[Path]:
     """The report figures of several labelled trajectories (objects with the fields of
-    :class:`quad_control.analysis.trajectory.Trajectory`): ``position_yaw.<fmt>`` (overlaid),
-    ``thrusts_<label>.<fmt>`` each ('#' in a label becomes '_') and ``rotor_thrusts.<fmt>``
-    (all runs, per rotor). Returns the paths.
+    :class:`quad_control.analysis.trajectory.Trajectory`): ``position_yaw.<fmt>`` (overlaid, the
+    runs that flew position setpoints), ``attitude_altitude.<fmt>`` (the runs that tracked an
+    attitude/altitude reference), ``thrusts_<label>.<fmt>`` each ('#' in a label becomes '_')
+    and ``rotor_thrusts.<fmt>`` (all runs, per rotor). Returns the paths.
 
     ``scenario`` (a :class:`~quad_control.loop.scenario.Scenario`) gives the defaults of the
     title (:func:`scenario_title`), the caption (:func:`scenario_caption`), the disturbance
@@ -474,7 +557,15 @@ def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "", *,
     if names is not None and any(len(names) != s.thrust_cmd.shape[1] for s in series):
         names = None  # the commands do not match the airframe given: plain indices
     kw = {"subtitle": subtitle, "caption": caption, "disturbances": disturbances, "fmt": fmt}
-    paths = [plot_position_yaw(series, out / "position_yaw.png", title, **kw)]
+    with_sp = [s for s, (_, tr) in zip(series, runs, strict=True)
+               if np.all(np.isfinite(tr.position_sp))]
+    refs = [(label, tr) for label, tr in runs if getattr(tr, "has_reference", False)]
+    paths = [plot_position_yaw(with_sp, out / "position_yaw.png", title, **kw)] if with_sp else []
+    if refs:
+        paths.append(plot_attitude_altitude(refs, out / "attitude_altitude.png", title,
+                                            descriptions=descriptions,
+                                            disturbances=disturbances, caption=caption or "",
+                                            fmt=fmt))
     paths += [plot_thrusts(s, out / f"thrusts_{s.label.replace('#', '_')}.png", title,
                            rotor_names=names, **kw) for s in series]
     paths.append(plot_thrust_comparison(series, out / "rotor_thrusts.png", title,

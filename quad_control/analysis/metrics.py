@@ -12,6 +12,15 @@ Definitions (the same for the in-process loop and for bags):
 - steady-state error = mean |y - y_final_sp| over the last 10 % of the record;
 - saturation fraction = share of control ticks at which any rotor command is at a bound.
 
+"Not settled" is ``None`` everywhere (a settling time, 2 % band, whose last sample is outside
+the band): ``null`` in ``metrics.json``, ``> T`` in the tables.
+
+For an attitude/altitude controller's run (``reference``, :func:`reference_metrics`): per
+step of the reference series the 2 % settling time and overshoot of the stepped axis (paper 003
+Table 2), or without a step the hover ranges max |y - y_ref| after ``hover_from`` and the error
+std per axis (Figs. 9-10). The attitude error (:func:`attitude_errors`, paper 001 Figs. 14-15)
+is ``q_e = q_sp^-1 (x) q`` of every tick that computed its attitude setpoint, as ZYX angles.
+
 For any scenario (``segments``, :func:`segment_metrics`): the run is cut at its own setpoint
 changes (found in the logged setpoints, so bags work the same); in each segment an axis whose
 setpoint changed is *stepped* (step, rise, 2 % settling, overshoot, steady-state error) and
@@ -25,10 +34,22 @@ import math
 
 import numpy as np
 
+from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
+from quad_sim.validation import InputError
+
 AXES = ("x1", "x2", "x3", "yaw")
+#: the axes of an attitude/altitude reference (paper 003), in the order of ``reference``
+REF_AXES = ("roll", "pitch", "yaw", "altitude")
+ATT_AXES = ("roll", "pitch", "yaw")
+#: the keys of the position metrics that need a position setpoint
+STEP_METRICS = ("axes", "x1_peak_abs_m", "x2_peak_abs_m", "x2_overshoot_pct",
+                "x3_overshoot_pct", "yaw_overshoot_pct", "settling_time_s", "cross_axis_peak_m",
+                "segments")
 
 
 def _settling(t: np.ndarray, err: np.ndarray, band: float, t0: float) -> float | None:
+    """Time after ``t0`` from which ``|err| <= band`` to the end; None: not settled (the last
+    sample is outside), 0 when it never leaves the band."""
     outside = np.nonzero(np.abs(err) > band)[0]
     if outside.size == 0:
         return 0.0
@@ -225,3 +246,127 @@ def segment_metrics(t, position, yaw, position_sp, yaw_sp, saturated,
             "axes": axes,
         })
     return segs
+
+
+# --------------------------------------------------------------------------- settling, hover
+def settling_time(t: np.ndarray, y: np.ndarray, t_step: float, y0: float, y1: float,
+                  band: float = 0.02) -> float | None:
+    """2 % settling time [s] after ``t_step`` of the step ``y0 -> y1`` in ``y`` sampled at
+    ``t`` (paper 003 Table 2): the first instant after which |y - y1| <= band |y1 - y0| holds
+    to the end of the record; None when the last sample is outside the band (not settled
+    within the record), 0 when it never leaves it."""
+    t = np.asarray(t, float)
+    y = np.asarray(y, float)
+    if t.shape != y.shape or t.ndim != 1 or t.size < 2:
+        raise InputError(f"settling_time: t {t.shape} and y {y.shape} must be equal 1-D arrays "
+                         "of at least 2 samples")
+    size = abs(float(y1) - float(y0))
+    if not size > 0:
+        raise InputError(f"settling_time: step size |y1 - y0| = {size}, allowed > 0")
+    if not 0 < band < 1:
+        raise InputError(f"settling_time: band {band}, allowed in (0, 1)")
+    m = t >= t_step - 1e-12
+    if not m.any():
+        raise InputError(f"settling_time: no sample after the step at {t_step} s")
+    return _settling(t[m], y[m] - y1, band * size, t_step)
+
+
+def hover_range(t: np.ndarray, y: np.ndarray, ref: np.ndarray | float,
+                t_from: float = 0.0) -> float:
+    """max |y - ref| over the samples with t >= ``t_from`` (the +-range of a hover hold)."""
+    t = np.asarray(t, float)
+    e = np.asarray(y, float) - np.asarray(ref, float)
+    m = t >= t_from
+    if not m.any():
+        raise InputError(f"hover_range: no sample after t_from = {t_from} s")
+    return float(np.max(np.abs(e[m])))
+
+
+# --------------------------------------------------------------------------- references
+Step = tuple[str, int, float, float, float, float]  # axis, index, t_step, y0, y1, t_end [s]
+
+
+def reference_steps(t: np.ndarray, reference: np.ndarray, tol: float = 1e-9) -> list[Step]:
+    """The steps of a reference series (n, 4) (roll, pitch, yaw [rad], altitude [m]): every
+    tick where an axis's reference changes by more than ``tol`` from the tick before; the
+    window ends at the next tick where any axis changes (``inf``: the end of the run)."""
+    ref = np.asarray(reference, float)
+    ticks = np.flatnonzero(np.any(np.abs(np.diff(ref, axis=0)) > tol, axis=1)) + 1
+    out = []
+    for k, j in enumerate(ticks):
+        end = float(t[ticks[k + 1]]) if k + 1 < ticks.size else math.inf
+        for i in range(4):
+            if abs(ref[j, i] - ref[j - 1, i]) > tol:
+                out.append((REF_AXES[i], i, float(t[j]), float(ref[j - 1, i]),
+                            float(ref[j, i]), end))
+    return out
+
+
+def reference_metrics(tr, hover_from: float = 1.0) -> dict:
+    """Paper 003's metrics of a run that tracked an attitude/altitude reference: per step of
+    its reference series (:func:`reference_steps`) the 2 % settling time [s] (None: not
+    settled) within the step's window and the overshoot [%] of the true signal; without a
+    step, per axis the hover ranges max |y - y_ref| [deg | m] after ``hover_from`` [s] of the
+    true attitude and altitude and of the controller's estimate (``range_measured``: left out
+    when the run holds no estimate, as a bag of paper 003's graph does), and the standard
+    deviation of the true error. ``saturated_fraction``: the share of saturated ticks."""
+    r: dict = {"saturated_fraction": float(tr.saturated.mean())}
+    tr = tr.select(np.isfinite(tr.reference[:, 0]))  # the ticks that had a reference
+    true = np.column_stack([tr.euler, tr.position[:, 2]])
+    steps = reference_steps(tr.t, tr.reference)
+    if steps:
+        r["metrics"] = "step"
+        for name, i, ts, y0, y1, end in steps:
+            m = tr.t < (end if math.isfinite(end) else tr.t[-1] + 1e-9)
+            y = true[m, i]
+            s = settling_time(tr.t[m], y, ts, y0, y1)
+            over = 100.0 * max(0.0, float(np.max((y[tr.t[m] >= ts] - y1) * np.sign(y1 - y0))))
+            r[name] = {"settling_time_s": s, "overshoot_pct": over / abs(y1 - y0),
+                       "step": [y0, y1]}
+        return r
+    r["metrics"] = "hover"
+    est = np.column_stack([tr.euler_estimate, tr.estimate_position[:, 2]])
+    for i, name in enumerate(REF_AXES):
+        ref = tr.reference[:, i]
+        scale = 180.0 / math.pi if i < 3 else 1.0
+        r[name] = {"range_true": scale * hover_range(tr.t, true[:, i], ref, hover_from),
+                   "std_true": scale * float(np.std((true[:, i] - ref)[tr.t >= hover_from]))}
+        if not np.all(np.isnan(est[:, i])):
+            r[name]["range_measured"] = scale * hover_range(tr.t, est[:, i], ref, hover_from)
+    return r
+
+
+# --------------------------------------------------------------------------- attitude error
+def attitude_errors(tr, stamps: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
+    """``(t [s], error (n, 3) [rad])``: ``q_e = q_sp^-1 (x) q`` (canonical, w >= 0) as ZYX
+    angles, for every tick that computed its attitude setpoint (``attitude_sp_new``), against
+    the true attitude of the tick at the setpoint's stamp (``stamps``: the IMU stamp each tick
+    computed from; default the tick times)."""
+    t = np.asarray(tr.t, float)
+    st = t if stamps is None else np.asarray(stamps, float)
+    ts, errs = [], []
+    for k in np.flatnonzero(np.asarray(tr.attitude_sp_new, bool)):
+        q_sp = tr.attitude_sp[k]
+        if not np.all(np.isfinite(q_sp)):
+            continue
+        stamp = float(st[k])
+        j = int(np.searchsorted(t, stamp))
+        cand = [i for i in (j - 1, j) if 0 <= i < t.size]
+        i = min(cand, key=lambda c: (abs(t[c] - stamp), c))
+        if abs(t[i] - stamp) > 1e-9:
+            continue
+        qe = quat_multiply(quat_conjugate(q_sp), tr.quaternion[i])
+        if qe[3] < 0:
+            qe = -qe
+        ts.append(stamp)
+        errs.append(euler_from_quat(qe))
+    return np.array(ts), np.array(errs, float).reshape(-1, 3)
+
+
+def attitude_metrics(att_error: np.ndarray) -> dict[str, dict[str, float]]:
+    """RMS, standard deviation and peak |error| [deg] per axis (roll, pitch, yaw)."""
+    deg = np.degrees(np.asarray(att_error, float))
+    return {a: {"rms_deg": float(np.sqrt(np.mean(deg[:, i] ** 2))),
+                "std_deg": float(np.std(deg[:, i])),
+                "peak_abs_deg": float(np.max(np.abs(deg[:, i])))}
+            for i, a in enumerate(ATT_AXES)}

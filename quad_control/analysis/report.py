@@ -1,13 +1,14 @@
 """Reports of runs: ``metrics.json``, the figures and the terminal tables, for in-process runs
-(:class:`~quad_control.analysis.trajectory.Trajectory`) and for bags
-(:class:`~quad_control.analysis.bag.BagRun`) alike.
+and for bags (:class:`~quad_control.analysis.run.Run`) of any controller stack alike.
 
-The tables follow the run's own setpoints (``segments`` of
+The position tables follow the run's own setpoints (``segments`` of
 :func:`quad_control.analysis.metrics.segment_metrics`): one block per segment between setpoint
 changes, saying which axes stepped (rise, settling, overshoot, steady-state error) and which
 were held (peak cross-axis deviation). Every column or cell carries its unit (positions m, yaw
 and attitude errors deg, times s, shares %); a column whose value is the same on every row of
-a table is printed once in the table's header line instead.
+a table is printed once in the table's header line instead. Runs that tracked an
+attitude/altitude reference get paper 003's table (:func:`print_reference_table`: the 2 %
+settling time and overshoot per reference step, or the hover ranges).
 """
 
 from __future__ import annotations
@@ -18,11 +19,9 @@ import sys
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
-from quad_control.analysis.bag import BagRun, bag_metrics
 from quad_control.analysis.figures import plot_attitude_errors, plot_runs
-from quad_control.analysis.metrics import AXES, UNITS
+from quad_control.analysis.metrics import AXES, REF_AXES, UNITS
+from quad_control.analysis.run import Run, inprocess_run, run_metrics
 from quad_control.analysis.trajectory import Trajectory
 from quad_sim.validation import InputError
 
@@ -36,21 +35,7 @@ def _check_format(fmt: str) -> str:
     return fmt
 
 
-def inprocess_run(tr: Trajectory, att_t: np.ndarray | None = None,
-                  att_error: np.ndarray | None = None, source: str = "") -> BagRun:
-    """An in-process run as a :class:`BagRun` (no bag: no messages, warnings or recovery), so
-    that it gets the same metrics keys and figures as a pipeline bag. ``att_t``,
-    ``att_error``: the attitude error at the cascade ticks (see
-    :func:`quad_control.tools.experiment.run_inprocess_recorded`)."""
-    t = np.zeros(0) if att_t is None else np.asarray(att_t, float)
-    e = np.zeros((0, 3)) if att_error is None else np.asarray(att_error, float)
-    recovery = {"mode": "inprocess", "complete": True, "recovered_messages": 0, "files": [],
-                "refused": {}, "missing_topics": [], "tick_gaps_s": [],
-                "control_ticks": int(tr.t.size), "chunks_with_crc": [0, 0]}
-    return BagRun(tr.variant, Path(source), tr, t, e, {}, [], [], recovery)
-
-
-def _write(out: Path, metrics: dict, runs: list[BagRun], title: str, fmt: str,
+def _write(out: Path, metrics: dict, runs: list[Run], title: str, fmt: str,
            scenario: Any = None, airframe: Any = None) -> dict:
     """Figures (titles, captions and disturbance windows from ``scenario``; rotor names from
     ``airframe`` or the scenario's) and ``metrics.json``."""
@@ -79,7 +64,7 @@ def _variant_description(label: str) -> str:
     try:
         if describe is not None:
             return str(describe(label))
-        return str(variants.VARIANTS[label][0])
+        return str(variants.VARIANTS[label].description)
     except (KeyError, InputError):
         return ""
 
@@ -95,45 +80,39 @@ def scenario_title_of(scenario: Any) -> str:
     return scenario_title(scenario)
 
 
-def _variant_metrics(r: BagRun) -> dict:
-    m = bag_metrics(r)
-    if not r.att_t.size:  # an in-process run without attitude setpoints recorded
-        m.pop("attitude_error", None)
-    return m
-
-
-def write_report(out: Path, scenario, runs: list[Trajectory | BagRun], extra: dict | None = None,
+def write_report(out: Path, scenario, runs: list[Trajectory | Run], extra: dict | None = None,
                  fmt: str = "png") -> dict:
-    """metrics.json and figures for a list of in-process runs of one scenario: Trajectories
-    (position/yaw and thrust figures), or :func:`inprocess_run` results with the attitude
-    error (then also ``attitude_error.<fmt>`` and the same keys as :func:`write_bag_report`).
-    """
+    """metrics.json and figures for the runs of one scenario (in-process Trajectories, or
+    :class:`Run` s of in-process runs or bags): the same keys as :func:`write_bag_report`, plus
+    the scenario."""
     out.mkdir(parents=True, exist_ok=True)
-    brs = [r if isinstance(r, BagRun) else inprocess_run(r, source=scenario.source)
-           for r in runs]
+    rs = [r if isinstance(r, Run) else inprocess_run(r, source=scenario.source) for r in runs]
     metrics: dict[str, Any] = {
         "scenario": scenario.name,
         "scenario_file": scenario.source,
         "step_time_s": scenario.step_time,
-        "variants": {r.label: _variant_metrics(r) for r in brs},
-        "bags": {r.label: None for r in brs},  # no bag: an in-process run
+        "variants": {r.label: run_metrics(r, scenario.hover_from) for r in rs},
+        "bags": {r.label: None if r.recovery.get("mode") == "inprocess" else str(r.path)
+                 for r in rs},
     }
     if extra:
         metrics.update(extra)
-    return _write(out, metrics, brs, scenario.name, fmt, scenario)
+    return _write(out, metrics, rs, scenario.name, fmt, scenario)
 
 
-def write_bag_report(out: Path, runs: list[BagRun], title: str = "",
+def write_bag_report(out: Path, runs: list[Run], title: str = "",
                      extra: dict | None = None, fmt: str = "png", scenario: Any = None,
-                     airframe: Any = None) -> dict:
+                     airframe: Any = None, hover_from: float = 1.0) -> dict:
     """``metrics.json`` and the figures of :mod:`quad_control.tools.analyze` for ``runs``
-    (``scenario``: the scenario the bags ran, for the figures' titles and shading)."""
+    (``scenario``: the scenario the bags ran, for the figures' titles and shading;
+    ``hover_from`` [s]: the hover window of runs without a reference step)."""
     out.mkdir(parents=True, exist_ok=True)
     metrics: dict[str, Any] = {
         "bags": {r.label: str(r.path) for r in runs},
         "step_time_s": next((r.trajectory.step_time for r in runs
-                             if "/control/position_setpoint" not in r.missing), None),
-        "variants": {r.label: _variant_metrics(r) for r in runs},
+                             if "/control/position_setpoint" not in r.missing
+                             and r.trajectory.has_position_setpoint), None),
+        "variants": {r.label: run_metrics(r, hover_from) for r in runs},
     }
     if extra:
         metrics.update(extra)
@@ -334,11 +313,90 @@ def print_run_table(metrics: dict, file: Any = None) -> None:
           if runs else "runs")
 
 
-def print_tables(metrics: dict, file: Any = None) -> None:
-    """The headline table, the per-axis and attitude-error tables and the run table."""
+def fmt_time(v: float | None, t_end: float | None = None) -> str:
+    """A settling time [s]: two decimals, or ``> T`` when not settled (None; T the window's
+    length when known, else "end")."""
+    if v is None or (isinstance(v, float) and not math.isfinite(v)):
+        return f"> {t_end:.2f}" if t_end is not None else "> end"
+    return f"{v:.2f}"
+
+
+def reference_rows(metrics: dict) -> tuple[dict[str, dict], list[str]]:
+    """Of the variants that tracked an attitude/altitude reference: ``{label: {axis: step
+    metrics}}`` of those with reference steps (one row per label without its ``#k`` suffix,
+    the first bag of that label giving each axis) and the labels of the hover runs."""
+    rows: dict[str, dict] = {}
+    hover: list[str] = []
+    for label, m in metrics["variants"].items():
+        r = m.get("reference")
+        if r is None:
+            continue
+        if r.get("metrics") == "hover":
+            hover.append(label)
+            continue
+        row = rows.setdefault(label.split("#")[0], {})
+        for a in REF_AXES:
+            if a in r and a not in row:
+                row[a] = r[a]
+    return rows, hover
+
+
+def print_reference_table(metrics: dict, file: Any = None, hover_from: float | None = None,
+                          paper: dict | None = None, labels: dict | None = None) -> None:
+    """Paper 003's table of the runs that tracked a reference: per run the 2 % settling time
+    [s] and the overshoot [%] of every stepped axis (``paper``: ``{"table2": {label: (roll,
+    pitch, yaw, altitude) [s]}, "hover": {label: range [deg]}}``, printed in brackets), or
+    the hover ranges max |error| (roll / pitch / yaw [deg], altitude [m]) and the error std.
+    ``labels``: printed names of the run labels."""
     file = file or sys.stdout
-    print_table(metrics, file=file)
-    print(file=file)
-    print_axis_table(metrics, file=file)
-    print(file=file)
+    paper = paper or {}
+    labels = labels or {}
+    rows, hover = reference_rows(metrics)
+    if rows:
+        print("2 % settling time [s] of the reference steps (paper 003 Table 2"
+              + (" in brackets" if paper.get("table2") else "") + "); overshoot [%]", file=file)
+        print(f"  {'run':22s} " + " | ".join(f"{a:>18s}" for a in REF_AXES), file=file)
+        for c, row in rows.items():
+            ref = paper.get("table2", {}).get(c)
+            cells = []
+            for k, a in enumerate(REF_AXES):
+                r = row.get(a)
+                if r is None:
+                    cells.append(f"{'-':>18s}")
+                    continue
+                cell = fmt_time(r["settling_time_s"]) + (f" ({ref[k]})" if ref else "")
+                cells.append(f"{cell:>12s} {r['overshoot_pct']:4.0f}%")
+            print(f"  {labels.get(c, c):22s} " + " | ".join(cells), file=file)
+    if hover:
+        after = f" after {hover_from} s" if hover_from is not None else ""
+        print(f"hover: largest |error|{after}, roll / pitch / yaw [deg], altitude [m] (paper "
+              "003 Section 5.2: roll/pitch range); error std", file=file)
+        for lab in hover:
+            m = metrics["variants"][lab]["reference"]
+            ref = paper.get("hover", {}).get(lab.split("#")[0])
+            rng = " / ".join(f"{m[a]['range_true']:.2f}" for a in REF_AXES)
+            std = " / ".join(f"{m[a]['std_true']:.3f}" for a in REF_AXES)
+            meas = [m[a].get("range_measured") for a in REF_AXES[:2]]
+            seen = (f" (measured +-{meas[0]:.2f} / {meas[1]:.2f})"
+                    if None not in meas else "")
+            print(f"  {labels.get(lab.split('#')[0], lab):22s} +-{rng}{seen}"
+                  + (f" (paper +-{ref} deg)" if ref is not None else "") + f"; std {std}",
+                  file=file)
+
+
+def print_tables(metrics: dict, file: Any = None, **reference_kw: Any) -> None:
+    """The headline table, the per-axis and attitude-error tables, paper 003's table of the
+    runs that tracked a reference (``reference_kw``: see :func:`print_reference_table`) and
+    the run table."""
+    file = file or sys.stdout
+    positions = {n: m for n, m in metrics["variants"].items() if "reference" not in m
+                 or m.get("segments")}
+    if positions:
+        print_table({**metrics, "variants": positions}, file=file)
+        print(file=file)
+        print_axis_table({**metrics, "variants": positions}, file=file)
+        print(file=file)
+    if any("reference" in m for m in metrics["variants"].values()):
+        print_reference_table(metrics, file=file, **reference_kw)
+        print(file=file)
     print_run_table(metrics, file=file)

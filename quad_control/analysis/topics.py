@@ -2,7 +2,10 @@
 field names are the same, so this module needs neither).
 
 Inputs: lists of messages per topic. ``/sim/odom`` (truth, REP-105: twist in body axes) is
-sampled at the control ticks, i.e. at the stamps of ``/motors/command``.
+sampled at the control ticks, i.e. at the stamps of ``/motors/command``. A bag of either
+controller stack works: the cascade's records (``/control/position_setpoint``,
+``/control/attitude_setpoint``, ``/estimate/odom``) or the reference an attitude/altitude
+controller tracked (``/control/attitude_altitude_reference``) fill what the run tracked.
 """
 
 from __future__ import annotations
@@ -10,7 +13,8 @@ from __future__ import annotations
 import numpy as np
 
 from quad_control.analysis.trajectory import Trajectory
-from quad_sim.rotation import quat_to_rot, yaw_from_quat
+from quad_control.topics import ATTALT_REFERENCE
+from quad_sim.rotation import euler_from_quat, quat_to_rot, yaw_from_quat
 from quad_sim.validation import InputError
 
 
@@ -43,8 +47,12 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
     """Build a :class:`Trajectory` (one row per control tick) from topic message lists.
 
     Needs ``/sim/odom`` and ``/motors/command``; uses ``/control/position_setpoint``,
-    ``/mixer/saturation`` and ``/control/wrench_demand`` when present (without any position
-    setpoint, ``position_sp`` and ``yaw_sp`` are NaN).
+    ``/mixer/saturation``, ``/control/wrench_demand``, ``/control/attitude_setpoint``,
+    ``/estimate/odom`` and ``/control/attitude_altitude_reference`` when present (without any
+    position setpoint, ``position_sp`` and ``yaw_sp`` are NaN). The reference of a tick is the
+    latest one stamped at or before it (its attitude is the tick's ``attitude_sp``, computed
+    every tick); the cascade's attitude setpoint is that of the same stamp (new there, held in
+    between).
     """
     for t in ("/sim/odom", "/motors/command"):
         if not topics.get(t):
@@ -59,9 +67,19 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
     dem = {stamp_ns(m): m for m in topics.get("/control/wrench_demand", [])}
     sps = sorted(((stamp_ns(m), m) for m in topics.get("/control/position_setpoint", [])),
                  key=lambda x: x[0])
+    att = {stamp_ns(m): m for m in topics.get("/control/attitude_setpoint", [])}
+    est = {stamp_ns(m): m for m in topics.get("/estimate/odom", [])}
+    refs = sorted(((stamp_ns(m), m) for m in topics.get(ATTALT_REFERENCE, [])),
+                  key=lambda x: x[0])
+    ref_rows: list = []
+    att_rows: list = []
+    new_rows: list = []
+    est_rows: list = []
     tmax = np.asarray(thrust_max, float)
     rows = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "qx", "sat")}
     j = -1
+    k_ref = -1
+    held = [np.nan] * 4
     for ns in ticks:
         o = odom[ns]
         q = np.array(_q(o.pose.pose.orientation))
@@ -89,6 +107,24 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
         rows["qx"].append([w.wrench.force.z, *_v3(w.wrench.torque)] if w else [np.nan] * 4)
         d = dem.get(ns)
         rows["yc"].append([d.wrench.force.z, *_v3(d.wrench.torque)] if d else [np.nan] * 4)
+        while k_ref + 1 < len(refs) and refs[k_ref + 1][0] <= ns:
+            k_ref += 1
+        if k_ref >= 0:
+            r = refs[k_ref][1].pose
+            rq = _q(r.orientation)
+            ref_rows.append([*euler_from_quat(np.array(rq)), r.position.z])
+            att_rows.append(rq)
+            new_rows.append(True)
+        else:
+            ref_rows.append([np.nan] * 4)
+            a = att.get(ns)
+            if a is not None:
+                held = _q(a.pose.orientation)
+            att_rows.append(held)
+            new_rows.append(a is not None)
+        e = est.get(ns)
+        est_rows.append([*_v3(e.pose.pose.position), *_q(e.pose.pose.orientation)]
+                        if e is not None else [np.nan] * 7)
     if step_time is None:
         step_time = sps[1][0] / 1e9 if len(sps) > 1 else 0.0
     q = np.array(rows["q"])
@@ -110,4 +146,10 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
         saturated=np.array(rows["sat"], dtype=bool),
         thrust_max=tmax,
         step_time=step_time,
+        stack="attitude_altitude" if refs else "cascade_rate",
+        attitude_sp=np.array(att_rows, float).reshape(-1, 4),
+        attitude_sp_new=np.array(new_rows, bool),
+        reference=np.array(ref_rows, float).reshape(-1, 4) if refs else None,
+        estimate_position=np.array(est_rows, float).reshape(-1, 7)[:, :3],
+        estimate_quaternion=np.array(est_rows, float).reshape(-1, 7)[:, 3:],
     )

@@ -18,9 +18,8 @@ from quad_control.attitude_altitude.base import (
     make_attitude_altitude_controller,
 )
 
-# the modules that are not controller plug-ins (some import the loop, which imports base)
-_SKIP = {"base", "tlc_tune", "montecarlo", "experiment", "cli", "report", "compare",
-         "position_outer"}
+# the modules that are not controller plug-ins
+_SKIP = {"base", "position_outer"}
 for _m in pkgutil.iter_modules(__path__):
     if _m.name not in _SKIP:
         importlib.import_module(f"{__name__}.{_m.name}")

@@ -44,31 +44,35 @@ import numpy as np
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
-    Param,
-    check_params,
     register,
     tilt_factor,
     wrap_angle,
 )
+from quad_control.params import Param, check_table
 from quad_sim.validation import InputError
 
 PARAMS = (
-    Param("c1", 4, 0.0, 1e3, "1/s", "position-error gain per axis (roll, pitch, yaw, "
-          "altitude)", lo_open=True),
-    Param("c2", 4, 0.0, 1e3, "1/s", "velocity-error gain per axis", lo_open=True),
-    Param("lambda", 4, 0.0, 1e5, "1/s^2", "integral gain per axis"),
-    Param("triple_pole", 4, 0.0, 1e3, "1/s", "> 0: c1, c2, lambda of the axis from a triple "
-          "pole at -p (0: use c1, c2, lambda)"),
-    Param("gamma", 4, 0.0, 1e6, "1/s^3", "adaptation gain of A^ per axis (0: no A^ on that "
-          "axis)"),
-    Param("eta_m", 0, 0.0, 1e3, "kg s^3/m^2", "adaptation gain of the mass estimate (0: "
-          "fixed)"),
-    Param("mass_bounds", 2, 0.0, 100.0, "-", "projection of m^ on [lo, hi] x nominal mass",
+    Param("c1", "float_array", None, "1/s",
+          "position-error gain per axis (roll, pitch, yaw, altitude)", lo=0.0, hi=1000.0, length=4,
           lo_open=True),
-    Param("integral_limit", 4, 0.0, 1e3, "rad s | m s", "clamp of chi1 and chi2 per axis",
-          lo_open=True),
-    Param("adaptation", 0, 0, 0, "-", "false: A^ = 0 and m^ = m (integral backstepping only)",
-          kind="bool"),
+    Param("c2", "float_array", None, "1/s", "velocity-error gain per axis", lo=0.0, hi=1000.0,
+          length=4, lo_open=True),
+    Param("lambda", "float_array", None, "1/s^2", "integral gain per axis", lo=0.0, hi=100000.0,
+          length=4),
+    Param("triple_pole", "float_array", None, "1/s",
+          "> 0: c1, c2, lambda of the axis from a triple pole at -p (0: use c1, c2, lambda)",
+          lo=0.0, hi=1000.0, length=4),
+    Param("gamma", "float_array", None, "1/s^3",
+          "adaptation gain of A^ per axis (0: no A^ on that axis)", lo=0.0, hi=1000000.0,
+          length=4),
+    Param("eta_m", "float", None, "kg s^3/m^2", "adaptation gain of the mass estimate (0: fixed)",
+          lo=0.0, hi=1000.0),
+    Param("mass_bounds", "float_array", None, "-", "projection of m^ on [lo, hi] x nominal mass",
+          lo=0.0, hi=100.0, length=2, lo_open=True),
+    Param("integral_limit", "float_array", None, "rad s | m s", "clamp of chi1 and chi2 per axis",
+          lo=0.0, hi=1000.0, length=4, lo_open=True),
+    Param("adaptation", "bool", None, "-",
+          "false: A^ = 0 and m^ = m (integral backstepping only)"),
 )
 
 
@@ -112,7 +116,7 @@ def lyapunov(chi1: float, e1: float, e2: float, lam: float, a_tilde: float = 0.0
     return v
 
 
-@register("aibc")
+@register("aibc", params=PARAMS)
 class AIBC:
     """Paper 003's adaptive integral backstepping controller (see the module docstring)."""
 
@@ -120,7 +124,7 @@ class AIBC:
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "aibc",
                  **_context) -> None:
-        p = check_params(section, params, PARAMS)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
         self.ts = float(ts)
         self.c1, self.c2, self.lam = p["c1"].copy(), p["c2"].copy(), p["lambda"].copy()
         for i, pole in enumerate(p["triple_pole"]):

@@ -12,13 +12,13 @@ A new controller is one module in this folder with a class registered by :func:`
 :func:`make_attitude_altitude_controller` builds it and checks it against
 :class:`AttitudeAltitudeController`. Gains live in ``config/attitude_altitude/<airframe>.yaml``
 (:func:`load_gains`), one section per controller; every value is checked against the bounds of
-the controller's ``PARAMS`` table (:func:`check_params`).
+the controller's ``PARAMS`` table (:func:`quad_control.params.check_table`), registered with
+it.
 """
 
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Protocol, runtime_checkable
@@ -26,8 +26,9 @@ from typing import Protocol, runtime_checkable
 import numpy as np
 
 from quad_control.config import CONFIG_DIR
+from quad_control.registry import Registry
 from quad_control.yaml_load import load_yaml_file
-from quad_sim.validation import InputError, check_range, check_vector
+from quad_sim.validation import InputError, check_range
 
 GAINS_DIR = CONFIG_DIR / "attitude_altitude"
 #: axes in the order of U2..U4 and then U1: roll, pitch, yaw, altitude
@@ -95,62 +96,6 @@ class AttitudeAltitudeController(Protocol):
         ...
 
 
-# ----------------------------------------------------------------------------- parameters
-@dataclass(frozen=True)
-class Param:
-    """One controller parameter: ``n`` entries (0: a scalar, 4: one per axis roll, pitch,
-    yaw, altitude), each in [lo, hi] (``lo_open``: lo excluded), a unit and a description."""
-
-    key: str
-    n: int
-    lo: float
-    hi: float
-    unit: str
-    description: str
-    lo_open: bool = False
-    kind: str = "float"  # float | bool | str
-
-
-def check_params(name: str, params: dict, table: tuple[Param, ...]) -> dict:
-    """Check ``params`` (the ``<name>`` section of a gains file) against ``table``: every key
-    present and known, numbers finite and within bounds. Returns the values as floats / arrays
-    / bools. InputError names ``attitude_altitude.<name>.<key>`` and the bound."""
-    if not isinstance(params, dict):
-        raise InputError(f"attitude_altitude.{name}: expected a mapping of parameters")
-    known = {p.key for p in table}
-    for k in params:
-        if k not in known:
-            raise InputError(f"attitude_altitude.{name}.{k}: unknown parameter, allowed "
-                             f"{sorted(known)}")
-    out: dict = {}
-    for p in table:
-        f = f"attitude_altitude.{name}.{p.key}"
-        if p.key not in params:
-            raise InputError(f"{f}: missing")
-        v = params[p.key]
-        if p.kind == "bool":
-            if not isinstance(v, bool):
-                raise InputError(f"{f}: {v!r}, allowed true or false")
-            out[p.key] = v
-        elif p.kind == "str":
-            if not isinstance(v, str) or v not in p.description.split("|")[0].split(","):
-                raise InputError(f"{f}: {v!r}, allowed one of {p.description.split('|')[0]}")
-            out[p.key] = v
-        elif p.n == 0:
-            if isinstance(v, bool):
-                raise InputError(f"{f}: {v!r} is not a number")
-            out[p.key] = check_range(f, v, p.lo, p.hi, lo_open=p.lo_open)
-        else:
-            if isinstance(v, bool) or not isinstance(v, (list, tuple)):
-                raise InputError(f"{f}: {v!r}, allowed a list of {p.n} numbers "
-                                 f"({', '.join(AXES[:p.n])})")
-            arr = check_vector(f, v, p.n, p.lo, p.hi)
-            if p.lo_open and np.any(arr <= p.lo):
-                raise InputError(f"{f}: {arr.tolist()}, allowed each in ({p.lo:g}, {p.hi:g}]")
-            out[p.key] = arr
-    return out
-
-
 def gains_path(airframe: str) -> Path:
     """``config/attitude_altitude/<airframe>.yaml`` for a shipped airframe name; a path as is."""
     p = Path(airframe)
@@ -174,31 +119,26 @@ def load_gains(airframe_or_path: str) -> dict:
 
 
 # ----------------------------------------------------------------------------- registry
-_REGISTRY: dict[str, Callable[..., AttitudeAltitudeController]] = {}
-
-
-def register(name: str):
-    """Class decorator: make a controller available to
-    :func:`make_attitude_altitude_controller` under ``name``."""
-
-    def deco(factory):
-        _REGISTRY[name] = factory
-        return factory
-
-    return deco
+#: The registered attitude/altitude controllers (a gains-file section names one, or a variant
+#: ``<controller>_<suffix>`` of one); each is registered with the table of its gains.
+CONTROLLERS: Registry[AttitudeAltitudeController] = Registry(
+    "attitude/altitude controller", AttitudeAltitudeController,
+    "attitude_altitude_controller.controller")
+#: Decorator: ``@register("name", params=PARAMS)`` adds a controller.
+register = CONTROLLERS.register
 
 
 def available() -> list[str]:
     """Names of the registered attitude/altitude controllers."""
-    return sorted(_REGISTRY)
+    return CONTROLLERS.names()
 
 
 def base_name(name: str) -> str:
     """The registered controller of a gains section: ``aibc_fixed`` -> ``aibc`` (a section may
     name a variant ``<controller>_<suffix>`` of a registered controller)."""
-    if name in _REGISTRY:
+    if name in CONTROLLERS:
         return name
-    for reg in sorted(_REGISTRY, key=len, reverse=True):
+    for reg in sorted(CONTROLLERS.names(), key=len, reverse=True):
         if name.startswith(reg + "_"):
             return reg
     raise InputError(f"attitude_altitude.controller: {name!r} unknown, allowed: {available()} "
@@ -213,10 +153,8 @@ def make_attitude_altitude_controller(name: str, params: dict, ts: float, *, air
     ``attitude_altitude.<section>.<key>``."""
     reg = base_name(name)
     check_range("attitude_altitude.ts", ts, 0.0, 1.0, lo_open=True)
-    ctrl = _REGISTRY[reg](params=params, ts=ts, airframe=airframe, section=section or name)
-    if not isinstance(ctrl, AttitudeAltitudeController):
-        raise TypeError(f"controller {name!r} does not satisfy AttitudeAltitudeController")
-    return ctrl
+    return CONTROLLERS.make(reg, params=params, ts=ts, airframe=airframe,
+                            section=section or name)
 
 
 def controller_from_gains(name: str, airframe, ts: float,

@@ -25,25 +25,27 @@ from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
-    Param,
-    check_params,
     register,
     tilt_factor,
     wrap_angle,
 )
+from quad_control.params import Param, check_table
 
 PARAMS = (
-    Param("chi_max", 4, 0.0, 1e3, "rad s | m s", "Bryson: largest acceptable integral of the "
-          "error per axis (roll, pitch, yaw, altitude)", lo_open=True),
-    Param("e_max", 4, 0.0, 1e3, "rad | m", "Bryson: largest acceptable error", lo_open=True),
-    Param("edot_max", 4, 0.0, 1e3, "rad/s | m/s", "Bryson: largest acceptable error rate",
-          lo_open=True),
-    Param("u_max", 4, 0.0, 1e4, "N m | N", "Bryson: largest acceptable input (U2, U3, U4, U1 "
-          "beyond hover)", lo_open=True),
-    Param("integral_limit", 4, 0.0, 1e3, "rad s | m s", "clamp of each integrator",
-          lo_open=True),
-    Param("discrete", 0, 0, 0, "-", "true: discrete LQR (DARE) of the ZOH model at ts; false: "
-          "the CARE gains of (14)", kind="bool"),
+    Param("chi_max", "float_array", None, "rad s | m s",
+          "Bryson: largest acceptable integral of the error per axis "
+          "(roll, pitch, yaw, altitude)", lo=0.0, hi=1000.0, length=4, lo_open=True),
+    Param("e_max", "float_array", None, "rad | m", "Bryson: largest acceptable error", lo=0.0,
+          hi=1000.0, length=4, lo_open=True),
+    Param("edot_max", "float_array", None, "rad/s | m/s", "Bryson: largest acceptable error rate",
+          lo=0.0, hi=1000.0, length=4, lo_open=True),
+    Param("u_max", "float_array", None, "N m | N",
+          "Bryson: largest acceptable input (U2, U3, U4, U1 beyond " "hover)", lo=0.0, hi=10000.0,
+          length=4, lo_open=True),
+    Param("integral_limit", "float_array", None, "rad s | m s", "clamp of each integrator", lo=0.0,
+          hi=1000.0, length=4, lo_open=True),
+    Param("discrete", "bool", None, "-",
+          "true: discrete LQR (DARE) of the ZOH model at ts; false: the" " CARE gains of (14)"),
 )
 
 A3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
@@ -75,7 +77,7 @@ def lqr_gain(b: float, q: np.ndarray, r: np.ndarray, ts: float | None = None) ->
     return np.linalg.solve(r * ts + bd.T @ p @ bd, bd.T @ p @ ad)
 
 
-@register("integral_lqr")
+@register("integral_lqr", params=PARAMS)
 class IntegralLQR:
     """Paper 003's integral LQR (see the module docstring). ``gains`` (4, 3): K per axis."""
 
@@ -83,7 +85,7 @@ class IntegralLQR:
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "integral_lqr",
                  **_context) -> None:
-        p = check_params(section, params, PARAMS)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
         self.ts = float(ts)
         self.mass = float(airframe.mass)
         self.gravity = float(airframe.gravity)

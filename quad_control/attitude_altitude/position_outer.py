@@ -19,7 +19,6 @@ import numpy as np
 
 from quad_control.attitude_altitude.base import AttAltReference
 from quad_control.cascade.position import PositionControl, PositionGains
-from quad_control.loop.stages import SetpointSchedule
 from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import check_range, check_vector
 
@@ -27,26 +26,28 @@ from quad_sim.validation import check_range, check_vector
 class PositionOuterLoop:
     """``reference(t, position, velocity) -> AttAltReference | None`` (None before the first
     setpoint). One position-loop sample per call: call it once per control tick (``ts`` [s]).
-    ``tilt_max`` [rad] limits the roll and pitch references."""
+    ``setpoints``: the schedule (an object with ``at(t) -> (position [m], yaw [rad]) | None``,
+    :class:`quad_control.loop.stages.SetpointSchedule`); ``tilt_max`` [rad] limits the roll
+    and pitch references."""
 
     def __init__(self, gains: PositionGains, mass: float, gravity: float, ts: float,
-                 setpoints: SetpointSchedule, tilt_max: float = math.radians(45.0)) -> None:
+                 setpoints, tilt_max: float = math.radians(45.0)) -> None:
         self.position = PositionControl(gains, mass, gravity, ts)
         self.setpoints = setpoints
         self.tilt_max = check_range("position_outer.tilt_max", tilt_max, 0.0,
                                     math.radians(60.0), lo_open=True)
 
     @classmethod
-    def from_params(cls, params: dict, mass: float, gravity: float,
-                    ts: float) -> PositionOuterLoop:
+    def from_params(cls, params: dict, mass: float, gravity: float, ts: float,
+                    setpoints) -> PositionOuterLoop:
         """From the ``attitude_altitude_controller`` parameters (``kp_pos`` .. ``n_vel`` as the
-        cascade's, ``setpoints`` flat [t, x, y, z, yaw [deg]] per entry, ``tilt_max_deg``);
-        InputError naming the key and the bound."""
+        cascade's, ``tilt_max_deg``) and the setpoint schedule; InputError naming the key and
+        the bound."""
         f = "attitude_altitude_controller"
         v = {k: check_vector(f"{f}.{k}", params[k], 3, 0.0, 1e4)
              for k in ("kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel")}
         gains = PositionGains(v["kp_pos"], v["kp_vel"], v["ki_vel"], v["kd_vel"], v["n_vel"])
-        return cls(gains, mass, gravity, ts, SetpointSchedule.from_flat(params["setpoints"]),
+        return cls(gains, mass, gravity, ts, setpoints,
                    math.radians(float(params["tilt_max_deg"])))
 
     def reference(self, t: float, position, velocity) -> AttAltReference | None:

@@ -26,23 +26,22 @@ import numpy as np
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
-    Param,
-    check_params,
     register,
     tilt_factor,
     wrap_angle,
 )
+from quad_control.params import Param, check_table
 
 PARAMS = (
-    Param("kp", 4, 0.0, 1e4, "N m/rad | N/m", "proportional gain per axis (roll, pitch, yaw, "
-          "altitude)"),
-    Param("ki", 4, 0.0, 1e4, "N m/(rad s) | N/(m s)", "integral gain per axis"),
-    Param("kd", 4, 0.0, 1e3, "N m s/rad | N s/m", "derivative gain per axis (on the measured "
-          "rate)"),
-    Param("integral_limit", 4, 0.0, 1e3, "rad s | m s", "clamp of each integrator",
-          lo_open=True),
-    Param("gravity_feedforward", 0, 0, 0, "-", "U1 = (m g + u_z) / (cos phi cos theta)",
-          kind="bool"),
+    Param("kp", "float_array", None, "N m/rad | N/m",
+          "proportional gain per axis (roll, pitch, yaw, altitude)", lo=0.0, hi=10000.0, length=4),
+    Param("ki", "float_array", None, "N m/(rad s) | N/(m s)", "integral gain per axis", lo=0.0,
+          hi=10000.0, length=4),
+    Param("kd", "float_array", None, "N m s/rad | N s/m",
+          "derivative gain per axis (on the measured rate)", lo=0.0, hi=1000.0, length=4),
+    Param("integral_limit", "float_array", None, "rad s | m s", "clamp of each integrator", lo=0.0,
+          hi=1000.0, length=4, lo_open=True),
+    Param("gravity_feedforward", "bool", None, "-", "U1 = (m g + u_z) / (cos phi cos theta)"),
 )
 
 
@@ -53,7 +52,7 @@ def tlc_gains(ku: float, pu: float) -> tuple[float, float, float]:
     return kp, kp / (2.2 * pu), kp * pu / 6.3
 
 
-@register("tlc_pid")
+@register("tlc_pid", params=PARAMS)
 class TlcPID:
     """Paper 003's PID loops (see the module docstring)."""
 
@@ -61,7 +60,7 @@ class TlcPID:
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "tlc_pid",
                  **_context) -> None:
-        p = check_params(section, params, PARAMS)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
         self.ts = float(ts)
         self.kp, self.ki, self.kd = p["kp"], p["ki"], p["kd"]
         self.limit = p["integral_limit"]

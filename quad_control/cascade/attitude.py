@@ -38,40 +38,32 @@ Both laws give the same omega^d for q and -q (attitude or setpoint): the error i
 from __future__ import annotations
 
 import math
-from collections.abc import Callable
 
 import numpy as np
 
 from quad_control.interfaces import AttitudeController
+from quad_control.params import Param
+from quad_control.registry import Registry
 from quad_sim.rotation import quat_conjugate, quat_multiply, quat_to_rot
 from quad_sim.validation import InputError, check_range, check_vector
 
-_REGISTRY: dict[str, Callable[..., AttitudeController]] = {}
-
-
-def register(name: str):
-    """Class decorator: make an attitude law available to :func:`make_attitude_controller`."""
-
-    def deco(cls):
-        _REGISTRY[name] = cls
-        return cls
-
-    return deco
+#: The registered attitude laws (``cascade_controller.attitude_law``). A law is registered with
+#: a factory ``factory(kp, **options)``: ``kp`` (3,) [1/s] and the law's options in the units
+#: of its table (the node parameters ``<law>.<option>``); the factory parses them.
+ATTITUDE_LAWS: Registry[AttitudeController] = Registry("attitude law", AttitudeController,
+                                                       "cascade_controller.attitude_law")
+register = ATTITUDE_LAWS.register
 
 
 def available() -> list[str]:
-    return sorted(_REGISTRY)
+    return ATTITUDE_LAWS.names()
 
 
 def make_attitude_controller(name: str, kp, **options) -> AttitudeController:
-    """Build a registered attitude law with gains ``kp`` (3,) [1/s] and check it against
+    """Build a registered attitude law with gains ``kp`` (3,) [1/s] and its ``options`` (in
+    the units of its parameter table) and check it against
     :class:`~quad_control.interfaces.AttitudeController`."""
-    if name not in _REGISTRY:
-        raise InputError(f"attitude law: {name!r} unknown, allowed: {available()}")
-    law = _REGISTRY[name](kp, **options)
-    if not isinstance(law, AttitudeController):
-        raise TypeError(f"attitude law {name!r} does not satisfy the AttitudeController interface")
-    return law
+    return ATTITUDE_LAWS.make(name, kp, **options)
 
 
 def _check_quaternions(q, qp) -> tuple[np.ndarray, np.ndarray]:
@@ -99,7 +91,6 @@ def _rate_limit(rate_max) -> np.ndarray | None:
     return np.where(r > 0.0, r, np.inf)
 
 
-@register("paper000")
 class AttitudeControl:
     """omega^d = 2 K sgn(q_e0) q_e_vec (no feed-forward; rate limits optional, default off).
 
@@ -172,7 +163,6 @@ def _canonical(q: np.ndarray) -> np.ndarray:
     return q
 
 
-@register("px4")
 class PX4AttitudeControl:
     """PX4's ``AttitudeControl``: tilt first, yaw weighted, yaw-rate feed-forward, rate limits.
 
@@ -239,5 +229,31 @@ class PX4AttitudeControl:
         return rate
 
 
-__all__ = ["PX4_DEFAULTS", "AttitudeControl", "PX4AttitudeControl", "available",
+@register("paper000", description="Attitude law paper000 (attitude_law: paper000).", params=(
+    Param("rate_max", "float_array", [0.0, 0.0, 0.0], "deg/s",
+          "attitude_law paper000: body-rate setpoint limits roll, pitch, yaw; 0 = no limit "
+          "(the default: the paper's law exactly)", False, 0.0, 1e5, length=3),))
+def paper000_law(kp, rate_max=(0.0, 0.0, 0.0)) -> AttitudeControl:
+    """The paper's law from its options: ``rate_max`` [deg/s] (zeros: no limit)."""
+    r = check_vector("paper000.rate_max", rate_max, 3, 0.0, 1e5)
+    return AttitudeControl(kp, rate_max=np.radians(r) if np.any(r > 0.0) else None)
+
+
+@register("px4", description="Attitude law px4, after PX4's AttitudeControl (attitude_law: px4).",
+          params=(
+    Param("yaw_weight", "float", 0.4, "-",
+          "attitude_law px4: MC_YAW_WEIGHT, yaw de-prioritisation against roll/pitch (PX4's "
+          "default 0.4)", False, 0.0, 1.0),
+    Param("rate_max", "float_array", [220.0, 220.0, 200.0], "deg/s",
+          "attitude_law px4: MC_ROLLRATE_MAX, MC_PITCHRATE_MAX, MC_YAWRATE_MAX (PX4's "
+          "defaults 220, 220, 200); 0 = no limit", False, 0.0, 1e5, length=3)))
+def px4_law(kp, yaw_weight=PX4_DEFAULTS["yaw_weight"], rate_max=(220.0, 220.0, 200.0)
+            ) -> PX4AttitudeControl:
+    """PX4's law from its options: ``yaw_weight`` [-], ``rate_max`` [deg/s]."""
+    yw = check_range("px4.yaw_weight", yaw_weight, 0.0, 1.0)
+    r = check_vector("px4.rate_max", rate_max, 3, 0.0, 1e5)
+    return PX4AttitudeControl(kp, yaw_weight=yw, rate_max=np.radians(r))
+
+
+__all__ = ["ATTITUDE_LAWS", "PX4_DEFAULTS", "AttitudeControl", "PX4AttitudeControl", "available",
            "make_attitude_controller", "register", "shortest_rotation"]

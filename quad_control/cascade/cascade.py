@@ -7,12 +7,11 @@ omega^d [rad/s], the attitude reference R_p (quaternion) and f_c^d [N].
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 
 import numpy as np
 
-from quad_control.cascade.attitude import PX4_DEFAULTS, available, make_attitude_controller
+from quad_control.cascade.attitude import ATTITUDE_LAWS, make_attitude_controller
 from quad_control.cascade.position import PositionControl, PositionGains
 from quad_sim.airframe import Airframe
 from quad_sim.validation import InputError, check_range, check_vector
@@ -33,8 +32,8 @@ class CascadeParams:
     rate_hz: float
     gains: PositionGains
     kp_att: np.ndarray
-    #: registered attitude law (``attitude_law``) and its options (rate limits [rad/s], the
-    #: PX4 law's yaw weight), from ``paper000.*`` / ``px4.*``
+    #: registered attitude law (``attitude_law``) and its options, in the units of the law's
+    #: parameter table (``<law>.<option>``: rate limits [deg/s], the PX4 law's yaw weight)
     attitude_law: str = "paper000"
     attitude_options: dict = field(default_factory=dict)
 
@@ -55,23 +54,11 @@ class CascadeParams:
 
 
 def _attitude_law(p: dict) -> tuple[str, dict]:
-    """``attitude_law`` and its options from the flat parameters (absent keys: the paper's law
-    without rate limits; PX4's defaults for the PX4 law). Rate limits are given in deg/s."""
-    f = "cascade_controller"
+    """``attitude_law`` and its options from the flat parameters (the law's own table,
+    :data:`~quad_control.cascade.attitude.ATTITUDE_LAWS`; absent keys take its defaults)."""
     law = str(p.get("attitude_law", "paper000"))
-    if law not in available():
-        raise InputError(f"{f}.attitude_law: {law!r} unknown, allowed: {available()}")
-    if law == "px4":
-        yw = check_range(f"{f}.px4.yaw_weight", p.get("px4.yaw_weight",
-                                                      PX4_DEFAULTS["yaw_weight"]), 0.0, 1.0)
-        deg = p.get("px4.rate_max", [math.degrees(x) for x in PX4_DEFAULTS["rate_max"]])
-        r = check_vector(f"{f}.px4.rate_max", deg, 3, 0.0, 1e5)
-        return law, {"yaw_weight": yw, "rate_max": np.radians(r)}
-    if law == "paper000":
-        r = check_vector(f"{f}.paper000.rate_max", p.get("paper000.rate_max", [0.0] * 3), 3,
-                         0.0, 1e5)
-        return law, ({"rate_max": np.radians(r)} if np.any(r > 0.0) else {})
-    return law, {}
+    ATTITUDE_LAWS.entry(law)  # unknown: InputError naming the parameter and the laws
+    return law, ATTITUDE_LAWS.options(law, p, "cascade_controller")
 
 
 class Cascade:
@@ -88,7 +75,8 @@ class Cascade:
         self.position = PositionControl(params.gains, airframe.mass, airframe.gravity, params.ts)
         self._law = params.attitude_law if attitude_law is None else attitude_law
         self._law_options = self._law == params.attitude_law
-        options = params.attitude_options if self._law_options else {}
+        options = (params.attitude_options if self._law_options
+                   else ATTITUDE_LAWS.options(self._law, {}, "cascade_controller"))
         self.attitude = make_attitude_controller(self._law, params.kp_att, **options)
 
     @property

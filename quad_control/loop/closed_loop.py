@@ -1,19 +1,19 @@
-"""The in-process closed loop: the same core objects as the ROS pipeline, in one process.
+"""The in-process closed loop: the same core objects as the ROS pipeline, in one process, for
+every controller stack.
 
 Per physics step k (time t_k = k dt):
 
 1. the sensor models sample the true state (mo-cap and IMU, with noise, latency, dropouts);
-2. on a control tick (the IMU grid): the estimator fuses the latest samples, the cascade (every
-   n-th tick) computes T_c^d and omega^d from the estimate and the setpoint in force, the rate
-   controller computes tau_c^d; y_c = (T_c^d + v_y,T, tau_c^d + v_y,tau) goes to the mixer,
-   which returns the rotor commands (held, zero-order) and q_X; an anti-windup filter, if the
-   variant has one, turns q_X into v_x (injected into the controller states) and its next v_y;
+2. on a control tick (the IMU grid): the stack's stages (:mod:`quad_control.loop.stacks`: the
+   estimator and the cascade and rate loop, or an attitude/altitude controller) turn the
+   tick's IMU and mo-cap samples into the wrench demand; the mixer returns the actuator
+   commands (held, zero-order) and q_X, which goes back to the stages (the AW filter's
+   slices);
 3. the dynamics advance one step with the held commands and the scenario's disturbance.
 
 The controllers never see the true state: only sensor samples. See
-:mod:`quad_control.loop.stages` for the timing model.
-
-The ROS pipeline in lockstep executes the same sequence, message by message.
+:mod:`quad_control.loop.stages` for the timing model. The ROS pipeline in lockstep executes
+the same sequence, message by message, from the same node parameters.
 """
 
 from __future__ import annotations
@@ -23,49 +23,33 @@ from collections import deque
 import numpy as np
 
 from quad_control.analysis.trajectory import Trajectory
-from quad_control.cascade import Cascade
-from quad_control.failsafe import MocapFailsafe
-from quad_control.ident.multisine import Excitation
+from quad_control.loop import node_rules
 from quad_control.loop.configuration import LoopConfig, build_config
 from quad_control.loop.scenario import Scenario
-from quad_control.loop.stages import (
-    CascadeStage,
-    PlantStage,
-    RateStage,
-    SensorStage,
-    SetpointSchedule,
-    TruthSample,
-    WrenchSchedule,
-)
-from quad_control.mixer import make_mixer
-from quad_control.rate import make_rate_controller
+from quad_control.loop.stacks import ControlStage, make_stack
+from quad_control.loop.stages import PlantStage, SensorStage, TruthSample, WrenchSchedule
 from quad_sim.dynamics import State
-from quad_sim.rotation import yaw_from_quat
-from quad_sim.validation import InputError, check_divides
+from quad_sim.rotation import quat_from_euler, yaw_from_quat
+from quad_sim.validation import check_divides
 
 
 class ClosedLoop:
-    """Runs one scenario with one configuration, composing the stages of
-    :mod:`quad_control.loop.stages` exactly as the ROS nodes do."""
+    """Runs one scenario with one configuration, composing the stages its nodes run exactly
+    as the ROS nodes do."""
 
     def __init__(self, config: LoopConfig) -> None:
         self.config = config
         self.dt = 1.0 / config.physics_rate_hz
-        self.n_tick = self._ratio(config.physics_rate_hz, config.rate_hz, "rate_controller")
-        if abs(config.imu.rate_hz - config.rate_hz) > 1e-9:
-            raise InputError(f"imu.rate_hz {config.imu.rate_hz} must equal rate_controller."
-                             f"rate_hz {config.rate_hz}: the IMU sample is the control tick")
-        self.every = check_divides("cascade_controller.rate_hz", config.cascade.rate_hz,
-                                   config.rate_hz, "rate_controller.rate_hz")
-        if config.aw_design and self.every != 1:
-            raise InputError("an AW variant needs the cascade and rate loop at one sampling time")
+        self.stack = make_stack(config.stack)
+        self.stack.check(config.node_params)
+        self.n_tick = self._ratio(config.physics_rate_hz, config.imu.rate_hz, "imu")
 
-    def truth_every(self, scenario: Scenario) -> int:
+    def truth_every(self) -> int:
         """Physics steps between truth samples (``/sim/odom``, dynamics_sim.truth_rate_hz);
         every mo-cap sample instant must lie on that grid, as in the pipeline where the mo-cap
         sees only those (the IMU samples ``/sim/imu``, published at every control tick)."""
         c = self.config
-        rate = float(c.node_params.get("dynamics_sim", {}).get("truth_rate_hz", c.physics_rate_hz))
+        rate = c.truth_rate_hz
         n = self._ratio(c.physics_rate_hz, rate, "dynamics_sim.truth_rate")
         check_divides("mocap.rate_hz (its samples must lie on the truth grid)", c.mocap.rate_hz,
                       rate, "dynamics_sim.truth_rate_hz")
@@ -75,39 +59,29 @@ class ClosedLoop:
     def _ratio(physics: float, rate: float, name: str) -> int:
         return check_divides(f"{name}.rate_hz", rate, physics, "physics_rate_hz")
 
-    def build_stages(self, scenario: Scenario):
-        """Fresh stage objects for one run (the same classes the nodes instantiate)."""
-        c = self.config
-        af = c.airframe
-        sensors = SensorStage(c.mocap, c.imu, self.dt)
-        aw_c = c.make_aw("cascade_controller")
-        aw_r = c.make_aw("rate_controller")
-        cp = c.node_params.get("cascade_controller", {})
-        schedule = (SetpointSchedule.from_flat(cp["setpoints"]) if cp.get("setpoints")
-                    else SetpointSchedule.from_scenario(scenario))
-        cascade = CascadeStage(Cascade(c.cascade, af), c.estimator, self.every, aw_c, schedule,
-                               MocapFailsafe.from_params(cp))
-        rate = RateStage(make_rate_controller(c.rate_type, c.rate_params, 1.0 / c.rate_hz,
-                                              airframe=af, needs_injection=aw_r is not None),
-                         aw_r, Excitation.from_params(c.node_params.get("rate_controller", {})))
-        ds = c.node_params.get("dynamics_sim", {})
-        wrench = (WrenchSchedule.from_flat(ds["disturbances"]) if ds.get("disturbances")
-                  else WrenchSchedule.from_scenario(scenario))
-        return sensors, cascade, rate, make_mixer(c.mixer, af), wrench
+    def build_stages(self) -> tuple[SensorStage, ControlStage, object, WrenchSchedule]:
+        """Fresh stage objects for one run (the same classes the nodes instantiate, from the
+        same parameters): sensors, the stack's control stage, the mixer, the disturbances."""
+        p = self.config.node_params
+        sensors = SensorStage(self.config.mocap, self.config.imu, self.dt)
+        control = self.stack.build(p)
+        _, mixer = node_rules.mixer(p["mixer"])
+        wrench = WrenchSchedule.from_flat(p["dynamics_sim"]["disturbances"])
+        return sensors, control, mixer, wrench
 
     def run(self, scenario: Scenario) -> Trajectory:
-        af = self.config.airframe
-        sensors, cascade, rate, mixer, wrench = self.build_stages(scenario)
-        plant = PlantStage(self.config.plant_airframe or af, self.dt, self.n_tick,
-                           self.truth_every(scenario),
+        c = self.config
+        af = c.airframe
+        sensors, control, mixer, wrench = self.build_stages()
+        plant = PlantStage(c.plant_airframe or af, self.dt, self.n_tick, self.truth_every(),
                            State.hover(scenario.initial_position, scenario.initial_yaw), wrench)
         n_rotors = af.n_rotors
-        log = {k: [] for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx",
-                               "sat")}
+        keys = ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx", "sat", "att",
+                "new", "ref", "ep", "eq", "st")
+        log: dict[str, list] = {k: [] for k in keys}
         # the appends of the log, bound once (the hot loop below calls them every tick)
-        lt, lp, lv, lq, lw, lpsp, lysp, lyc, lcmd, lact, lqx, lsat = (
-            log[k].append for k in ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act",
-                                    "qx", "sat"))
+        (lt, lp, lv, lq, lw, lpsp, lysp, lyc, lcmd, lact, lqx, lsat, latt, lnew, lref, lep,
+         leq, lst) = (log[k].append for k in keys)
         mocap_fifo: deque = deque()
         ticks: deque = deque()  # (truth, /imu/data) of the ticks not yet controlled
 
@@ -120,45 +94,65 @@ class ClosedLoop:
 
         on_truth(plant.sample())
         last_controls = af.hover_controls
+        setpoints = scenario.command == "setpoints"
+        nan3 = np.full(3, np.nan)
         while True:
             s, imu = ticks.popleft()
             st = s.state
             # a control tick: the n-th IMU with the n-th mo-cap message
-            cmd = cascade.on_tick(imu, mocap_fifo.popleft())
-            demand = rate.on_tick(imu, cmd)
+            demand = control.on_tick(imu, mocap_fifo.popleft())
             # linearised about the previous command (the node does the same)
             alloc = mixer.allocate(demand.wrench, last_controls)
             last_controls = alloc.controls
-            cascade.on_saturation(alloc.q_x)
-            rate.on_saturation(alloc.q_x)
+            control.on_saturation(alloc.q_x)
             plant.apply(alloc.controls)
-            sp = cascade.setpoints.at(imu.stamp)
+            sp = control.setpoint_at(imu.stamp)
             lt(s.t)
             lp(st.position)
             lv(st.velocity)
             lq(st.quaternion)
             lw(st.angular_velocity)
-            lpsp(sp[0] if sp else st.position)
-            lysp(sp[1] if sp else 0.0)
+            if setpoints:
+                lpsp(sp[0] if sp else st.position)
+                lysp(sp[1] if sp else 0.0)
+            else:
+                lpsp(nan3)
+                lysp(np.nan)
             lyc(demand.y_c)
             lcmd(alloc.controls[:n_rotors])
             lact(plant.dyn.motor_thrusts)
             lqx(alloc.q_x[2:6])
             lsat(alloc.any_saturated)
+            latt(control.attitude_sp)
+            lnew(control.attitude_sp_new)
+            lref(control.reference)
+            e = control.estimate
+            lep(e.position)
+            leq(e.quaternion)
+            lst(demand.stamp)
             if plant.time >= scenario.duration - 1e-9:
                 break
             plant.advance_tick(on_truth)
         q = np.array(log["q"])
+        n = q.shape[0]
+        ref = (np.array(log["ref"], float) if log["ref"] and log["ref"][0] is not None
+               else None)
+        if log["att"] and log["att"][0] is not None:
+            att = np.array(log["att"], float)
+        elif ref is not None:  # the attitude of an attitude/altitude reference
+            att = np.array([quat_from_euler(*r[:3]) for r in ref]).reshape(n, 4)
+        else:
+            att = None
         return Trajectory(
-            variant=self.config.variant,
+            variant=c.variant,
             t=np.array(log["t"]),
             position=np.array(log["p"]),
             velocity=np.array(log["v"]),
             quaternion=q,
             angular_velocity=np.array(log["w"]),
             yaw=np.unwrap(np.array([yaw_from_quat(qq) for qq in q])),
-            position_sp=np.array(log["psp"]),
-            yaw_sp=np.array(log["ysp"]),
+            position_sp=np.array(log["psp"], float).reshape(n, 3),
+            yaw_sp=np.array(log["ysp"], float),
             demand=np.array(log["yc"]),
             thrust_cmd=np.array(log["cmd"]),
             thrust_actual=np.array(log["act"]),
@@ -166,13 +160,25 @@ class ClosedLoop:
             saturated=np.array(log["sat"], dtype=bool),
             thrust_max=af.thrust_max,
             step_time=scenario.step_time,
+            stack=c.stack,
+            attitude_sp=att,
+            attitude_sp_new=np.array(log["new"], dtype=bool),
+            reference=ref,
+            estimate_position=np.array(log["ep"], float).reshape(n, 3),
+            estimate_quaternion=np.array(log["eq"], float).reshape(n, 4),
+            stamp=np.array(log["st"], float),
         )
 
 
 def run_inprocess(scenario: Scenario, variant: str = "baseline",
-                  overrides: dict | None = None) -> Trajectory:
-    """Build the configuration for ``variant`` and run the scenario in one process."""
-    return ClosedLoop(build_config(scenario, variant, overrides)).run(scenario)
+                  overrides: dict | None = None, plant_airframe=None) -> Trajectory:
+    """Build the configuration for ``variant`` and run the scenario in one process
+    (``plant_airframe``: the simulated vehicle when it differs from the one the controllers
+    were made for, :attr:`~quad_control.loop.configuration.LoopConfig.plant_airframe`)."""
+    cfg = build_config(scenario, variant, overrides)
+    if plant_airframe is not None:
+        cfg.plant_airframe = plant_airframe
+    return ClosedLoop(cfg).run(scenario)
 
 
 __all__ = ["ClosedLoop", "run_inprocess"]

@@ -1,14 +1,16 @@
-"""The rules across fields of every node's parameters, as pure functions (no ROS).
+"""Every node's parameters -> the core objects it runs, as pure functions (no ROS).
 
-One rule set: each node's ``validate`` (:class:`quad_control.nodes.common.QuadNode`) calls its
-function here on the schema-checked parameters, at start-up and on every runtime change, and
-the experiment runner calls :func:`validate_node_parameters` on the parameter set of every
-node before any node starts (so a scenario's bad ``params`` stop ``quad experiment`` with
-exit code 2 and nothing written, instead of a node exiting later).
+One rule set and one set of builders: each node's ``validate`` (:class:`quad_control.nodes.
+common.QuadNode`) calls its rule function here on the schema-checked parameters, at start-up
+and on every runtime change, and builds its stage with the builder here; the in-process loop
+builds the same stages from the same parameters (:mod:`quad_control.loop.stacks`); the
+experiment runner calls :func:`validate_node_parameters` on the parameter set of every node of
+a run before any node starts (so a scenario's bad ``params`` stop ``quad experiment`` with exit
+code 2 and nothing written, instead of a node exiting later).
 
-Each function takes the flat dict :func:`quad_control.schema.check` returned and returns what
-the node builds from it (the core objects), or raises :class:`InputError` naming the
-parameter, the value and the bound.
+Each rule takes the flat dict :func:`quad_control.schema.check` returned and returns what the
+node builds from it (the core objects), or raises :class:`InputError` naming the parameter,
+the value and the bound.
 """
 
 from __future__ import annotations
@@ -16,16 +18,69 @@ from __future__ import annotations
 from collections.abc import Callable
 
 from quad_control import schema
+from quad_control.attitude_altitude import controller_from_gains, load_gains
+from quad_control.attitude_altitude.position_outer import PositionOuterLoop
 from quad_control.aw.design_io import filter_for_node
-from quad_control.cascade import CascadeParams
+from quad_control.cascade import Cascade, CascadeParams
 from quad_control.config import load_airframe
-from quad_control.loop.configuration import estimator_params, sensor_params
-from quad_control.loop.stages import SensorStage, SetpointSchedule, WrenchSchedule
+from quad_control.estimation import EstimatorParams
+from quad_control.failsafe import MocapFailsafe
+from quad_control.ident.multisine import Excitation
+from quad_control.loop.stages import (
+    AttitudeAltitudeStage,
+    AttitudeSchedule,
+    CascadeStage,
+    RateStage,
+    SensorStage,
+    SetpointSchedule,
+    WrenchSchedule,
+)
 from quad_control.mixer import make_mixer
 from quad_control.rate import make_rate_controller
+from quad_sim.sensors import ImuParams, MocapParams
 from quad_sim.validation import InputError, check_divides, check_range
 
 
+# ----------------------------------------------------------------------------- parsers
+def sub_params(params: dict, prefix: str) -> dict:
+    """The parameters under ``<prefix>.``, prefix removed."""
+    n = len(prefix) + 1
+    return {k[n:]: v for k, v in params.items() if k.startswith(prefix + ".")}
+
+
+def _tuple3(d: dict, key: str) -> None:
+    if key in d:
+        d[key] = tuple(float(x) for x in d[key])
+
+
+def sensor_params(p: dict) -> tuple[MocapParams, ImuParams]:
+    """Mo-cap and IMU parameters from the ``sensor_emulator`` parameters."""
+    m = sub_params(p, "mocap")
+    i = sub_params(p, "imu")
+    for k in ("gyro_bias", "accel_bias"):
+        _tuple3(i, k)
+    try:
+        return MocapParams(**m), ImuParams(**i)
+    except TypeError as exc:
+        raise InputError(f"sensor_emulator: {exc}") from None
+
+
+def estimator_params(p: dict, gravity: float, node: str = "cascade_controller"
+                     ) -> EstimatorParams:
+    """Estimator parameters from a controller node's parameters (``estimator.*``).
+
+    Stamp snapping is off (``time_step = 0``): stamps reach the estimator through the same
+    nanosecond round trip in both paths (:func:`quad_control.loop.stages.canonical_time`)."""
+    e = sub_params(p, "estimator")
+    for k in ("gyro_bias", "accel_bias"):
+        _tuple3(e, k)
+    try:
+        return EstimatorParams(**e, time_step=0.0, gravity=gravity)
+    except TypeError as exc:
+        raise InputError(f"{node}.estimator: {exc}") from None
+
+
+# ----------------------------------------------------------------------------- rules
 def dynamics_sim(params: dict) -> dict:
     """The control tick and the truth rate divide the physics rate; the airframe loads; the
     disturbance schedule is whole. Returns ``params``."""
@@ -64,10 +119,9 @@ def rate_controller(params: dict):
     an AW design fits the gains. Returns the rate controller."""
     check_divides("setpoint_rate_hz (= cascade_controller.rate_hz)",
                   float(params["setpoint_rate_hz"]), float(params["rate_hz"]), "rate_hz")
-    prefix = str(params["type"]) + "."
-    sub = {k[len(prefix):]: v for k, v in params.items() if k.startswith(prefix)}
     aw = bool(str(params.get("aw_design", "") or ""))
-    ctrl = make_rate_controller(str(params["type"]), sub, 1.0 / float(params["rate_hz"]),
+    ctrl = make_rate_controller(str(params["type"]), sub_params(params, str(params["type"])),
+                                1.0 / float(params["rate_hz"]),
                                 airframe=load_airframe(params["airframe"]),
                                 needs_injection=aw)
     if aw:  # the gains must fit the design
@@ -81,6 +135,55 @@ def mixer(params: dict):
     return af, make_mixer(str(params["strategy"]), af)
 
 
+def attitude_altitude_controller(params: dict):
+    """The airframe, its gains file and the controller section build; the reference schedule
+    is whole; with ``position_loop`` the references are empty and the position loop builds;
+    the estimator parameters parse. Returns ``(controller, EstimatorParams, outer | None)``."""
+    af = load_airframe(params["airframe"])
+    gains = load_gains(str(params["gains"] or params["airframe"]))
+    ts = 1.0 / float(params["rate_hz"])
+    ctrl = controller_from_gains(str(params["controller"]), af, ts, gains)
+    AttitudeSchedule.from_flat(params["references"])
+    outer = None
+    if params["position_loop"]:
+        if len(params["references"]):
+            raise InputError("references: not empty with position_loop on (the position "
+                             "loop makes the attitude and altitude references)")
+        outer = PositionOuterLoop.from_params(params, af.mass, af.gravity, ts,
+                                              SetpointSchedule.from_flat(params["setpoints"]))
+    return ctrl, estimator_params(params, af.gravity, "attitude_altitude_controller"), outer
+
+
+# ----------------------------------------------------------------------------- stages
+def aw_filter(params: dict, node: str):
+    """The node's slice of the AW filter its ``aw_design`` names (None without one)."""
+    design = str(params.get("aw_design", "") or "")
+    return filter_for_node(design, node, params) if design else None
+
+
+def cascade_stage(params: dict) -> CascadeStage:
+    """The ``cascade_controller``'s stage from its (checked) parameters."""
+    cp, est = cascade_controller(params)
+    every = round(float(params["imu_rate_hz"]) / cp.rate_hz)
+    return CascadeStage(Cascade(cp, load_airframe(params["airframe"])), est, every,
+                        aw_filter(params, "cascade_controller"),
+                        SetpointSchedule.from_flat(params["setpoints"]),
+                        MocapFailsafe.from_params(params))
+
+
+def rate_stage(params: dict) -> RateStage:
+    """The ``rate_controller``'s stage from its (checked) parameters."""
+    return RateStage(rate_controller(params), aw_filter(params, "rate_controller"),
+                     Excitation.from_params(params))
+
+
+def attitude_altitude_stage(params: dict) -> AttitudeAltitudeStage:
+    """The ``attitude_altitude_controller``'s stage from its (checked) parameters."""
+    ctrl, est, outer = attitude_altitude_controller(params)
+    return AttitudeAltitudeStage(ctrl, est, AttitudeSchedule.from_flat(params["references"]),
+                                 outer=outer)
+
+
 #: node name -> its rules across fields
 RULES: dict[str, Callable[[dict], object]] = {
     "dynamics_sim": dynamics_sim,
@@ -88,6 +191,7 @@ RULES: dict[str, Callable[[dict], object]] = {
     "cascade_controller": cascade_controller,
     "rate_controller": rate_controller,
     "mixer": mixer,
+    "attitude_altitude_controller": attitude_altitude_controller,
 }
 
 

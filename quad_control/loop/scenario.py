@@ -1,6 +1,9 @@
 """Experiment scenarios (``config/experiments/*.yaml``): setpoint and disturbance schedules.
 
-File format (all keys validated; unknown keys are refused)::
+One format for every controller stack. A scenario carries *either* position setpoints
+(``setpoints``, flown by every stack) *or* attitude/altitude references (``references``, flown
+by the ``attitude_altitude`` stack: paper 003's controllers). File format (all keys
+validated; unknown keys are refused)::
 
     name: paper000_step
     description: free text
@@ -12,6 +15,14 @@ File format (all keys validated; unknown keys are refused)::
     setpoints:                      # piecewise constant, sorted by t_s, first at t_s = 0
       - {t_s: 0.0, position_m: [0, 0, 0], yaw_deg: 0}
       - {t_s: 1.0, position_m: [0, 4, 2], yaw_deg: 30}
+    references:                     # instead of setpoints: attitude [deg] (roll, pitch, yaw,
+      - {t_s: 0.0, attitude_deg: [0, 0, 0], altitude_m: 1.0}   # ZYX) and altitude [m],
+      - {t_s: 0.5, attitude_deg: [10, 0, 0], altitude_m: 1.0}  # sorted, first at t_s = 0
+    sensors: shipped                # shipped (config/sensor_emulator.yaml) or ideal (no noise,
+                                    # no dropouts, no bias walk; latencies kept); params of
+                                    # sensor_emulator override either
+    hover_from_s: 1.0               # analysis: hover ranges from this time (no step in the
+                                    # references); default min(1, duration / 2)
     disturbances:                   # optional wrench windows, world force / body torque
       - {t_start_s: 3.0, t_end_s: 4.0, force_n: [1, 0, 0], torque_nm: [0, 0, 0]}
     gusts: {t_end_s: 30, correlation_s: 0.5, torque_std_nm: [0.03, 0.03, 0.01], seed: 1}
@@ -33,14 +44,20 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_control.config import CONFIG_DIR
 from quad_control.loop import variants as _variants
 from quad_control.loop.gusts import gust_windows
 from quad_control.yaml_load import load_yaml_file
 from quad_sim.validation import InputError, check_keys, check_range, check_vector
 
 _KEYS = ("name", "description", "duration_s", "physics_rate_hz", "airframe", "seed", "initial",
-         "setpoints", "disturbances", "gusts", "variants", "params")
+         "setpoints", "references", "sensors", "hover_from_s", "disturbances", "gusts",
+         "variants", "params")
 _SP_KEYS = ("t_s", "position_m", "yaw_deg")
+_REF_KEYS = ("t_s", "attitude_deg", "altitude_m")
+#: ``sensors``: the shipped sensor models, or ideal ones (no noise, dropouts or bias walk)
+SENSORS = ("shipped", "ideal")
+_TILT_REF_LIMIT = 60.0  # [deg] roll and pitch references beyond this are refused
 _DIST_KEYS = ("t_start_s", "t_end_s", "force_n", "torque_nm")
 _POS_LIMIT = 1000.0  # [m] setpoints beyond this are refused
 
@@ -50,6 +67,13 @@ class Setpoint:
     t: float  # [s]
     position: np.ndarray  # [m] world ENU
     yaw: float  # [rad]
+
+
+@dataclass(frozen=True)
+class Reference:
+    t: float  # [s]
+    attitude_deg: np.ndarray  # roll, pitch, yaw [deg] (ZYX)
+    altitude: float  # [m] world z
 
 
 @dataclass(frozen=True)
@@ -80,6 +104,17 @@ class Scenario:
     source: str = ""
     #: variants this scenario defines: name -> (description, overrides)
     variant_defs: dict = field(default_factory=dict)
+    #: attitude/altitude references (instead of ``setpoints``, which is then empty)
+    references: tuple[Reference, ...] = ()
+    #: "shipped" or "ideal" sensor models
+    sensors: str = "shipped"
+    #: [s] analysis: start of the hover window (a run without a reference step)
+    hover_from: float = 1.0
+
+    @property
+    def command(self) -> str:
+        """What the scenario flies: ``"setpoints"`` or ``"references"``."""
+        return "references" if self.references else "setpoints"
 
     def setpoint_at(self, t: float) -> Setpoint:
         """The setpoint in force at time t [s] (piecewise constant)."""
@@ -109,8 +144,9 @@ class Scenario:
 
     @property
     def step_time(self) -> float:
-        """Time [s] of the first setpoint change (0 if none)."""
-        return self.setpoints[1].t if len(self.setpoints) > 1 else 0.0
+        """Time [s] of the first setpoint (or reference) change (0 if none)."""
+        seq = self.setpoints or self.references
+        return seq[1].t if len(seq) > 1 else 0.0
 
 
 def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
@@ -118,31 +154,26 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     if not isinstance(data, dict):
         raise InputError(f"{source}: expected a mapping at the top level")
     check_keys(source, data.keys(), _KEYS)
-    for k in ("duration_s", "setpoints"):
-        if k not in data:
-            raise InputError(f"{source}: missing key '{k}'")
+    if "duration_s" not in data:
+        raise InputError(f"{source}: missing key 'duration_s'")
+    if ("setpoints" in data) == ("references" in data):
+        raise InputError(f"{source}: give either 'setpoints' (position and yaw, any controller "
+                         "stack) or 'references' (attitude and altitude, the attitude_altitude "
+                         "stack), not " + ("both" if "setpoints" in data else "neither"))
     duration = check_range(f"{source}: duration_s", data["duration_s"], 0.0, 3600.0, lo_open=True)
     rate = check_range(f"{source}: physics_rate_hz", data.get("physics_rate_hz", 1000.0),
                        10.0, 100000.0)
-    sps = []
-    raw = data["setpoints"]
-    if not isinstance(raw, list) or not raw:
-        raise InputError(f"{source}: setpoints must be a non-empty list")
-    for i, s in enumerate(raw):
-        f = f"{source}: setpoints[{i}]"
-        if not isinstance(s, dict):
-            raise InputError(f"{f}: expected a mapping")
-        check_keys(f, s.keys(), _SP_KEYS)
-        t = check_range(f"{f}.t_s", s.get("t_s", 0.0), 0.0, duration)
-        pos = check_vector(f"{f}.position_m", s.get("position_m", [0, 0, 0]), 3,
-                           -_POS_LIMIT, _POS_LIMIT)
-        yaw = check_range(f"{f}.yaw_deg", s.get("yaw_deg", 0.0), -360.0, 360.0)
-        sps.append(Setpoint(t, pos, math.radians(yaw)))
-    if sps[0].t != 0.0:
-        raise InputError(f"{source}: setpoints[0].t_s is {sps[0].t}, must be 0")
-    for i in range(1, len(sps)):
-        if sps[i].t <= sps[i - 1].t:
-            raise InputError(f"{source}: setpoints[{i}].t_s must increase")
+    init = data.get("initial") or {}
+    if not isinstance(init, dict):
+        raise InputError(f"{source}: initial must be a mapping")
+    check_keys(f"{source}: initial", init.keys(), ("position_m", "yaw_deg"))
+    p0 = check_vector(f"{source}: initial.position_m", init.get("position_m", [0, 0, 0]), 3,
+                      -_POS_LIMIT, _POS_LIMIT)
+    y0 = math.radians(check_range(f"{source}: initial.yaw_deg", init.get("yaw_deg", 0.0),
+                                  -360.0, 360.0))
+    sps = _setpoints(data["setpoints"], duration, source) if "setpoints" in data else []
+    refs = (_references(data["references"], duration, float(p0[2]), source)
+            if "references" in data else [])
     dists = []
     for i, d in enumerate(data.get("disturbances") or []):
         f = f"{source}: disturbances[{i}]"
@@ -158,14 +189,6 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
                                               -1e3, 1e3)))
     gusts = tuple(Disturbance(*w) for w in gust_windows(data.get("gusts"), duration,
                                                          f"{source}: gusts"))
-    init = data.get("initial") or {}
-    if not isinstance(init, dict):
-        raise InputError(f"{source}: initial must be a mapping")
-    check_keys(f"{source}: initial", init.keys(), ("position_m", "yaw_deg"))
-    p0 = check_vector(f"{source}: initial.position_m", init.get("position_m", [0, 0, 0]), 3,
-                      -_POS_LIMIT, _POS_LIMIT)
-    y0 = math.radians(check_range(f"{source}: initial.yaw_deg", init.get("yaw_deg", 0.0),
-                                  -360.0, 360.0))
     variants, variant_defs = _parse_variants(data.get("variants"), f"{source}: variants")
     seed = data.get("seed", 0)
     if isinstance(seed, bool) or not isinstance(seed, int) or seed < 0:
@@ -173,6 +196,12 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
     params = data.get("params") or {}
     if not isinstance(params, dict):
         raise InputError(f"{source}: params must be a mapping node -> {{name: value}}")
+    sensors = data.get("sensors", "shipped")
+    if sensors not in SENSORS:
+        raise InputError(f"{source}: sensors: {sensors!r}, allowed {', '.join(SENSORS)} (set "
+                         "single sensor parameters under params: sensor_emulator:)")
+    hover_from = check_range(f"{source}: hover_from_s",
+                             data.get("hover_from_s", min(1.0, duration / 2)), 0.0, duration)
     return Scenario(
         name=str(data.get("name", Path(source).stem)),
         description=str(data.get("description", "")),
@@ -180,6 +209,9 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         physics_rate_hz=rate,
         airframe=str(data.get("airframe", "x500")),
         setpoints=tuple(sps),
+        references=tuple(refs),
+        sensors=str(sensors),
+        hover_from=hover_from,
         initial_position=p0,
         initial_yaw=y0,
         disturbances=tuple(dists),
@@ -190,6 +222,53 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         params=params,
         source=source,
     )
+
+
+def _setpoints(raw, duration: float, source: str) -> list[Setpoint]:
+    if not isinstance(raw, list) or not raw:
+        raise InputError(f"{source}: setpoints must be a non-empty list")
+    sps = []
+    for i, s in enumerate(raw):
+        f = f"{source}: setpoints[{i}]"
+        if not isinstance(s, dict):
+            raise InputError(f"{f}: expected a mapping")
+        check_keys(f, s.keys(), _SP_KEYS)
+        t = check_range(f"{f}.t_s", s.get("t_s", 0.0), 0.0, duration)
+        pos = check_vector(f"{f}.position_m", s.get("position_m", [0, 0, 0]), 3,
+                           -_POS_LIMIT, _POS_LIMIT)
+        yaw = check_range(f"{f}.yaw_deg", s.get("yaw_deg", 0.0), -360.0, 360.0)
+        sps.append(Setpoint(t, pos, math.radians(yaw)))
+    if sps[0].t != 0.0:
+        raise InputError(f"{source}: setpoints[0].t_s is {sps[0].t}, must be 0")
+    for i in range(1, len(sps)):
+        if sps[i].t <= sps[i - 1].t:
+            raise InputError(f"{source}: setpoints[{i}].t_s must increase")
+    return sps
+
+
+def _references(raw, duration: float, z0: float, source: str) -> list[Reference]:
+    """The ``references`` list: roll and pitch within +-60 deg, yaw within +-180 deg, the
+    altitude within +-1000 m (default: the initial altitude); sorted, the first at 0."""
+    if not isinstance(raw, list) or not raw:
+        raise InputError(f"{source}: references must be a non-empty list")
+    out: list[Reference] = []
+    for i, r in enumerate(raw):
+        f = f"{source}: references[{i}]"
+        if not isinstance(r, dict):
+            raise InputError(f"{f}: expected a mapping")
+        check_keys(f, r.keys(), _REF_KEYS)
+        t = check_range(f"{f}.t_s", r.get("t_s", 0.0), 0.0, duration)
+        if i == 0 and t != 0.0:
+            raise InputError(f"{f}.t_s: {t}, the first reference must be at 0")
+        if out and t <= out[-1].t:
+            raise InputError(f"{f}.t_s: {t}, allowed > {out[-1].t} (sorted, distinct)")
+        att = check_vector(f"{f}.attitude_deg", r.get("attitude_deg", [0, 0, 0]), 3,
+                           -180.0, 180.0)
+        check_vector(f"{f}.attitude_deg (roll, pitch)", att[:2], 2, -_TILT_REF_LIMIT,
+                     _TILT_REF_LIMIT)
+        z = check_range(f"{f}.altitude_m", r.get("altitude_m", z0), -_POS_LIMIT, _POS_LIMIT)
+        out.append(Reference(t, att, z))
+    return out
 
 
 def _parse_variants(raw, f: str) -> tuple[tuple[str, ...], dict]:
@@ -220,33 +299,14 @@ def _parse_variants(raw, f: str) -> tuple[tuple[str, ...], dict]:
     return names, defs
 
 
-#: the key that marks a paper-003 attitude/altitude experiment file
-#: (``quad_control/attitude_altitude/experiment.py``): references instead of setpoints
-ATTITUDE_ALTITUDE_KEY = "references"
-
-
-def is_attitude_altitude_file(path: str | Path) -> bool:
-    """True for a paper-003 attitude/altitude experiment file (a mapping with a
-    ``references`` schedule and no ``setpoints``); such a file is flown by
-    ``quad paper003 experiment`` (``quad experiment`` hands it over)."""
-    try:
-        data = load_yaml_file(Path(path), "experiment")
-    except InputError:
-        return False
-    return (isinstance(data, dict) and ATTITUDE_ALTITUDE_KEY in data
-            and "setpoints" not in data)
-
-
 def load_scenario(path: str | Path) -> Scenario:
-    """Read and validate a scenario file. A missing or binary file, a YAML syntax error or a
-    key given twice in one mapping is refused (InputError naming the file, and the line); so
-    is a paper-003 attitude/altitude experiment file, naming the command that flies it."""
+    """Read and validate a scenario file (a path, or the name of a shipped one in
+    ``config/experiments``). A missing or binary file, a YAML syntax error or a key given
+    twice in one mapping is refused (InputError naming the file, and the line)."""
     p = Path(path)
+    if not p.suffix and not p.is_file():
+        p = CONFIG_DIR / "experiments" / f"{path}.yaml"
     if not p.is_file():
         raise InputError(f"scenario: no such file {p}")
     data = load_yaml_file(p, "scenario")
-    if isinstance(data, dict) and ATTITUDE_ALTITUDE_KEY in data and "setpoints" not in data:
-        raise InputError(f"{p}: a paper-003 attitude/altitude experiment (attitude and "
-                         f"altitude references, no position setpoints): fly it with "
-                         f"`quad experiment {p}` or `quad paper003 experiment {p}`")
     return scenario_from_dict(data, source=str(p))

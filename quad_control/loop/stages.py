@@ -30,13 +30,18 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quad_control.attitude_altitude.base import (
+    AttAltEstimate,
+    AttAltReference,
+    AttitudeAltitudeController,
+)
 from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.interfaces import YC_AXES, AntiWindup, RateController
 from quad_sim.airframe import Airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
-from quad_sim.rotation import quat_from_yaw, yaw_from_quat
+from quad_sim.rotation import euler_from_quat, quat_from_euler, quat_from_yaw, yaw_from_quat
 from quad_sim.sensors import (
     ImuMeasurement,
     ImuParams,
@@ -223,6 +228,15 @@ def setpoints_to_flat(scenario) -> list[float]:
     out: list[float] = []
     for sp in scenario.setpoints:
         out += [float(sp.t), *(float(x) for x in sp.position), math.degrees(sp.yaw)]
+    return out
+
+
+def references_to_flat(scenario) -> list[float]:
+    """A scenario's attitude/altitude references as the ``attitude_altitude_controller``'s
+    ``references`` parameter: [t [s], roll, pitch, yaw [deg], z [m]] per entry."""
+    out: list[float] = []
+    for r in scenario.references:
+        out += [float(r.t), *(float(x) for x in r.attitude_deg), float(r.altitude)]
     return out
 
 
@@ -578,3 +592,105 @@ class RateStage:
                             "not finite")
                 return
             self.controller.inject(vx_att)
+
+
+# ----------------------------------------------------------------------------- paper 003
+@dataclass
+class AttitudeSchedule(_Schedule):
+    """Attitude (ZYX Euler angles [rad]) and altitude [m] references, each effective from its
+    stamp [s] on. Refused (InputError naming the field and the bound): roll or pitch beyond
+    +-60 deg, yaw beyond +-180 deg, altitude beyond +-1000 m, a non-finite value or stamp."""
+
+    entries: list[tuple[np.ndarray, float]] = field(default_factory=list)
+
+    def add(self, stamp: float, euler, z: float) -> bool:
+        lim = math.radians(60.0)
+        e = check_vector("reference.euler", euler, 3, -math.pi, math.pi)
+        check_vector("reference.roll_pitch", e[:2], 2, -lim, lim)
+        zz = float(check_vector("reference.altitude", [z], 1, -1000.0, 1000.0)[0])
+        return self._insert("reference", stamp, (e, zz))
+
+    def at(self, t: float) -> AttAltReference | None:
+        i = self._index(t)
+        if not i:
+            return None
+        e, z = self.entries[i - 1]
+        return AttAltReference(e, z)
+
+    @classmethod
+    def from_flat(cls, flat) -> AttitudeSchedule:
+        """From the ``references`` parameter: [t [s], roll, pitch, yaw [deg], z [m]] per entry."""
+        s = cls()
+        for r in flat_groups("references", flat, 5, "t [s], roll, pitch, yaw [deg], z [m]"):
+            s.add(canonical_time(r[0]), np.radians(r[1:4]), r[4])
+        return s
+
+
+def reference_pose(euler: np.ndarray, z: float) -> tuple[np.ndarray, np.ndarray]:
+    """The ``/setpoint/attitude`` PoseStamped content of a reference: position (0, 0, z) [m],
+    orientation = quaternion (x, y, z, w) of the ZYX Euler angles [rad]."""
+    return np.array([0.0, 0.0, float(z)]), quat_from_euler(*(float(a) for a in euler))
+
+
+def estimate_from(est, gyro: np.ndarray) -> AttAltEstimate:
+    """The controller's estimate from the filter's state and the tick's gyro sample."""
+    return AttAltEstimate(np.array(euler_from_quat(est.quaternion)), np.asarray(gyro, float),
+                          float(est.position[2]), float(est.velocity[2]))
+
+
+class AttitudeAltitudeStage:
+    """Estimator + attitude/altitude controller: ``on_tick(imu, mocap) -> Demand``.
+
+    Before the first reference takes effect the vehicle holds level attitude, its current
+    heading and altitude (the reference of the first tick)."""
+
+    def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
+                 references: AttitudeSchedule | None = None, outer=None) -> None:
+        #: optional position loop above the controller (an object with
+        #: ``reference(t, position, velocity) -> AttAltReference | None``, e.g.
+        #: :class:`quad_control.attitude_altitude.position_outer.PositionOuterLoop`); it
+        #: replaces ``references``
+        self.outer = outer
+        self.controller = controller
+        self.estimator = Estimator(estimator)
+        self.references = references if references is not None else AttitudeSchedule()
+        self._last_imu = -1.0
+        self._last_mocap = -1.0
+        self._last: float | None = None
+        self._hold: AttAltReference | None = None
+        self.estimate: AttAltEstimate | None = None
+        self.reference: AttAltReference | None = None
+        self.resets = 0
+        self.reset_reason = ""
+
+    def on_tick(self, imu: ImuSample, mocap: MocapSample) -> Demand:
+        if mocap.stamp != self._last_mocap:
+            self.estimator.correct_mocap(mocap.stamp, mocap.position, mocap.quaternion)
+            self._last_mocap = mocap.stamp
+        if imu.stamp != self._last_imu:
+            self.estimator.predict_imu(imu.stamp, imu.gyro, imu.accel)
+            self._last_imu = imu.stamp
+        est = estimate_from(self.estimator.estimate, imu.gyro)
+        self.estimate = est
+        if self.outer is not None:
+            e = self.estimator.estimate
+            ref = self.outer.reference(imu.stamp, e.position, e.velocity)
+        else:
+            ref = self.references.at(imu.stamp)
+        if ref is None:
+            if self._hold is None:
+                self._hold = AttAltReference(np.array([0.0, 0.0, est.euler[2]]), est.z)
+            ref = self._hold
+        self.reference = ref
+        dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
+        self._last = imu.stamp
+        u = self.controller.update(ref, est, dt)
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(self.controller.state))):
+            self.controller.reset()
+            self.resets += 1
+            self.reset_reason = f"U {np.asarray(u).tolist()} or controller state not finite"
+            u = self.controller.update(ref, est, dt)
+            if not np.all(np.isfinite(u)):
+                raise InputError(f"attitude/altitude controller: U {u.tolist()} not finite "
+                                 "after a reset")
+        return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))

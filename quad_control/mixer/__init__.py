@@ -10,10 +10,10 @@ Every module of this package is imported here, so a module that registers a plug
 import importlib
 import pkgutil
 
-from quad_control.mixer.base import available, make_mixer, register
+from quad_control.mixer.base import MIXERS, available, make_mixer, register
 
 for _m in pkgutil.iter_modules(__path__):
     if _m.name != "base" and not _m.name.startswith("_"):
         importlib.import_module(f"{__name__}.{_m.name}")
 
-__all__ = ["available", "make_mixer", "register"]
+__all__ = ["MIXERS", "available", "make_mixer", "register"]

@@ -16,39 +16,26 @@ registers a class with :func:`register`, plus its test.
 
 from __future__ import annotations
 
-from collections.abc import Callable
-
 import numpy as np
 
 from quad_control.interfaces import Mixer
+from quad_control.registry import Registry
 from quad_sim.airframe import Airframe
 from quad_sim.validation import InputError, check_range, check_vector
 
-_REGISTRY: dict[str, Callable[[Airframe], Mixer]] = {}
-
-
-def register(name: str):
-    """Class decorator: make a mixer available to :func:`make_mixer`."""
-
-    def deco(cls):
-        _REGISTRY[name] = cls
-        return cls
-
-    return deco
+#: The registered mixers (``mixer.strategy``), built as ``factory(airframe)``.
+MIXERS: Registry[Mixer] = Registry("mixer", Mixer, "mixer.strategy")
+#: Decorator: ``@register("name")`` adds a mixer.
+register = MIXERS.register
 
 
 def available() -> list[str]:
-    return sorted(_REGISTRY)
+    return MIXERS.names()
 
 
 def make_mixer(name: str, airframe: Airframe) -> Mixer:
     """Build a registered mixer for an airframe and check it satisfies :class:`Mixer`."""
-    if name not in _REGISTRY:
-        raise InputError(f"mixer.strategy: {name!r} unknown, allowed: {available()}")
-    m = _REGISTRY[name](airframe)
-    if not isinstance(m, Mixer):
-        raise TypeError(f"mixer {name!r} does not satisfy the Mixer interface")
-    return m
+    return MIXERS.make(name, airframe)
 
 
 #: The six channels of a wrench demand, as named in error messages.

@@ -1,12 +1,13 @@
 """Thin rclpy nodes: message conversion, parameters, callbacks. Algorithms live in the core.
 
-:data:`CHAIN_NODES` is the one list of the control chain's nodes, in start order (consumers
-first, the simulator, which starts the clock, last): the experiment runner, the launch file
-and ``setup.py`` all take it from here.
+The node lists of the graphs are in :mod:`quad_control.topics` (the one table of topics and
+nodes): the experiment runner, the launch file and ``setup.py`` all take them from there.
+:data:`CHAIN_NODES` is paper 000's graph (the ``cascade_rate`` stack), in start order.
 """
 
-#: The five nodes of the control chain, in start order.
-CHAIN_NODES = ("mixer", "rate_controller", "cascade_controller", "sensor_emulator",
-               "dynamics_sim")
-#: The bag nodes (not part of the chain).
-BAG_NODES = ("bag_recorder", "bag_player")
+from quad_control.topics import BAG_NODES, graph_nodes
+
+#: The five nodes of paper 000's control chain, in start order.
+CHAIN_NODES = graph_nodes("cascade_rate")
+
+__all__ = ["BAG_NODES", "CHAIN_NODES"]

@@ -21,7 +21,7 @@ what ``quad analyze`` computes settling times and hover ranges against.
 The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
 simulator with ``start_graph: attitude_altitude``: it starts on this graph).
 
-Core: :class:`quad_control.loop.stages_attalt.AttitudeAltitudeStage` around a registered
+Core: :class:`quad_control.loop.stages.AttitudeAltitudeStage` around a registered
 controller of :mod:`quad_control.attitude_altitude`.
 """
 
@@ -31,16 +31,9 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from sensor_msgs.msg import Imu
 
-from quad_control.attitude_altitude import controller_from_gains, load_gains
-from quad_control.attitude_altitude.position_outer import PositionOuterLoop
-from quad_control.config import load_airframe
-from quad_control.loop.configuration import estimator_params
-from quad_control.loop.stages_attalt import (
-    REFERENCE_TOPIC,
-    AttitudeAltitudeStage,
-    AttitudeSchedule,
-    reference_pose,
-)
+from quad_control import topics
+from quad_control.loop import node_rules
+from quad_control.loop.stages import AttitudeAltitudeStage, AttitudeSchedule, reference_pose
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for, schedule_subscription
 from quad_control.nodes.sync import TickSync
@@ -64,7 +57,7 @@ class AttitudeAltitudeControllerNode(QuadNode):
         qos = self.tick_qos()
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
         self._msg = WrenchStamped()
-        self.ref_pub = self.create_publisher(PoseStamped, REFERENCE_TOPIC, CONTROL_QOS)
+        self.ref_pub = self.create_publisher(PoseStamped, topics.ATTALT_REFERENCE, CONTROL_QOS)
         self._sent: tuple[np.ndarray, float] | None = None  # the last reference published
         self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
         self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
@@ -73,24 +66,14 @@ class AttitudeAltitudeControllerNode(QuadNode):
         if outer is not None:
             schedule_subscription(self, PoseStamped, "/setpoint/pose",
                                   lambda m: self.take_setpoint(outer.setpoints, m))
-        topics = {"imu": "/imu/data", "mocap": "/mocap/pose"}
-        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+        names = {"imu": "/imu/data", "mocap": "/mocap/pose"}
+        self.waiting_log(lambda: [self.topic_state(names[s]) for s in self.sync.waiting_for()])
 
     def validate(self, params: dict):
         """The airframe, its gains file and the controller section build; the estimator
-        parameters parse (InputError naming the key and the bound)."""
-        af = load_airframe(params["airframe"])
-        gains = load_gains(str(params["gains"] or params["airframe"]))
-        ts = 1.0 / float(params["rate_hz"])
-        ctrl = controller_from_gains(str(params["controller"]), af, ts, gains)
-        AttitudeSchedule.from_flat(params["references"])
-        outer = None
-        if params["position_loop"]:
-            if len(params["references"]):
-                raise InputError("references: not empty with position_loop on (the position "
-                                 "loop makes the attitude and altitude references)")
-            outer = PositionOuterLoop.from_params(params, af.mass, af.gravity, ts)
-        return ctrl, estimator_params(params, af.gravity), outer
+        parameters parse (one rule set with the experiment runner:
+        :func:`quad_control.loop.node_rules.attitude_altitude_controller`)."""
+        return node_rules.attitude_altitude_controller(params)
 
     def apply(self, params: dict, validated) -> None:
         pass  # every parameter is read-only: nothing changes at run time

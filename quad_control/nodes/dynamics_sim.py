@@ -24,6 +24,7 @@ from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
+from quad_control import topics
 from quad_control.config import load_airframe
 from quad_control.failsafe import COMMAND_LOST
 from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
@@ -38,6 +39,7 @@ from quad_control.nodes.common import (
     schedule_subscription,
 )
 from quad_control.nodes.realtime import RealtimeQuality
+from quad_control.topics import graph_nodes
 from quad_sim.dynamics import State
 from quad_sim.validation import InputError, check_vector
 
@@ -50,25 +52,6 @@ PROGRESS_PERIOD_S = 1.0
 
 class DynamicsSimNode(QuadNode):
     NODE_NAME = "dynamics_sim"  # parameters: quad_control.schema.DYNAMICS_SIM
-
-    #: lockstep start condition: (topic, publishers >=, subscribers >=), the whole chain
-    #: (the rate controller reads the fused setpoint, or with ``setpoint_input: split`` the
-    #: pair: a tuple of alternatives, one of which must be met; the recorder does not record
-    #: the fused topic, whose values the pair repeats, so ``extra_subscribers`` counts only on
-    #: the pair)
-    GRAPH = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1), ("/mocap/pose", 1, 1),
-             ("/imu/data", 1, 2),
-             ((("/control/vehicle_rates_setpoint", 1, 1, 0),),
-              (("/control/thrust_setpoint", 1, 1), ("/control/rate_setpoint", 1, 1))),
-             ("/control/thrust_setpoint", 1, 0), ("/control/rate_setpoint", 1, 0),
-             ("/control/wrench_demand", 1, 1),
-             ("/motors/command", 1, 1), ("/mixer/saturation", 1, 0))
-    #: the same for paper 003's graph (``start_graph: attitude_altitude``): sensor_emulator,
-    #: attitude_altitude_controller, mixer; ``extra_subscribers`` counts on the topics its
-    #: bags record (the sensor streams carry their own 0)
-    GRAPH_ATTALT = (("/sim/odom", 1, 1), ("/sim/imu", 1, 1, 0), ("/mocap/pose", 1, 1, 0),
-                    ("/imu/data", 1, 1, 0), ("/control/wrench_demand", 1, 1),
-                    ("/motors/command", 1, 1))
 
     def __init__(self) -> None:
         super().__init__()
@@ -85,6 +68,11 @@ class DynamicsSimNode(QuadNode):
                                 self.wrench)
         self.dyn = self.plant.dyn
         self.lockstep = p["mode"] == "lockstep"
+        #: (topic, publishers >=, subscribers >=) of the graph of the stack ``start_graph``
+        #: (the recorded topics with ``extra_subscribers`` more: a recorder, test collectors;
+        #: a tuple of alternatives where a node may read other topics instead)
+        self.start_condition = topics.start_condition(graph_nodes(str(p["start_graph"])),
+                                                      int(p["extra_subscribers"]))
         self.duration = float(p["duration_s"])
         self.commands: deque = deque()
         self._ages: deque = deque(maxlen=AGES_KEPT)  # realtime: command ages [s]
@@ -137,26 +125,23 @@ class DynamicsSimNode(QuadNode):
         return []
 
     def _missing_peers(self) -> list[str]:
-        """What the chain still lacks: sensor_emulator, cascade_controller, rate_controller and
-        mixer connect these topics; messages published before a peer exists would wait for
-        DDS's late-joiner repair (seconds), so lockstep starts only on a complete graph."""
+        """What the graph still lacks (:attr:`start_condition`): messages published before a
+        peer exists would wait for DDS's late-joiner repair (seconds), so lockstep starts only
+        on a complete graph."""
         if not self.params["wait_for_graph"]:
             return []
-        extra = int(self.params["extra_subscribers"])
 
         def missing(entries) -> list[str]:
             out = []
-            for topic, npub, nsub, *own in entries:
+            for topic, npub, nsub in entries:
                 if self.count_publishers(topic) < npub:
                     out.append(self.topic_state(topic, publisher=True))
-                elif self.count_subscribers(topic) < nsub + (own[0] if own else extra):
+                elif self.count_subscribers(topic) < nsub:
                     out.append(self.topic_state(topic, publisher=False))
             return out
 
         out = []
-        graph = self.GRAPH_ATTALT if self.params["start_graph"] == "attitude_altitude" \
-            else self.GRAPH
-        for entry in graph:
+        for entry in self.start_condition:
             if isinstance(entry[0], str):
                 out += missing([entry])
             else:  # alternatives: the first one met, else what the first one lacks

@@ -2,17 +2,17 @@
 
 Every module of this package is imported here, so a module that registers a plug-in with
 ``@register("name")`` is found without editing this file: a new plug-in is one new file
-(plus its test, and its parameters in the ``RATE_CONTROLLER`` schema of
-quad_control/schema.py, from which config/rate_controller.yaml is generated).
+(plus its test; its option table, given to ``register``, becomes part of the rate_controller
+schema, from which config/rate_controller.yaml is generated).
 """
 
 import importlib
 import pkgutil
 
-from quad_control.rate.base import available, make_rate_controller, register
+from quad_control.rate.base import RATE_CONTROLLERS, available, make_rate_controller, register
 
 for _m in pkgutil.iter_modules(__path__):
     if _m.name != "base" and not _m.name.startswith("_"):
         importlib.import_module(f"{__name__}.{_m.name}")
 
-__all__ = ["available", "make_rate_controller", "register"]
+__all__ = ["RATE_CONTROLLERS", "available", "make_rate_controller", "register"]

@@ -10,10 +10,23 @@ from __future__ import annotations
 import numpy as np
 
 from quad_control.blocks import DiscreteStateSpace, PIDBlock
+from quad_control.params import Param
 from quad_control.rate.base import register
 
+#: options of ``type: pid`` (node parameters ``pid.<name>``), per body axis roll, pitch, yaw
+PARAMS = (
+    Param("kp", "float_array", [0.30, 0.30, 0.25], "N m/(rad/s)",
+          "proportional gains roll, pitch, yaw", False, 0.0, 1e6, length=3),
+    Param("ki", "float_array", [0.30, 0.30, 0.10], "N m/rad",
+          "integral gains roll, pitch, yaw", False, 0.0, 1e6, length=3),
+    Param("kd", "float_array", [0.004, 0.004, 0.0], "N m s/rad",
+          "derivative gains roll, pitch, yaw", False, 0.0, 1e6, length=3),
+    Param("n_filter", "float_array", [100.0, 100.0, 100.0], "rad/s",
+          "derivative filter bandwidth roll, pitch, yaw", False, 0.0, 1e9, length=3),
+)
 
-@register("pid")
+
+@register("pid", params=PARAMS, description="type: pid, paper 000 (7), per body axis.")
 class RatePID:
     """Rate PID with gains per body axis.
 

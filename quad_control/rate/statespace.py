@@ -26,6 +26,7 @@ import numpy as np
 import yaml
 
 from quad_control.blocks import DiscreteStateSpace
+from quad_control.params import Param
 from quad_control.rate.base import register
 from quad_sim.validation import InputError
 
@@ -66,7 +67,13 @@ def load_design(path: str | Path) -> tuple[DiscreteStateSpace, dict]:
     return sys_, data
 
 
-@register("statespace")
+#: options of ``type: statespace`` (node parameter ``statespace.design``)
+PARAMS = (Param("design", "str", "",
+                description="design file (YAML: A, B, C, D, dt, airframe); used when "
+                            "type: statespace"),)
+
+
+@register("statespace", params=PARAMS, description="type: statespace.")
 class StateSpaceRateController:
     """Parameters: ``design`` (path of the design file). Context: ``airframe`` (checked)."""
 

@@ -1,17 +1,19 @@
-"""Run a scenario through the ROS pipeline: every node its own process on an isolated domain.
+"""Run a scenario through the ROS pipeline: every node its own process on an isolated domain,
+for every controller stack (the graph is the variant's stack's,
+:func:`quad_control.topics.graph_nodes`).
 
 The node parameters come from :func:`quad_control.loop.configuration.node_parameters`, the same
-mapping the in-process loop is built from (setpoint and disturbance schedules included, as
-parameters of the cascade and the simulator). The runner starts the ``bag_recorder`` first
-(with ``bag=``), then the consumers, the simulator last. It follows the run on ``/quad/status``
-(:mod:`quad_control.nodes.status`: every node's state and per-topic publish counts, the
-simulator's simulated time, the recorder's per-topic record counts), not on a per-topic reader
-(which would cost the chain a delivery per tick) nor on log lines:
+mapping the in-process loop is built from (setpoint, reference and disturbance schedules
+included, as parameters of the controller nodes and the simulator). The runner starts the
+``bag_recorder`` first (with ``bag=``), then the consumers, the simulator last. It follows the
+run on ``/quad/status`` (:mod:`quad_control.nodes.status`: every node's state and per-topic
+publish counts, the simulator's simulated time, the recorder's per-topic record counts), not on
+a per-topic reader (which would cost the chain a delivery per tick) nor on log lines:
 
 1. until the simulator reports ``state: done`` (the duration is reached) it shows progress;
-2. then it waits until the recorder has recorded, on every topic of :data:`BAG_TOPICS`, as many
-   messages as the publishing node reports, and every chain node's counts have stopped
-   changing (two consecutive reports after ``done`` equal);
+2. then it waits until the recorder has recorded, on every topic the graph's bag holds
+   (:func:`bag_topics`), as many messages as the publishing node reports, and every chain
+   node's counts have stopped changing (two consecutive reports after ``done`` equal);
 3. only then it stops the chain nodes with SIGINT, then the recorder (which finalizes the bag).
 
 No fixed sleep: a slow machine just takes longer. :class:`PipelineError` (the recorder is still
@@ -46,28 +48,30 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario
-from quad_control.nodes import CHAIN_NODES
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, NodeReport, StatusBoard
 from quad_control.ros.graph import RosGraph
+from quad_control.topics import TOPICS, graph_nodes, recorded_topics
 
-#: Start order: consumers first, the simulator (which starts the clock) last.
-START_ORDER = CHAIN_NODES
 
-#: Topics the bag of an experiment holds (every topic of the pipeline, standard types).
-BAG_TOPICS = ("/clock", "/sim/odom", "/sim/imu", "/sim/motors", "/mocap/pose", "/imu/data",
-              "/control/thrust_setpoint", "/control/rate_setpoint", "/control/attitude_setpoint",
-              "/control/position_setpoint", "/estimate/odom", "/control/wrench_demand",
-              "/mixer/saturation", "/motors/command")
+def graph_of(params: dict[str, dict]) -> tuple[str, ...]:
+    """The node processes of a run's parameter set, in start order (consumers first, the
+    simulator last): the graph of the stack ``dynamics_sim.start_graph`` names."""
+    return graph_nodes(str(params["dynamics_sim"]["start_graph"]))
 
-#: Topics recorded too when a node publishes them (not in every run): the identification
-#: excitation of the rate controller (``excitation.enabled``, quad_control/ident).
-OPTIONAL_TOPICS = ("/ident/excitation",)
-#: What the pipeline's recorder records (and the runner waits for before stopping it).
-RECORDER_TOPICS = BAG_TOPICS + OPTIONAL_TOPICS
 
+def bag_topics(nodes: tuple[str, ...] = graph_nodes(), optional: bool = False
+               ) -> tuple[str, ...]:
+    """The topics the bag of a run of the graph ``nodes`` holds (every recorded topic of the
+    table its nodes publish; ``optional``: also those published only with an option, which the
+    recorder records when they appear)."""
+    return recorded_topics(nodes, optional)
+
+
+#: The bag topics of paper 000's graph (the cascade_rate stack).
+BAG_TOPICS = bag_topics()
 #: The cascade's outputs, published on cascade ticks only (held by the rate loop in between).
-SETPOINT_TOPICS = ("/control/thrust_setpoint", "/control/rate_setpoint",
-                   "/control/attitude_setpoint", "/control/position_setpoint", "/estimate/odom")
+SETPOINT_TOPICS = tuple(t.name for t in TOPICS
+                        if t.publishers == ("cascade_controller",) and t.recorded)
 
 def recorder_priority(params: dict[str, dict]) -> int:
     """The recorder's SCHED_FIFO priority for a run: the highest one a chain node runs at
@@ -79,7 +83,7 @@ def recorder_priority(params: dict[str, dict]) -> int:
 
     realtime = params["dynamics_sim"].get("mode") == "realtime"
     out = 0
-    for name in CHAIN_NODES:
+    for name in graph_of(params):
         p = int(params.get(name, {}).get("realtime_priority", 0))
         if p < 0:
             p = QuadNode.AUTO_FIFO_PRIORITY if realtime else 0
@@ -151,19 +155,19 @@ def node_failure(procs: dict, name: str, what: str) -> PipelineError:
 def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict | None = None,
                  record: dict | None = None, timeout_s: float = 600.0, progress: bool = True,
                  log_dir: Path | None = None, extra_nodes=None, bag: Path | None = None,
-                 storage: str = "mcap", nodes: tuple[str, ...] = START_ORDER,
+                 storage: str = "mcap", nodes: tuple[str, ...] | None = None,
                  stall_s: float = STALL_S, startup_s: float = STARTUP_S,
                  drain_timeout_s: float = DRAIN_TIMEOUT_S, *,
                  graph_options: dict | None = None,
                  during: Callable[[RosGraph, StatusBoard], None] | None = None
                  ) -> PipelineRun:
-    """Run one variant of a scenario through the five node processes.
+    """Run one variant of a scenario through the node processes of its stack's graph.
 
     ``record`` maps topic -> (module, type) to collect in this process (default
     :data:`RECORDED`; the runner also waits until each holds every published message);
-    ``bag`` (a folder that must not exist) starts a ``bag_recorder`` of :data:`BAG_TOPICS`
+    ``bag`` (a folder that must not exist) starts a ``bag_recorder`` of :func:`bag_topics`
     before the other nodes; ``extra_nodes(graph)`` may start more processes before the
-    simulator; ``nodes``: the chain nodes to start (default all; a test leaves one out to
+    simulator; ``nodes``: the graph's nodes to start (default all; a test leaves one out to
     see the stall error). Raises :class:`PipelineError` if a node dies, the run stalls or the
     recorder does not get every message (see the module docstring for ``stall_s``,
     ``startup_s``, ``drain_timeout_s``, ``timeout_s``); the recorder is stopped with SIGINT
@@ -174,6 +178,8 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
     injects messages or changes parameters from it).
     """
     params = node_parameters(scenario, variant, overrides)
+    nodes = graph_of(params) if nodes is None else tuple(nodes)
+    recorder_topics = bag_topics(graph_of(params), optional=True)
     record = RECORDED if record is None else record
     # the recorder subscribes to every chain topic: the simulator waits for it (else the first
     # messages reach it only after DDS's late-joiner repair, seconds later)
@@ -190,7 +196,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
             watch.during = lambda: during(g, watch.board)
         try:
             if bag is not None:
-                rec = {"output": str(bag), "storage": storage, "topics": list(RECORDER_TOPICS)}
+                rec = {"output": str(bag), "storage": storage, "topics": list(recorder_topics)}
                 prio = recorder_priority(params)
                 if prio:  # a chain on SCHED_FIFO would starve a normal recorder
                     rec["realtime_priority"] = prio
@@ -205,7 +211,7 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                 print(f"{Progress.cr()}[quad experiment]   t = {sim.sim_time_s:6.2f} / "
                       f"{scenario.duration:.2f} s ({wall:.1f} s wall)", file=sys.stderr,
                       flush=True)
-            watch.wait_drained(RECORDER_TOPICS if recorder is not None else (), subs,
+            watch.wait_drained(recorder_topics if recorder is not None else (), subs,
                                drain_timeout_s)
             codes = {n: procs[n].stop(signal.SIGINT) for n in reversed(nodes)}
             if recorder is not None:
@@ -266,8 +272,7 @@ class Progress:
 
 
 class RunWatch:
-    """The node processes of one run and their ``/quad/status`` reports (paper 000's runner
-    and paper 003's, :mod:`quad_control.ros.pipeline_attalt`)."""
+    """The node processes of one run and their ``/quad/status`` reports."""
 
     def __init__(self, status, procs: dict, chain: tuple[str, ...], deadline: float,
                  stall_s: float, startup_s: float) -> None:

@@ -32,41 +32,32 @@ undecodable CDR), the gaps in the control ticks, and the missing optional topics
 ``/control/position_setpoint`` the step metrics are omitted (``omitted_metrics``) instead of
 being computed against a made-up setpoint.
 
-Bags of paper 003's graph (they hold ``/control/attitude_altitude_reference``, the reference
-the ``attitude_altitude_controller`` tracked, and no ``/control/attitude_setpoint``; recorded
-by ``quad paper003 experiment --pipeline`` or ``ros2 bag record`` of ``/sim/odom``,
-``/control/wrench_demand``, ``/motors/command`` and that topic) get paper 003's metrics: per
-reference step found in the bag the 2 % settling time and overshoot of the stepped axis (Table
-2), or without a step the hover ranges max |error| after ``--hover-from`` (default 1 s) and
-the error std per axis (Figs. 9-10); ``metrics.json`` (``kind: paper003``), the table (per bag
-folder name, one row per controller when the folders are named after them, the paper's
-figures in brackets) and ``attitude_altitude.png``. ``--airframe`` defaults to ``xpro`` for
-them. Paper-003 and cascade bags are not mixed in one call.
+Bags of either controller stack work, one by one or mixed: a bag of an attitude/altitude
+controller (it holds ``/control/attitude_altitude_reference``, the reference the
+``attitude_altitude_controller`` tracked, and no ``/control/attitude_setpoint``) gets paper
+003's metrics under ``reference`` (per reference step found in the bag the 2 % settling time
+and overshoot of the stepped axis, Table 2, or without a step the hover ranges max |error|
+after ``--hover-from`` (default 1 s) and the error std per axis, Figs. 9-10), paper 003's table
+(one row per bag folder name; the paper's figures in brackets for folders named after its
+controllers) and ``attitude_altitude.png``. ``--airframe`` defaults to ``xpro`` for those bags
+and ``x500`` for the others.
 """
 
 from __future__ import annotations
 
 import argparse
-import json
 import math
 import sys
 from pathlib import Path
 from typing import Any
 
-from quad_control.analysis.bag import BagRun, analyse_bag
+from quad_control.analysis.bag import analyse_bag
 from quad_control.analysis.report import FORMATS, print_tables, write_bag_report
-from quad_control.attitude_altitude.cli import LABELS, fmt_time, plot_runs
-from quad_control.attitude_altitude.experiment import (
-    AXIS_NAMES,
-    PAPER_HOVER,
-    PAPER_TABLE2,
-    bag_trajectory,
-    reference_steps,
-    run_metrics,
-)
+from quad_control.analysis.run import Run
 from quad_control.bag import open_bag
 from quad_control.config import load_airframe
-from quad_control.loop.stages_attalt import REFERENCE_TOPIC
+from quad_control.tools.reproduce import LABELS, PAPER003_HOVER, PAPER003_TABLE2
+from quad_control.topics import ATTALT_REFERENCE
 from quad_sim.validation import InputError
 
 
@@ -107,7 +98,7 @@ def _labels(paths: list[Path]) -> list[str]:
 
 
 def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | None = None,
-                 labels: list[str] | None = None) -> list[BagRun]:
+                 labels: list[str] | None = None) -> list[Run]:
     """Analyse every bag (all inputs validated before any output is written)."""
     ps = [Path(p) for p in paths]
     names = labels or _labels(ps)
@@ -124,121 +115,43 @@ def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | No
 
 
 def _is_attalt(path: str | Path) -> bool:
-    """True for a bag of paper 003's graph (see the module docstring)."""
+    """True for a bag of an attitude/altitude controller (see the module docstring)."""
     try:
         with open_bag(path) as bag:
-            return (REFERENCE_TOPIC in bag.topics
+            return (ATTALT_REFERENCE in bag.topics
                     and "/control/attitude_setpoint" not in bag.topics)
-    except Exception:  # unreadable: the cascade path reports it, naming the bag
+    except Exception:  # unreadable: the analysis reports it, naming the bag
         return False
 
 
-def run_attalt(args: argparse.Namespace) -> int:
-    """``quad analyze`` of paper-003 bags (see the module docstring)."""
-    af = args.airframe or "xpro"
-    load_airframe(af)
+def run(args: argparse.Namespace) -> int:
+    """``quad analyze``: 0 on success; InputError (exit 2 via ``quad``) on bad input."""
     if not math.isfinite(args.hover_from) or args.hover_from < 0:
         raise InputError(f"--hover-from: {args.hover_from}, allowed a time >= 0 s")
     out = Path(args.out)
     if out.exists() and not out.is_dir():
         raise InputError(f"--out: {out} exists and is not a folder")
     paths = [Path(p) for p in args.bags]
-    runs, res, stepped = {}, {}, {}
-    for p, label in zip(paths, _labels(paths), strict=True):
-        try:
-            tr, warnings, counts = bag_trajectory(p, af, label)
-        except InputError:
-            raise
-        except Exception as exc:  # last line of defence: name the bag, no traceback
-            raise InputError(f"bag {p}: cannot be analysed ({type(exc).__name__}: {exc}); "
-                             f"`quad bag info {p}` shows what the bag holds") from None
-        steps = reference_steps(tr)
-        kind = "step" if steps else "hover"
-        m = run_metrics(tr, steps, kind, args.hover_from)
-        if kind == "hover" and tr.t[-1] < args.hover_from:
-            raise InputError(f"bag {p}: no reference step and no tick after --hover-from "
-                             f"{args.hover_from} s (the run ends at {tr.t[-1]:.3f} s)")
-        m.update(metrics=kind, control_ticks=int(tr.t.size), messages=counts,
-                 warnings=warnings)
-        runs[label], res[label], stepped[label] = tr, m, {s[1] for s in steps}
-        for w in warnings:
-            print(f"[quad analyze] warning: {label}: {w}", file=sys.stderr)
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "metrics.json").write_text(json.dumps(
-        {"kind": "paper003", "airframe": af, "bags": res,
-         "paper_table2_s": PAPER_TABLE2, "paper_hover_range_deg": PAPER_HOVER},
-        indent=2, default=float))
-    axes = sorted(set().union(*stepped.values())) or [0, 1, 2]
-    only = {c: (stepped[c] or {0, 1, 2}) for c in runs}
-    fig = out / f"attitude_altitude.{getattr(args, 'fmt', 'png')}"
-    plot_runs(runs, axes, fig, args.title, only)
-    rows: dict[str, dict] = {}  # controller (bag folder name without #k) -> axis -> metrics
-    for label, m in res.items():
-        if m["metrics"] == "step":
-            row = rows.setdefault(label.split("#")[0], {})
-            for a in AXIS_NAMES:
-                if a in m and a not in row:
-                    row[a] = m[a]
-    if rows:
-        print(f"2 % settling time [s] of the reference steps in the bags, airframe {af}; "
-              "(paper 003 Table 2); overshoot [%]")
-        print(f"  {'bags':22s} " + " | ".join(f"{a:>18s}" for a in AXIS_NAMES))
-        for c, row in rows.items():
-            paper = PAPER_TABLE2.get(c)
-            cells = []
-            for k, a in enumerate(AXIS_NAMES):
-                r = row.get(a)
-                if r is None:
-                    cells.append(f"{'-':>18s}")
-                    continue
-                cell = fmt_time(r["settling_time_s"]) + (f" ({paper[k]})" if paper else "")
-                cells.append(f"{cell:>12s} {r['overshoot_pct']:4.0f}%")
-            print(f"  {LABELS.get(c, c):22s} " + " | ".join(cells))
-    hover = [lab for lab, m in res.items() if m["metrics"] == "hover"]
-    if hover:
-        print(f"hover: largest |error| after {args.hover_from} s, roll / pitch / yaw [deg], "
-              "altitude [m] (paper 003 Section 5.2: roll/pitch range); error std")
-        for lab in hover:
-            m = res[lab]
-            paper = PAPER_HOVER.get(lab.split("#")[0])
-            rng = " / ".join(f"{m[a]['range_true']:.2f}" for a in AXIS_NAMES)
-            std = " / ".join(f"{m[a]['std_true']:.3f}" for a in AXIS_NAMES)
-            print(f"  {LABELS.get(lab.split('#')[0], lab):22s} +-{rng}"
-                  + (f" (paper +-{paper} deg)" if paper is not None else "") + f"; std {std}")
-    print(f"[quad analyze] report: {out / 'metrics.json'} and {fig.name}")
-    return 0
-
-
-def run(args: argparse.Namespace) -> int:
-    """``quad analyze``: 0 on success; InputError (exit 2 via ``quad``) on bad input."""
-    kinds = [_is_attalt(p) for p in args.bags]
-    if any(kinds):
-        if not all(kinds):
-            a = [b for b, k in zip(args.bags, kinds, strict=True) if k]
-            c = [b for b, k in zip(args.bags, kinds, strict=True) if not k]
-            raise InputError(f"bags {', '.join(map(str, a))} are paper-003 runs "
-                             f"(/control/attitude_altitude_reference), {', '.join(map(str, c))}"
-                             " are not: analyse each kind in its own `quad analyze`")
-        return run_attalt(args)
-    args.airframe = args.airframe or "x500"
-    airframe = load_airframe(args.airframe)
-    out = Path(args.out)
-    if out.exists() and not out.is_dir():
-        raise InputError(f"--out: {out} exists and is not a folder")
-    try:
-        runs = analyse_bags(args.bags, airframe.thrust_max, args.step_time)
-    except InputError as exc:
-        if "/control/attitude_setpoint missing" in str(exc) and "/control/wrench_demand" in str(
-                exc):
-            raise InputError(f"{exc} (a bag of paper 003's graph is analysed against "
-                             "/control/attitude_altitude_reference instead)") from None
-        raise
+    names = _labels(paths)
+    airframes = {p: args.airframe or ("xpro" if _is_attalt(p) else "x500") for p in paths}
+    runs = []
+    for p, n in zip(paths, names, strict=True):
+        runs += analyse_bags([p], load_airframe(airframes[p]).thrust_max, args.step_time, [n])
     for r in runs:
+        if r.trajectory.has_reference and not r.trajectory.has_position_setpoint \
+                and r.trajectory.t[-1] < args.hover_from:
+            raise InputError(f"bag {r.path}: no tick after --hover-from {args.hover_from} s "
+                             f"(the run ends at {r.trajectory.t[-1]:.3f} s)")
         for w in r.warnings:
             print(f"[quad analyze] warning: {r.label}: {w}", file=sys.stderr)
-    metrics = write_bag_report(out, runs, args.title, {"airframe": args.airframe},
-                               fmt=getattr(args, "fmt", "png"), airframe=airframe)
-    print_tables(metrics)
+    shown = sorted(set(airframes.values()))
+    metrics = write_bag_report(out, runs, args.title,
+                               {"airframe": shown[0] if len(shown) == 1 else shown},
+                               fmt=getattr(args, "fmt", "png"),
+                               airframe=shown[0] if len(shown) == 1 else None,
+                               hover_from=args.hover_from)
+    print_tables(metrics, hover_from=args.hover_from, labels=LABELS,
+                 paper={"table2": PAPER003_TABLE2, "hover": PAPER003_HOVER})
     print(f"[quad analyze] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
     return 0
 

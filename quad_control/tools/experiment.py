@@ -1,26 +1,29 @@
 """``quad experiment SCENARIO [--variant NAME ...] [--inprocess] [--out DIR] [--format F]``.
 
-Runs each variant of a scenario and writes ``DIR/metrics.json`` plus figures (``--format``
-png, pdf or svg): ``position_yaw``, ``thrusts_<variant>``, ``rotor_thrusts`` and
-``attitude_error``, in both modes; the tables (:func:`quad_control.analysis.report.
-print_tables`) follow the scenario's own setpoint changes, and the run table gives each
+Runs each variant of a scenario, whatever controller stack it flies (paper 000's cascade and
+rate loop, paper 003's attitude/altitude controllers: :mod:`quad_control.loop.stacks`), and
+writes ``DIR/metrics.json`` plus figures (``--format`` png, pdf or svg): ``position_yaw`` (runs
+that flew position setpoints), ``attitude_altitude`` (runs that tracked an attitude/altitude
+reference), ``thrusts_<variant>``, ``rotor_thrusts`` and ``attitude_error``, in both modes; the
+tables (:func:`quad_control.analysis.report.print_tables`) follow the scenario's own setpoint
+changes (or its reference steps, paper 003's Table 2 style), and the run table gives each
 variant's real-time factor, share of ticks with a fresh motor command and command ages
 (``runs.<variant>.realtime``: realtime from the ``dynamics_sim`` log, lockstep and in-process
-by construction 100 % and 0 ms). ``--inprocess`` records the cascade's attitude setpoint
-(:func:`run_inprocess_recorded`), so its tables, figures and ``metrics.json`` keys are those
-of the pipeline.
+by construction 100 % and 0 ms). ``--inprocess`` records what the stack tracked (attitude
+setpoint, reference) in the trajectory, so its tables, figures and ``metrics.json`` keys are
+those of the pipeline.
 
-Without ``--inprocess``, per variant: the five nodes as processes on an isolated domain plus a
-``bag_recorder`` (MCAP, metadata version 9) writing ``DIR/bags/<variant>/``; node logs in
-``DIR/logs/<variant>/``. After all variants ran, the report is written from the bags alone
-(:mod:`quad_control.analysis.bag`, :func:`quad_control.analysis.report.write_bag_report`): one
-``metrics.json`` comparing the variants, ``position_yaw.png`` (overlaid),
-``thrusts_<variant>.png``, ``attitude_error.png``. The bag's per-topic counts are compared with
-what the publishing nodes report on ``/quad/status`` (``expected`` = published) and reported in
-``metrics.json`` under ``runs.<variant>.messages`` (``expected``, ``recorded``, ``lost``); any
-loss fails the command (exit 1) after the report is written. A node that dies or a stalled run
-stops the command with exit 1 and an error naming the node (and the topic); the bag so far is
-finalized.
+Without ``--inprocess``, per variant: the nodes of the variant's graph as processes on an
+isolated domain plus a ``bag_recorder`` (MCAP, metadata version 9) writing
+``DIR/bags/<variant>/``; node logs in ``DIR/logs/<variant>/``. After all variants ran, the
+report is written from the bags alone (:mod:`quad_control.analysis.bag`,
+:func:`quad_control.analysis.report.write_bag_report`): one ``metrics.json`` comparing the
+variants, ``position_yaw.png`` (overlaid), ``thrusts_<variant>.png``, ``attitude_error.png``.
+The bag's per-topic counts are compared with what the publishing nodes report on
+``/quad/status`` (``expected`` = published) and reported in ``metrics.json`` under
+``runs.<variant>.messages`` (``expected``, ``recorded``, ``lost``); any loss fails the command
+(exit 1) after the report is written. A node that dies or a stalled run stops the command with
+exit 1 and an error naming the node (and the topic); the bag so far is finalized.
 
 Before anything runs or is written, the scenario file (strict YAML: a binary file or a key
 given twice is refused) and the whole parameter set of every node of every variant are checked
@@ -43,26 +46,24 @@ import sys
 import time
 from pathlib import Path
 
-import numpy as np
-
 from quad_control.analysis.bag import analyse_bag
-from quad_control.analysis.report import (
-    FORMATS,
-    inprocess_run,
-    print_tables,
-    write_bag_report,
-    write_report,
-)
-from quad_control.analysis.trajectory import Trajectory
+from quad_control.analysis.report import FORMATS, print_tables, write_bag_report, write_report
+from quad_control.analysis.run import Run, inprocess_run
 from quad_control.bag import open_bag
-from quad_control.loop.closed_loop import ClosedLoop
-from quad_control.loop.configuration import build_config, check_node_parameters, node_parameters
-from quad_control.loop.scenario import Scenario, is_attitude_altitude_file, load_scenario
+from quad_control.config import load_airframe
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.configuration import check_node_parameters, node_parameters
+from quad_control.loop.scenario import Scenario, load_scenario
 from quad_control.loop.variants import available_variants
 from quad_control.nodes.realtime import parse_line as parse_quality
 from quad_control.ros.graph import user_domain_id
-from quad_control.ros.pipeline import BAG_TOPICS, PipelineError, check_counts, run_pipeline
-from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
+from quad_control.ros.pipeline import (
+    PipelineError,
+    bag_topics,
+    check_counts,
+    graph_of,
+    run_pipeline,
+)
 from quad_sim.validation import InputError
 
 
@@ -87,38 +88,67 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.set_defaults(func=run)
 
 
-def run(args: argparse.Namespace) -> int:
-    if is_attitude_altitude_file(args.scenario):  # paper 003: references, not setpoints
-        if args.variant:
-            raise InputError("--variant: a paper-003 experiment flies the controllers of its "
-                             "`controllers` list, it has no variants")
-        from quad_control.attitude_altitude.cli import cmd_experiment
+class RunFailedError(RuntimeError):
+    """A pipeline run failed (a node died, the chain stalled, messages were lost): exit code
+    1, not 2 (the report of what ran is written where it could be)."""
 
-        out = args.out or str(Path("out") / Path(args.scenario).stem)
-        return cmd_experiment(argparse.Namespace(file=args.scenario, out=out,
-                                                 format=getattr(args, "fmt", "png"),
-                                                 pipeline=not args.inprocess))
+
+def run(args: argparse.Namespace) -> int:
     scenario = load_scenario(args.scenario)
-    variants = args.variant or list(scenario.variants)
-    for v in variants:  # built in (config/variants.yaml) or defined by the scenario
+    out = Path(args.out) if args.out else Path("out") / scenario.name
+    try:
+        metrics, _ = fly(scenario, args.variant or list(scenario.variants), out,
+                         pipeline=not args.inprocess, fmt=getattr(args, "fmt", "png"))
+    except RunFailedError as exc:
+        print(f"quad experiment: error: {exc}", file=sys.stderr)
+        return 1
+    print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
+    return 0
+
+
+def check_variants(scenario: Scenario, variants: list[str]) -> None:
+    """Every variant known (built in, ``config/variants.yaml``, or defined by the scenario)
+    and every node's whole parameter set of every variant valid by the nodes' own rules:
+    InputError (exit 2) before anything runs or is written."""
+    for v in variants:
         if v not in available_variants(scenario):
             raise InputError(f"--variant: {v!r} unknown, allowed: "
                              f"{available_variants(scenario)}")
-    out = Path(args.out) if args.out else Path("out") / scenario.name
-    for v in variants:  # every node's whole parameter set, by the nodes' own rules
+    for v in variants:
         check_node_parameters(node_parameters(scenario, v),
                               f"scenario {scenario.source or scenario.name}, variant {v}")
-    fmt = getattr(args, "fmt", "png")
-    if not args.inprocess:
-        return run_pipeline_variants(scenario, variants, out, fmt)
+
+
+def fly(scenario: Scenario, variants: list[str], out: Path, *, pipeline: bool,
+        fmt: str = "png", tables: bool = True) -> tuple[dict, list[Run]]:
+    """Fly every variant of ``scenario`` (through the ROS pipeline, or in process) and write
+    the report into ``out``: ``metrics.json``, the figures, and (``tables``) the terminal
+    tables. Returns the metrics and the runs. InputError before anything runs for a bad
+    scenario or variant; :class:`RunFailedError` when a pipeline run failed (the bag so far
+    kept) or lost messages (after the report is written)."""
+    check_variants(scenario, variants)
+    lost: list[str] = []
+    if pipeline:
+        metrics, runs = _fly_pipeline(scenario, variants, out, fmt, lost)
+    else:
+        metrics, runs = _fly_inprocess(scenario, variants, out, fmt)
+    if tables:
+        print_tables(metrics, hover_from=scenario.hover_from)
+    if lost:
+        raise RunFailedError("messages lost:\n" + "\n".join(lost))
+    return metrics, runs
+
+
+def _fly_inprocess(scenario: Scenario, variants: list[str], out: Path,
+                   fmt: str) -> tuple[dict, list[Run]]:
     runs, runs_info = [], {}
     no_latency = {"median": 0.0, "p99": 0.0, "max": 0.0}
     for v in variants:
         t0 = time.perf_counter()
         print(f"[quad experiment] {scenario.name}: variant {v} (in-process) ...", flush=True)
-        tr, att_t, att = run_inprocess_recorded(scenario, v)
+        tr = run_inprocess(scenario, v)
         wall = time.perf_counter() - t0
-        runs.append(inprocess_run(tr, att_t, att, scenario.source))
+        runs.append(inprocess_run(tr, scenario.source))
         sim = float(tr.t[-1]) if tr.t.size else 0.0
         runs_info[v] = {"wall_time_s": wall, "sim_time_s": sim, "exit_codes": {}, "bag": None,
                         "messages": {}, "messages_lost": 0,
@@ -137,54 +167,7 @@ def run(args: argparse.Namespace) -> int:
                                                "transport: latency 0)"}}
         print(f"[quad experiment]   done in {wall:.2f} s", flush=True)
     extra = {"mode": "inprocess", "runs": runs_info}
-    metrics = write_report(out, scenario, runs, extra, fmt=fmt)
-    print_tables(metrics)
-    print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
-    return 0
-
-
-def run_inprocess_recorded(scenario: Scenario, variant: str = "baseline",
-                           overrides: dict | None = None, plant_airframe=None
-                           ) -> tuple[Trajectory, np.ndarray, np.ndarray]:
-    """:func:`quad_control.loop.closed_loop.run_inprocess` that also records the attitude
-    setpoint R_p of every cascade tick (what the pipeline publishes on
-    ``/control/attitude_setpoint``) and returns ``(trajectory, att_t [s], att_error (n, 3)
-    [rad])``: ``q_e = q_sp^-1 (x) q`` against the true attitude of the same tick, as ZYX
-    angles (:func:`quad_control.analysis.bag.attitude_errors` of a bag). ``plant_airframe``:
-    the simulated vehicle when it differs from the one the controllers were made for
-    (:attr:`quad_control.loop.configuration.LoopConfig.plant_airframe`)."""
-    setpoints: list[tuple[float, np.ndarray]] = []
-
-    class _Recording(ClosedLoop):
-        def build_stages(self, sc: Scenario):
-            stages = super().build_stages(sc)
-            cascade = stages[1]
-            on_tick = cascade.on_tick
-
-            def recorded(imu, mocap):
-                cmd = on_tick(imu, mocap)
-                if cascade.updated:
-                    setpoints.append((cmd.stamp, np.array(cmd.attitude_sp, float)))
-                return cmd
-
-            cascade.on_tick = recorded
-            return stages
-
-    cfg = build_config(scenario, variant, overrides)
-    if plant_airframe is not None:
-        cfg.plant_airframe = plant_airframe
-    tr = _Recording(cfg).run(scenario)
-    ts, errs = [], []
-    for stamp, q_sp in setpoints:  # the tick of the stamp (the IMU sample's time)
-        i = int(np.argmin(np.abs(tr.t - stamp)))
-        if abs(tr.t[i] - stamp) > 1e-9:
-            continue
-        qe = quat_multiply(quat_conjugate(q_sp), tr.quaternion[i])
-        if qe[3] < 0:
-            qe = -qe
-        ts.append(float(stamp))
-        errs.append(euler_from_quat(qe))
-    return tr, np.array(ts), np.array(errs, float).reshape(-1, 3)
+    return write_report(out, scenario, runs, extra, fmt=fmt), runs
 
 
 _RT_LINE = re.compile(r"realtime: (\d+) motor commands for (\d+) ticks \(\d+ %\), command age "
@@ -232,41 +215,38 @@ def _bag_counts(bag: Path) -> dict[str, int]:
         return {t: i.count for t, i in b.topics.items()}
 
 
-def run_pipeline_variants(scenario: Scenario, variants: list[str], out: Path,
-                          fmt: str = "png") -> int:
-    """Run every variant through the pipeline, then write the report from the bags."""
+def _fly_pipeline(scenario: Scenario, variants: list[str], out: Path, fmt: str,
+                  lost: list[str]) -> tuple[dict, list[Run]]:
+    """Run every variant through the pipeline, then write the report from the bags; a run
+    whose bag does not hold every published message is named in ``lost``."""
     if out.exists() and not out.is_dir():
-        print(f"quad experiment: error: --out {out} exists and is not a folder", file=sys.stderr)
-        return 2
+        raise InputError(f"--out {out} exists and is not a folder")
     user_domain_id()  # a bad ROS_DOMAIN_ID: InputError (exit 2) before anything is written
-    cfgs = {v: build_config(scenario, v) for v in variants}  # validate before running
+    params = {v: node_parameters(scenario, v) for v in variants}  # validate before running
     bags: dict[str, Path] = {}
     runs_info: dict[str, dict] = {}
-    lost: list[str] = []
     for v in variants:
         bag = out / "bags" / v
         if bag.exists():
             print(f"[quad experiment] replacing the previous bag {bag}", flush=True)
             shutil.rmtree(bag)
         bag.parent.mkdir(parents=True, exist_ok=True)
-        params = node_parameters(scenario, v)
-        sim = params["dynamics_sim"]
+        sim = params[v]["dynamics_sim"]
+        nodes = graph_of(params[v])
         lockstep = sim.get("mode", "lockstep") == "lockstep"
         mode = "lockstep" if lockstep else f"realtime x{float(sim['real_time_factor']):g}"
-        print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, {mode}, five node "
-              f"processes + bag_recorder -> {bag}) ...", flush=True)
+        print(f"[quad experiment] {scenario.name}: variant {v} (ROS pipeline, {mode}, "
+              f"{len(nodes)} node processes + bag_recorder -> {bag}) ...", flush=True)
         t0 = time.perf_counter()
         try:
             r = run_pipeline(scenario, v, log_dir=out / "logs" / v, bag=bag)
         except PipelineError as exc:
-            print(f"\nquad experiment: error: variant {v}: {exc}", file=sys.stderr)
-            if bag.exists():
-                print(f"quad experiment: the bag so far: {bag}", file=sys.stderr)
-            return 1
+            raise RunFailedError(f"variant {v}: {exc}" + (f"\nthe bag so far: {bag}"
+                                                          if bag.exists() else "")) from None
         counts = _bag_counts(bag)
         # expected = what the publishing nodes report (/quad/status), in either mode (in
         # realtime the chain skips samples, but the recorder's subscriptions are reliable)
-        expected = {t: r.published.get(t, 0) for t in BAG_TOPICS}
+        expected = {t: r.published.get(t, 0) for t in bag_topics(nodes)}
         try:
             table = check_counts(counts, expected)
         except PipelineError as exc:
@@ -283,14 +263,10 @@ def run_pipeline_variants(scenario: Scenario, variants: list[str], out: Path,
         print(f"[quad experiment]   done in {time.perf_counter() - t0:.1f} s, exit codes "
               f"{r.exit_codes}, {sum(counts.values())} messages recorded, "
               f"{runs_info[v]['messages_lost']} lost", flush=True)
-    runs = [analyse_bag(b, cfgs[v].airframe.thrust_max, v, scenario.step_time)
-            for v, b in bags.items()]
+    tmax = load_airframe(scenario.airframe).thrust_max
+    runs = [analyse_bag(b, tmax, v, scenario.step_time) for v, b in bags.items()]
     extra = {"scenario": scenario.name, "scenario_file": scenario.source, "mode": "pipeline",
              "runs": runs_info}
-    metrics = write_bag_report(out, runs, scenario.name, extra, fmt=fmt, scenario=scenario)
-    print_tables(metrics)
-    print(f"[quad experiment] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")
-    if lost:
-        print("quad experiment: error: messages lost:\n" + "\n".join(lost), file=sys.stderr)
-        return 1
-    return 0
+    metrics = write_bag_report(out, runs, scenario.name, extra, fmt=fmt, scenario=scenario,
+                               hover_from=scenario.hover_from)
+    return metrics, runs

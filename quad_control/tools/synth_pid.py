@@ -1,4 +1,5 @@
-"""Tyreus-Luyben (TLC) retune of paper 003's PID for an airframe, by a gain sweep in simulation.
+"""``quad synth-pid``: Tyreus-Luyben (TLC) retune of paper 003's PID for an airframe, by a gain
+sweep in simulation.
 
 For each axis (roll, pitch, yaw, altitude) the loop under test runs proportional control
 with a fixed rate damping, u = Kp e - Kd y_dot (Ki = 0), the other axes keep their shipped
@@ -15,21 +16,26 @@ The sweep's damping starts at the shipped Kd and is replaced by the TLC Kd until
 agree within 5 % (at most ``ROUNDS`` rounds): the gains are then self-consistent (the damping
 under which Ku and Pu were found is the one the tuned PID uses).
 
-    python -m quad_control.attitude_altitude.tlc_tune --airframe xpro      # prints Ku, Pu, gains
+Each trial is a scenario of attitude/altitude references flown in process by the ``tlc_pid``
+variant with the trial's gains (a gains file written for the trial), the same loop as every
+experiment.
+
+    quad synth-pid --airframe xpro [--axis roll ...] [--rounds N]   # prints Ku, Pu, gains
 """
 
 from __future__ import annotations
 
-import argparse
 import math
-import sys
+import tempfile
+from pathlib import Path
 
 import numpy as np
+import yaml
 
 from quad_control.attitude_altitude.base import AXES, load_gains
-from quad_control.attitude_altitude.experiment import experiment_from_dict, loop_config, schedules
 from quad_control.attitude_altitude.tlc_pid import tlc_gains
-from quad_control.loop.stages_attalt import run_attalt_loop
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.scenario import scenario_from_dict
 from quad_sim.validation import InputError
 
 STEP_S = 0.2
@@ -46,18 +52,19 @@ def _trial(airframe: str, gains: dict, axis: int, kp: float, kd: float):
         att[axis] = 1.0
     else:
         z = 1.05
-    exp = experiment_from_dict({"duration_s": DURATION_S, "airframe": airframe,
-                                "gains": airframe, "initial": {"altitude_m": 1.0},
-                                "references": [{"t_s": 0.0, "altitude_m": 1.0},
-                                               {"t_s": STEP_S, "attitude_deg": att,
-                                                "altitude_m": z}],
-                                "controllers": ["tlc_pid"]}, "tlc_tune")
-    refs, dist = schedules(exp)
-    tr = run_attalt_loop(loop_config(exp, "tlc_pid", gains={"tlc_pid": g}), refs, dist,
-                         exp.duration)
-    y = tr.euler[:, axis] if axis < 3 else tr.z
-    ref = tr.euler_ref[:, axis] if axis < 3 else tr.z_ref
-    return tr.t, y - ref
+    sc = scenario_from_dict({"duration_s": DURATION_S, "airframe": airframe, "sensors": "ideal",
+                             "initial": {"position_m": [0.0, 0.0, 1.0]},
+                             "references": [{"t_s": 0.0, "altitude_m": 1.0},
+                                            {"t_s": STEP_S, "attitude_deg": att,
+                                             "altitude_m": z}],
+                             "variants": ["tlc_pid"]}, "synth-pid")
+    with tempfile.TemporaryDirectory() as d:
+        f = Path(d) / "gains.yaml"
+        f.write_text(yaml.safe_dump({"tlc_pid": g}))
+        tr = run_inprocess(sc, "tlc_pid",
+                           {"attitude_altitude_controller": {"gains": str(f)}})
+    y = tr.euler[:, axis] if axis < 3 else tr.position[:, 2]
+    return tr.t, y - tr.reference[:, axis]
 
 
 def _growth(t: np.ndarray, e: np.ndarray) -> tuple[float, float]:
@@ -126,25 +133,22 @@ def print_table(res: dict) -> None:
         print(f"  {k}: [{', '.join(f'{r[k]:.3f}' for r in res.values())}]")
 
 
-def main(argv: list[str] | None = None) -> int:
-    ap = argparse.ArgumentParser(prog="python -m quad_control.attitude_altitude.tlc_tune",
-                                 description=__doc__.split("\n")[0])
-    ap.add_argument("--airframe", default="xpro", help="airframe with a gains file")
-    ap.add_argument("--axis", action="append", choices=AXES,
-                    help="tune only this axis (repeatable; default: all four)")
-    ap.add_argument("--rounds", type=int, default=ROUNDS,
-                    help=f"rounds of the damping fixed point (default {ROUNDS})")
-    args = ap.parse_args(argv)
+def run(args) -> int:
     axes = tuple(AXES.index(a) for a in args.axis) if args.axis else (0, 1, 2, 3)
-    try:
-        if not 1 <= args.rounds <= 20:
-            raise InputError(f"--rounds: {args.rounds}, allowed 1 .. 20")
-        print_table(retune(args.airframe, axes, args.rounds))
-    except InputError as exc:
-        print(f"tlc_tune: error: {exc}", file=sys.stderr)
-        return 2
+    if not 1 <= args.rounds <= 20:
+        raise InputError(f"--rounds: {args.rounds}, allowed 1 .. 20")
+    print_table(retune(args.airframe, axes, args.rounds))
     return 0
 
 
-if __name__ == "__main__":
-    sys.exit(main())
+def add_subcommands(sub) -> None:
+    p = sub.add_parser("synth-pid", help="TLC retune of paper 003's PID (tlc_pid) for an "
+                       "airframe", description=__doc__.split("\n")[0])
+    p.add_argument("--airframe", default="xpro",
+                   help="airframe with a gains file config/attitude_altitude/<airframe>.yaml "
+                        "(default xpro)")
+    p.add_argument("--axis", action="append", choices=AXES,
+                   help="tune only this axis (repeatable; default: all four)")
+    p.add_argument("--rounds", type=int, default=ROUNDS,
+                   help=f"rounds of the damping fixed point (default {ROUNDS})")
+    p.set_defaults(func=run)

@@ -1,0 +1,89 @@
+"""``attitude_altitude``: one of paper 003's attitude/altitude controllers (TLC PID, integral
+LQR, AIBC: :mod:`quad_control.attitude_altitude`) straight to the thrust and torques, with paper
+000's position loop above it when the scenario flies position setpoints.
+
+Node ``attitude_altitude_controller`` (:class:`~quad_control.loop.stages.AttitudeAltitudeStage`).
+A scenario with ``references`` (attitude and altitude) is flown as it is; one with
+``setpoints`` turns on the node's ``position_loop``
+(:class:`~quad_control.attitude_altitude.position_outer.PositionOuterLoop`).
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from quad_control.loop import node_rules
+from quad_control.loop.stacks.base import STACKS
+from quad_control.loop.stages import (
+    AttitudeAltitudeStage,
+    Demand,
+    ImuSample,
+    MocapSample,
+    references_to_flat,
+    setpoints_to_flat,
+)
+from quad_control.topics import STACK_NODES
+
+
+class AttitudeAltitudeControl:
+    """The stage of one tick; ``reference`` is what the controller tracked (roll, pitch, yaw
+    [rad], z [m]); its attitude setpoint is that of the reference's Euler angles (made by the
+    recorder)."""
+
+    attitude_sp = None
+    attitude_sp_new = True
+
+    def __init__(self, stage: AttitudeAltitudeStage) -> None:
+        self.stage = stage
+        self.reference: np.ndarray | None = None
+
+    @property
+    def estimate(self):
+        return self.stage.estimator.estimate
+
+    def on_tick(self, imu: ImuSample, mocap: MocapSample) -> Demand:
+        d = self.stage.on_tick(imu, mocap)
+        r = self.stage.reference
+        self.reference = np.array([r.euler[0], r.euler[1], r.euler[2], r.z])
+        return d
+
+    def on_saturation(self, q_x: np.ndarray) -> None:
+        """Paper 003's controllers take no saturation feedback."""
+
+    def setpoint_at(self, t: float):
+        outer = self.stage.outer
+        return outer.setpoints.at(t) if outer is not None else None
+
+
+@STACKS.register("attitude_altitude")
+class AttitudeAltitudeStack:
+    """See the module docstring."""
+
+    name = "attitude_altitude"
+    commands = ("references", "setpoints")
+    nodes = STACK_NODES["attitude_altitude"]
+    fixed = {
+        ("attitude_altitude_controller", "rate_hz"): "params.sensor_emulator.imu.rate_hz",
+        ("attitude_altitude_controller", "references"): "references",
+        ("attitude_altitude_controller", "setpoints"): "setpoints",
+        ("attitude_altitude_controller", "position_loop"): "setpoints (present or not)",
+    }
+
+    def fix(self, params: dict[str, dict], scenario, tick_hz: float) -> None:
+        aa = params["attitude_altitude_controller"]
+        aa["rate_hz"] = float(tick_hz)
+        if scenario.references:
+            aa.update(references=references_to_flat(scenario), setpoints=[],
+                      position_loop=False)
+        else:
+            aa.update(references=[], setpoints=setpoints_to_flat(scenario), position_loop=True)
+
+    def check(self, params: dict[str, dict]) -> None:
+        """Nothing across nodes: the controller runs at the IMU rate (fixed)."""
+
+    def build(self, params: dict[str, dict]) -> AttitudeAltitudeControl:
+        return AttitudeAltitudeControl(
+            node_rules.attitude_altitude_stage(params["attitude_altitude_controller"]))
+
+
+__all__ = ["AttitudeAltitudeControl", "AttitudeAltitudeStack"]

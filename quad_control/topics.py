@@ -1,0 +1,172 @@
+"""The one table of the package's topics and the node lists of its graphs (pure data).
+
+Every name, message type and QoS kind of a topic is written here once; the nodes, the
+experiment runner, the launch file, the recorder and the analysis read them from this table.
+The QoS kinds are names: the ROS layer maps them to ``rclpy`` profiles
+(:mod:`quad_control.nodes.qos`), so this module (and the core that reads topic names) never
+imports rclpy. ``setup.py`` reads this file as text (it needs no import of the package).
+
+A *graph* is the set of node processes of one experiment: the simulator, the sensor emulator,
+the controller nodes of the variant's controller stack and the mixer. :func:`graph_nodes` lists
+them in start order (consumers first, the simulator, which starts the clock, last).
+
+QoS kinds: ``control`` (reliable, keep-last 1000, transient-local: every message counts),
+``clock`` (reliable, volatile, keep-last 1000), ``schedule`` (reliable, keep-all,
+transient-local: setpoints and disturbances), ``status`` (the ``/quad/status`` reports).
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+#: The controller nodes of each controller stack, in start order (consumers first).
+STACK_NODES: dict[str, tuple[str, ...]] = {
+    "cascade_rate": ("rate_controller", "cascade_controller"),
+    "attitude_altitude": ("attitude_altitude_controller",),
+}
+#: Nodes every graph has: the mixer (started first), then the sensors and the simulator (last).
+ALLOCATION_NODES = ("mixer",)
+PLANT_NODES = ("sensor_emulator", "dynamics_sim")
+#: The bag nodes (not part of a graph's chain).
+BAG_NODES = ("bag_recorder", "bag_player")
+#: The stack a graph runs when none is named.
+DEFAULT_STACK = "cascade_rate"
+
+
+def graph_nodes(stack: str = DEFAULT_STACK) -> tuple[str, ...]:
+    """The node processes of a graph flying ``stack``, in start order."""
+    return (*ALLOCATION_NODES, *STACK_NODES[stack], *PLANT_NODES)
+
+
+#: Every node executable of the package (``setup.py``, ``ros2 run quad_control <node>``).
+ALL_NODES = tuple(dict.fromkeys(
+    [*ALLOCATION_NODES, *(n for ns in STACK_NODES.values() for n in ns), *PLANT_NODES,
+     *BAG_NODES]))
+
+
+@dataclass(frozen=True)
+class Topic:
+    """One topic: ``name``, message ``type`` (``pkg/msg/Type``), ``qos`` kind, the nodes that
+    may publish it (``publishers``; empty: anyone, a schedule) and those that always read it
+    in a graph (``subscribers``; nodes that read it only with an option, e.g. the AW filter's
+    ``/mixer/saturation``, are not listed), whether an experiment's bag records it, and
+    ``alternatives``: topics a listed subscriber may read instead (the rate controller's
+    ``setpoint_input: split``)."""
+
+    name: str
+    type: str
+    qos: str
+    publishers: tuple[str, ...]
+    subscribers: tuple[str, ...] = ()
+    recorded: bool = True
+    description: str = ""
+    alternatives: tuple[str, ...] = ()
+
+
+_CTRL = ("cascade_controller",)
+_RATE_OUT = ("rate_controller", "attitude_altitude_controller")
+_TICK_READERS_IMU = ("cascade_controller", "rate_controller", "attitude_altitude_controller")
+
+#: Every topic, in the order of the chain.
+TOPICS: tuple[Topic, ...] = (
+    Topic("/clock", "rosgraph_msgs/msg/Clock", "clock", ("dynamics_sim",),
+          description="simulated time, at the truth rate"),
+    Topic("/sim/odom", "nav_msgs/msg/Odometry", "control", ("dynamics_sim",),
+          ("sensor_emulator",), description="true state (REP-105: twist in body axes)"),
+    Topic("/sim/imu", "sensor_msgs/msg/Imu", "control", ("dynamics_sim",), ("sensor_emulator",),
+          description="true body rate and specific force, every control tick"),
+    Topic("/sim/motors", "sensor_msgs/msg/JointState", "control", ("dynamics_sim",),
+          description="actuator outputs after the motor and servo dynamics"),
+    Topic("/mocap/pose", "geometry_msgs/msg/PoseStamped", "control", ("sensor_emulator",),
+          ("cascade_controller", "attitude_altitude_controller"),
+          description="motion-capture pose (noise, latency, dropouts held)"),
+    Topic("/imu/data", "sensor_msgs/msg/Imu", "control", ("sensor_emulator",),
+          _TICK_READERS_IMU, description="gyro and accelerometer, one per control tick"),
+    Topic("/control/vehicle_rates_setpoint", "geometry_msgs/msg/TwistStamped", "control",
+          _CTRL, ("rate_controller",), recorded=False,
+          description="the rate loop's input: twist.angular = omega^d [rad/s], "
+                      "twist.linear.z = T_c^d [N] (PX4's vehicle_rates_setpoint)",
+          alternatives=("/control/thrust_setpoint", "/control/rate_setpoint")),
+    Topic("/control/thrust_setpoint", "geometry_msgs/msg/WrenchStamped", "control", _CTRL,
+          description="T_c^d [N] (wrench.force.z), for bags and the analysis"),
+    Topic("/control/rate_setpoint", "geometry_msgs/msg/TwistStamped", "control", _CTRL,
+          description="omega^d [rad/s] (twist.angular), for bags and the analysis"),
+    Topic("/control/attitude_setpoint", "geometry_msgs/msg/PoseStamped", "control", _CTRL,
+          description="R_p, the attitude the cascade's attitude loop tracks"),
+    Topic("/control/position_setpoint", "geometry_msgs/msg/PoseStamped", "control", _CTRL,
+          description="the position setpoint in force (position + yaw)"),
+    Topic("/estimate/odom", "nav_msgs/msg/Odometry", "control", _CTRL,
+          description="the estimate the cascade used"),
+    Topic("/control/attitude_altitude_reference", "geometry_msgs/msg/PoseStamped", "control",
+          ("attitude_altitude_controller",),
+          description="the attitude (orientation) and altitude (position.z) reference an "
+                      "attitude/altitude controller tracks, on change"),
+    Topic("/control/wrench_demand", "geometry_msgs/msg/WrenchStamped", "control", _RATE_OUT,
+          ("mixer",), description="y_c = (T [N], tau [N m]) (force.z, torque)"),
+    Topic("/mixer/saturation", "geometry_msgs/msg/WrenchStamped", "control", ("mixer",),
+          description="q_X, the saturation excess (paper 000 (18)), every tick"),
+    Topic("/motors/command", "sensor_msgs/msg/JointState", "control", ("mixer",),
+          ("dynamics_sim",), description="rotor thrusts [N] (effort), tilt angles [rad]"),
+    Topic("/ident/excitation", "geometry_msgs/msg/TwistStamped", "control",
+          ("rate_controller",), description="the identification multisine added to omega^d "
+                                            "(only with excitation.enabled)"),
+    Topic("/setpoint/pose", "geometry_msgs/msg/PoseStamped", "schedule", (),
+          ("cascade_controller",), recorded=False,
+          description="position setpoints (schedule: effective from the stamp)"),
+    Topic("/setpoint/attitude", "geometry_msgs/msg/PoseStamped", "schedule", (),
+          ("attitude_altitude_controller",), recorded=False,
+          description="attitude/altitude references (schedule)"),
+    Topic("/sim/disturbance", "geometry_msgs/msg/WrenchStamped", "schedule", (),
+          ("dynamics_sim",), recorded=False,
+          description="disturbance wrench (schedule): force world [N], torque body [N m]"),
+    Topic("/quad/status", "diagnostic_msgs/msg/DiagnosticStatus", "status", (),
+          recorded=False, description="every node's state and per-topic counts"),
+)
+
+BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
+#: the reference an attitude/altitude controller tracks (published on change)
+ATTALT_REFERENCE = "/control/attitude_altitude_reference"
+#: Topics published only with an option (a bag holds them when a node published them).
+OPTIONAL_TOPICS = ("/ident/excitation",)
+
+
+def topic(name: str) -> Topic:
+    """The table's entry of ``name`` (KeyError for a topic that is not in the table)."""
+    return BY_NAME[name]
+
+
+def graph_topics(nodes: tuple[str, ...]) -> tuple[Topic, ...]:
+    """The topics some node of ``nodes`` publishes, in table order."""
+    return tuple(t for t in TOPICS if any(n in nodes for n in t.publishers))
+
+
+def recorded_topics(nodes: tuple[str, ...], optional: bool = False) -> tuple[str, ...]:
+    """What an experiment's bag of the graph ``nodes`` holds (``optional``: also the topics
+    published only with an option)."""
+    return tuple(t.name for t in graph_topics(nodes) if t.recorded
+                 and (optional or t.name not in OPTIONAL_TOPICS))
+
+
+def start_condition(nodes: tuple[str, ...], extra: int = 0) -> tuple:
+    """The simulator's lockstep start condition for the graph ``nodes``: per topic of the
+    graph ``(topic, publishers >=, subscribers >=)``, where the subscribers are the graph's
+    nodes that read it plus ``extra`` on the recorded topics (a recorder, test collectors);
+    a topic with ``alternatives`` gives a tuple of alternatives, one of which must be met."""
+    out: list = []
+    for t in graph_topics(nodes):
+        if t.name in OPTIONAL_TOPICS:
+            continue
+        subs = sum(1 for n in t.subscribers if n in nodes)
+        need = (t.name, 1, subs + (extra if t.recorded else 0))
+        if t.alternatives and subs:
+            alt = tuple((a, 1, 1 + (extra if topic(a).recorded else 0))
+                        for a in t.alternatives)
+            out.append(((need,), alt))
+        else:
+            out.append(need)
+    return tuple(out)
+
+
+__all__ = ["ALLOCATION_NODES", "ALL_NODES", "BAG_NODES", "BY_NAME", "DEFAULT_STACK",
+           "OPTIONAL_TOPICS", "PLANT_NODES", "STACK_NODES", "TOPICS", "Topic", "graph_nodes",
+           "graph_topics", "recorded_topics", "start_condition", "topic"]
