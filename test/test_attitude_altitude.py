@@ -1,5 +1,6 @@
 """Paper 003's attitude/altitude controllers: closed forms on the Euler design model, the
-integral LQR against python-control, adaptive estimates, refusals, in-process steps."""
+integral LQR against python-control, adaptive estimates, refusals, in-process steps through the
+one loop of every controller stack (the ``attitude_altitude`` stack, variants aibc, ...)."""
 
 from __future__ import annotations
 
@@ -9,7 +10,7 @@ import numpy as np
 import pytest
 from scipy.linalg import expm
 
-from quad_control.analysis.settling import hover_range, settling_time
+from quad_control.analysis.metrics import hover_range, reference_metrics, settling_time
 from quad_control.attitude_altitude import (
     AttAltEstimate,
     AttAltReference,
@@ -25,15 +26,11 @@ from quad_control.attitude_altitude.aibc import (
     triple_pole_gains,
 )
 from quad_control.attitude_altitude.base import euler_rates
-from quad_control.attitude_altitude.experiment import (
-    experiment_from_dict,
-    load_experiment,
-    report,
-    run_experiment,
-)
 from quad_control.attitude_altitude.integral_lqr import axis_model, bryson
 from quad_control.attitude_altitude.tlc_pid import tlc_gains
 from quad_control.config import load_airframe
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.scenario import load_scenario, scenario_from_dict
 from quad_sim.validation import InputError
 
 TS = 0.004
@@ -244,88 +241,101 @@ def test_settling_time_closed_form():
     y = np.where(t < 1.0, 0.0, 1.0 - np.exp(-(t - 1.0) / tau))
     assert settling_time(t, y, 1.0, 0.0, 1.0) == pytest.approx(tau * math.log(50), abs=2e-4)
     assert settling_time(t, 2 * y, 1.0, 0.0, 2.0) == pytest.approx(tau * math.log(50), abs=2e-4)
-    assert settling_time(t[:20000], y[:20000], 1.0, 0.0, 1.0) == math.inf
+    assert settling_time(t[:20000], y[:20000], 1.0, 0.0, 1.0) is None  # not settled
     assert hover_range(t, np.sin(t), 0.0) == pytest.approx(1.0, abs=1e-6)
     with pytest.raises(InputError, match="step size"):
         settling_time(t, y, 1.0, 1.0, 1.0)
 
 
-def test_experiment_refusals():
-    base = {"references": [{"t_s": 0.0}], "controllers": ["aibc"]}
-    experiment_from_dict(base)
-    for bad, match in (({"bogus": 1}, "bogus"), ({"controllers": ["nope"]}, "no section"),
+REFS = [{"t_s": 0.0}]
+
+
+def test_reference_scenario_refusals():
+    base = {"duration_s": 2.0, "airframe": "xpro", "references": REFS, "variants": ["aibc"]}
+    scenario_from_dict(base)
+    for bad, match in (({"bogus": 1}, "bogus"), ({"variants": ["nope"]}, "nope"),
                        ({"references": [{"t_s": 0.5}]}, "first reference"),
                        ({"duration_s": -1}, "duration_s"), ({"sensors": "noisy"}, "sensors"),
                        ({"references": [{"t_s": 0.0, "attitude_deg": [90, 0, 0]}]},
-                        "attitude_deg")):
+                        "attitude_deg"),
+                       ({"setpoints": [{"t_s": 0.0}]}, "either 'setpoints'")):
         with pytest.raises(InputError, match=match):
-            experiment_from_dict({**base, **bad})
+            scenario_from_dict({**base, **bad})
+    # a stack that takes no references is refused for such a scenario, naming both
+    sc = scenario_from_dict({**base, "variants": ["baseline"]})
+    with pytest.raises(InputError, match="cascade_rate stack, which takes setpoints"):
+        run_inprocess(sc, "baseline")
+    # a gains section the airframe's file lacks
+    sc = scenario_from_dict({**base, "airframe": "x500", "variants": ["tlc_pid_retuned"]})
+    with pytest.raises(InputError, match="no section"):
+        run_inprocess(sc, "tlc_pid_retuned")
+
+
+def _settling(sc, variants) -> tuple[dict, dict]:
+    runs = {v: run_inprocess(sc, v) for v in variants}
+    return runs, {v: reference_metrics(tr, sc.hover_from) for v, tr in runs.items()}
 
 
 def test_inprocess_roll_step_every_controller_settles_and_aibc_is_fastest():
-    exp = load_experiment("paper003_roll_step")
-    runs = run_experiment(exp, ("aibc", "tlc_pid", "integral_lqr"))
-    res = report(exp, runs)
+    sc = load_scenario("paper003_roll_step")
+    runs, res = _settling(sc, ("aibc", "tlc_pid", "integral_lqr"))
     ts = {c: r["roll"]["settling_time_s"] for c, r in res.items()}
-    assert all(math.isfinite(v) and v < 3.0 for v in ts.values()), ts
+    assert all(v is not None and v < 3.0 for v in ts.values()), ts
     assert ts["aibc"] < ts["integral_lqr"] and ts["aibc"] < ts["tlc_pid"], ts
     assert ts["aibc"] < 0.61 * 1.3  # the paper's 0.61 s, within 30 %
     for tr in runs.values():  # pitch and yaw held, altitude held
         assert np.max(np.abs(tr.euler[:, 1:])) < math.radians(1.0)
-        assert np.max(np.abs(tr.z - 1.0)) < 0.05
+        assert np.max(np.abs(tr.position[:, 2] - 1.0)) < 0.05
+        assert tr.stack == "attitude_altitude" and tr.has_reference
+        assert not tr.has_position_setpoint
     # determinism: the same run twice gives the same numbers
-    again = run_experiment(exp, ("aibc",))["aibc"]
+    again = run_inprocess(sc, "aibc")
     assert np.array_equal(again.euler, runs["aibc"].euler)
 
 
 def test_inprocess_altitude_step():
-    exp = experiment_from_dict({"duration_s": 6.0, "airframe": "xpro", "initial":
-                                {"altitude_m": 1.0}, "references": [
-                                    {"t_s": 0.0, "altitude_m": 1.0},
-                                    {"t_s": 0.5, "altitude_m": 2.0}],
-                                "controllers": ["aibc", "integral_lqr"]})
-    runs = run_experiment(exp)
-    res = report(exp, runs)
+    sc = scenario_from_dict({"duration_s": 6.0, "airframe": "xpro", "sensors": "ideal",
+                             "initial": {"position_m": [0.0, 0.0, 1.0]}, "references": [
+                                 {"t_s": 0.0, "altitude_m": 1.0},
+                                 {"t_s": 0.5, "altitude_m": 2.0}],
+                             "variants": ["aibc", "integral_lqr"]})
+    runs, res = _settling(sc, sc.variants)
     assert res["aibc"]["altitude"]["settling_time_s"] < 3.5
-    assert abs(runs["integral_lqr"].z[-1] - 2.0) < 0.1
+    assert abs(runs["integral_lqr"].position[-1, 2] - 2.0) < 0.1
 
 
-def test_quad_experiment_hands_a_paper003_file_over(tmp_path, capsys):
-    """`quad experiment FILE` flies a paper-003 file (references, not setpoints) through the
-    paper-003 runner; `--variant` is refused there, and the position-setpoint tools refuse the
-    file naming the command that flies it."""
+def test_quad_experiment_flies_a_paper003_file(tmp_path):
+    """`quad experiment FILE` flies a paper-003 file (references, not setpoints) like any
+    other: its variants are the controllers; a variant of a stack that takes no references is
+    refused with exit code 2, naming the stack."""
     import json
 
     from quad_control.cli import main
     from quad_control.config import CONFIG_DIR
-    from quad_control.loop.scenario import load_scenario
 
     f = CONFIG_DIR / "experiments" / "paper003_roll_step.yaml"
     assert main(["experiment", str(f), "--inprocess", "--out", str(tmp_path / "o")]) == 0
-    res = json.loads((tmp_path / "o" / "metrics.json").read_text())["results"]
-    assert res["aibc"]["roll"]["settling_time_s"] < res["tlc_pid"]["roll"]["settling_time_s"]
-    assert main(["experiment", str(f), "--variant", "baseline"]) == 2
-    assert "no variants" in capsys.readouterr().err
-    with pytest.raises(InputError, match="quad paper003 experiment"):
-        load_scenario(f)
+    res = json.loads((tmp_path / "o" / "metrics.json").read_text())["variants"]
+    assert res["aibc"]["reference"]["roll"]["settling_time_s"] < \
+        res["tlc_pid"]["reference"]["roll"]["settling_time_s"]
+    assert "attitude_altitude.png" in json.loads(
+        (tmp_path / "o" / "metrics.json").read_text())["figures"]
+    assert main(["experiment", str(f), "--inprocess", "--variant", "baseline",
+                 "--out", str(tmp_path / "p")]) == 2
+    assert not (tmp_path / "p").exists()
 
 
 def test_position_loop_above_paper003_controllers():
-    """The position loop above a paper-003 controller (``quad paper003 compare``): tilt
-    references limited to 45 deg; a 0.5 m lateral step is tracked (within 5 %, no
-    saturation) by each controller on the x500."""
-    import math
-
-    from quad_control.attitude_altitude.base import controller_from_gains, load_gains
+    """The position loop above a paper-003 controller (a setpoint scenario flown by the
+    attitude_altitude stack): tilt references limited to 45 deg; a 0.5 m lateral step is
+    tracked (within 5 %, no saturation) by each controller on the x500 with PX4's mixer."""
     from quad_control.attitude_altitude.position_outer import PositionOuterLoop
-    from quad_control.config import default_params
     from quad_control.loop.configuration import build_config
-    from quad_control.loop.scenario import scenario_from_dict
-    from quad_control.loop.stages import SetpointSchedule, WrenchSchedule
-    from quad_control.loop.stages_attalt import AttAltLoopConfig, run_attalt_loop
+    from quad_control.loop.stages import SetpointSchedule
 
     sc = scenario_from_dict({"duration_s": 5.0, "airframe": "x500", "setpoints": [
-        {"t_s": 0.0, "position_m": [0, 0, 0]}, {"t_s": 0.5, "position_m": [0, 0.5, 0]}]})
+        {"t_s": 0.0, "position_m": [0, 0, 0]}, {"t_s": 0.5, "position_m": [0, 0.5, 0]}],
+        "params": {"mixer": {"strategy": "px4_airmode0"}}})
     base = build_config(sc, "baseline")
     af, ts = base.airframe, 1.0 / base.imu.rate_hz
     far = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
@@ -338,20 +348,17 @@ def test_position_loop_above_paper003_controllers():
         PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
                           SetpointSchedule.from_scenario(sc), tilt_max=2.0)
     for c in ("aibc", "tlc_pid", "integral_lqr"):
-        cfg = AttAltLoopConfig(af, controller_from_gains(c, af, ts, load_gains("x500")),
-                               base.mocap, base.imu, base.estimator, mixer="px4_airmode0",
-                               truth_rate_hz=float(default_params("dynamics_sim")
-                                                   ["truth_rate_hz"]))
-        outer = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,
-                                  SetpointSchedule.from_scenario(sc))
-        tr = run_attalt_loop(cfg, None, WrenchSchedule.from_scenario(sc), sc.duration, outer)
+        cfg = build_config(sc, c)
+        assert cfg.node_params["attitude_altitude_controller"]["position_loop"] is True
+        tr = run_inprocess(sc, c)
         assert abs(tr.position[-1, 1] - 0.5) < 0.025, (c, tr.position[-1])
         assert not tr.saturated.any(), c
+        assert tr.has_position_setpoint and tr.has_reference
 
 
-def test_paper003_montecarlo_on_dask_and_processes_alike(tmp_path):
-    """`quad paper003 montecarlo` flies its runs on the runner of `quad montecarlo`: the dask
-    backend (one worker) and the in-process one give the same runs and summary."""
+def test_adaptation_montecarlo_on_dask_and_processes_alike(tmp_path):
+    """`quad montecarlo --study adaptation` (paper 003's study) flies on the one runner: the
+    dask backend (one worker) and the in-process one give the same runs and summary."""
     import json
 
     from quad_control.cli import main
@@ -359,9 +366,11 @@ def test_paper003_montecarlo_on_dask_and_processes_alike(tmp_path):
     res = {}
     for backend in ("processes", "dask"):
         out = tmp_path / backend
-        assert main(["paper003", "montecarlo", "--runs", "2", "--jobs", "1", "--backend",
-                     backend, "--out", str(out)]) == 0
+        assert main(["montecarlo", "--study", "adaptation", "--runs", "2", "--jobs", "1",
+                     "--backend", backend, "--out", str(out)]) == 0
         res[backend] = json.loads((out / "montecarlo.json").read_text())
     assert [r["index"] for r in res["dask"]["runs"]] == [0, 1]
     assert res["dask"]["runs"] == res["processes"]["runs"]
+    for k in ("backend", "wall_time_s"):
+        res["dask"]["summary"].pop(k), res["processes"]["summary"].pop(k)
     assert res["dask"]["summary"] == res["processes"]["summary"] and not res["dask"]["failed"]

@@ -1,109 +1,120 @@
-"""Paper 003's ROS graph (dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer)
-in lockstep equals the in-process loop bit for bit, per controller."""
+"""Paper 003's controllers through the ROS graph of their stack (dynamics_sim, sensor_emulator,
+attitude_altitude_controller, mixer), run by the one runner of every stack, in lockstep: equal
+to the in-process loop bit for bit, per controller; the bag gives the in-process report."""
 
 from __future__ import annotations
+
+import json
 
 import numpy as np
 import pytest
 
-from quad_control.attitude_altitude.experiment import experiment_from_dict, run_experiment
+from quad_control.analysis.bag import analyse_bag
+from quad_control.analysis.metrics import reference_metrics
+from quad_control.cli import main
+from quad_control.config import load_airframe
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.scenario import scenario_from_dict
+from quad_control.ros.pipeline import PipelineError, bag_topics, graph_of, run_pipeline
+from quad_control.topics import ATTALT_REFERENCE, graph_nodes
 
 pytestmark = pytest.mark.integration
 
 
-def _exp(controller: str):
-    return experiment_from_dict({
+def _scenario(controller: str = "aibc"):
+    return scenario_from_dict({
         "name": "p003_short", "duration_s": 0.6, "airframe": "xpro", "seed": 1,
-        "initial": {"altitude_m": 1.0}, "sensors": "shipped",
+        "initial": {"position_m": [0.0, 0.0, 1.0]},
         "references": [{"t_s": 0.0, "altitude_m": 1.0},
                        {"t_s": 0.1, "attitude_deg": [10, -5, 8], "altitude_m": 1.2}],
         "disturbances": [{"t_start_s": 0.3, "t_end_s": 0.5, "torque_nm": [0.05, 0, 0]}],
-        "controllers": [controller]}, "test")
+        "variants": [controller]}, "test")
+
+
+def _back(bag, airframe: str = "xpro"):
+    return analyse_bag(bag, load_airframe(airframe).thrust_max).trajectory
 
 
 @pytest.mark.parametrize("controller", ["aibc", "tlc_pid", "integral_lqr"])
-def test_lockstep_pipeline_reproduces_inprocess(controller):
-    from quad_control.nodes import convert
-    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
-
-    exp = _exp(controller)
-    tr = run_experiment(exp)[controller]
-    got = run_attalt_pipeline(exp, controller, timeout_s=120.0)
-    demand = got["/control/wrench_demand"]
-    assert len(demand) == len(tr.t)
-    stamps = np.array([convert.seconds(m.header.stamp) for m in demand])
-    np.testing.assert_array_equal(stamps, [round(t * 1e9) / 1e9 for t in tr.t])
-    u = np.array([convert.wrench_vector(m)[2:6] for m in demand])
-    assert np.array_equal(u, tr.u), np.max(np.abs(u - tr.u))
-    cmd = np.array([convert.motor_controls(m, 4) for m in got["/motors/command"]])
-    assert np.array_equal(cmd, tr.thrust_cmd)
-    assert np.abs(tr.u[:, 1:]).max() > 0.01  # the step and the disturbance moved the torques
-
-
-def test_bag_of_the_pipeline_gives_the_inprocess_report(tmp_path):
-    from quad_control.attitude_altitude.experiment import report, trajectory_from_bag
-    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
-
-    exp = _exp("aibc")
-    tr = run_experiment(exp)["aibc"]
-    run_attalt_pipeline(exp, "aibc", timeout_s=120.0, bag=tmp_path / "bag")
-    back = trajectory_from_bag(tmp_path / "bag", exp, "aibc")
+def test_lockstep_pipeline_reproduces_inprocess(controller, tmp_path):
+    sc = _scenario(controller)
+    tr = run_inprocess(sc, controller)
+    run = run_pipeline(sc, controller, timeout_s=120.0, progress=False, bag=tmp_path / "bag")
+    assert tuple(run.status) >= graph_nodes("attitude_altitude") or \
+        set(graph_nodes("attitude_altitude")) <= set(run.status)
+    back = _back(run.bag)
     np.testing.assert_array_equal(back.t, [round(t * 1e9) / 1e9 for t in tr.t])  # stamps
-    assert np.array_equal(back.u, tr.u)
-    assert np.array_equal(back.z, tr.z)
-    np.testing.assert_allclose(back.euler, tr.euler, rtol=0, atol=1e-15)
-    a, b = report(exp, {"aibc": back}), report(exp, {"aibc": tr})
-    # (the bag's times are the stamps: equal to the loop's up to the nanosecond rounding)
-    assert a["aibc"]["roll"]["settling_time_s"] == pytest.approx(
-        b["aibc"]["roll"]["settling_time_s"], abs=1e-9)
-    assert a["aibc"]["roll"]["overshoot_pct"] == b["aibc"]["roll"]["overshoot_pct"]
+    assert np.array_equal(back.demand, tr.demand), np.max(np.abs(back.demand - tr.demand))
+    assert np.array_equal(back.thrust_cmd, tr.thrust_cmd)
+    assert np.array_equal(back.position, tr.position)
+    assert np.abs(tr.demand[:, 1:]).max() > 0.01  # the step and the disturbance moved torques
 
 
-def test_quad_analyze_of_the_pipeline_bag_gives_the_inprocess_report(tmp_path):
-    """From the bag alone (the reference the node tracked is in it): the in-process report."""
-    import json
+def test_the_graph_and_its_bag_come_from_the_stack():
+    from quad_control.loop.configuration import node_parameters
 
-    from quad_control.attitude_altitude.experiment import report
-    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
-    from quad_control.ros.pipeline_attalt import run_attalt_pipeline
-    from quad_control.tools import analyze
+    params = node_parameters(_scenario(), "aibc")
+    assert graph_of(params) == ("mixer", "attitude_altitude_controller", "sensor_emulator",
+                                "dynamics_sim")
+    assert set(params) == set(graph_of(params))
+    topics = bag_topics(graph_of(params))
+    assert ATTALT_REFERENCE in topics and "/control/attitude_setpoint" not in topics
+    assert params["dynamics_sim"]["start_graph"] == "attitude_altitude"
+    assert params["attitude_altitude_controller"]["references"][:5] == [0.0, 0.0, 0.0, 0.0,
+                                                                        1.0]
 
-    exp = _exp("integral_lqr")
-    want = report(exp, run_experiment(exp))["integral_lqr"]
-    bag = tmp_path / "integral_lqr"
-    run_attalt_pipeline(exp, "integral_lqr", timeout_s=120.0, bag=bag)
-    assert analyze.main([str(bag), "--out", str(tmp_path / "out")]) == 0
-    got = json.loads((tmp_path / "out" / "metrics.json").read_text())["bags"]["integral_lqr"]
-    assert got["messages"][REFERENCE_TOPIC] == 2  # the first tick's reference and the step
-    for axis in ("roll", "pitch", "yaw", "altitude"):
-        assert got[axis]["settling_time_s"] == pytest.approx(want[axis]["settling_time_s"],
-                                                             abs=1e-9), axis
-        assert got[axis]["overshoot_pct"] == pytest.approx(want[axis]["overshoot_pct"],
-                                                           abs=1e-6), axis
+
+def test_quad_experiment_of_a_paper003_file_through_ros_gives_the_inprocess_report(tmp_path):
+    """`quad experiment FILE` (the pipeline, the default) and `quad analyze` of its bag give
+    the in-process reference metrics (from the bag alone: the reference the node tracked is
+    in it)."""
+    sc = _scenario("integral_lqr")
+    f = tmp_path / "p003.yaml"
+    import yaml
+
+    f.write_text(yaml.safe_dump({
+        "name": "p003_short", "duration_s": 0.6, "airframe": "xpro", "seed": 1,
+        "initial": {"position_m": [0.0, 0.0, 1.0]},
+        "references": [{"t_s": 0.0, "altitude_m": 1.0},
+                       {"t_s": 0.1, "attitude_deg": [10, -5, 8], "altitude_m": 1.2}],
+        "disturbances": [{"t_start_s": 0.3, "t_end_s": 0.5, "torque_nm": [0.05, 0, 0]}],
+        "variants": ["integral_lqr"]}))
+    want = reference_metrics(run_inprocess(sc, "integral_lqr"))
+    out = tmp_path / "out"
+    assert main(["experiment", str(f), "--out", str(out)]) == 0
+    got = json.loads((out / "metrics.json").read_text())["variants"]["integral_lqr"]
+    assert got["messages"][ATTALT_REFERENCE] == 2  # the first tick's reference and the step
+    bag = out / "bags" / "integral_lqr"
+    assert main(["analyze", str(bag), "--out", str(tmp_path / "an")]) == 0
+    an = json.loads((tmp_path / "an" / "metrics.json").read_text())["variants"]
+    for m in (got["reference"], an["integral_lqr"]["reference"]):
+        for axis in ("roll", "pitch", "yaw", "altitude"):
+            assert m[axis]["settling_time_s"] == pytest.approx(
+                want[axis]["settling_time_s"], abs=1e-9), axis
+            assert m[axis]["overshoot_pct"] == pytest.approx(want[axis]["overshoot_pct"],
+                                                             abs=1e-6), axis
 
 
 def test_table2_through_the_pipeline_equals_the_inprocess_table(tmp_path):
-    """``quad paper003 table2 --pipeline`` (AIBC only: four bags) gives the in-process Table 2,
-    and ``quad analyze`` of its bags the same settling times."""
-    import json
-
-    from quad_control.attitude_altitude.cli import table2
-    from quad_control.cli import main
-
-    want, _ = table2(("aibc",))
-    out = tmp_path / "t2"
-    assert main(["paper003", "table2", "--pipeline", "--controller", "aibc",
-                 "--out", str(out)]) == 0
-    got = json.loads((out / "table2.json").read_text())["ours"]["aibc"]
-    bags = sorted(out.glob("*/bags/aibc"))
-    assert [b.parts[-3] for b in bags] == ["altitude", "pitch", "roll", "yaw"]
+    """``quad reproduce paper003 --only table2 --pipeline`` gives the in-process Table 2, and
+    ``quad analyze`` of its bags the same settling times."""
+    inproc, pipe = tmp_path / "ip", tmp_path / "t2"
+    assert main(["reproduce", "paper003", "--only", "table2", "--out", str(inproc)]) == 0
+    assert main(["reproduce", "paper003", "--only", "table2", "--pipeline",
+                 "--out", str(pipe)]) == 0
+    want = json.loads((inproc / "table2.json").read_text())["ours"]
+    got = json.loads((pipe / "table2.json").read_text())["ours"]
+    bags = sorted(pipe.glob("paper003_*/bags/aibc"))
+    assert [b.parts[-3] for b in bags] == ["paper003_altitude_step", "paper003_pitch_step",
+                                           "paper003_roll_step", "paper003_yaw_step"]
     assert main(["analyze", *map(str, bags), "--out", str(tmp_path / "an")]) == 0
-    an = json.loads((tmp_path / "an" / "metrics.json").read_text())["bags"]
-    for axis, bag in zip(("altitude", "pitch", "roll", "yaw"), bags, strict=True):
-        label = {"altitude": "aibc", "pitch": "aibc#2", "roll": "aibc#3", "yaw": "aibc#4"}[axis]
-        assert got[axis] == pytest.approx(want["aibc"][axis], abs=1e-9), axis
-        assert an[label][axis]["settling_time_s"] == pytest.approx(want["aibc"][axis],
-                                                                   abs=1e-9), (axis, bag)
+    an = json.loads((tmp_path / "an" / "metrics.json").read_text())["variants"]
+    for axis, label in (("altitude", "aibc"), ("pitch", "aibc#2"), ("roll", "aibc#3"),
+                        ("yaw", "aibc#4")):
+        for c in want:
+            assert got[c][axis] == pytest.approx(want[c][axis], abs=1e-9), (c, axis)
+        assert an[label]["reference"][axis]["settling_time_s"] == pytest.approx(
+            want["aibc"][axis], abs=1e-9), axis
 
 
 def test_a_missing_node_is_named_within_seconds():
@@ -111,36 +122,27 @@ def test_a_missing_node_is_named_within_seconds():
     the topic nobody reads, not after the overall timeout."""
     import time
 
-    from quad_control.ros.pipeline import PipelineError
-    from quad_control.ros.pipeline_attalt import NODES, run_attalt_pipeline
-
     t0 = time.monotonic()
+    nodes = tuple(n for n in graph_nodes("attitude_altitude") if n != "mixer")
     with pytest.raises(PipelineError) as err:
-        run_attalt_pipeline(_exp("aibc"), "aibc", timeout_s=300.0,
-                            nodes=tuple(n for n in NODES if n != "mixer"), stall_s=5.0)
+        run_pipeline(_scenario(), "aibc", timeout_s=300.0, progress=False, nodes=nodes,
+                     stall_s=5.0)
     msg = str(err.value)
     assert "/control/wrench_demand" in msg and "Traceback" not in msg
     assert time.monotonic() - t0 < 120.0  # the stall, long before the timeout
 
 
-def test_position_loop_in_the_node_equals_the_inprocess_loop():
-    """``position_loop: true``: the node flies position setpoints under paper 000's position
-    loop, bit for bit as :func:`run_position_inprocess` (the paper-003 rows of
-    ``quad paper003 compare``)."""
-    from quad_control.attitude_altitude.compare import (
-        position_node_parameters,
-        run_position_inprocess,
-    )
-    from quad_control.loop.scenario import scenario_from_dict
-    from quad_control.nodes import convert
-    from quad_control.ros.pipeline_attalt import run_attalt_graph
-
+def test_position_loop_in_the_node_equals_the_inprocess_loop(tmp_path):
+    """A position-setpoint scenario flown by a paper-003 variant: the node runs paper 000's
+    position loop above the controller (``position_loop``, set by the stack), bit for bit as
+    the in-process loop."""
     sc = scenario_from_dict({"name": "p003_position", "duration_s": 1.2, "setpoints": [
-        {"t_s": 0.0}, {"t_s": 0.3, "position_m": [0.4, -0.3, 0.3], "yaw_deg": 10.0}]})
-    tr = run_position_inprocess(sc, "aibc")
-    got = run_attalt_graph(position_node_parameters(sc, "aibc"), timeout_s=120.0)
-    u = np.array([convert.wrench_vector(m)[2:6] for m in got["/control/wrench_demand"]])
-    assert u.shape == tr.u.shape and np.array_equal(u, tr.u), np.max(np.abs(u - tr.u))
-    cmd = np.array([convert.motor_controls(m, 4) for m in got["/motors/command"]])
-    assert np.array_equal(cmd, tr.thrust_cmd)
+        {"t_s": 0.0}, {"t_s": 0.3, "position_m": [0.4, -0.3, 0.3], "yaw_deg": 10.0}],
+        "params": {"mixer": {"strategy": "px4_airmode0"}}})
+    tr = run_inprocess(sc, "aibc")
+    run = run_pipeline(sc, "aibc", timeout_s=120.0, progress=False, bag=tmp_path / "bag")
+    back = _back(run.bag, "x500")
+    assert back.demand.shape == tr.demand.shape
+    assert np.array_equal(back.demand, tr.demand), np.max(np.abs(back.demand - tr.demand))
+    assert np.array_equal(back.thrust_cmd, tr.thrust_cmd)
     assert tr.position[-1, 0] > 0.05 and tr.position[-1, 1] < -0.05  # it flies the setpoint

@@ -52,6 +52,7 @@ from pathlib import Path
 from typing import Any
 
 from quad_control.analysis.bag import analyse_bag
+from quad_control.analysis.metrics import reference_steps
 from quad_control.analysis.report import FORMATS, print_tables, write_bag_report
 from quad_control.analysis.run import Run
 from quad_control.bag import open_bag
@@ -138,10 +139,11 @@ def run(args: argparse.Namespace) -> int:
     for p, n in zip(paths, names, strict=True):
         runs += analyse_bags([p], load_airframe(airframes[p]).thrust_max, args.step_time, [n])
     for r in runs:
-        if r.trajectory.has_reference and not r.trajectory.has_position_setpoint \
-                and r.trajectory.t[-1] < args.hover_from:
+        tr = r.trajectory
+        if tr.has_reference and not reference_steps(tr.t, tr.reference) \
+                and tr.t[-1] < args.hover_from:
             raise InputError(f"bag {r.path}: no tick after --hover-from {args.hover_from} s "
-                             f"(the run ends at {r.trajectory.t[-1]:.3f} s)")
+                             f"(the run ends at {tr.t[-1]:.3f} s)")
         for w in r.warnings:
             print(f"[quad analyze] warning: {r.label}: {w}", file=sys.stderr)
     shown = sorted(set(airframes.values()))
