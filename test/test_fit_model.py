@@ -217,7 +217,8 @@ def test_cli_fit_model_and_fingerprint(tmp_path, exact, capsys):
         load_model_set(out, "x500", p2)
     with pytest.raises(InputError, match=r"sample time.*dt_s"):
         load_model_set(out, "x500", dict(params, rate_hz=500.0))
-    with pytest.raises(InputError, match=r"airframe \('x500' -> 'tiltquad'\)"):
+    with pytest.raises(InputError,
+                       match=r"made for another airframe; .*airframe: 'x500' -> 'tiltquad'"):
         load_model_set(out, "tiltquad", params)
     save_model_set(tmp_path / "m.yaml", {"model": {"A": [[0.0]], "B": [[0.0]], "C": [[0.0]],
                                                    "D": [[0.0]]}, "grid_hz": [1.0],

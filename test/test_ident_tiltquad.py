@@ -142,7 +142,8 @@ def test_tiltquad_model_loads_and_refuses_other_configurations(tiltquad_cexp):
     assert d["validation"]["independent"] and len(d["validation"]["sets"]) >= 2
     assert max(d["factors"]["checks_max_abs"].values()) < 1e-8
     assert d["model"]["closed_loop_pole_radius"] < 1.0
-    with pytest.raises(InputError, match=r"airframe \('tiltquad' -> 'x500'\)"):
+    with pytest.raises(InputError,
+                       match=r"made for another airframe; .*airframe: 'tiltquad' -> 'x500'"):
         load_model_set(MODEL, "x500", dict(tiltquad_cexp, airframe="x500"))
     with pytest.raises(InputError, match=r"controller C_exp.*controller\.pid\.k"):
         load_model_set(MODEL, "tiltquad", dict(default_params("rate_controller"),

@@ -134,9 +134,10 @@ def test_state_space_rate_controller_from_a_design_file(tmp_path):
     x = sys_.next_state(x, u_prev)
     u = np.concatenate([sp, w])
     np.testing.assert_allclose(ss.update(sp, w, 2 * TS), sys_.output(x, u), atol=1e-12)
-    with pytest.raises(InputError, match="made for dt"):
+    with pytest.raises(InputError, match=r"made for another sample time; .*dt: 0\.004 -> 0\.002"):
         make_rate_controller("statespace", {"design": str(design)}, 0.002)
-    with pytest.raises(InputError, match="made for airframe 'x500'"):
+    with pytest.raises(InputError,
+                       match=r"made for another airframe; .*airframe: 'x500' -> 'x500_tilt'"):
         make_rate_controller("statespace", {"design": str(design)}, TS, airframe=tilt_airframe())
     with pytest.raises(InputError, match="anti-windup"):
         make_rate_controller("statespace", {"design": str(design)}, TS, needs_injection=True)

@@ -106,6 +106,7 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
 
 def test_design_refused_for_another_airframe_or_sample_time(tmp_path):
     from quad_control.config import load_airframe
+    from quad_control.fingerprint import sha256
     from quad_control.rate import make_rate_controller
     from quad_control.robust.design_io import check_design
 
@@ -113,25 +114,30 @@ def test_design_refused_for_another_airframe_or_sample_time(tmp_path):
     ctrl = make_rate_controller("statespace", {"design": str(path)}, 0.004,
                                 airframe=load_airframe("x500"))
     assert ctrl.system.ninputs == 6
-    with pytest.raises(InputError, match="made for airframe 'x500'"):
+    with pytest.raises(InputError, match=r"made for another airframe; .*airframe: 'x500' -> "
+                                         r"'tiltquad'"):
         make_rate_controller("statespace", {"design": str(path)}, 0.004,
                              airframe=load_airframe("tiltquad"))
-    with pytest.raises(InputError, match=r"dt = 0\.004"):
+    with pytest.raises(InputError, match=r"made for another sample time; .*dt: 0\.004 -> 0\.002"):
         make_rate_controller("statespace", {"design": str(path)}, 0.002,
                              airframe=load_airframe("x500"))
     _, data = dsg.load(path)
     fp = dict(data["fingerprint"])
     fp["airframe_params"] = {**fp["airframe_params"], "airframe.mass_kg": 9.9}
-    fp["airframe_sha256"] = "0" * 64
-    with pytest.raises(InputError, match=r"another 'x500' airframe file; differing: "
-                                         r"\['airframe.mass_kg'\]"):
+    fp["airframe_sha256"] = sha256(fp["airframe_params"])     # made for a heavier x500
+    with pytest.raises(InputError, match=r"made for another airframe; differing \(then -> now\): "
+                                         r"airframe\.mass_kg: 9\.9 -> 2\.0\. Remake"):
         check_design(fp, "x500", 0.004, "design")
-    with pytest.raises(InputError, match=r"sample time 0\.004 s"):
+    fp["airframe_sha256"] = "0" * 64                          # edited after it was made
+    with pytest.raises(InputError, match=r"no longer matches its stored SHA-256 000000000000"):
+        check_design(fp, "x500", 0.004, "design")
+    with pytest.raises(InputError, match=r"made for another sample time; .*dt_s: 0\.004 -> 0\.002"):
         check_design(data["fingerprint"], "x500", 0.002, "design")
     # another model set: the stored figures would not be this design's
     pb = problem.load_problem("x500")
     pb2 = dataclasses.replace(pb, model_file_sha256="f" * 64)
-    with pytest.raises(InputError, match="designed on another model set"):
+    with pytest.raises(InputError, match=r"made for another model set; .*model_file_sha256: "
+                                         r"'0c2e43dc36c5\.\.\.' -> 'ffffffffffff\.\.\.'"):
         dsg.load(path, pb2)
 
 

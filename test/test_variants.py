@@ -144,7 +144,7 @@ def test_aw_misfit_refused_before_any_variant_runs(tmp_path, capsys, monkeypatch
     assert main(argv) == 2
     err = capsys.readouterr().err
     assert "variant aw_position" in err and "aw design 'position'" in err, err
-    assert "differing: ['kp_pos']" in err and "quad synth-aw" in err, err
+    assert "kp_pos: [1.1, 1.1, 1.1] -> [1.2, 1.2, 1.2]" in err and "quad synth-aw" in err, err
     assert not out.exists()
     assert main(["experiment", str(f), "--out", str(out)]) == 2  # the scenario's own list
     assert "variant aw_position" in capsys.readouterr().err

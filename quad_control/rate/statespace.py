@@ -12,6 +12,7 @@
     description: free text    # optional; any other key is kept as information
     fingerprint: {...}        # optional (quad synth-rate): airframe file values, dt, model
                               # set; refused when the airframe file's values differ
+                              # (quad_control.robust.design_io, quad_control.fingerprint)
 
 The state starts at zero (bumpless from hover: the torque demand is zero there). When ticks
 are skipped (``dt`` a multiple m of the design's sample time), the state advances m - 1 steps
@@ -26,7 +27,9 @@ import numpy as np
 import yaml
 
 from quad_control.blocks import DiscreteStateSpace
+from quad_control.fingerprint import check
 from quad_control.rate.base import register
+from quad_control.robust.design_io import check_design, remake
 from quad_sim.validation import InputError
 
 KIND = "quad_control rate controller (discrete state space)"
@@ -66,6 +69,24 @@ def load_design(path: str | Path) -> tuple[DiscreteStateSpace, dict]:
     return sys_, data
 
 
+def check_made_for(data: dict, system: DiscreteStateSpace, airframe: str | None, ts: float,
+                   source: str) -> None:
+    """Refuse a design (the file's contents ``data``, its system) made for another airframe
+    (its ``airframe``; with a ``fingerprint`` of ``quad synth-rate``, every value of the airframe
+    file) or another sample time than ``ts`` [s]. ``airframe`` None: the name is not checked."""
+    made = {"airframe": data.get("airframe"), "dt": system.dt}
+    now = {"airframe": airframe, "dt": ts}
+    if airframe is None or made["airframe"] is None:
+        del made["airframe"], now["airframe"]
+    fp = data.get("fingerprint")
+    how = remake(airframe or "NAME") if isinstance(fp, dict) else \
+        "a design made for this airframe and sample time"
+    check(made, now, source=source, remake=how,
+          labels={"airframe": "airframe", "dt": "sample time"})
+    if isinstance(fp, dict) and airframe is not None:  # quad synth-rate designs
+        check_design(fp, airframe, ts, source)
+
+
 @register("statespace")
 class StateSpaceRateController:
     """Parameters: ``design`` (path of the design file). Context: ``airframe`` (checked)."""
@@ -74,18 +95,8 @@ class StateSpaceRateController:
 
     def __init__(self, params: dict, ts: float, airframe=None, **_context) -> None:
         self.system, self.design = load_design(params["design"])
-        if abs(self.system.dt - ts) > 1e-12:
-            raise InputError(f"rate controller design {params['design']}: made for dt = "
-                             f"{self.system.dt} s, the rate loop runs at ts = {ts} s")
-        made = self.design.get("airframe")
-        if airframe is not None and made is not None and made != airframe.name:
-            raise InputError(f"rate controller design {params['design']}: made for airframe "
-                             f"{made!r}, this is {airframe.name!r}")
-        fp = self.design.get("fingerprint")
-        if isinstance(fp, dict) and airframe is not None:  # quad synth-rate designs
-            from quad_control.robust.design_io import check_design
-
-            check_design(fp, airframe.name, ts, f"rate controller design {params['design']}")
+        check_made_for(self.design, self.system, airframe.name if airframe else None, ts,
+                       f"rate controller design {params['design']}")
         self.ts = ts
         self.reset()
 

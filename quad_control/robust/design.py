@@ -25,8 +25,12 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quad_control.blocks import DiscreteStateSpace
+from quad_control.rate.statespace import check_made_for, load_design, save_design
 from quad_control.robust import criterion as cr
 from quad_control.robust import loopshape, lti, skewmu
+from quad_control.robust.design_io import check_model, make_fingerprint
+from quad_sim.validation import InputError
 
 REDUCTION_ORDERS = (6, 9, 12, 15, 18, 21, 24, 30, 36)
 REDUCTION_TOL = 0.01
@@ -174,7 +178,6 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
         j, C = score(Cs_r)
         red.append({"order": order, "J_model": j})
         if not np.isfinite(j):
-            from quad_sim.validation import InputError
             raise InputError(f"--order: {order} states lose closed-loop stability; take more")
         chosen = (Cs_r, C)
     secs["reduction_s"] = time.perf_counter() - t2
@@ -188,8 +191,6 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
 
 def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
     """Everything stored besides A, B, C, D, dt, airframe."""
-    from quad_control.robust.design_io import make_fingerprint
-
     def clean(d):
         if isinstance(d, dict):
             return {k: clean(v) for k, v in d.items()}
@@ -218,9 +219,6 @@ def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
 
 
 def save(path, prob, syn: Synthesis, figures: dict, cexp: dict):
-    from quad_control.blocks import DiscreteStateSpace
-    from quad_control.rate.statespace import save_design
-
     A, B, C, D = two_dof(syn.C)
     return save_design(path, DiscreteStateSpace(A, B, C, D, prob.dt), prob.airframe,
                        design_extra(prob, syn, figures, cexp))
@@ -229,19 +227,8 @@ def save(path, prob, syn: Synthesis, figures: dict, cexp: dict):
 def load(path, prob=None) -> tuple[lti.Sys, dict]:
     """(C 1-DOF, file contents) of a stored design; with ``prob``, refused unless it was made
     for that airframe, sample time and model set."""
-    from quad_control.rate.statespace import load_design
-    from quad_control.robust.design_io import check_design, check_model
-
     sys_, data = load_design(path)
     if prob is not None:
-        fp = data.get("fingerprint") or {}
-        if data.get("airframe") != prob.airframe:
-            from quad_sim.validation import InputError
-            raise InputError(f"design {path}: made for airframe {data.get('airframe')!r}, "
-                             f"not {prob.airframe!r}")
-        check_design(fp, prob.airframe, prob.dt, f"design {path}")
-        if abs(sys_.dt - prob.dt) > 1e-12:
-            from quad_sim.validation import InputError
-            raise InputError(f"design {path}: dt {sys_.dt} s, the rate loop runs at {prob.dt} s")
-        check_model(fp, prob, f"design {path}")
+        check_made_for(data, sys_, prob.airframe, prob.dt, f"design {path}")
+        check_model(data.get("fingerprint") or {}, prob, f"design {path}")
     return one_dof((sys_.A, sys_.B, sys_.C, sys_.D)), data
