@@ -48,9 +48,9 @@ def test_fit_recovers_known_system(exact):
     f_off = np.array([0.33, 1.7, 7.1, 14.0, 30.0])     # off the grid: the system, not the data
     P_hat, P_true = r.model.frf(f_off), exact["model"].frf(f_off)
     assert np.all(fm.smax(P_hat - P_true) / fm.smax(P_true) < 1e-5)
-    A, B, C, D, dt = r.model.state_space()
-    assert dt == DT
-    assert np.abs(fm.ss_frf(A, B, C, D, dt, GRID) - exact["P"]).max() < 1e-8 * np.abs(
+    P_ss = r.model.state_space()
+    assert P_ss.dt == DT and P_ss.nstates == 6
+    assert np.abs(fm.ss_frf(P_ss, GRID) - exact["P"]).max() < 1e-8 * np.abs(
         exact["P"]).max()
 
 
@@ -87,18 +87,19 @@ def test_coprime_factors_normalised_on_grid(exact):
 @pytest.mark.parametrize("discrete", [False, True])
 def test_state_space_ncf_normalised(exact, discrete):
     m = exact["model"]
-    A, B, C, D = m.continuous_ss()
-    dt = None
-    if discrete:
-        A, B, C, D, dt = m.state_space()
-    Af, Bf, CN, DN, CM, DM = fm.ncf_right(A, B, C, D, dt)
+    sys_ = m.state_space() if discrete else m.continuous_ss()
+    dt = sys_.dt
+    assert (dt == DT) if discrete else dt is None
+    Nss, Mss = fm.ncf_right(sys_)
+    assert Nss.dt == Mss.dt == dt and Nss.A is Mss.A
     f = np.r_[GRID, 60.0]
-    N = fm.ss_frf(Af, Bf, CN, DN, dt, f)
-    M = fm.ss_frf(Af, Bf, CM, DM, dt, f)
+    N = fm.ss_frf(Nss, f)
+    M = fm.ss_frf(Mss, f)
     s = np.conj(np.transpose(N, (0, 2, 1))) @ N + np.conj(np.transpose(M, (0, 2, 1))) @ M
     assert np.abs(s - np.eye(3)).max() < 1e-8
-    P = fm.ss_frf(A, B, C, D, dt, f)
+    P = fm.ss_frf(sys_, f)
     assert np.abs(N @ np.linalg.inv(M) - P).max() < 1e-7 * np.abs(P).max()
+    Af = Nss.A
     assert np.max(np.linalg.eigvals(Af).real if not dt else np.abs(np.linalg.eigvals(Af))) < (
         0.0 if not dt else 1.0)
 

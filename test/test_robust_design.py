@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_control.blocks import StateSpace
 from quad_control.cli import main as quad
 from quad_control.robust import criterion as cr
 from quad_control.robust import design as dsg
@@ -40,7 +41,7 @@ def test_generalized_plant_closes_to_the_dual_youla_lft(x500_problem):
     f = np.array([0.1, 1.0, 3.0, 20.0])
     M1 = lti.frf(skewmu.lower_lft(G, Cs), pb.w_of(f))
     C = dsg.shaped_to_rate(pb, Cs)
-    Pf, Cf, Ce = (cr.frf_z(s, f, pb.dt) for s in (pb.P_hat, C, pb.C_exp))
+    Pf, Cf, Ce = (cr.frf_z(s, f) for s in (pb.P_hat, C, pb.C_exp))
     Pss, Css = cr.shaped(pb, Pf, Cf, f)
     _, Cse = cr.shaped(pb, Pf, Ce, f)
     M2 = cr.lft_blocks(Pss, Css, Cse)
@@ -57,7 +58,7 @@ def test_criterion_of_c_exp_equals_the_model_sets_fit(x500_problem):
     pb = x500_problem
     f = pb.grid_hz
     r = cr.criterion(pb, pb.P_hat, pb.C_exp, f)
-    Pf, Cf = cr.frf_z(pb.P_hat, f, pb.dt), cr.frf_z(pb.C_exp, f, pb.dt)
+    Pf, Cf = cr.frf_z(pb.P_hat, f), cr.frf_z(pb.C_exp, f)
     ref = cr.smax(fm_shaped_T(pb, f, Pf, Cf))
     assert np.max(np.abs(r["per_bin"] - ref)) < 1e-9 * ref.max()
     # J_WC of C_exp: the affine bound J + gamma holds on the grid
@@ -80,7 +81,7 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
     ok, _rad = cr.loop_stable(pb.P_true, C)
     assert ok and stored["stable_true"] is True
     assert cr.loop_stable(pb.P_hat, C)[0]
-    margins = dsg.loop_margins(pb.P_true, C, pb.dt)
+    margins = dsg.loop_margins(pb.P_true, C)
     for i, (m, s) in enumerate(zip(margins, stored["margins_true"], strict=True)):
         assert m["gain_margin"] == pytest.approx(s["gain_margin"], rel=1e-6)
         assert m["phase_margin_deg"] == pytest.approx(s["phase_margin_deg"], rel=1e-6)
@@ -88,10 +89,10 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
         # the gain margin is where the loop-at-a-time scaling of input i goes unstable
         gm = m["gain_margin"]
         for k, stable in ((0.97 * gm, True), (1.03 * gm, False)):
-            A, B, Cm, D = pb.P_true
+            P = pb.P_true
             sc = np.ones(3)
             sc[i] = k
-            Pk = (A, B * sc[None, :], Cm, D * sc[None, :])
+            Pk = StateSpace(P.A, P.B * sc[None, :], P.C, P.D * sc[None, :], P.dt)
             assert cr.loop_stable(Pk, C)[0] is stable, (airframe, i, k)
     # the stored Table 1 figures are this controller's
     nom = cr.criterion(pb, pb.P_hat, C, pb.band_grid())

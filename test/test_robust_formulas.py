@@ -7,13 +7,14 @@ import numpy as np
 import pytest
 import scipy.optimize as sopt
 
+from quad_control.blocks import StateSpace
 from quad_control.ident import fit as fm
 from quad_control.robust import criterion as cr
 from quad_control.robust import loopshape as ls
 from quad_control.robust import lti
 
 
-def four_block_norm(P: lti.Sys, Cs: lti.Sys, w=None) -> float:
+def four_block_norm(P: StateSpace, Cs: StateSpace, w=None) -> float:
     """||T(P, Cs)||_inf on a dense continuous grid (negative feedback)."""
     w = np.logspace(-3, 3, 3000) if w is None else w
     Pf, Cf = lti.frf(P, 1j * w), lti.frf(Cs, 1j * w)
@@ -53,7 +54,7 @@ def test_gmcf_gamma_opt_equals_hinfsyn_on_the_four_block_problem():
     C = rng.standard_normal((2, 3))
     D = np.zeros((2, 2))
     A[0, 0] = -0.05                              # hinfsyn needs no j-axis pole in A
-    P = (A, B, C, D)
+    P = StateSpace(A, B, C, D)
     g0 = ls.gamma_opt(P)
     # generalised plant: w = [r2, r1], u = u_c; z = [y, u], meas e = r2 - y
     I2, Z2 = np.eye(2), np.zeros((2, 2))
@@ -71,11 +72,13 @@ def test_gmcf_gamma_opt_equals_hinfsyn_on_the_four_block_problem():
 def test_tustin_pair_is_exact():
     rng = np.random.default_rng(0)
     A = rng.standard_normal((4, 4)) - 3 * np.eye(4)
-    sysc = (A, rng.standard_normal((4, 2)), rng.standard_normal((3, 4)),
-            rng.standard_normal((3, 2)))
+    sysc = StateSpace(A, rng.standard_normal((4, 2)), rng.standard_normal((3, 4)),
+                      rng.standard_normal((3, 2)))
     dt = 0.004
     sysd = lti.c2d(sysc, dt)
-    back = lti.d2c(sysd, dt)
+    assert sysd.dt == dt and sysc.dt is None
+    back = lti.d2c(sysd)
+    assert back.isctime()
     f = np.array([0.3, 3.0, 30.0, 100.0])
     Gd = lti.frf(sysd, np.exp(2j * np.pi * f * dt))
     Gc = lti.frf(sysc, fm.tustin_w(f, dt))

@@ -1,7 +1,7 @@
-"""Discrete building blocks shared by the controllers: the PI + filtered-D block of paper 000
-and a discrete state-space system (python-control naming)."""
+"""Building blocks shared by the controllers: the PI + filtered-D block of paper 000 and the
+state-space system (continuous or discrete, python-control naming)."""
 
 from quad_control.blocks.pid import PIDBlock
-from quad_control.blocks.statespace import DiscreteStateSpace
+from quad_control.blocks.statespace import DiscreteStateSpace, StateSpace
 
-__all__ = ["DiscreteStateSpace", "PIDBlock"]
+__all__ = ["DiscreteStateSpace", "PIDBlock", "StateSpace"]

@@ -25,7 +25,9 @@ so W T(P, C) V = T(Ps, Cs), Ps = W2 P W1, Cs = W1^-1 C W2^-1 (the *shaped* domai
   covariance (first order); gamma~ + 3 sigma is the noise-inflated bound.
 * :func:`overbound` (39)-(40): a stable minimum-phase biproper W_gamma(s) of order 2 with
   |W_gamma| >= gamma~ on every bin of every set, as tight as the log-magnitude fit allows.
-* :func:`ncf_right`: state-space normalised right coprime factors of a (shaped) model.
+* :func:`ncf_right`: state-space normalised right coprime factors of a (shaped) model
+  (:class:`quad_control.blocks.StateSpace` in and out, as :meth:`RationalModel.state_space`
+  and :func:`ss_frf`).
 """
 
 from __future__ import annotations
@@ -36,6 +38,8 @@ import numpy as np
 import scipy.linalg as sla
 import scipy.optimize as sopt
 import scipy.signal as ssig
+
+from quad_control.blocks import StateSpace
 
 F_BW_HZ = (3.0, 3.0, 0.5)        #: paper 7.1.1: target crossovers roll, pitch, yaw [Hz]
 
@@ -189,8 +193,8 @@ class RationalModel:
         num, den = self.num_den(tustin_w(freq_hz, self.dt))
         return num / den[:, None, None]
 
-    def continuous_ss(self):
-        """(A, B, C, D) in the variable w (state 3 n): block controller form."""
+    def continuous_ss(self) -> StateSpace:
+        """The model in the variable w (continuous, state 3 n): block controller form."""
         n, ws = self.order, self.w_s
         I3 = np.eye(3)
         Ac = np.zeros((3 * n, 3 * n))
@@ -202,22 +206,25 @@ class RationalModel:
         Dm = self.B[n]
         R = self.B[:n] - self.a[:, None, None] * Dm[None]       # strictly proper remainder
         Cm = np.hstack([R[i] for i in range(n)])
-        return ws * Ac, ws * Bc, Cm, Dm
+        return StateSpace(ws * Ac, ws * Bc, Cm, Dm)
 
-    def state_space(self):
-        """(A, B, C, D, dt): discrete by the bilinear map (exact: w is its variable)."""
-        A, B, C, D = self.continuous_ss()
+    def state_space(self) -> StateSpace:
+        """The model at ``dt``: discrete by the bilinear map (exact: w is its variable), or
+        continuous (``dt`` None)."""
+        c = self.continuous_ss()
         if not self.dt:
-            return A, B, C, D, None
-        Ad, Bd, Cd, Dd, _ = ssig.cont2discrete((A, B, C, D), self.dt, method="bilinear")
-        return Ad, Bd, Cd, Dd, self.dt
+            return c
+        Ad, Bd, Cd, Dd, _ = ssig.cont2discrete((c.A, c.B, c.C, c.D), self.dt, method="bilinear")
+        return StateSpace(Ad, Bd, Cd, Dd, self.dt)
 
 
-def ss_frf(A, B, C, D, dt, freq_hz):
+def ss_frf(sys: StateSpace, freq_hz) -> np.ndarray:
+    """``sys`` (K, p, m) at ``freq_hz``: on the unit circle at its sample time, or at j 2 pi f
+    (continuous)."""
     f = np.asarray(freq_hz, float)
-    z = np.exp(2j * np.pi * f * dt) if dt else 2j * np.pi * f
-    n = A.shape[0]
-    return np.array([C @ np.linalg.solve(zk * np.eye(n) - A, B) + D for zk in z])
+    z = np.exp(2j * np.pi * f * sys.dt) if sys.dt else 2j * np.pi * f
+    n = sys.nstates
+    return np.array([sys.C @ np.linalg.solve(zk * np.eye(n) - sys.A, sys.B) + sys.D for zk in z])
 
 
 @dataclass
@@ -422,10 +429,10 @@ def overbound(freq_hz, gtilde, order: int = 2) -> Overbound:
 
 
 # --------------------------------------------------------------------------- ncf of a model
-def ncf_right(A, B, C, D, dt=None):
-    """Normalised right coprime factors P = N M^-1 of (A, B, C, D) (continuous, or discrete
-    when ``dt``): returns (A_f, B_f, C_N, D_N, C_M, D_M) with N^~N + M^~M = I."""
-    A, B, C, D = (np.atleast_2d(np.asarray(x, float)) for x in (A, B, C, D))
+def ncf_right(P: StateSpace) -> tuple[StateSpace, StateSpace]:
+    """Normalised right coprime factors P = N M^-1 of ``P`` (continuous or discrete): (N, M),
+    sharing their state (the same A and B), with N^~N + M^~M = I."""
+    A, B, C, D, dt = P.A, P.B, P.C, P.D, P.dt
     m = B.shape[1]
     R = np.eye(m) + D.T @ D
     if not dt:
@@ -435,10 +442,12 @@ def ncf_right(A, B, C, D, dt=None):
         X = sla.solve_continuous_are(Ar, B, C.T @ np.linalg.inv(S) @ C, R)
         F = -Ri @ (D.T @ C + B.T @ X)
         Rh = np.real(_inv_sqrt(R))
-        return A + B @ F, B @ Rh, C + D @ F, D @ Rh, F, Rh
+        Af, Bf = A + B @ F, B @ Rh
+        return StateSpace(Af, Bf, C + D @ F, D @ Rh), StateSpace(Af, Bf, F, Rh)
     # discrete: X = A'XA - (A'XB + C'D)(R + B'XB)^-1(B'XA + D'C) + C'C
     X = sla.solve_discrete_are(A, B, C.T @ C, R, s=C.T @ D)
     H = R + B.T @ X @ B
     F = -np.linalg.solve(H, B.T @ X @ A + D.T @ C)
     Hh = np.real(_inv_sqrt(H))
-    return A + B @ F, B @ Hh, C + D @ F, D @ Hh, F, Hh
+    Af, Bf = A + B @ F, B @ Hh
+    return StateSpace(Af, Bf, C + D @ F, D @ Hh, dt), StateSpace(Af, Bf, F, Hh, dt)

@@ -26,7 +26,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from quad_control.blocks import DiscreteStateSpace
+from quad_control.blocks import DiscreteStateSpace, StateSpace
 from quad_control.fingerprint import check
 from quad_control.rate.base import register
 from quad_control.robust.design_io import check_design, remake
@@ -35,9 +35,12 @@ from quad_sim.validation import InputError
 KIND = "quad_control rate controller (discrete state space)"
 
 
-def save_design(path: str | Path, system: DiscreteStateSpace, airframe: str,
+def save_design(path: str | Path, system: StateSpace, airframe: str,
                 extra: dict | None = None) -> Path:
-    """Write a design file for :class:`StateSpaceRateController`."""
+    """Write a design file for :class:`StateSpaceRateController` (``system`` discrete)."""
+    if system.isctime():
+        raise InputError("state-space rate controller: a discrete system (dt = the rate-loop "
+                         "sample time), not a continuous one")
     if (system.ninputs, system.noutputs) != (6, 3):
         raise InputError(f"state-space rate controller: {system.ninputs} inputs and "
                          f"{system.noutputs} outputs, need 6 ([omega^d, omega]) and 3 (tau)")

@@ -28,13 +28,16 @@ from __future__ import annotations
 import numpy as np
 import scipy.optimize as sopt
 
+from quad_control.blocks import StateSpace
 from quad_control.ident import fit as fm
 from quad_control.robust import lti
 
 
-def frf_z(sys: lti.Sys, freq_hz, dt: float) -> np.ndarray:
-    """Discrete system on the unit circle at ``freq_hz`` (K, p, m)."""
-    return lti.frf(sys, np.exp(2j * np.pi * np.asarray(freq_hz, float) * dt))
+def frf_z(sys: StateSpace, freq_hz) -> np.ndarray:
+    """Discrete system on the unit circle at ``freq_hz`` (K, p, m), at its sample time."""
+    if sys.isctime():
+        raise ValueError("frf_z: a discrete system")
+    return lti.frf(sys, np.exp(2j * np.pi * np.asarray(freq_hz, float) * sys.dt))
 
 
 def shaped(prob, P, C, freq_hz):
@@ -46,16 +49,18 @@ def smax(X) -> np.ndarray:
     return np.linalg.norm(X, 2, axis=(-2, -1))
 
 
-def loop_stable(P: lti.Sys, C: lti.Sys) -> tuple[bool, float]:
+def loop_stable(P: StateSpace, C: StateSpace) -> tuple[bool, float]:
     """Discrete loop u = -C y: (stable, max |closed-loop eigenvalue|)."""
-    r = lti.spectral_abscissa(lti.feedback_A(P, C), 1.0)
+    if P.isctime():
+        raise ValueError("loop_stable: a discrete loop")
+    r = lti.spectral_abscissa(lti.feedback_A(P, C), P.dt)
     return r < 1.0 - 1e-9, r
 
 
-def criterion(prob, P: lti.Sys, C: lti.Sys, freq_hz=None) -> dict:
+def criterion(prob, P: StateSpace, C: StateSpace, freq_hz=None) -> dict:
     """J(P, C) (inf if unstable), the per-bin sigma_max of W T V and the crossovers [Hz]."""
     f = prob.dense_grid() if freq_hz is None else np.asarray(freq_hz, float)
-    Pf, Cf = frf_z(P, f, prob.dt), frf_z(C, f, prob.dt)
+    Pf, Cf = frf_z(P, f), frf_z(C, f)
     Ps, Cs = shaped(prob, Pf, Cf, f)
     per = smax(fm.T_of(Ps, Cs))
     stable, rad = loop_stable(P, C)
@@ -143,14 +148,14 @@ def skewed_mu(M, gamma: float, nu: int = 3) -> tuple[float, float]:
     return float(np.sqrt(max(best[0], 0.0))), best[1]
 
 
-def worst_case(prob, C: lti.Sys, freq_hz=None, dynamic: bool = True) -> dict:
+def worst_case(prob, C: StateSpace, freq_hz=None, dynamic: bool = True) -> dict:
     """J_WC of controller C over P_dyn (``dynamic``: ||Delta(omega)|| <= min(|W_gamma|, gamma),
     the paper's P_dyn within P_sta: the order-2 overbound is fitted on the identification grid
     and grows without meaning below its first bin) or P_sta (||Delta|| <= gamma), with the
     per-bin bound and d scales."""
     f = prob.dense_grid() if freq_hz is None else np.asarray(freq_hz, float)
-    Ph, Cf = frf_z(prob.P_hat, f, prob.dt), frf_z(C, f, prob.dt)
-    Ce = frf_z(prob.C_exp, f, prob.dt)
+    Ph, Cf = frf_z(prob.P_hat, f), frf_z(C, f)
+    Ce = frf_z(prob.C_exp, f)
     Ps, Cs = shaped(prob, Ph, Cf, f)
     _, Cse = shaped(prob, Ph, Ce, f)
     M = lft_blocks(Ps, Cs, Cse)

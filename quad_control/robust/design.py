@@ -25,7 +25,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
-from quad_control.blocks import DiscreteStateSpace
+from quad_control.blocks import StateSpace
 from quad_control.rate.statespace import check_made_for, load_design, save_design
 from quad_control.robust import criterion as cr
 from quad_control.robust import loopshape, lti, skewmu
@@ -37,29 +37,28 @@ REDUCTION_TOL = 0.01
 METHODS = ("loopshape", "skewmu")
 
 
-def shaped_to_rate(prob, Cs: lti.Sys) -> lti.Sys:
+def shaped_to_rate(prob, Cs: StateSpace) -> StateSpace:
     """C(z) = W1 Cs W2 at dt (1-DOF, error -> torque)."""
     return lti.c2d(lti.series(prob.w1_ss(), lti.series(Cs, prob.w2_ss())), prob.dt)
 
 
-def two_dof(C: lti.Sys) -> lti.Sys:
+def two_dof(C: StateSpace) -> StateSpace:
     """[omega^d, omega] -> tau of tau = C (omega^d - omega)."""
-    A, B, Cm, D = C
-    return A, np.hstack([B, -B]), Cm, np.hstack([D, -D])
+    return StateSpace(C.A, np.hstack([C.B, -C.B]), C.C, np.hstack([C.D, -C.D]), C.dt)
 
 
-def one_dof(C2: lti.Sys) -> lti.Sys:
+def one_dof(C2: StateSpace) -> StateSpace:
     """C_y of a [omega^d, omega] -> tau controller (tau = C_r omega^d - C_y omega)."""
-    A, B, Cm, D = C2
-    return A, -B[:, 3:], Cm, -D[:, 3:]
+    return StateSpace(C2.A, -C2.B[:, 3:], C2.C, -C2.D[:, 3:], C2.dt)
 
 
-def loop_margins(P: lti.Sys, C: lti.Sys, dt: float, n: int = 3000) -> list[dict]:
+def loop_margins(P: StateSpace, C: StateSpace, n: int = 3000) -> list[dict]:
     """Per input channel, loop at a time (the other two closed): upper gain margin, phase
-    margin [deg] and crossover [Hz] of L_i = L_ii - L_io (I + L_oo)^-1 L_oi, L = C P, on a
-    dense log grid 0.05 Hz .. 0.499 / dt."""
+    margin [deg] and crossover [Hz] of L_i = L_ii - L_io (I + L_oo)^-1 L_oi, L = C P (discrete,
+    sample time dt), on a dense log grid 0.05 Hz .. 0.499 / dt."""
+    dt = lti.common_dt(P, C)
     f = np.logspace(np.log10(0.05), np.log10(0.499 / dt), n)
-    L = cr.frf_z(C, f, dt) @ cr.frf_z(P, f, dt)
+    L = cr.frf_z(C, f) @ cr.frf_z(P, f)
     out = []
     for i in range(3):
         o = [j for j in range(3) if j != i]
@@ -87,7 +86,7 @@ def loop_margins(P: lti.Sys, C: lti.Sys, dt: float, n: int = 3000) -> list[dict]
     return out
 
 
-def evaluate(prob, C: lti.Sys, true: bool = True) -> dict:
+def evaluate(prob, C: StateSpace, true: bool = True) -> dict:
     """Table 1 figures of a 1-DOF controller C(z). J and J_WC are taken on the identification
     band (0.01 Hz to the top of the model set's grid, :meth:`Problem.band_grid`); ``*_full``
     on the whole axis to 0.98 Nyquist, where the Tustin-discretised W2^-1 grows without
@@ -106,14 +105,14 @@ def evaluate(prob, C: lti.Sys, true: bool = True) -> dict:
                     "J_true_full": cr.criterion(prob, prob.P_true, C, ff)["J"],
                     "stable_true": tr["stable"], "cl_radius_true": tr["cl_radius"],
                     "crossovers_true_hz": tr["crossovers_hz"],
-                    "margins_true": loop_margins(prob.P_true, C, prob.dt)})
+                    "margins_true": loop_margins(prob.P_true, C)})
     return out
 
 
 @dataclass
 class Synthesis:
     method: str
-    C: lti.Sys                    # 1-DOF discrete
+    C: StateSpace                 # 1-DOF discrete
     Cs_full_order: int
     order: int                    # states of C (after reduction)
     gamma_opt: float
@@ -134,7 +133,7 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
     Ps = skewmu.shaped_plant_w(prob)
     Cs, g, g0 = loopshape.central(Ps, factor=gamma_factor)
     secs = {"loopshape_s": time.perf_counter() - t0}
-    say(f"shaped plant: {Ps[0].shape[0]} states; Glover-McFarlane gamma_opt {g0:.4f} "
+    say(f"shaped plant: {Ps.nstates} states; Glover-McFarlane gamma_opt {g0:.4f} "
         f"(b_opt {1 / g0:.4f}), central controller at {g:.4f}")
     dk = []
     if method == "skewmu":
@@ -144,7 +143,7 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
         secs["dk_s"] = time.perf_counter() - t1
     elif method != "loopshape":
         raise ValueError(method)
-    n_full = Cs[0].shape[0]
+    n_full = Cs.nstates
     # ---- reduction
     t2 = time.perf_counter()
     fgrid = prob.band_grid(200)
@@ -182,11 +181,11 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
         chosen = (Cs_r, C)
     secs["reduction_s"] = time.perf_counter() - t2
     Cs_r, C = chosen
-    say(f"order: shaped controller {n_full} -> {Cs_r[0].shape[0]} states (rate controller "
-        f"{C[0].shape[0]}); J(P^, C) {j_full:.4f} -> "
+    say(f"order: shaped controller {n_full} -> {Cs_r.nstates} states (rate controller "
+        f"{C.nstates}); J(P^, C) {j_full:.4f} -> "
         f"{next(r['J_model'] for r in reversed(red) if 'J_model' in r):.4f}")
     secs["total_s"] = time.perf_counter() - t0
-    return Synthesis(method, C, n_full, int(C[0].shape[0]), g0, g, red, dk, secs)
+    return Synthesis(method, C, n_full, C.nstates, g0, g, red, dk, secs)
 
 
 def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
@@ -219,16 +218,14 @@ def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
 
 
 def save(path, prob, syn: Synthesis, figures: dict, cexp: dict):
-    A, B, C, D = two_dof(syn.C)
-    return save_design(path, DiscreteStateSpace(A, B, C, D, prob.dt), prob.airframe,
-                       design_extra(prob, syn, figures, cexp))
+    return save_design(path, two_dof(syn.C), prob.airframe, design_extra(prob, syn, figures, cexp))
 
 
-def load(path, prob=None) -> tuple[lti.Sys, dict]:
+def load(path, prob=None) -> tuple[StateSpace, dict]:
     """(C 1-DOF, file contents) of a stored design; with ``prob``, refused unless it was made
     for that airframe, sample time and model set."""
     sys_, data = load_design(path)
     if prob is not None:
         check_made_for(data, sys_, prob.airframe, prob.dt, f"design {path}")
         check_model(data.get("fingerprint") or {}, prob, f"design {path}")
-    return one_dof((sys_.A, sys_.B, sys_.C, sys_.D)), data
+    return one_dof(sys_), data

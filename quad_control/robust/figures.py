@@ -36,8 +36,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_control.blocks import StateSpace
 from quad_control.robust import criterion as cr
-from quad_control.robust import lti
+from quad_control.robust.design import loop_margins
 
 AXES = ("roll", "pitch", "yaw")
 
@@ -47,12 +48,11 @@ def gains_grid(dt: float, n: int = 500, f_min_hz: float = 0.01) -> np.ndarray:
     return np.logspace(math.log10(f_min_hz), math.log10(0.4995 / dt), n)
 
 
-def controller_gains(prob, C_rp: lti.Sys, freq_hz=None) -> dict:
+def controller_gains(prob, C_rp: StateSpace, freq_hz=None) -> dict:
     """{freq_hz, C_exp, C_rp}: the controllers' frequency responses (K, 3, 3), error
     omega^d - omega [rad/s] -> torque [N m], on the unit circle at the rate-loop sample time."""
     f = gains_grid(prob.dt) if freq_hz is None else np.asarray(freq_hz, float)
-    return {"freq_hz": f, "C_exp": cr.frf_z(prob.C_exp, f, prob.dt),
-            "C_rp": cr.frf_z(C_rp, f, prob.dt)}
+    return {"freq_hz": f, "C_exp": cr.frf_z(prob.C_exp, f), "C_rp": cr.frf_z(C_rp, f)}
 
 
 def _save(fig, path, fmt: str) -> Path:
@@ -67,7 +67,7 @@ def _save(fig, path, fmt: str) -> Path:
     return out
 
 
-def plot_gains(prob, C_rp: lti.Sys, path, fmt: str = "png", title: str | None = None) -> Path:
+def plot_gains(prob, C_rp: StateSpace, path, fmt: str = "png", title: str | None = None) -> Path:
     """Fig. 13 of paper 001: |C_ij| of C_exp (solid blue) and C_RP (dashed red), 3 x 3, in
     dB of N m / (rad/s). Returns the file written (suffix ``fmt``)."""
     import matplotlib
@@ -109,7 +109,7 @@ def _inertia(prob) -> np.ndarray:
     return np.asarray(load_airframe(prob.airframe).inertia, float)
 
 
-def attitude_loop(prob, C: lti.Sys, kp_att, freq_hz, inertia=None) -> dict:
+def attitude_loop(prob, C: StateSpace, kp_att, freq_hz, inertia=None) -> dict:
     """The transfers of the module docstring at ``freq_hz`` (each (K, 3, 3) complex):
     ``torque`` e / d [rad / N m], ``noise`` e / n [rad / (rad/s)], ``setpoint`` e / r [-],
     ``rate`` y / d (gyro rate per body torque) [rad/s / N m]; and ``stable`` (the discrete
@@ -117,8 +117,8 @@ def attitude_loop(prob, C: lti.Sys, kp_att, freq_hz, inertia=None) -> dict:
     f = np.asarray(freq_hz, float)
     dt = prob.dt
     z = np.exp(2j * np.pi * f * dt)
-    P = cr.frf_z(prob.P_true, f, dt)
-    Cf = cr.frf_z(C, f, dt)
+    P = cr.frf_z(prob.P_true, f)
+    Cf = cr.frf_z(C, f)
     J = _inertia(prob) if inertia is None else np.asarray(inertia, float)
     nd = math.ceil(prob.imu_latency_s / dt - 1e-9)
     K = np.diag(np.asarray(kp_att, float))
@@ -162,7 +162,7 @@ def _var(f, dens) -> float:
     return float(np.sum(0.5 * (dens[1:] + dens[:-1]) * np.diff(f)))
 
 
-def shortfall(prob, C_rp: lti.Sys, kp_att, gusts: dict | None, gyro_noise_std: float,
+def shortfall(prob, C_rp: StateSpace, kp_att, gusts: dict | None, gyro_noise_std: float,
               n: int = 3000) -> dict:
     """Per axis, for C_exp and C_RP on the true linearised loop: the attitude-error std [deg]
     predicted from the gust torque (``gusts``: the scenario's mapping, keys
@@ -170,8 +170,6 @@ def shortfall(prob, C_rp: lti.Sys, kp_att, gusts: dict | None, gyro_noise_std: f
     ``gyro_noise_std`` [rad/s] per tick; their ratio C_RP / C_exp; the frequencies [Hz] below
     which 50 % and 90 % of C_exp's gust-torque error variance lies; |e / d| of both
     controllers at 0.1, 0.3, 1, 3 Hz [deg / N m]; the gain and phase margins on P_o."""
-    from quad_control.robust.design import loop_margins
-
     f = np.logspace(-3, math.log10(0.4999 / prob.dt), n)
     res: dict = {"freq_hz_probe": [0.1, 0.3, 1.0, 3.0]}
     loops = {"C_exp": attitude_loop(prob, prob.C_exp, kp_att, f),
@@ -182,8 +180,7 @@ def shortfall(prob, C_rp: lti.Sys, kp_att, gusts: dict | None, gyro_noise_std: f
     probe = np.array(res["freq_hz_probe"])
     for name, lp in loops.items():
         row = {"stable": bool(lp["stable"]),
-               "margins": loop_margins(prob.P_true, C_rp if name == "C_rp" else prob.C_exp,
-                                       prob.dt)}
+               "margins": loop_margins(prob.P_true, C_rp if name == "C_rp" else prob.C_exp)}
         for i, a in enumerate(AXES):
             dg = np.sum(np.abs(lp["torque"][:, i, :]) ** 2 * psd, axis=1)
             dn = np.sum(np.abs(lp["noise"][:, i, :]) ** 2, axis=1) * noise_psd

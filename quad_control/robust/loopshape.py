@@ -21,14 +21,14 @@ from __future__ import annotations
 import numpy as np
 import scipy.linalg as sla
 
-from quad_control.robust import lti
+from quad_control.blocks import StateSpace
 
 GAMMA_FACTOR = 1.1
 
 
-def riccati(Ps: lti.Sys) -> tuple[np.ndarray, np.ndarray]:
+def riccati(Ps: StateSpace) -> tuple[np.ndarray, np.ndarray]:
     """(X, Z) of the module docstring."""
-    A, B, C, D = Ps
+    A, B, C, D = Ps.A, Ps.B, Ps.C, Ps.D
     m, p = B.shape[1], C.shape[0]
     R = np.eye(m) + D.T @ D
     S = np.eye(p) + D @ D.T
@@ -39,17 +39,17 @@ def riccati(Ps: lti.Sys) -> tuple[np.ndarray, np.ndarray]:
     return 0.5 * (X + X.T), 0.5 * (Z + Z.T)
 
 
-def gamma_opt(Ps: lti.Sys) -> float:
+def gamma_opt(Ps: StateSpace) -> float:
     """min over stabilising Cs of || T(Ps, Cs) ||_inf (= 1 / b_opt)."""
     X, Z = riccati(Ps)
     return float(np.sqrt(1.0 + np.max(np.linalg.eigvals(X @ Z).real)))
 
 
-def central(Ps: lti.Sys, gamma: float | None = None,
-            factor: float = GAMMA_FACTOR) -> tuple[lti.Sys, float, float]:
+def central(Ps: StateSpace, gamma: float | None = None,
+            factor: float = GAMMA_FACTOR) -> tuple[StateSpace, float, float]:
     """(Cs, gamma, gamma_opt): the negative-feedback central controller at ``gamma``
-    (default ``factor`` gamma_opt)."""
-    A, B, C, D = Ps
+    (default ``factor`` gamma_opt), in the time domain of ``Ps`` (continuous: w)."""
+    A, B, C, D = Ps.A, Ps.B, Ps.C, Ps.D
     m = B.shape[1]
     X, Z = riccati(Ps)
     g_opt = float(np.sqrt(1.0 + np.max(np.linalg.eigvals(X @ Z).real)))
@@ -65,4 +65,4 @@ def central(Ps: lti.Sys, gamma: float | None = None,
     Ak = A + B @ F + Bk @ (C + D @ F)
     Ck = B.T @ X
     Dk = -D.T
-    return (Ak, Bk, -Ck, -Dk), g, g_opt
+    return StateSpace(Ak, Bk, -Ck, -Dk, Ps.dt), g, g_opt

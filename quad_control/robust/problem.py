@@ -27,7 +27,9 @@ from pathlib import Path
 
 import numpy as np
 
+from quad_control.blocks import StateSpace
 from quad_control.config import CONFIG_DIR
+from quad_control.fingerprint import sha256
 from quad_control.ident.fit import Weights, tustin_w
 from quad_control.robust import lti
 from quad_sim.validation import InputError
@@ -61,24 +63,26 @@ class Problem:
     model_sha256: str             # fingerprint_sha256 of the model file
     model_file_sha256: str        # SHA-256 of what a design depends on (model_content_sha256)
     wts: Weights
-    P_hat: lti.Sys                # discrete, dt
-    C_exp_2dof: lti.Sys           # discrete, [omega^d, omega] -> tau
+    P_hat: StateSpace             # discrete, dt
+    C_exp_2dof: StateSpace        # discrete, [omega^d, omega] -> tau
     gamma: float
     W_gamma: dict                 # zeros_rad_s, poles_rad_s, gain (continuous s)
     grid_hz: np.ndarray
-    _true: lti.Sys | None = field(default=None, repr=False)
+    _true: StateSpace | None = field(default=None, repr=False)
 
     @property
-    def C_exp(self) -> lti.Sys:
+    def C_exp(self) -> StateSpace:
         """C_y of C_exp (feedback path, error convention: tau = -C_y omega), discrete."""
-        A, B, C, D = self.C_exp_2dof
-        return A, -B[:, 3:], C, -D[:, 3:]
+        c = self.C_exp_2dof
+        return StateSpace(c.A, -c.B[:, 3:], c.C, -c.D[:, 3:], c.dt)
 
     @property
-    def P_true(self) -> lti.Sys:
+    def P_true(self) -> StateSpace:
+        """The true plant at this problem's sample time ``dt`` (the very float: 1 / (1 / dt)
+        need not be dt)."""
         if self._true is None:
-            self._true = true_plant(self.airframe, self.mixer, self.imu_latency_s,
-                                    1.0 / self.dt)
+            P = true_plant(self.airframe, self.mixer, self.imu_latency_s, 1.0 / self.dt)
+            self._true = StateSpace(P.A, P.B, P.C, P.D, self.dt)
         return self._true
 
     def w_gamma_mag(self, freq_hz) -> np.ndarray:
@@ -100,18 +104,18 @@ class Problem:
         f = self.dense_grid(n, f_min_hz)
         return f[f <= self.grid_hz.max() * (1 + 1e-12)]
 
-    # ---- weights as state space in the Tustin variable w
-    def w1_ss(self) -> lti.Sys:
+    # ---- weights as state space in the Tustin variable w (continuous)
+    def w1_ss(self) -> StateSpace:
         k, z1 = self.wts.k, self.wts.z1
-        return np.zeros((3, 3)), np.eye(3), np.diag(k * z1), np.diag(k)
+        return StateSpace(np.zeros((3, 3)), np.eye(3), np.diag(k * z1), np.diag(k))
 
-    def w1_inv_ss(self) -> lti.Sys:
+    def w1_inv_ss(self) -> StateSpace:
         k, z1 = self.wts.k, self.wts.z1
-        return -np.diag(z1), np.eye(3), -np.diag(z1 / k), np.diag(1.0 / k)
+        return StateSpace(-np.diag(z1), np.eye(3), -np.diag(z1 / k), np.diag(1.0 / k))
 
-    def w2_ss(self) -> lti.Sys:
+    def w2_ss(self) -> StateSpace:
         p = self.wts.p2
-        return -np.diag(p), np.eye(3), np.diag(p), np.zeros((3, 3))
+        return StateSpace(-np.diag(p), np.eye(3), np.diag(p), np.zeros((3, 3)))
 
     def w_of(self, freq_hz) -> np.ndarray:
         """The Tustin variable on the grid (where the weights are evaluated)."""
@@ -123,10 +127,10 @@ def _true_cached(airframe: str, mixer: str, latency: float, rate_hz: float):
     from quad_control.bench.tune_cexp import linearise
 
     P = linearise(airframe, mixer=mixer, rate_hz=rate_hz, imu_latency_s=latency)
-    return lti.ss(P.A, P.B, P.C, P.D)
+    return lti.ss(P.A, P.B, P.C, P.D, P.dt)
 
 
-def true_plant(airframe: str, mixer: str, imu_latency_s: float, rate_hz: float) -> lti.Sys:
+def true_plant(airframe: str, mixer: str, imu_latency_s: float, rate_hz: float) -> StateSpace:
     """P_o(z), 3 x 3, torque demand [N m] -> gyro [rad/s] (module docstring)."""
     return _true_cached(airframe, mixer, float(imu_latency_s), float(rate_hz))
 
@@ -138,16 +142,13 @@ def default_model(airframe: str) -> Path:
 def model_content_sha256(data: dict) -> str:
     """SHA-256 of what a design depends on in a model set: P^ (A, B, C, D), the weights, the
     grid, gamma and W_gamma (not comments, timings or validation details)."""
-    import hashlib
-    import json
-
     m = data["model"]
     wg = data.get("W_gamma") or {}
     key = {"model": {k: np.round(np.asarray(m[k], float), 12).tolist() for k in "ABCD"},
            "weights": data["weights"], "grid_hz": list(data["grid_hz"]),
            "gamma": round(float(data["gamma"]), 12),
            "W_gamma": {k: wg.get(k) for k in ("gain", "zeros_rad_s", "poles_rad_s")}}
-    return hashlib.sha256(json.dumps(key, sort_keys=True, default=float).encode()).hexdigest()
+    return sha256(key)
 
 
 def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
@@ -182,7 +183,7 @@ def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
         model_path=path, model_sha256=str(data["fingerprint_sha256"]),
         model_file_sha256=model_content_sha256(data),
         wts=Weights.from_dict(data["weights"]),
-        P_hat=lti.ss(m["A"], m["B"], m["C"], m["D"]),
-        C_exp_2dof=lti.ss(lm.A, lm.B, lm.C, lm.D),
+        P_hat=lti.ss(m["A"], m["B"], m["C"], m["D"], dt),
+        C_exp_2dof=lm,
         gamma=float(data["gamma"]), W_gamma=wg,
         grid_hz=np.asarray(data["grid_hz"], float))

@@ -34,6 +34,7 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quad_control.blocks import StateSpace
 from quad_control.ident import fit as fm
 from quad_control.robust import criterion as cr
 from quad_control.robust import lti
@@ -42,13 +43,14 @@ K_FACTOR = 1.05
 
 
 # --------------------------------------------------------------------------- factors
-def discrete_inverse(g: lti.Sys) -> lti.Sys:
-    A, B, C, D = g
+def discrete_inverse(g: StateSpace) -> StateSpace:
+    """g^-1 of a biproper g (D invertible; the same algebra in either time domain)."""
+    A, B, C, D = g.A, g.B, g.C, g.D
     Di = np.linalg.inv(D)
-    return A - B @ Di @ C, B @ Di, -Di @ C, Di
+    return StateSpace(A - B @ Di @ C, B @ Di, -Di @ C, Di, g.dt)
 
 
-def cs_exp_discrete(prob) -> lti.Sys:
+def cs_exp_discrete(prob) -> StateSpace:
     """Cs_exp(z) = W1^-1 C_exp W2^-1 (discrete, minimal: the W1^-1 zero at z = 1 cancels the
     PI integrator; W2^-1 puts a pole at z = -1)."""
     w1i = lti.c2d(prob.w1_inv_ss(), prob.dt)
@@ -56,33 +58,34 @@ def cs_exp_discrete(prob) -> lti.Sys:
     return lti.minreal(lti.series(w1i, lti.series(prob.C_exp, w2i)), 1e-7)
 
 
-def coprime_factors_w(prob):
-    """((A_r, B_r, C_N, D_N, C_M, D_M), (A_l, B_l, C_l, D_l)) in w: right factors N_c, D_c
-    sharing a state, and [N~ D~] (input [Ps xi; xi] order: N~ acts on the first 3)."""
-    A, B, C, D = cs_exp_discrete(prob)
-    dt = prob.dt
-    Af, Bf, CN, DN, CM, DM = fm.ncf_right(A, B, C, D, dt)
-    right = lti.d2c((Af, Bf, np.vstack([CN, CM]), np.vstack([DN, DM])), dt)
+def coprime_factors_w(prob) -> tuple[StateSpace, StateSpace]:
+    """(right, left) in w: ``right`` = [N_c; D_c], the right factors stacked (outputs 0-2:
+    N_c, 3-5: D_c; one shared state), and ``left`` = [N~ D~] (input [Ps xi; xi] order: N~ acts
+    on the first 3)."""
+    Cs = cs_exp_discrete(prob)
+    N, M = fm.ncf_right(Cs)
+    right = lti.d2c(StateSpace(N.A, N.B, np.vstack([N.C, M.C]), np.vstack([N.D, M.D]), N.dt))
     # left factors of Cs = right factors of Cs^T, transposed
-    Af2, Bf2, CN2, DN2, CM2, DM2 = fm.ncf_right(A.T, C.T, B.T, D.T, dt)
-    left_d = (Af2.T, np.hstack([CN2.T, CM2.T]), Bf2.T, np.hstack([DN2.T, DM2.T]))
-    left = lti.d2c(left_d, dt)
-    Ar, Br, Cr, Dr = right
-    return (Ar, Br, Cr[:3], Dr[:3], Cr[3:], Dr[3:]), left
+    N2, M2 = fm.ncf_right(lti.transpose(Cs))
+    left = lti.d2c(StateSpace(N2.A.T, np.hstack([N2.C.T, M2.C.T]), N2.B.T,
+                              np.hstack([N2.D.T, M2.D.T]), N2.dt))
+    return right, left
 
 
-def shaped_plant_w(prob) -> lti.Sys:
+def shaped_plant_w(prob) -> StateSpace:
     """Ps(w) = W2 P^ W1."""
-    return lti.series(prob.w2_ss(), lti.series(lti.d2c(prob.P_hat, prob.dt), prob.w1_ss()))
+    return lti.series(prob.w2_ss(), lti.series(lti.d2c(prob.P_hat), prob.w1_ss()))
 
 
 # --------------------------------------------------------------------------- G
-def generalized_plant(prob, Ps: lti.Sys | None = None) -> lti.Sys:
+def generalized_plant(prob, Ps: StateSpace | None = None) -> StateSpace:
     """G(w) of the module docstring (inputs 12, outputs 12; the last 3 of each are the
     controller's)."""
     Ps = shaped_plant_w(prob) if Ps is None else Ps
-    (Ar, Br, CN, DN, CM, DM), (Al, Bl, Cl, Dl) = coprime_factors_w(prob)
-    Ap, Bp, Cp, Dp = Ps
+    right, left = coprime_factors_w(prob)
+    Ar, Br, CN, DN, CM, DM = right.A, right.B, right.C[:3], right.D[:3], right.C[3:], right.D[3:]
+    Al, Bl, Cl, Dl = left.A, left.B, left.C, left.D
+    Ap, Bp, Cp, Dp = Ps.A, Ps.B, Ps.C, Ps.D
     nr, npl, nl = Ar.shape[0], Ap.shape[0], Al.shape[0]
     n = nr + npl + nl
     I3, Z3 = np.eye(3), np.zeros((3, 3))
@@ -116,13 +119,14 @@ def generalized_plant(prob, Ps: lti.Sys | None = None) -> lti.Sys:
     B[sl] += Bl @ lin[1]
     C = np.vstack([q[0], y[0], u[0], e[0]])
     D = np.vstack([q[1], y[1], u[1], e[1]])
-    return A, B, C, D
+    return StateSpace(A, B, C, D, lti.common_dt(Ps, right, left))
 
 
-def lower_lft(G: lti.Sys, K: lti.Sys, ny: int = 3, nu: int = 3) -> lti.Sys:
+def lower_lft(G: StateSpace, K: StateSpace, ny: int = 3, nu: int = 3) -> StateSpace:
     """F_l(G, K), u = K y (the last ``nu`` inputs / ``ny`` outputs of G)."""
-    A, B, C, D = G
-    Ak, Bk, Ck, Dk = K
+    dt = lti.common_dt(G, K)
+    A, B, C, D = G.A, G.B, G.C, G.D
+    Ak, Bk, Ck, Dk = K.A, K.B, K.C, K.D
     B1, B2 = B[:, :-nu], B[:, -nu:]
     C1, C2 = C[:-ny], C[-ny:]
     D11, D12, D21, D22 = D[:-ny, :-nu], D[:-ny, -nu:], D[-ny:, :-nu], D[-ny:, -nu:]
@@ -133,62 +137,61 @@ def lower_lft(G: lti.Sys, K: lti.Sys, ny: int = 3, nu: int = 3) -> lti.Sys:
     Bcl = np.vstack([B1 + B2 @ Uw, Bk @ Yw])
     Ccl = np.hstack([C1 + D12 @ Ux, D12 @ Uk])
     Dcl = D11 + D12 @ Uw
-    return Acl, Bcl, Ccl, Dcl
+    return StateSpace(Acl, Bcl, Ccl, Dcl, dt)
 
 
 # --------------------------------------------------------------------------- D and K steps
-def fit_scaling(w_rad_s: np.ndarray, mag: np.ndarray, order: int) -> lti.Sys:
-    """Stable minimum-phase SISO D(s) with |D(j w)| ~ mag (sb10yd, flag 1)."""
-    from slycot import sb10yd
+def fit_scaling(w_rad_s: np.ndarray, mag: np.ndarray, order: int) -> StateSpace:
+    """Stable minimum-phase SISO D(s) with |D(j w)| ~ mag (sb10yd, flag 1; continuous)."""
+    from slycot import sb10yd  # optional heavy dependency: only the D-K iteration needs it
 
     if order == 0:
         g = float(np.exp(np.mean(np.log(mag))))
-        return np.zeros((0, 0)), np.zeros((0, 1)), np.zeros((1, 0)), np.array([[g]])
+        return lti.ss([], [], [], [[g]])
     out = sb10yd(0, 1, len(w_rad_s), np.asarray(mag, float), np.zeros(len(mag)),
                  np.asarray(w_rad_s, float), order, 0.0)
     A, B, C, D = out[-4:]
     return lti.ss(A, B, C, D)
 
 
-def scaled_plant(G: lti.Sys, Dsc: lti.Sys, gamma: float, alpha: float) -> lti.Sys:
+def scaled_plant(G: StateSpace, Dsc: StateSpace, gamma: float, alpha: float) -> StateSpace:
     """diag(D I3, I6, I3) G diag(gamma D^-1 I3, I6 / alpha, I3)."""
     Dd = lti.append(Dsc, Dsc, Dsc)
     Di = lti.append(*([discrete_inverse(Dsc)] * 3))   # the same algebra inverts a biproper ss
     n6 = np.eye(6)
-    left = lti.append(Dd, (np.zeros((0, 0)), np.zeros((0, 9)), np.zeros((9, 0)), np.eye(9)))
-    right = lti.append(lti.ss(Di[0], Di[1], gamma * Di[2], gamma * Di[3]),
-                       (np.zeros((0, 0)), np.zeros((0, 6)), np.zeros((6, 0)), n6 / alpha),
-                       (np.zeros((0, 0)), np.zeros((0, 3)), np.zeros((3, 0)), np.eye(3)))
+    left = lti.append(Dd, lti.ss([], [], [], np.eye(9), G.dt))
+    right = lti.append(lti.ss(Di.A, Di.B, gamma * Di.C, gamma * Di.D, Di.dt),
+                       lti.ss([], [], [], n6 / alpha, G.dt), lti.ss([], [], [], np.eye(3), G.dt))
     return lti.series(left, lti.series(G, right))
 
 
-def hinf_at(Gs: lti.Sys, gamma: float = 1.0):
+def hinf_at(Gs: StateSpace, gamma: float = 1.0) -> StateSpace | None:
     """sb10fd controller at ``gamma`` (u = K y), or None when infeasible or the loop is
     unstable."""
-    from slycot import sb10fd
+    from slycot import sb10fd  # optional heavy dependency: only the D-K iteration needs it
 
-    A, B, C, D = Gs
+    A, B, C, D = Gs.A, Gs.B, Gs.C, Gs.D
     n = A.shape[0]
     try:
         Ak, Bk, Ck, Dk, _rc = sb10fd(n, B.shape[1], C.shape[0], 3, 3, gamma, A, B, C, D)
     except Exception:  # slycot raises on infeasible gamma (info codes)
         return None
-    K = lti.ss(Ak, Bk, Ck, Dk)
+    K = lti.ss(Ak, Bk, Ck, Dk, Gs.dt)
     cl = lower_lft(Gs, K)
-    if not lti.is_stable(cl[0], None):
+    if not lti.is_stable(cl.A, cl.dt):
         return None
     return K
 
 
 @dataclass
 class DKResult:
-    Cs: lti.Sys                   # shaped controller (w domain)
+    Cs: StateSpace                # shaped controller (w domain)
     bound: float                  # skewed-mu bound on the grid (gamma static)
     history: list = field(default_factory=list)   # per iteration dict
     seconds: float = 0.0
 
 
-def dk_iteration(prob, Cs0: lti.Sys, iterations: int = 3, d_order: int = 2,
+def dk_iteration(prob, Cs0: StateSpace, iterations: int = 3, d_order: int = 2,
                  n_freq: int = 80, log: Callable[[str], None] | None = None) -> DKResult:
     """D-K from the shaped controller ``Cs0`` (w domain; usually the loop-shaping one)."""
     t0 = time.perf_counter()
@@ -204,10 +207,11 @@ def dk_iteration(prob, Cs0: lti.Sys, iterations: int = 3, d_order: int = 2,
         M = lti.frf(lower_lft(G, Cs), 1j * ww)
         res = np.array([cr.skewed_mu(M[k], gam) for k in range(len(f))])
         bound = float(res[:, 0].max())
-        stable = lti.is_stable(lower_lft(G, Cs)[0], None)
+        cl = lower_lft(G, Cs)
+        stable = lti.is_stable(cl.A, cl.dt)
         if not stable:
             bound = float("inf")
-        entry = {"iteration": it, "bound": bound, "order": int(Cs[0].shape[0]),
+        entry = {"iteration": it, "bound": bound, "order": Cs.nstates,
                  "seconds": round(time.perf_counter() - t0, 2)}
         if best is None or bound < best.bound:
             prev = best.bound if best else None

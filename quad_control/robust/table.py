@@ -48,7 +48,7 @@ def rows_for(airframe: str, model=None, design=None, log=None) -> list[dict]:
         rows.append({"airframe": airframe, "controller": "C_RP",
                      "minimised": f"{data.get('method')}: "
                                   + ("J_WC" if data.get("method") == "skewmu" else "J (GMcF)"),
-                     "order": int(C[0].shape[0]), "design": str(p),
+                     "order": C.nstates, "design": str(p),
                      "gamma_opt": float(data["synthesis"]["gamma_opt_loopshape"]),
                      **dsg.evaluate(prob, C)})
     elif log:

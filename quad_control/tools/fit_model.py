@@ -126,8 +126,8 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     r = fm.fit(f, d0["T"], C, wts, dt, order=order)
     t_fit = time.perf_counter() - t0
     P_hat = r.model.frf(f)
-    A, B, Cm, D, _ = r.model.state_space()
-    cl = closed_loop_poles(A, B, Cm, D, params)
+    P_ss = r.model.state_space()
+    cl = closed_loop_poles(P_ss, params)
     if np.max(np.abs(cl)) >= 1.0:
         raise InputError(f"the fitted model of order {order} is not stabilised by C_exp (closed-"
                          f"loop pole radius {np.max(np.abs(cl)):.4f}): the dual-Youla set needs "
@@ -172,8 +172,8 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
                    "order": order, "w_s_rad_s": r.model.w_s,
                    "sk_iterations": r.sk_iterations, "lawson_iterations": r.lawson_iterations,
                    "fit_time_s": round(t_fit, 3)},
-        "model": {"A": A.tolist(), "B": B.tolist(), "C": Cm.tolist(), "D": D.tolist(),
-                  "dt_s": dt, "states": int(A.shape[0]),
+        "model": {"A": P_ss.A.tolist(), "B": P_ss.B.tolist(), "C": P_ss.C.tolist(),
+                  "D": P_ss.D.tolist(), "dt_s": dt, "states": P_ss.nstates,
                   "inputs": "torque demand roll, pitch, yaw [N m]",
                   "outputs": "gyro roll, pitch, yaw [rad/s]",
                   "denominator_a": r.model.a.tolist(), "numerator_B": r.model.B.tolist(),
@@ -220,8 +220,9 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     return {"data": out, "airframe": airframe, "params": params}
 
 
-def closed_loop_poles(A, B, C, D, params) -> np.ndarray:
-    """Poles of P^ (discrete) under the rate controller of ``params`` (u = C_r r - C_y y)."""
+def closed_loop_poles(P, params) -> np.ndarray:
+    """Poles of P^ (discrete :class:`~quad_control.blocks.StateSpace`) under the rate
+    controller of ``params`` (u = C_r r - C_y y)."""
     from quad_control.config import load_airframe
     from quad_control.rate import make_rate_controller
 
@@ -231,7 +232,8 @@ def closed_loop_poles(A, B, C, D, params) -> np.ndarray:
                                 airframe=load_airframe(params["airframe"]),
                                 needs_linear_model=True)
     m = ctrl.linear_model()
-    Ak, Bk, Ck, Dk = (np.atleast_2d(np.asarray(x, float)) for x in (m.A, m.B, m.C, m.D))
+    A, B, C, D = P.A, P.B, P.C, P.D
+    Ak, Bk, Ck, Dk = m.A, m.B, m.C, m.D
     Bky, Dky = Bk[:, 3:], Dk[:, 3:]              # input omega (feedback path, u = ... + Dky y)
     nk = Ak.shape[0]
     # y = C x + D u, u = Ck xk + Dky y  ->  (I - D Dky) ... solve the algebraic loop
