@@ -37,6 +37,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_control.blocks import StateSpace
+from quad_control.config import load_airframe
 from quad_control.robust import criterion as cr
 from quad_control.robust.design import loop_margins
 
@@ -104,8 +105,6 @@ def plot_gains(prob, C_rp: StateSpace, path, fmt: str = "png", title: str | None
 
 # --------------------------------------------------------------------------- attitude loop
 def _inertia(prob) -> np.ndarray:
-    from quad_control.config import load_airframe
-
     return np.asarray(load_airframe(prob.airframe).inertia, float)
 
 

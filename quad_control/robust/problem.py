@@ -28,9 +28,13 @@ from pathlib import Path
 import numpy as np
 
 from quad_control.blocks import StateSpace
-from quad_control.config import CONFIG_DIR
+from quad_control.config import CONFIG_DIR, load_airframe
 from quad_control.fingerprint import sha256
 from quad_control.ident.fit import Weights, tustin_w
+from quad_control.ident.modelset import load_model_set
+from quad_control.loop.configuration import node_parameters
+from quad_control.loop.scenario import load_scenario
+from quad_control.rate import make_rate_controller
 from quad_control.robust import lti
 from quad_sim.validation import InputError
 
@@ -42,9 +46,6 @@ RATE_DIR = CONFIG_DIR / "rate"
 
 def run_params(airframe: str) -> dict:
     """{node: flat params} of the airframe's reference scenario, baseline variant."""
-    from quad_control.loop.configuration import node_parameters
-    from quad_control.loop.scenario import load_scenario
-
     if airframe not in SCENARIOS:
         raise InputError(f"--airframe: {airframe!r}, allowed: {sorted(SCENARIOS)}")
     return node_parameters(load_scenario(SCENARIOS[airframe]), "baseline")
@@ -124,7 +125,7 @@ class Problem:
 
 @functools.lru_cache(maxsize=8)
 def _true_cached(airframe: str, mixer: str, latency: float, rate_hz: float):
-    from quad_control.bench.tune_cexp import linearise
+    from quad_control.bench.tune_cexp import linearise  # python-control: only the true plant
 
     P = linearise(airframe, mixer=mixer, rate_hz=rate_hz, imu_latency_s=latency)
     return lti.ss(P.A, P.B, P.C, P.D, P.dt)
@@ -155,10 +156,6 @@ def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
     """The design problem of ``airframe`` with the model set ``model`` (default
     ``config/rate/<airframe>_model.yaml``). Refuses a model set made for another airframe,
     C_exp or sample time (naming what differs)."""
-    from quad_control.config import load_airframe
-    from quad_control.ident.modelset import load_model_set
-    from quad_control.rate import make_rate_controller
-
     params = run_params(airframe)
     rp = dict(params["rate_controller"])
     path = Path(model) if model else default_model(airframe)

@@ -8,6 +8,8 @@ from __future__ import annotations
 import math
 
 from quad_control.config import CONFIG_DIR
+from quad_control.robust import design as dsg
+from quad_control.robust.problem import load_problem
 
 #: paper 001, Table 1 (tiltquad): J(P^, C), f_roll, f_pitch, f_yaw [Hz], J_WC(P_dyn, C)
 PAPER = {"C_exp": (18.87, 2.0, 2.65, 0.28, 18.88), "C_RP": (3.04, 2.42, 2.31, 0.35, 3.06)}
@@ -36,9 +38,6 @@ def cexp_label(prob) -> str:
 
 def rows_for(airframe: str, model=None, design=None, log=None) -> list[dict]:
     """Table rows of one airframe (C_exp and, when a design exists, C_RP)."""
-    from quad_control.robust import design as dsg
-    from quad_control.robust.problem import load_problem
-
     prob = load_problem(airframe, model)
     rows = [{"airframe": airframe, "controller": "C_exp", "minimised": cexp_label(prob),
              **dsg.evaluate(prob, prob.C_exp)}]
