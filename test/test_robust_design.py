@@ -11,6 +11,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from quad_control.blocks import StateSpace
 from quad_control.cli import main as quad
 from quad_control.robust import criterion as cr
 from quad_control.robust import design as dsg
@@ -40,7 +41,7 @@ def test_generalized_plant_closes_to_the_dual_youla_lft(x500_problem):
     f = np.array([0.1, 1.0, 3.0, 20.0])
     M1 = lti.frf(skewmu.lower_lft(G, Cs), pb.w_of(f))
     C = dsg.shaped_to_rate(pb, Cs)
-    Pf, Cf, Ce = (cr.frf_z(s, f, pb.dt) for s in (pb.P_hat, C, pb.C_exp))
+    Pf, Cf, Ce = (cr.frf_z(s, f) for s in (pb.P_hat, C, pb.C_exp))
     Pss, Css = cr.shaped(pb, Pf, Cf, f)
     _, Cse = cr.shaped(pb, Pf, Ce, f)
     M2 = cr.lft_blocks(Pss, Css, Cse)
@@ -57,7 +58,7 @@ def test_criterion_of_c_exp_equals_the_model_sets_fit(x500_problem):
     pb = x500_problem
     f = pb.grid_hz
     r = cr.criterion(pb, pb.P_hat, pb.C_exp, f)
-    Pf, Cf = cr.frf_z(pb.P_hat, f, pb.dt), cr.frf_z(pb.C_exp, f, pb.dt)
+    Pf, Cf = cr.frf_z(pb.P_hat, f), cr.frf_z(pb.C_exp, f)
     ref = cr.smax(fm_shaped_T(pb, f, Pf, Cf))
     assert np.max(np.abs(r["per_bin"] - ref)) < 1e-9 * ref.max()
     # J_WC of C_exp: the affine bound J + gamma holds on the grid
@@ -80,7 +81,7 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
     ok, _rad = cr.loop_stable(pb.P_true, C)
     assert ok and stored["stable_true"] is True
     assert cr.loop_stable(pb.P_hat, C)[0]
-    margins = dsg.loop_margins(pb.P_true, C, pb.dt)
+    margins = dsg.loop_margins(pb.P_true, C)
     for i, (m, s) in enumerate(zip(margins, stored["margins_true"], strict=True)):
         assert m["gain_margin"] == pytest.approx(s["gain_margin"], rel=1e-6)
         assert m["phase_margin_deg"] == pytest.approx(s["phase_margin_deg"], rel=1e-6)
@@ -88,10 +89,10 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
         # the gain margin is where the loop-at-a-time scaling of input i goes unstable
         gm = m["gain_margin"]
         for k, stable in ((0.97 * gm, True), (1.03 * gm, False)):
-            A, B, Cm, D = pb.P_true
+            P = pb.P_true
             sc = np.ones(3)
             sc[i] = k
-            Pk = (A, B * sc[None, :], Cm, D * sc[None, :])
+            Pk = StateSpace(P.A, P.B * sc[None, :], P.C, P.D * sc[None, :], P.dt)
             assert cr.loop_stable(Pk, C)[0] is stable, (airframe, i, k)
     # the stored Table 1 figures are this controller's
     nom = cr.criterion(pb, pb.P_hat, C, pb.band_grid())
@@ -106,6 +107,7 @@ def test_stored_design_stabilises_the_true_loop_with_its_margins(airframe):
 
 def test_design_refused_for_another_airframe_or_sample_time(tmp_path):
     from quad_control.config import load_airframe
+    from quad_control.fingerprint import sha256
     from quad_control.rate import make_rate_controller
     from quad_control.robust.design_io import check_design
 
@@ -113,25 +115,30 @@ def test_design_refused_for_another_airframe_or_sample_time(tmp_path):
     ctrl = make_rate_controller("statespace", {"design": str(path)}, 0.004,
                                 airframe=load_airframe("x500"))
     assert ctrl.system.ninputs == 6
-    with pytest.raises(InputError, match="made for airframe 'x500'"):
+    with pytest.raises(InputError, match=r"made for another airframe; .*airframe: 'x500' -> "
+                                         r"'tiltquad'"):
         make_rate_controller("statespace", {"design": str(path)}, 0.004,
                              airframe=load_airframe("tiltquad"))
-    with pytest.raises(InputError, match=r"dt = 0\.004"):
+    with pytest.raises(InputError, match=r"made for another sample time; .*dt: 0\.004 -> 0\.002"):
         make_rate_controller("statespace", {"design": str(path)}, 0.002,
                              airframe=load_airframe("x500"))
     _, data = dsg.load(path)
     fp = dict(data["fingerprint"])
     fp["airframe_params"] = {**fp["airframe_params"], "airframe.mass_kg": 9.9}
-    fp["airframe_sha256"] = "0" * 64
-    with pytest.raises(InputError, match=r"another 'x500' airframe file; differing: "
-                                         r"\['airframe.mass_kg'\]"):
+    fp["airframe_sha256"] = sha256(fp["airframe_params"])     # made for a heavier x500
+    with pytest.raises(InputError, match=r"made for another airframe; differing \(then -> now\): "
+                                         r"airframe\.mass_kg: 9\.9 -> 2\.0\. Remake"):
         check_design(fp, "x500", 0.004, "design")
-    with pytest.raises(InputError, match=r"sample time 0\.004 s"):
+    fp["airframe_sha256"] = "0" * 64                          # edited after it was made
+    with pytest.raises(InputError, match=r"no longer matches its stored SHA-256 000000000000"):
+        check_design(fp, "x500", 0.004, "design")
+    with pytest.raises(InputError, match=r"made for another sample time; .*dt_s: 0\.004 -> 0\.002"):
         check_design(data["fingerprint"], "x500", 0.002, "design")
     # another model set: the stored figures would not be this design's
     pb = problem.load_problem("x500")
     pb2 = dataclasses.replace(pb, model_file_sha256="f" * 64)
-    with pytest.raises(InputError, match="designed on another model set"):
+    with pytest.raises(InputError, match=r"made for another model set; .*model_file_sha256: "
+                                         r"'0c2e43dc36c5\.\.\.' -> 'ffffffffffff\.\.\.'"):
         dsg.load(path, pb2)
 
 
