@@ -146,7 +146,7 @@ def test_inprocess_aw_position_lowers_x1_peak(short_step):
 
 
 def test_montecarlo_perturbs_the_plant_only(config):
-    from quad_control.tools.montecarlo import perturbed_airframe
+    from quad_control.tools.studies import perturbed_airframe
 
     af = config.airframe
     plant, _ = perturbed_airframe(af, np.random.default_rng(1), per_rotor=True)

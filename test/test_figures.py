@@ -30,7 +30,7 @@ from quad_control.analysis.figures import (
     setpoint_caption,
 )
 from quad_control.loop.scenario import scenario_from_dict
-from quad_control.tools import montecarlo
+from quad_control.tools import studies
 from quad_sim.validation import InputError
 
 MAGIC = {"png": b"\x89PNG", "pdf": b"%PDF", "svg": b"<?xml"}
@@ -127,7 +127,7 @@ def _all_figures(out: Path, fmt: str) -> list[Path]:
         plot_thrusts(sa, out / "thrusts_baseline.png", fmt=fmt),
         plot_thrust_comparison([sa, sb], out / "rotor_thrusts.png", fmt=fmt),
         plot_attitude_errors([a, b], out / "attitude_error.png", fmt=fmt),
-        montecarlo.histogram(_mc_runs(), "baseline", "aw_position",
+        studies.histogram(_mc_runs(), "baseline", "aw_position",
                              out / "montecarlo_x1_gain.png", fmt=fmt),
         *plot_runs(out, [("baseline", a), ("aw#2", b)], fmt=fmt),
     ]
@@ -156,7 +156,7 @@ def test_invalid_format_refused_before_anything_is_written(tmp_path, fmt):
              lambda: plot_thrust_comparison([s], tmp_path / "c.png", fmt=fmt),
              lambda: plot_attitude_errors([a], tmp_path / "a.png", fmt=fmt),
              lambda: plot_runs(tmp_path, [("baseline", a)], fmt=fmt),
-             lambda: montecarlo.histogram(_mc_runs(5), "baseline", "aw_position",
+             lambda: studies.histogram(_mc_runs(5), "baseline", "aw_position",
                                           tmp_path / "m.png", fmt=fmt)]
     for call in calls:
         with pytest.raises(InputError, match="png, pdf, svg"):
@@ -324,7 +324,7 @@ def _overlap(a, b) -> bool:
 
 def test_montecarlo_figure_is_readable(tmp_path, captured):
     runs = _mc_runs(100)
-    path = montecarlo.histogram(runs, "baseline", "aw_position", tmp_path / "mc.png",
+    path = studies.histogram(runs, "baseline", "aw_position", tmp_path / "mc.png",
                                 title="Monte Carlo, aw_position vs baseline: paper000_step")
     assert path == tmp_path / "mc.png"
     fig = captured[0]

@@ -182,28 +182,10 @@ def test_inprocess_x500_matches_linearised_plant():
     sc = scenario_from_dict({"duration_s": 0.5 + 36.0, "setpoints": [{"t_s": 0.0}],
                              "params": params})
     cfg = build_config(sc, "baseline")
-    loop = ClosedLoop(cfg)
-    rows = []
-    build = loop.build_stages
-
-    def build_stages(scenario):
-        stages = build(scenario)
-        rate = stages[2]
-        on_tick = rate.on_tick
-
-        def record(imu, cmd):
-            d = on_tick(imu, cmd)
-            rows.append((imu.stamp, imu.gyro, d.wrench[3:6], np.asarray(cmd.rate_sp)
-                         + rate.excitation_value, rate.excitation_value))
-            return d
-
-        rate.on_tick = record
-        return stages
-
-    loop.build_stages = build_stages
-    tr = loop.run(sc)
+    tr = ClosedLoop(cfg).run(sc)  # the trajectory records the rate loop's inputs and outputs
     assert not tr.saturated.any()
-    t, y, u, r, e = (np.array([row[i] for row in rows]) for i in range(5))
+    t, y, u, r, e = (tr.stamp, tr.imu_gyro, tr.demand[:, 1:4], tr.rate_sp + tr.excitation,
+                     tr.excitation)
     exps = frf.experiments(frf.Signals(t, y, u, r, e, "x500"), 4.0, 1)
     h = frf.excited_bins(exps)
     f = h / 4.0

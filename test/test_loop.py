@@ -74,7 +74,7 @@ def test_step_metrics_closed_form():
     ({"duration_s": 5, "setpoints": [{"t_s": 0, "position_m": [0, 1e9, 0]}]},
      ["setpoints[0].position_m[1]", "1000000000.0", "[-1000.0, 1000.0]"]),
     ({"duration_s": 5, "setpoints": [{"t_s": 1}]}, ["t_s is 1.0, must be 0"]),
-    ({"duration_s": 5}, ["missing key 'setpoints'"]),
+    ({"duration_s": 5}, ["give either 'setpoints'", "or 'references'", "not neither"]),
     ({"duration_s": 5, "setpoints": [{"t_s": 0}], "seed": True}, ["seed True"]),
 ])
 def test_bad_scenarios_refused(data, words):
@@ -113,10 +113,13 @@ def test_scenario_params_that_the_scenario_sets_are_refused(node, key, field):
 def test_realtime_scenario_switches_every_chain_node_to_latest():
     from quad_control.loop.configuration import SYNC_NODES, node_parameters
 
-    rt = node_parameters(load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml"))
-    assert rt["dynamics_sim"]["mode"] == "realtime"
-    assert {rt[n]["sync"] for n in SYNC_NODES} == {"latest"}
-    assert {node_parameters(load_scenario(STEP))[n]["sync"] for n in SYNC_NODES} == {"lockstep"}
+    rt_sc = load_scenario(CONFIG_DIR / "experiments" / "realtime_step.yaml")
+    for variant in ("baseline", "aibc"):  # the nodes of either stack's graph
+        rt = node_parameters(rt_sc, variant)
+        assert rt["dynamics_sim"]["mode"] == "realtime"
+        assert {rt[n]["sync"] for n in SYNC_NODES if n in rt} == {"latest"}
+        lock = node_parameters(load_scenario(STEP), variant)
+        assert {lock[n]["sync"] for n in SYNC_NODES if n in lock} == {"lockstep"}
 
 
 def test_experiment_cli_writes_report(tmp_path):

@@ -45,8 +45,20 @@ def scenario(tmp_path_factory) -> str:
     return str(path)
 
 
+def _settings(scenario: str, seed: int = 7) -> dict:
+    return {"scenario": scenario, "scenario_sha256": _sha(scenario), "variants": list(VARIANTS),
+            "seed": seed, "per_rotor": False, "metric": "x1_peak_abs_m"}
+
+
+def _sha(path: str) -> str:
+    import hashlib
+
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
 def _jobs(scenario: str, n: int = N_RUNS, seed: int = 7) -> list[tuple]:
-    return [(scenario, VARIANTS, i, seed, False) for i in range(n)]
+    """The jobs of the ``variants`` study (study name, settings, index)."""
+    return [("variants", _settings(scenario, seed), i) for i in range(n)]
 
 
 @pytest.fixture(scope="module")
@@ -128,14 +140,15 @@ def test_processes_backend_retries_in_its_process(scenario, reference, tmp_path)
 
 def _cli(scenario: str, out: Path, *extra: str) -> int:
     return main(["montecarlo", "--scenario", scenario, "--seed", "7", "--out", str(out),
-                 "--backend", "processes", "--jobs", "1", *extra])
+                 "--backend", "processes", "--jobs", "1", "--variant", "aw_position", *extra])
 
 
 def test_cli_resume_flies_only_the_missing_runs(scenario, reference, tmp_path, capsys):
     out = tmp_path / "study"
     assert _cli(scenario, out, "--runs", "2") == 0
     lines = (out / "runs.jsonl").read_text().splitlines()
-    assert json.loads(lines[0])["header"] == study_header(scenario, VARIANTS, 7, False)
+    header = study_header("variants", _settings(scenario))
+    assert json.loads(lines[0])["header"] == header
     assert len(lines) == 3
     capsys.readouterr()
     assert _cli(scenario, out, "--runs", str(N_RUNS), "--resume") == 0
@@ -143,8 +156,7 @@ def test_cli_resume_flies_only_the_missing_runs(scenario, reference, tmp_path, c
     data = json.loads((out / "montecarlo.json").read_text())
     assert data["runs"] == reference and data["failed"] == []
     assert data["summary"]["runs"] == N_RUNS
-    assert sorted(load_runs(out / "runs.jsonl", study_header(scenario, VARIANTS, 7, False))) \
-        == list(range(N_RUNS))
+    assert sorted(load_runs(out / "runs.jsonl", header)) == list(range(N_RUNS))
 
 
 def test_cli_refusals_exit_2_and_write_nothing(scenario, tmp_path, capsys):

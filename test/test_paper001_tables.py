@@ -11,7 +11,7 @@ import math
 import numpy as np
 import pytest
 
-from quad_control.analysis.bag import attitude_metrics
+from quad_control.analysis.metrics import attitude_errors, attitude_metrics
 from quad_control.cli import main
 from quad_control.config import CONFIG_DIR
 from quad_control.loop.gusts import gust_samples
@@ -106,7 +106,7 @@ def test_synth_rate_plot_and_loop_cli(tmp_path, capsys):
 def test_c_rp_lowers_the_pitch_error_of_the_disturbance_test():
     """Table 3, pitch, in process: a shortened copy of paper001_disturbance.yaml (the pitch
     pulse of tau_max / 3 only, 2.5 s). The full test gives -43 %; the paper -56 %."""
-    from quad_control.tools.experiment import run_inprocess_recorded
+    from quad_control.loop.closed_loop import run_inprocess
 
     full = load_scenario(CONFIG_DIR / "experiments" / "paper001_disturbance.yaml")
     pitch = [d for d in full.disturbances if abs(d.torque[1]) > 0]
@@ -124,7 +124,8 @@ def test_c_rp_lowers_the_pitch_error_of_the_disturbance_test():
         "params": full.params})
     std = {}
     for v in ("c_exp", "c_rp"):
-        _, _, att = run_inprocess_recorded(sc, v)
+        tr = run_inprocess(sc, v)
+        _, att = attitude_errors(tr, tr.stamp)
         std[v] = attitude_metrics(att)["pitch"]["std_deg"]
     assert math.isfinite(std["c_exp"]) and std["c_exp"] > 1.0
     assert std["c_rp"] < 0.8 * std["c_exp"], std

@@ -1,5 +1,6 @@
-"""``quad montecarlo-rate``: the plant perturbation and the summary (no flights: those are
-the command's own, see the README's paper-001 section)."""
+"""``quad montecarlo --study rate`` (a rate design against C_exp, paper 001): the plant
+perturbation, the summary, the run log, both backends (tiny flights; the full study is the
+command's own, see docs/paper001.md)."""
 
 from __future__ import annotations
 
@@ -8,7 +9,10 @@ import pytest
 
 from quad_control.cli import main
 from quad_control.config import load_airframe
-from quad_control.tools.rate_montecarlo import DEFAULT_RANGES, perturbed_plant, summarize
+from quad_control.tools.montecarlo import load_runs, study_header
+from quad_control.tools.studies import DEFAULT_RANGES, RateStudy, perturbed_plant
+
+summarize = RateStudy().summarize
 
 
 def test_perturbed_plant_applies_every_draw():
@@ -55,23 +59,27 @@ def test_summary_counts_better_unstable_and_lists_why():
 
 
 def test_refusals(capsys, tmp_path):
-    assert main(["montecarlo-rate", "--design", str(tmp_path / "none.yaml"), "--runs", "1",
+    rate = ["montecarlo", "--study", "rate"]
+    assert main([*rate, "--design", str(tmp_path / "none.yaml"), "--runs", "1",
                  "--out", str(tmp_path / "o")]) == 2
     assert "none.yaml" in capsys.readouterr().err
-    assert main(["montecarlo-rate", "--design", "x.yaml", "--inertia", "1.5"]) == 2
+    assert main([*rate, "--design", "x.yaml", "--inertia", "1.5"]) == 2
     assert "--inertia" in capsys.readouterr().err
+    assert main([*rate, "--out", str(tmp_path / "o")]) == 2  # no --design
+    assert "--design: required" in capsys.readouterr().err
     assert not (tmp_path / "o").exists()
 
 
-def _settings(design, seed=0):
+def _header(design, seed=0):
     import hashlib
 
     from quad_control.config import CONFIG_DIR
 
     ex = CONFIG_DIR / "experiments"
-    return {"design": str(design), "design_sha256": hashlib.sha256(design.read_bytes()).hexdigest(),
-            "scenarios": [str(ex / "paper001_hover.yaml"), str(ex / "paper001_disturbance.yaml")],
-            "ranges": dict(DEFAULT_RANGES), "hover_s": 10.0, "seed": seed, "lost_deg": 90.0}
+    return study_header("rate", {
+        "design": str(design), "design_sha256": hashlib.sha256(design.read_bytes()).hexdigest(),
+        "scenarios": [str(ex / "paper001_hover.yaml"), str(ex / "paper001_disturbance.yaml")],
+        "ranges": dict(DEFAULT_RANGES), "hover_s": 10.0, "seed": seed, "lost_deg": 90.0})
 
 
 def test_report_and_resume_read_the_run_log(tmp_path, capsys):
@@ -80,29 +88,26 @@ def test_report_and_resume_read_the_run_log(tmp_path, capsys):
     import json
 
     from quad_control.config import CONFIG_DIR
-    from quad_control.tools.rate_montecarlo import read_log
 
     design = CONFIG_DIR / "rate" / "tiltquad_robust.yaml"
     out = tmp_path / "mc"
     out.mkdir()
     runs = [_run(0, (1, 1, 1), (0.5, 0.5, 0.5)), _run(3, (1, 1, 1), (0.5, 0.995, 0.5))]
-    lines = [json.dumps({"settings": _settings(design)})] + [json.dumps(r) for r in runs]
+    lines = [json.dumps({"header": _header(design)})] + [json.dumps(r) for r in runs]
     (out / "runs.jsonl").write_text("\n".join(lines) + "\n" + lines[1][:40])
-    assert sorted(read_log(out / "runs.jsonl", _settings(design))) == [0, 3]
-    assert main(["montecarlo-rate", "--design", str(design), "--out", str(out),
-                 "--report"]) == 0
+    assert sorted(load_runs(out / "runs.jsonl", _header(design))) == [0, 3]
+    rate = ["montecarlo", "--study", "rate", "--design", str(design)]
+    assert main([*rate, "--out", str(out), "--report"]) == 0
     text = capsys.readouterr().out
     assert "not better: [3]" in text
-    data = json.loads((out / "montecarlo_rate.json").read_text())
+    data = json.loads((out / "montecarlo.json").read_text())
     assert [r["index"] for r in data["runs"]] == [0, 3]
     assert data["summary"]["share_design_better"]["hover.pitch"] == pytest.approx(0.5)
     assert (out / "montecarlo_rate.png").stat().st_size > 5000
     for flag in ("--report", "--resume"):
-        assert main(["montecarlo-rate", "--design", str(design), "--out", str(out),
-                     "--seed", "1", flag]) == 2
-        assert "other settings" in capsys.readouterr().err
-    assert main(["montecarlo-rate", "--design", str(design), "--out", str(tmp_path / "none"),
-                 "--report"]) == 2
+        assert main([*rate, "--out", str(out), "--seed", "1", flag]) == 2
+        assert "another study" in capsys.readouterr().err
+    assert main([*rate, "--out", str(tmp_path / "none"), "--report"]) == 2
     assert "no finished run" in capsys.readouterr().err
     assert not (tmp_path / "none").exists()
 
@@ -129,7 +134,8 @@ def test_runs_fly_on_dask_and_processes_alike(tmp_path):
     outs = {}
     for backend in ("processes", "dask"):
         out = tmp_path / backend
-        assert main(["montecarlo-rate", "--design", design, "--hover", str(short["hover"]),
+        assert main(["montecarlo", "--study", "rate", "--design", design,
+                     "--hover", str(short["hover"]),
                      "--disturbance", str(short["disturbance"]), "--hover-s", "0.5",
                      "--runs", "2", "--jobs", "1", "--backend", backend,
                      "--out", str(out)]) == 0

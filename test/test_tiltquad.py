@@ -193,10 +193,10 @@ def test_tiltquad_hovers_in_the_cascade_with_a_provisional_pi():
                               "pid.kd": [0.0, 0.0, 0.0]},
           "cascade_controller": {"kp_att": [4.0, 4.0, 2.0]}}
 
-    class Loop(ClosedLoop):
-        def build_stages(self, scenario):
-            s = list(super().build_stages(scenario))
-            s[3] = _AtHover(s[3])
+    class Loop(ClosedLoop):  # (sensors, control, mixer, disturbances): the mixer at hover
+        def build_stages(self):
+            s = list(super().build_stages())
+            s[2] = _AtHover(s[2])
             return tuple(s)
 
     tr = Loop(build_config(sc, "baseline", ov)).run(sc)

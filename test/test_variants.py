@@ -10,7 +10,7 @@ import pytest
 from quad_control.config import CONFIG_DIR, default_params
 from quad_control.loop import variants
 from quad_control.loop.configuration import build_config, node_parameters
-from quad_control.loop.scenario import is_attitude_altitude_file, load_scenario, scenario_from_dict
+from quad_control.loop.scenario import load_scenario, scenario_from_dict
 from quad_sim.validation import InputError
 
 #: the overrides of the built-in variants as they were hard-coded in loop/variants.py
@@ -33,15 +33,20 @@ def _sc(**extra):
 
 #: the PX4 comparison variants (mixers and attitude law: test_mixer_px4.py, test_attitude_px4.py)
 PX4 = ("px4_mixer", "px4_airmode1", "px4_airmode2", "px4_attitude", "px4_full")
+#: paper 003's controllers, variants of the attitude_altitude stack
+PAPER003 = ("aibc", "aibc_fixed", "tlc_pid", "tlc_pid_retuned", "integral_lqr")
 
 
 def test_builtin_variants_come_from_config_with_their_old_overrides():
     assert variants.VARIANTS_FILE == CONFIG_DIR / "variants.yaml"
     # the paper-000 variants keep their old overrides exactly (and their order); the PX4
     # comparison variants come after them
-    assert {n: o for n, (_, o) in variants.VARIANTS.items() if n in BUILTIN} == BUILTIN
+    assert {n: v.params for n, v in variants.VARIANTS.items() if n in BUILTIN} == BUILTIN
     assert list(variants.VARIANTS)[:len(BUILTIN)] == list(BUILTIN)
-    assert set(variants.available_variants()) == set(BUILTIN) | set(PX4)
+    assert set(variants.available_variants()) == set(BUILTIN) | set(PX4) | set(PAPER003)
+    assert {n for n, v in variants.VARIANTS.items() if v.stack == "attitude_altitude"} \
+        == set(PAPER003)
+    assert all(variants.VARIANTS[n].stack == "cascade_rate" for n in (*BUILTIN, *PX4))
     assert all(variants.variant_description(n) for n in BUILTIN)
     assert variants.load_variants() == variants.VARIANTS
 
@@ -51,8 +56,8 @@ def test_scenario_defines_a_variant():
                        "soft": {"description": "softer velocity loop",
                                 "params": {"cascade_controller": {"kp_vel": [3.0, 3.0, 6.0]}}}})
     assert sc.variants == ("baseline", "soft")
-    assert variants.available_variants(sc) == sorted([*BUILTIN, *PX4, "soft"])
-    assert variants.available_variants() == sorted([*BUILTIN, *PX4])  # not global
+    assert variants.available_variants(sc) == sorted([*BUILTIN, *PX4, *PAPER003, "soft"])
+    assert variants.available_variants() == sorted([*BUILTIN, *PX4, *PAPER003])  # not global
     p = node_parameters(sc, "soft")
     assert p["cascade_controller"]["kp_vel"] == [3.0, 3.0, 6.0]
     assert node_parameters(sc)["cascade_controller"]["kp_vel"] == \
@@ -133,7 +138,7 @@ def test_aw_misfit_refused_before_any_variant_runs(tmp_path, capsys, monkeypatch
     def tripwire(*a, **k):
         raise AssertionError("a variant ran before every variant was checked")
 
-    for name in ("run_pipeline", "run_pipeline_variants", "run_inprocess_recorded"):
+    for name in ("run_pipeline", "run_inprocess"):
         if hasattr(experiment, name):
             monkeypatch.setattr(experiment, name, tripwire)
     f = tmp_path / "misfit.yaml"
@@ -152,10 +157,6 @@ def test_aw_misfit_refused_before_any_variant_runs(tmp_path, capsys, monkeypatch
 
 def test_shipped_scenarios_still_resolve():
     for f in sorted((CONFIG_DIR / "experiments").glob("*.yaml")):
-        if is_attitude_altitude_file(f):  # paper 003: its own format (test_attitude_altitude)
-            with pytest.raises(InputError, match="quad paper003 experiment"):
-                load_scenario(f)
-            continue
-        sc = load_scenario(f)
+        sc = load_scenario(f)  # one format: setpoints or references
         for v in sc.variants:
             node_parameters(sc, v)

@@ -41,7 +41,11 @@ class Trajectory:
     - ``estimate_position`` (n, 3) [m], ``estimate_quaternion`` (n, 4): the controller's state
       estimate (a bag that does not record it: NaN);
     - ``stamp`` (n,): the stamp of the IMU sample the tick's command was computed from (the
-      tick time without an IMU latency).
+      tick time without an IMU latency);
+    - ``imu_gyro``, ``imu_accel`` (n, 3): that IMU sample [rad/s, m/s^2] (what the controller
+      saw); ``rate_sp`` (n, 3) [rad/s] and ``rate_sp_stamp`` (n,): the rate loop's setpoint
+      (the cascade's, held between cascade ticks) and its stamp; ``excitation`` (n, 3)
+      [rad/s]: the identification multisine added to it (paper 001; NaN when off).
     """
 
     variant: str
@@ -67,6 +71,11 @@ class Trajectory:
     estimate_position: np.ndarray | None = None
     estimate_quaternion: np.ndarray | None = None
     stamp: np.ndarray | None = None
+    imu_gyro: np.ndarray | None = None
+    imu_accel: np.ndarray | None = None
+    rate_sp: np.ndarray | None = None
+    rate_sp_stamp: np.ndarray | None = None
+    excitation: np.ndarray | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:
@@ -83,6 +92,11 @@ class Trajectory:
             self.estimate_quaternion = _nan(n, 4)
         if self.stamp is None:
             self.stamp = np.asarray(self.t, float)
+        for name in ("imu_gyro", "imu_accel", "rate_sp", "excitation"):
+            if getattr(self, name) is None:
+                setattr(self, name, _nan(n, 3))
+        if self.rate_sp_stamp is None:
+            self.rate_sp_stamp = np.full(n, np.nan)
 
     @property
     def has_position_setpoint(self) -> bool:

@@ -72,36 +72,21 @@ def inprocess_bag(sc, path: Path, thrust_scale: float = 1.0) -> int:
     import dataclasses
 
     from quad_control.ident.bagwrite import IdentBagWriter
-    from quad_control.loop.closed_loop import ClosedLoop
+    from quad_control.loop.closed_loop import run_inprocess
     from quad_control.loop.configuration import build_config
 
-    rows = []
-
-    class _Recording(ClosedLoop):
-        def build_stages(self, scenario):
-            stages = super().build_stages(scenario)
-            rate = stages[2]
-            on_tick = rate.on_tick
-
-            def record(imu, cmd):
-                d = on_tick(imu, cmd)
-                rows.append((imu, cmd, d, rate.excitation_value))
-                return d
-
-            rate.on_tick = record
-            return stages
-
-    cfg = build_config(sc, "baseline")
+    plant = None
     if thrust_scale != 1.0:
-        af = cfg.airframe
-        cfg.plant_airframe = dataclasses.replace(af, rotors=tuple(
+        af = build_config(sc, "baseline").airframe
+        plant = dataclasses.replace(af, rotors=tuple(
             dataclasses.replace(r, thrust_max=r.thrust_max * thrust_scale) for r in af.rotors))
-    _Recording(cfg).run(sc)
+    tr = run_inprocess(sc, "baseline", plant_airframe=plant)
     with IdentBagWriter(path) as bag:
-        for imu, cmd, d, e in rows:
-            bag.tick(imu.stamp, imu.gyro, imu.accel, cmd.stamp, cmd.rate_sp, e,
-                     d.stamp, d.wrench)
-    return len(rows)
+        for k in range(tr.t.size):
+            bag.tick(tr.stamp[k], tr.imu_gyro[k], tr.imu_accel[k], tr.rate_sp_stamp[k],
+                     tr.rate_sp[k], tr.excitation[k], tr.stamp[k],
+                     np.array([0.0, 0.0, *tr.demand[k]]))
+    return int(tr.t.size)
 
 
 def bench(bag: Path, out: Path, repeat: int = 3, truth: str | None = "x500",

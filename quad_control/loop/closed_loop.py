@@ -77,11 +77,11 @@ class ClosedLoop:
                            State.hover(scenario.initial_position, scenario.initial_yaw), wrench)
         n_rotors = af.n_rotors
         keys = ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx", "sat", "att",
-                "new", "ref", "ep", "eq", "st")
+                "new", "ref", "ep", "eq", "st", "gy", "ac", "rs", "rst", "ex")
         log: dict[str, list] = {k: [] for k in keys}
         # the appends of the log, bound once (the hot loop below calls them every tick)
         (lt, lp, lv, lq, lw, lpsp, lysp, lyc, lcmd, lact, lqx, lsat, latt, lnew, lref, lep,
-         leq, lst) = (log[k].append for k in keys)
+         leq, lst, lgy, lac, lrs, lrst, lex) = (log[k].append for k in keys)
         mocap_fifo: deque = deque()
         ticks: deque = deque()  # (truth, /imu/data) of the ticks not yet controlled
 
@@ -130,6 +130,11 @@ class ClosedLoop:
             lep(e.position)
             leq(e.quaternion)
             lst(demand.stamp)
+            lgy(imu.gyro)
+            lac(imu.accel)
+            lrs(control.rate_sp)
+            lrst(control.rate_sp_stamp)
+            lex(control.excitation)
             if plant.time >= scenario.duration - 1e-9:
                 break
             plant.advance_tick(on_truth)
@@ -167,7 +172,21 @@ class ClosedLoop:
             estimate_position=np.array(log["ep"], float).reshape(n, 3),
             estimate_quaternion=np.array(log["eq"], float).reshape(n, 4),
             stamp=np.array(log["st"], float),
+            imu_gyro=np.array(log["gy"], float).reshape(n, 3),
+            imu_accel=np.array(log["ac"], float).reshape(n, 3),
+            rate_sp=_rows(log["rs"], n),
+            rate_sp_stamp=(np.array(log["rst"], float) if log["rst"][0] is not None
+                           else None),
+            excitation=_rows(log["ex"], n),
         )
+
+
+def _rows(values: list, n: int) -> np.ndarray | None:
+    """(n, 3) of a per-tick log whose entries may be None (NaN rows), or None if all are."""
+    if all(v is None for v in values):
+        return None
+    nan = np.full(3, np.nan)
+    return np.array([nan if v is None else v for v in values], float).reshape(n, 3)
 
 
 def run_inprocess(scenario: Scenario, variant: str = "baseline",

@@ -90,7 +90,8 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     in-process loop and the ROS pipeline are both built from this one mapping."""
     stack = stack_of(scenario, variant)
     nodes = graph_nodes(stack.name)
-    node_params = {n: default_params(n) for n in nodes}
+    # (the simulator first, the mixer last: the order the checks report them in)
+    node_params = {n: default_params(n) for n in reversed(nodes)}
     if scenario.sensors == "ideal":
         node_params["sensor_emulator"] = ideal_sensors(node_params["sensor_emulator"])
     fixed = fixed_parameters(stack)

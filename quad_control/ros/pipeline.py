@@ -50,13 +50,13 @@ from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, NodeReport, StatusBoard
 from quad_control.ros.graph import RosGraph
-from quad_control.topics import TOPICS, graph_nodes, recorded_topics
+from quad_control.topics import DEFAULT_STACK, TOPICS, graph_nodes, recorded_topics
 
 
 def graph_of(params: dict[str, dict]) -> tuple[str, ...]:
     """The node processes of a run's parameter set, in start order (consumers first, the
     simulator last): the graph of the stack ``dynamics_sim.start_graph`` names."""
-    return graph_nodes(str(params["dynamics_sim"]["start_graph"]))
+    return graph_nodes(str(params["dynamics_sim"].get("start_graph", DEFAULT_STACK)))
 
 
 def bag_topics(nodes: tuple[str, ...] = graph_nodes(), optional: bool = False

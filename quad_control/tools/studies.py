@@ -34,7 +34,8 @@ from pathlib import Path
 
 import numpy as np
 
-from quad_control.analysis.figures import _save, check_format
+from quad_control.analysis import figures
+from quad_control.analysis.figures import check_format
 from quad_control.analysis.metrics import attitude_errors, attitude_metrics, trajectory_metrics
 from quad_control.analysis.run import inprocess_run, run_metrics
 from quad_control.config import CONFIG_DIR, default_params, load_airframe
@@ -198,7 +199,8 @@ class VariantsStudy:
         from quad_control.analysis.figures import scenario_title
 
         descs = [f"{v}: {d}" for v in (var, base) if (d := _description(v, sc))]
-        return histogram(runs, base, var, out / "montecarlo_gain.png", metric=s["metric"],
+        name = f"montecarlo_{s['metric'].split('_')[0]}_gain.png"  # montecarlo_x1_gain
+        return histogram(runs, base, var, out / name, metric=s["metric"],
                          title=f"Monte Carlo, {var} vs {base}: {scenario_title(sc)}",
                          subtitle="\n".join([*descs, "plant: mass +-15 %, inertia +-20 %, "
                                              "T_max +-10 %"]), fmt=fmt)
@@ -293,7 +295,7 @@ def histogram(runs: list[dict], base: str, var: str, path: Path, *,
     fig.supxlabel(f"{len(runs)} perturbed plants, {int(ok.sum())} shown; "
                   f"{len(runs) - int(ok.sum())} with a diverged run of either variant left out",
                   fontsize=8, x=0.02, ha="left")
-    return _save(fig, path, fmt)
+    return figures._save(fig, path, fmt)
 
 
 # ============================================================================ rate
@@ -484,7 +486,7 @@ class RateStudy:
             ax.grid(alpha=0.3)
         axes[0].set_ylabel("std(attitude error): design / C_exp")
         fig.suptitle(title, fontsize=9)
-        return _save(fig, out / "montecarlo_rate.png", fmt)
+        return figures._save(fig, out / "montecarlo_rate.png", fmt)
 
 
 # ============================================================================ adaptation
@@ -615,7 +617,7 @@ class AdaptationStudy:
             ax.tick_params(axis="x", labelsize=7)
         fig.suptitle(f"paper 003's controllers on {len(runs)} perturbed {s['airframe']}s",
                      fontsize=9)
-        return _save(fig, out / "montecarlo_adaptation.png", fmt)
+        return figures._save(fig, out / "montecarlo_adaptation.png", fmt)
 
 
 #: name -> study

@@ -32,6 +32,7 @@ class AttitudeAltitudeControl:
 
     attitude_sp = None
     attitude_sp_new = True
+    rate_sp = rate_sp_stamp = excitation = None  # (no rate loop)
 
     def __init__(self, stage: AttitudeAltitudeStage) -> None:
         self.stage = stage

@@ -38,7 +38,10 @@ class ControlStage(Protocol):
     - ``reference``: (roll, pitch, yaw [rad], z [m]) an attitude/altitude controller tracks,
       or None;
     - ``estimate``: the state estimate of this tick (``position``, ``velocity``,
-      ``quaternion``)."""
+      ``quaternion``);
+    - ``rate_sp``, ``rate_sp_stamp``: the rate loop's setpoint [rad/s] and its stamp, and
+      ``excitation``: the identification multisine added to it [rad/s] (None without a rate
+      loop, or with the excitation off)."""
 
     attitude_sp: np.ndarray | None
     attitude_sp_new: bool

@@ -36,15 +36,24 @@ class CascadeRateControl:
         self.rate = rate
         self.attitude_sp: np.ndarray | None = None
         self.attitude_sp_new = False
+        self.rate_sp: np.ndarray | None = None
+        self.rate_sp_stamp: float | None = None
 
     @property
     def estimate(self):
         return self.cascade.estimate
 
+    @property
+    def excitation(self) -> np.ndarray | None:
+        """The identification multisine the rate loop added this tick (None: off)."""
+        return self.rate.excitation_value
+
     def on_tick(self, imu: ImuSample, mocap: MocapSample) -> Demand:
         cmd = self.cascade.on_tick(imu, mocap)
         self.attitude_sp = cmd.attitude_sp
         self.attitude_sp_new = self.cascade.updated
+        self.rate_sp = cmd.rate_sp
+        self.rate_sp_stamp = cmd.stamp
         return self.rate.on_tick(imu, cmd)
 
     def on_saturation(self, q_x: np.ndarray) -> None:
