@@ -45,11 +45,11 @@ def lockstep_counts(duration_s: float, params: dict[str, dict] | None = None) ->
     applied command: ``duration * tick_hz``.
     """
     from quad_control.config import default_params
-    from quad_control.loop.configuration import NODE_PARAM_FILES
+    from quad_control.nodes import CHAIN_NODES
     from quad_control.ros.pipeline import BAG_TOPICS, SETPOINT_TOPICS
 
     if params is None:
-        params = {n: default_params(n) for n in NODE_PARAM_FILES}
+        params = {n: default_params(n) for n in CHAIN_NODES}
     sim, se = params["dynamics_sim"], params["sensor_emulator"]
     tick_hz = float(sim["control_rate_hz"])
     n_tick = round(duration_s * tick_hz)

@@ -212,7 +212,7 @@ def test_attitude_altitude_position_loop_takes_setpoints_and_refuses_attitude():
     """``position_loop: true``: /setpoint/pose is checked as the cascade checks it, and
     /setpoint/attitude is refused naming the position loop; the tracked reference follows
     the setpoint (altitude reference = its z)."""
-    from quad_control.loop.stages_attalt import REFERENCE_TOPIC
+    from quad_control.topics import ATTALT_REFERENCE as REFERENCE_TOPIC
     from quad_control.ros import RosGraph
 
     node = "attitude_altitude_controller"
