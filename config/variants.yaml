@@ -11,7 +11,7 @@ sequential_mixer:
   description: "baseline with the thrust-raising sequential desaturation (roll/pitch over thrust
     over yaw, thrust moved both ways: like PX4's roll/pitch airmode, MC_AIRMODE 1)"
   params:
-    mixer: {strategy: sequential}
+    mixer: {method: thrust_raising}
 aw_position:
   description: "position priority W = diag(1,1,1,0): anti-windup filter of paper 000 (17)-(18),
     design config/aw/position.yaml"
@@ -33,15 +33,15 @@ aw_equal:
 px4_mixer:
   description: baseline with PX4's sequential desaturation, MC_AIRMODE 0 (airmode off)
   params:
-    mixer: {strategy: px4_airmode0}
+    mixer: {method: sequential_desaturation, sequential_desaturation.airmode: 0}
 px4_airmode1:
   description: baseline with PX4's sequential desaturation, MC_AIRMODE 1 (roll/pitch airmode)
   params:
-    mixer: {strategy: px4_airmode1}
+    mixer: {method: sequential_desaturation, sequential_desaturation.airmode: 1}
 px4_airmode2:
   description: baseline with PX4's sequential desaturation, MC_AIRMODE 2 (roll/pitch/yaw airmode)
   params:
-    mixer: {strategy: px4_airmode2}
+    mixer: {method: sequential_desaturation, sequential_desaturation.airmode: 2}
 px4_attitude:
   description: "baseline with PX4's attitude law (tilt first, yaw weight 0.4, rate limits
     220/220/200 deg/s)"
@@ -50,7 +50,7 @@ px4_attitude:
 px4_full:
   description: PX4's mixer (MC_AIRMODE 0) and PX4's attitude law
   params:
-    mixer: {strategy: px4_airmode0}
+    mixer: {method: sequential_desaturation, sequential_desaturation.airmode: 0}
     cascade_controller: {attitude_law: px4}
 # Paper 003's attitude/altitude controllers (stack attitude_altitude): the gains are the
 # section `controller` of config/attitude_altitude/<airframe>.yaml. A scenario with

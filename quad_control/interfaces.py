@@ -17,11 +17,14 @@ Wrench vectors are PX4's six control axes in the order of :attr:`Airframe.wrench
 from __future__ import annotations
 
 from dataclasses import dataclass, field
-from typing import Protocol, runtime_checkable
+from typing import TYPE_CHECKING, Protocol, runtime_checkable
 
 import numpy as np
 
 from quad_control.blocks.statespace import DiscreteStateSpace
+
+if TYPE_CHECKING:
+    from quad_sim.airframe import Airframe
 
 #: Indices of paper 000's y_c = (f_z, tau_x, tau_y, tau_z) in a 6-axis wrench.
 YC_AXES = (2, 3, 4, 5)
@@ -150,7 +153,8 @@ class Allocation:
 
 @runtime_checkable
 class Mixer(Protocol):
-    """Control allocation with saturation over the airframe's actuators."""
+    """Control allocation with saturation over the airframe's actuators (an allocation method
+    applied to an :class:`Effectiveness`, :mod:`quad_control.mixer`)."""
 
     name: str
 
@@ -158,6 +162,50 @@ class Mixer(Protocol):
                  actuator_state: np.ndarray | None = None) -> Allocation:
         """Commands for the 6-axis body wrench ``demand`` [N, N m]; ``actuator_state`` (the
         actuators' present outputs) for airframes whose effectiveness depends on it."""
+        ...
+
+
+@runtime_checkable
+class Effectiveness(Protocol):
+    """What a mixer's method allocates with (PX4's ``ActuatorEffectiveness``): the wrench the
+    actuators of one airframe make, on its controlled axes, with their bounds.
+
+    ``airframe``: the (nominal) airframe it was built for. ``axes``: the controlled wrench
+    axes (indices into ``(f_x, f_y, f_z, tau_x, tau_y, tau_z)``), ``free`` the others.
+    ``lower`` / ``upper`` (n,): the bounds of every control (rotor thrusts [N], then servo
+    angles [rad]). ``full`` (6, n), ``matrix`` = ``full[axes]`` (k, n) [N or N m per control
+    unit] and ``allocation`` (n, k): the effectiveness and the allocation matrix.
+    ``linear`` True: the wrench is ``full @ u`` exactly for every u (fixed rotors) and
+    ``solve`` is ``allocation @ y`` with ``allocation`` = pinv(``matrix``); False: they hold at
+    an operating point (hover, or the actuator state) and ``solve`` allocates about it (a
+    method that needs a linear one refuses it).
+    """
+
+    name: str
+    airframe: Airframe
+    axes: list[int]
+    free: list[int]
+    lower: np.ndarray
+    upper: np.ndarray
+    linear: bool
+    matrix: np.ndarray
+    allocation: np.ndarray
+    full: np.ndarray
+
+    def solve(self, demand: np.ndarray, actuator_state: np.ndarray | None) -> np.ndarray:
+        """u0 (n,): the unconstrained allocation of the controlled axes of the 6-axis
+        ``demand`` [N, N m] (before any limiting)."""
+        ...
+
+    def excess(self, demand: np.ndarray, unsaturated: np.ndarray, u: np.ndarray,
+               limited: bool, actuator_state: np.ndarray | None) -> np.ndarray:
+        """q_X (6,) [N, N m]: demanded minus allocated wrench of the bounded controls ``u``
+        (``unsaturated`` = :meth:`solve`'s u0), exactly zero on the controlled axes unless
+        ``limited``."""
+        ...
+
+    def flags(self, u: np.ndarray) -> np.ndarray:
+        """Per control: at (or beyond) a bound (the saturation flag of every mixer)."""
         ...
 
 
@@ -182,6 +230,7 @@ __all__ = [
     "AntiWindup",
     "AttitudeAltitudeReference",
     "AttitudeController",
+    "Effectiveness",
     "Linearizable",
     "Mixer",
     "RateController",

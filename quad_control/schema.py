@@ -32,6 +32,7 @@ from pathlib import Path
 import yaml
 
 from quad_control.cascade.attitude import ATTITUDE_LAWS
+from quad_control.mixer import EFFECTIVENESSES, METHODS
 from quad_control.params import _NBSP, NodeSchema, Param, unknown_message
 from quad_control.rate import RATE_CONTROLLERS
 from quad_control.topics import DEFAULT_STACK, STACK_NODES
@@ -376,19 +377,27 @@ statespace: a MIMO discrete state-space controller from a design file (quad_cont
            "failsafe": "IMU lost (quad_control/failsafe): README, Reliability."})
 
 MIXER = NodeSchema("mixer", """\
-Control allocation (quad_control/mixer/README.md). strategy: inverse (paper 000 (16):
-sat(X^-1 y_c)); thrust_raising, alias sequential (roll/pitch over thrust over yaw, thrust moved
-both ways: roll/pitch-airmode-like; the paper-000 sequential_mixer variant); px4_airmode0,
-px4_airmode1, px4_airmode2 (PX4's ControlAllocationSequentialDesaturation with MC_AIRMODE
-0 / 1 / 2). All publish q_X = y_c - X u (paper 000 (18)).""", (
+Control allocation (quad_control/mixer/README.md), as PX4 splits it: a method applied to an
+effectiveness. method: inverse (paper 000 (16): sat(X^-1 y_c)); thrust_raising (roll/pitch over
+thrust over yaw, thrust moved both ways: roll/pitch-airmode-like; the paper-000
+sequential_mixer variant); sequential_desaturation (PX4's
+ControlAllocationSequentialDesaturation, option airmode = MC_AIRMODE 0 / 1 / 2).
+effectiveness: airframe (the airframe's own, linearised about the previous command with tilt
+servos); paper001_29 (paper 001's fixed table (29) about hover, the tiltquad). A method that
+cannot work with an effectiveness is refused at start-up. All publish q_X = y_c - X u (paper
+000 (18)).""", (
     _sync(),
     _rt_priority(),
     _airframe(),
-    Param("strategy", "str", "inverse",
-          description="registered mixer (quad_control/mixer): inverse (paper 000 (16)), "
-                      "thrust_raising (= sequential), px4_airmode0, px4_airmode1, "
-                      "px4_airmode2 (PX4 MC_AIRMODE 0 / 1 / 2)"),
-))
+    Param("method", "str", "inverse",
+          description="registered allocation method (quad_control/mixer): inverse (paper 000 "
+                      "(16)), thrust_raising, sequential_desaturation (PX4, airmode below)"),
+    Param("effectiveness", "str", "airframe",
+          description="registered effectiveness (quad_control/mixer): airframe (its own), "
+                      "paper001_29 (paper 001's table (29) about hover)"),
+    *METHODS.parameters(),
+    *EFFECTIVENESSES.parameters(),
+), groups={**METHODS.groups(), **EFFECTIVENESSES.groups()})
 
 BAG_RECORDER = NodeSchema("bag_recorder", """\
 rosbag2 recorder (quad_control/nodes/bag_recorder.py): the serialized CDR of every message as

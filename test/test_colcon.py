@@ -170,8 +170,8 @@ def test_installed_node_reads_the_installed_config(install: Path, tmp_path: Path
     not this checkout's."""
     f = install / "quad_control" / "share" / "quad_control" / "config" / "mixer.yaml"
     original = f.read_text()
-    assert "strategy: inverse" in original
-    f.write_text(original.replace("strategy: inverse", "strategy: from_the_install_share"))
+    assert "method: inverse" in original
+    f.write_text(original.replace("method: inverse", "method: from_the_install_share"))
     try:
         exe = install / "quad_control" / "lib" / "quad_control" / "mixer"
         p = NodeProcess("mixer", [], ros_env(free_domain_id()), tmp_path / "mixer.log",

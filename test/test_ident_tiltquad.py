@@ -39,8 +39,8 @@ def _short_experiment(tmp_path: Path, periods: int = 3) -> Path:
 def test_tiltquad_identified_frf_matches_truth(tmp_path, capsys):
     """Noiseless sensors, 3 periods per axis (1 dropped, 2 averaged), in-process bag ->
     ``quad identify --experiment --truth tiltquad``: P_o within 15 % (sigma_max, relative) of
-    the simulated small-signal plant (mixer tiltquad_px4, 8 ms gyro delay, trimmed for the
-    inexact decoupling) on every bin from 0.5 Hz to 16 Hz (the well-excited ones: at 0.25 Hz
+    the simulated small-signal plant (mixer inverse x paper001_29, 8 ms gyro delay, trimmed for
+    the inexact decoupling) on every bin from 0.5 Hz to 16 Hz (the well-excited ones: at 0.25 Hz
     the loop rejects the excitation, at 20 Hz the structural mode sits), within 25 % at 0.25
     and 20 Hz; the roll and yaw diagonal within 8 %, pitch within 15 % there. Measured: 2-11 %
     (sigma_max), the same bias as with 30 noisy periods (README: a systematic difference

@@ -25,7 +25,7 @@ from quad_control.interfaces import (
     ThrustTorqueController,
     wrench_from_yc,
 )
-from quad_control.mixer import make_mixer
+from quad_control.mixer import MixerSpec, make_mixer
 from quad_control.rate import make_rate_controller
 from quad_control.rate.statespace import save_design
 from quad_sim.airframe import Airframe
@@ -79,7 +79,7 @@ def test_tilt_servo_follows_its_command_with_the_rate_limit():
 
 def test_inverse_mixer_allocates_six_controls_on_four_axes():
     af = tilt_airframe()
-    mixer = make_mixer("inverse", af)
+    mixer = make_mixer(MixerSpec(), af)
     assert isinstance(mixer, Mixer)
     y = np.array([af.mass * af.gravity, 0.05, -0.02, 0.03])
     a = mixer.allocate(wrench_from_yc(y), af.hover_controls)
@@ -91,8 +91,9 @@ def test_inverse_mixer_allocates_six_controls_on_four_axes():
     # q_X is demanded minus allocated on every axis, also the uncontrolled lateral force
     np.testing.assert_allclose(a.q_x[:2], -(af.effectiveness_at(af.hover_controls) @
                                             a.controls)[:2], atol=1e-12)
-    with pytest.raises(InputError, match="sequential needs fixed rotors"):
-        make_mixer("sequential", af)
+    with pytest.raises(InputError, match=r"mixer\.method 'thrust_raising' cannot allocate "
+                                         r"with mixer\.effectiveness 'airframe'.*not linear"):
+        make_mixer(MixerSpec("thrust_raising"), af)
 
 
 # ----------------------------------------------------------------------------- rate loop
@@ -245,5 +246,5 @@ def test_thrust_torque_controller_interface(x500):
     ref = AttitudeAltitudeReference(euler=np.zeros(3), altitude=0.0)
     y = ctrl.update(ref, np.zeros(3), np.zeros(3), np.array([0, 0, 0, 1.0]), np.zeros(3), TS)
     np.testing.assert_allclose(y, [x500.mass * x500.gravity, 0, 0, 0])
-    a = make_mixer("inverse", x500).allocate(wrench_from_yc(y))
+    a = make_mixer(MixerSpec(), x500).allocate(wrench_from_yc(y))
     np.testing.assert_allclose(a.controls, x500.hover_thrusts, atol=1e-12)

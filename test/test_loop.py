@@ -146,8 +146,8 @@ def test_scenario_params_may_not_contradict_the_variant():
 
     from quad_control.loop.configuration import node_parameters
 
-    sc = dataclasses.replace(load_scenario(STEP), params={"mixer": {"strategy": "inverse"}})
-    with pytest.raises(InputError, match=r"params.mixer.strategy: 'inverse' contradicts variant "
+    sc = dataclasses.replace(load_scenario(STEP), params={"mixer": {"method": "inverse"}})
+    with pytest.raises(InputError, match=r"params.mixer.method: 'inverse' contradicts variant "
                                          r"'sequential_mixer'"):
         node_parameters(sc, "sequential_mixer")
-    assert node_parameters(sc, "baseline")["mixer"]["strategy"] == "inverse"
+    assert node_parameters(sc, "baseline")["mixer"]["method"] == "inverse"

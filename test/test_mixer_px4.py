@@ -24,15 +24,24 @@ import numpy as np
 import pytest
 
 from quad_control.interfaces import wrench_from_yc
-from quad_control.mixer import make_mixer
+from quad_control.mixer import MixerSpec, make_mixer
 from quad_control.mixer.px4 import normalized_allocation, sequential_desaturation
 from quad_control.nodes import convert, inputs
 from quad_sim.airframe import Airframe
 from quad_sim.validation import InputError
 
 PX4_TOL = 1e-4  # EXPECT_NEAR_TOL of ControlAllocationSequentialDesaturationTest.cpp
-PX4_MIXERS = ["px4_airmode0", "px4_airmode1", "px4_airmode2"]
-ALL_MIXERS = ["inverse", "sequential", "thrust_raising", *PX4_MIXERS]
+
+
+def px4(airmode: int) -> MixerSpec:
+    """PX4's sequential desaturation with MC_AIRMODE = airmode, on the airframe's effectiveness."""
+    return MixerSpec("sequential_desaturation",
+                     options={"sequential_desaturation.airmode": airmode})
+
+
+AIRMODE0, AIRMODE1, AIRMODE2 = px4(0), px4(1), px4(2)
+PX4_MIXERS = [AIRMODE0, AIRMODE1, AIRMODE2]
+ALL_MIXERS = [MixerSpec("inverse"), MixerSpec("thrust_raising"), *PX4_MIXERS]
 
 
 # --------------------------------------------------------------------------------------------
@@ -99,7 +108,7 @@ def test_px4_cases_through_the_si_mixer(name, control, expected):
                                _px4_quad_x_effectiveness()[[0, 1, 2, 5]], atol=1e-12)
     roll, pitch, yaw, _, _, tz = control
     demand = np.array([0.0, 0.0, -tz, roll, -pitch, -yaw])
-    a = make_mixer("px4_airmode0", af).allocate(demand)
+    a = make_mixer(AIRMODE0, af).allocate(demand)
     np.testing.assert_allclose(a.controls, expected, atol=PX4_TOL)
     np.testing.assert_allclose(a.q_x, demand - af.effectiveness_at() @ a.controls, atol=1e-12)
 
@@ -192,7 +201,7 @@ def test_unknown_airmode_is_refused():
 
 # --------------------------------------------------------------------------------------------
 # the SI mixers on x500
-@pytest.mark.parametrize("name", PX4_MIXERS)
+@pytest.mark.parametrize("name", PX4_MIXERS, ids=str)
 def test_no_saturation_gives_exact_inverse_and_zero_excess(x500, name):
     mixer = make_mixer(name, x500)
     rng = np.random.default_rng(3)
@@ -204,22 +213,11 @@ def test_no_saturation_gives_exact_inverse_and_zero_excess(x500, name):
         assert np.all(a.q_x == 0.0) and not a.any_saturated
 
 
-def test_sequential_is_thrust_raising_bit_for_bit(x500):
-    rng = np.random.default_rng(7)
-    a, b = make_mixer("sequential", x500), make_mixer("thrust_raising", x500)
-    assert a.name == "sequential" and b.name == "thrust_raising"
-    for _ in range(200):
-        y = np.array([rng.uniform(0, 40), *rng.uniform(-3, 3, 2), rng.uniform(-0.5, 0.5)])
-        ra, rb = a.allocate(wrench_from_yc(y)), b.allocate(wrench_from_yc(y))
-        np.testing.assert_array_equal(ra.controls, rb.controls)
-        np.testing.assert_array_equal(ra.q_x, rb.q_x)
-
-
 def test_thrust_raising_is_roll_pitch_airmode_where_the_spread_fits(x500):
     """Without yaw, and while the roll/pitch spread fits in [0, T_max], thrust_raising and PX4's
     airmode 1 make the same smallest thrust shift (that is what "airmode-1-like" means)."""
     rng = np.random.default_rng(11)
-    tr, p1 = make_mixer("thrust_raising", x500), make_mixer("px4_airmode1", x500)
+    tr, p1 = make_mixer(MixerSpec("thrust_raising"), x500), make_mixer(AIRMODE1, x500)
     checked = 0
     for _ in range(300):
         y = np.array([rng.uniform(0, 34), *rng.uniform(-1.4, 1.4, 2), 0.0])
@@ -234,8 +232,8 @@ def test_thrust_raising_is_roll_pitch_airmode_where_the_spread_fits(x500):
 
 def test_lower_bound_airmode0_keeps_thrust_airmode1_keeps_roll(x500):
     y = np.array([2.0, 0.5, 0.0, 0.0])  # low thrust, roll beyond what 0.5 N per rotor allows
-    a0 = make_mixer("px4_airmode0", x500).allocate(wrench_from_yc(y))
-    a1 = make_mixer("px4_airmode1", x500).allocate(wrench_from_yc(y))
+    a0 = make_mixer(AIRMODE0, x500).allocate(wrench_from_yc(y))
+    a1 = make_mixer(AIRMODE1, x500).allocate(wrench_from_yc(y))
     X = x500.effectiveness
     w0, w1 = X @ a0.controls, X @ a1.controls
     assert w0[0] <= y[0] + 1e-9 and w0[1] < y[1] - 0.1  # thrust not raised, roll given up
@@ -249,7 +247,7 @@ def test_yaw_at_full_thrust_lowers_the_thrust(x500):
     yaw (ReducedThrustAndYaw on x500)."""
     tmax = x500.thrust_max[0]
     y = np.array([4 * tmax * 0.95, 0.0, 0.0, 0.3])
-    for name in ("px4_airmode0", "px4_airmode1"):
+    for name in (AIRMODE0, AIRMODE1):
         a = make_mixer(name, x500).allocate(wrench_from_yc(y))
         w = x500.effectiveness @ a.controls
         assert w[0] < y[0] - 1e-3 and w[3] > 0.05, name
@@ -258,7 +256,7 @@ def test_yaw_at_full_thrust_lowers_the_thrust(x500):
 
 # --------------------------------------------------------------------------------------------
 # edge cases (item 5)
-@pytest.mark.parametrize("name", ALL_MIXERS)
+@pytest.mark.parametrize("name", ALL_MIXERS, ids=str)
 def test_every_rotor_saturated(x500, name):
     tmax = x500.thrust_max[0]
     for y in ([4 * tmax + 10.0, 2.0, -2.0, 1.0], [-5.0, 0.0, 0.0, 0.0],
@@ -274,7 +272,7 @@ def test_every_rotor_saturated(x500, name):
             assert np.all(a.controls == 0.0) and a.saturated.all()
 
 
-@pytest.mark.parametrize("name", ALL_MIXERS)
+@pytest.mark.parametrize("name", ALL_MIXERS, ids=str)
 def test_zero_thrust_with_a_torque_demand(x500, name):
     y = np.array([0.0, 0.3, -0.2, 0.05])
     a = make_mixer(name, x500).allocate(wrench_from_yc(y))
@@ -282,15 +280,15 @@ def test_zero_thrust_with_a_torque_demand(x500, name):
     assert np.all(a.controls <= x500.thrust_max)
     w = x500.effectiveness @ a.controls
     np.testing.assert_allclose(a.q_x[2:6], y - w, atol=1e-12)
-    if name == "px4_airmode0":  # thrust is never raised: no torque can be made
+    if name == AIRMODE0:  # thrust is never raised: no torque can be made
         assert w[0] <= 1e-9 and np.all(a.controls == 0.0)
         np.testing.assert_allclose(a.q_x[2:6], y, atol=1e-12)
-    elif name != "inverse":  # airmodes raise the thrust to keep roll and pitch
+    elif name.method != "inverse":  # airmodes raise the thrust to keep roll and pitch
         assert w[0] > 0.1
         np.testing.assert_allclose(w[1:3], y[1:3], atol=1e-9)
 
 
-@pytest.mark.parametrize("name", ALL_MIXERS)
+@pytest.mark.parametrize("name", ALL_MIXERS, ids=str)
 @pytest.mark.parametrize("bad", [float("nan"), float("inf"), float("-inf")])
 def test_nan_or_inf_in_any_channel_is_refused_naming_it(x500, name, bad):
     mixer = make_mixer(name, x500)
@@ -318,9 +316,28 @@ def test_the_node_refuses_a_bad_demand_before_the_mixer(x500, bad):
             inputs.check_wrench(msg, "/control/wrench_demand", fmax, tmax)
 
 
-@pytest.mark.parametrize("name", PX4_MIXERS)
+@pytest.mark.parametrize("name", PX4_MIXERS, ids=str)
 def test_px4_mixer_refuses_tilt_servo_airframes(name):
     from test_interfaces import tilt_airframe
 
-    with pytest.raises(InputError, match="tilt servos"):
+    with pytest.raises(InputError, match=r"mixer\.method 'sequential_desaturation' cannot "
+                                         r"allocate with mixer\.effectiveness 'airframe'.*servos"):
         make_mixer(name, tilt_airframe())
+
+
+def test_px4_mixer_refuses_the_fixed_table_of_paper001_naming_both():
+    """PX4's desaturation inverts and normalises an effectiveness; (29) is an allocation table
+    about hover (with tilt servos): refused at start-up, naming the method and the
+    effectiveness."""
+    from quad_control.config import load_airframe
+
+    spec = MixerSpec("sequential_desaturation", "paper001_29")
+    with pytest.raises(InputError, match=r"mixer\.method 'sequential_desaturation' cannot "
+                                         r"allocate with mixer\.effectiveness 'paper001_29'"):
+        make_mixer(spec, load_airframe("tiltquad"))
+
+
+@pytest.mark.parametrize("airmode", [-1, 3, 1.5])
+def test_an_airmode_outside_0_1_2_is_refused_at_start_up(x500, airmode):
+    with pytest.raises(InputError, match=r"mixer.sequential_desaturation.airmode"):
+        make_mixer(px4(airmode), x500)

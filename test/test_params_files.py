@@ -150,8 +150,11 @@ def _scenario(tmp_path: Path, params: dict | None = None, **fields) -> Path:
 @pytest.mark.parametrize("fields, expected", [
     ({"physics_rate_hz": 333.0},
      ["dynamics_sim", "control_rate_hz", "250.0", "must divide", "physics_rate_hz 333.0"]),
-    ({"params": {"mixer": {"strategy": "fastest"}}},
-     ["mixer.strategy", "'fastest'", "inverse", "sequential"]),
+    ({"params": {"mixer": {"method": "fastest"}}},
+     ["mixer.method", "'fastest'", "inverse", "thrust_raising", "sequential_desaturation"]),
+    ({"airframe": "tiltquad",
+      "params": {"mixer": {"method": "thrust_raising", "effectiveness": "paper001_29"}}},
+     ["mixer.method 'thrust_raising'", "mixer.effectiveness 'paper001_29'"]),
     ({"params": {"rate_controller": {"pid.kp": [0.3, 0.3, -1.0]}}},
      ["rate_controller.pid.kp[2]", "-1.0", "[0.0, 1000000.0]"]),
     ({"params": {"cascade_controller": {"rate_hz": 300.0}}},
@@ -285,7 +288,7 @@ def test_misnamed_section_of_params_file_is_refused(tmp_path):
                  "did you mean ros__parameters")
         # a file with sections for several nodes is still fine
         ok = g.start("mixer", params_file=_write(
-            tmp_path / "all.yaml", "mixer:\n  ros__parameters:\n    strategy: sequential\n"
+            tmp_path / "all.yaml", "mixer:\n  ros__parameters:\n    method: thrust_raising\n"
             "rate_controller:\n  ros__parameters:\n    rate_hz: 250.0\n"))
         _wait_for(ok, "waiting for")
         assert ok.stop() == 0

@@ -38,7 +38,7 @@ def test_check_command_passes_and_spots_a_stale_file(tmp_path, capsys):
     schema.write_config(tmp_path)
     assert schema.main(["--check", "--config-dir", str(tmp_path)]) == 0
     f = tmp_path / "mixer.yaml"
-    f.write_text(f.read_text().replace("strategy: inverse", "strategy: sequential"))
+    f.write_text(f.read_text().replace("method: inverse", "method: thrust_raising"))
     assert schema.main(["--check", "--config-dir", str(tmp_path)]) == 1
     assert "mixer.yaml" in capsys.readouterr().err
     assert schema.main(["--write-config", "--config-dir", str(tmp_path)]) == 0
@@ -61,7 +61,9 @@ def test_typo_is_refused_with_the_close_match():
 
 
 def test_unknown_name_without_close_match_lists_the_allowed_ones():
-    with pytest.raises(InputError, match="allowed: airframe, realtime_priority, strategy, sync"):
+    with pytest.raises(InputError, match=r"allowed: airframe, effectiveness, method, "
+                                         r"realtime_priority, sequential_desaturation\.airmode, "
+                                         r"sync"):
         check("mixer", {"zzz": 1})
 
 
@@ -119,9 +121,10 @@ def test_int_for_float_is_accepted_and_converted():
 def test_missing_keys_get_the_defaults():
     for node, s in SCHEMAS.items():
         assert _typed(check(node, {})) == _typed(s.defaults()), node
-    p = check("mixer", {"strategy": "sequential"})
+    p = check("mixer", {"method": "thrust_raising"})
     assert p == {"sync": "lockstep", "realtime_priority": -1, "airframe": "x500",
-                 "strategy": "sequential"}
+                 "method": "thrust_raising", "effectiveness": "airframe",
+                 "sequential_desaturation.airmode": 0}
 
 
 def test_empty_lists_as_rclpy_gives_them():

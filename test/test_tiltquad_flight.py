@@ -32,7 +32,7 @@ def test_shipped_gains_are_the_tuned_ones(tuned):
     assert sc["rate_controller"]["pid.kp"] == rc["pid.kp"]
     assert sc["rate_controller"]["pid.ki"] == rc["pid.ki"]
     assert sc["sensor_emulator"]["imu.latency"] == 0.008
-    assert sc["mixer"]["strategy"] == "tiltquad_px4"
+    assert sc["mixer"] == {"method": "inverse", "effectiveness": "paper001_29"}
 
 
 def test_margins_of_c_exp_against_the_paper(tuned):

@@ -13,10 +13,11 @@ from quad_control.loop.configuration import build_config, node_parameters
 from quad_control.loop.scenario import is_attitude_altitude_file, load_scenario, scenario_from_dict
 from quad_sim.validation import InputError
 
-#: the overrides of the built-in variants as they were hard-coded in loop/variants.py
+#: the overrides of the built-in variants as they were hard-coded in loop/variants.py (the
+#: mixer named by its method since the method/effectiveness split: sequential -> thrust_raising)
 BUILTIN = {
     "baseline": {},
-    "sequential_mixer": {"mixer": {"strategy": "sequential"}},
+    "sequential_mixer": {"mixer": {"method": "thrust_raising"}},
     "aw_position": {"cascade_controller": {"aw_design": "position"},
                     "rate_controller": {"aw_design": "position"}},
     "aw_yaw": {"cascade_controller": {"aw_design": "yaw"},
@@ -73,12 +74,13 @@ def test_list_form_unchanged_and_checked():
 
 
 @pytest.mark.parametrize("defs, match", [
-    ({"aw_position": {"params": {"mixer": {"strategy": "sequential"}}}},
+    ({"aw_position": {"params": {"mixer": {"method": "thrust_raising"}}}},
      r"variants.aw_position: a built-in variant \(variants.yaml\) may not be redefined"),
     ({"a/b": {"params": {}}}, r"variant name 'a/b': allowed letters"),
     ({"x": [1, 2]}, r"variants.x: expected a mapping"),
     ({"x": {"parms": {}}}, r"variants.x: unknown key\(s\) \['parms'\]"),
-    ({"x": {"params": {"mixer": "sequential"}}}, r"variants.x.params.mixer: expected a mapping"),
+    ({"x": {"params": {"mixer": "thrust_raising"}}},
+     r"variants.x.params.mixer: expected a mapping"),
     ({"x": {"params": [1]}}, r"variants.x.params: expected a mapping"),
 ])
 def test_bad_variant_definitions_refused(defs, match):
@@ -91,19 +93,19 @@ def test_a_defined_variant_is_checked_like_scenario_params():
     with pytest.raises(InputError, match=r"variant x: params.dynamics_sim.duration_s: set by the "
                                          r"scenario \(duration_s\)"):
         node_parameters(sc, "x")
-    sc = _sc(variants={"x": {"params": {"mixer": {"strategy_": "sequential"}}}})
-    with pytest.raises(InputError, match=r"params.mixer: unknown parameter 'strategy_'"):
+    sc = _sc(variants={"x": {"params": {"mixer": {"method_": "thrust_raising"}}}})
+    with pytest.raises(InputError, match=r"params.mixer: unknown parameter 'method_'"):
         node_parameters(sc, "x")
-    sc = _sc(variants={"x": {"params": {"mixer": {"strategy": "sequential"}}}},
-             params={"mixer": {"strategy": "inverse"}})
+    sc = _sc(variants={"x": {"params": {"mixer": {"method": "thrust_raising"}}}},
+             params={"mixer": {"method": "inverse"}})
     with pytest.raises(InputError, match=r"contradicts variant 'x'"):
         node_parameters(sc, "x")
 
 
 def test_register_variant_validates():
     try:
-        variants.register_variant("tmp_variant", "test", {"mixer": {"strategy": "sequential"}})
-        assert node_parameters(_sc(), "tmp_variant")["mixer"]["strategy"] == "sequential"
+        variants.register_variant("tmp_variant", "test", {"mixer": {"method": "thrust_raising"}})
+        assert node_parameters(_sc(), "tmp_variant")["mixer"]["method"] == "thrust_raising"
         with pytest.raises(InputError, match=r"register_variant.bad.params.mixer: expected"):
             variants.register_variant("bad", "", {"mixer": ["x"]})  # params.mixer not a mapping
     finally:

@@ -19,7 +19,7 @@ setpoints:
   - {t_s: 0.0, position_m: [0.0, 0.0, 0.0], yaw_deg: 0.0}
 variants: [baseline]
 params:
-  mixer: {strategy: tiltquad_px4}
+  mixer: {method: inverse, effectiveness: paper001_29}
   sensor_emulator: {imu.latency: 0.008}
   rate_controller:
     pid.kp: [0.40662, 0.93448, 0.10499]

@@ -1,5 +1,5 @@
 # Paper 001's vehicle flying paper 000's step (x2 = 4 m, x3 = 2 m, yaw 30 deg at t = 1 s) through
-# the five-node pipeline: the tiltquad, the PX4-style mixing (29) (mixer strategy tiltquad_px4),
+# the five-node pipeline: the tiltquad, the PX4-style mixing (29) (mixer inverse x paper001_29),
 # C_exp (the pid rate controller with kd = 0, gains from config/rate/tiltquad_cexp.yaml, tuned by
 # `python -m quad_control.bench.tune_cexp` to paper 001's margins with a 8 ms gyro delay), and the
 # x500 cascade softened for this vehicle (docs/tiltquad.md, "Baseline flight").
@@ -15,7 +15,7 @@ setpoints:
   - {t_s: 1.0, position_m: [0.0, 4.0, 2.0], yaw_deg: 30.0}
 variants: [baseline]
 params:
-  mixer: {strategy: tiltquad_px4}
+  mixer: {method: inverse, effectiveness: paper001_29}
   sensor_emulator: {imu.latency: 0.008}
   rate_controller:
     pid.kp: [0.40662, 0.93448, 0.10499]

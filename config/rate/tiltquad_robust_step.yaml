@@ -22,7 +22,7 @@ variants:
     params:
       rate_controller: {type: statespace, statespace.design: config/rate/tiltquad_robust.yaml}
 params:
-  mixer: {strategy: tiltquad_px4}
+  mixer: {method: inverse, effectiveness: paper001_29}
   sensor_emulator: {imu.latency: 0.008}
   rate_controller:
     pid.kp: [0.40662, 0.93448, 0.10499]

@@ -28,10 +28,13 @@ from quad_control.ident.frf import controller_frf
 from quad_control.ident.multisine import axis_value
 from quad_control.loop.configuration import sensor_params
 from quad_control.loop.stages import PlantStage, SensorStage
-from quad_control.mixer import make_mixer
+from quad_control.mixer import MixerSpec, make_mixer
 from quad_control.rate import make_rate_controller
 from quad_sim.dynamics import State
 from quad_sim.validation import InputError
+
+#: the mixer of :func:`plant_frf` unless told: the saturated inverse, the airframe's own
+DEFAULT_MIXER = MixerSpec()
 
 
 def rate_controller_frf(params: dict, freq_hz: np.ndarray):
@@ -46,7 +49,8 @@ def rate_controller_frf(params: dict, freq_hz: np.ndarray):
 
 def plant_frf(airframe, harmonics, period_s: float = 4.0, rate_hz: float = 250.0,
               physics_rate_hz: float = 1000.0, sensor: dict | None = None,
-              torque: float = 1e-3, lead_in_s: float = 2.0, mixer: str = "inverse"):
+              torque: float = 1e-3, lead_in_s: float = 2.0,
+              mixer: MixerSpec = DEFAULT_MIXER):
     """(K, 3, 3) FRF torque demand -> gyro of the simulated plant (module docstring).
     ``airframe``: name, path or Airframe; ``sensor``: flat sensor_emulator params (default the
     shipped ones; noise and bias are switched off, the latency kept)."""

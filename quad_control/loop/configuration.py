@@ -26,6 +26,7 @@ from quad_control.loop.scenario import Scenario
 from quad_control.loop.stacks import ControllerStack, make_stack
 from quad_control.loop.stages import disturbances_to_flat
 from quad_control.loop.variants import check_variant, variant_overrides, variant_stack
+from quad_control.mixer import MixerSpec
 from quad_control.topics import graph_nodes
 from quad_sim.airframe import Airframe
 from quad_sim.sensors import ImuParams, MocapParams
@@ -176,8 +177,9 @@ class LoopConfig:
     plant_airframe: Airframe | None = None
 
     @property
-    def mixer(self) -> str:
-        return str(self.node_params["mixer"]["strategy"])
+    def mixer(self) -> MixerSpec:
+        """The mixer's method x effectiveness and their options."""
+        return MixerSpec.from_params(self.node_params["mixer"])
 
     @property
     def truth_rate_hz(self) -> float:

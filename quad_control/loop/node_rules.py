@@ -35,7 +35,7 @@ from quad_control.loop.stages import (
     SetpointSchedule,
     WrenchSchedule,
 )
-from quad_control.mixer import make_mixer
+from quad_control.mixer import MixerSpec, make_mixer
 from quad_control.rate import make_rate_controller
 from quad_sim.sensors import ImuParams, MocapParams
 from quad_sim.validation import InputError, check_divides, check_range
@@ -130,9 +130,10 @@ def rate_controller(params: dict):
 
 
 def mixer(params: dict):
-    """The airframe loads and the strategy builds for it. Returns ``(airframe, mixer)``."""
+    """The airframe loads and the method x effectiveness builds for it (a combination the
+    method cannot do is refused, naming both). Returns ``(airframe, mixer)``."""
     af = load_airframe(params["airframe"])
-    return af, make_mixer(str(params["strategy"]), af)
+    return af, make_mixer(MixerSpec.from_params(params), af)
 
 
 def attitude_altitude_controller(params: dict):

@@ -1,4 +1,5 @@
-"""PX4's sequential desaturation, ``MC_AIRMODE`` 0 / 1 / 2, step by step.
+"""PX4's sequential desaturation, ``MC_AIRMODE`` 0 / 1 / 2, step by step
+(``mixer.method: sequential_desaturation``, option ``sequential_desaturation.airmode``).
 
 Written anew after PX4's ``ControlAllocationSequentialDesaturation`` (PX4-Autopilot,
 ``src/modules/control_allocator/ControlAllocation/ControlAllocationSequentialDesaturation.cpp``,
@@ -30,25 +31,29 @@ PX4's control allocator then clips every actuator to its bounds; so does this mi
 **SI units.** PX4 allocates in normalised actuator units ([0, 1] per rotor) with the columns of
 ``M`` scaled (``CA`` normalisation of multicopters: roll and pitch columns to the norm
 ``sqrt(n/2)``, yaw to a largest entry of 1, thrust to a mean row norm of 1; entries below 1e-3
-set to 0). :class:`PX4SequentialDesaturation` builds exactly that from the airframe: the
-effectiveness in FRD with the rotor thrusts divided by ``thrust_max`` gives ``M``; a demand in
+set to 0). :class:`PX4SequentialDesaturation` builds exactly that from the effectiveness
+(``full``, 6 x n, the airframe's own with ``mixer.effectiveness: airframe``): the effectiveness
+in FRD with the rotor thrusts divided by ``thrust_max`` gives ``M``; a demand in
 SI (FLU) is mapped to PX4's normalised controls, allocated, and the rotor commands scaled back to
-newtons. Only the 0.2 and 1e-3 thresholds depend on the normalisation (the shifts themselves
-are invariant to it), and with it they mean what they mean in PX4.
+newtons. The normalisation and the bounds are the effectiveness's (``upper`` = T_max for the
+airframe's own). Only the 0.2 and 1e-3 thresholds depend on the normalisation (the shifts
+themselves are invariant to it), and with it they mean what they mean in PX4.
 
 When no desaturation acted and nothing was clipped, the command is the exact inverse
 ``X^+ y`` (computed in SI), so q_X is exactly zero, as for every mixer of this package.
 
-Fixed rotors only (an airframe with tilt servos is an ``InputError``).
+A linear effectiveness of fixed rotors only (one with tilt servos, or a fixed table about
+hover such as ``paper001_29``, gives no constant effectiveness to invert and normalise: an
+``InputError`` at start-up naming both).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_control.interfaces import Allocation
-from quad_control.mixer.base import AllocationAxes, check_demand, register
-from quad_sim.airframe import Airframe
+from quad_control.interfaces import Allocation, Effectiveness
+from quad_control.mixer.base import check_demand, incompatible, register_method
+from quad_control.params import Param
 from quad_sim.validation import InputError
 
 #: PX4's control axes (``ControlAllocation::ControlAxis``)
@@ -187,30 +192,51 @@ def px4_controls(wrench_flu: np.ndarray) -> np.ndarray:
     return np.array([s * wrench_flu[i] for i, s in _FLU_TO_PX4])
 
 
+#: ``MC_AIRMODE`` values
+AIRMODES = (0, 1, 2)
+
+
+@register_method("sequential_desaturation", params=(
+    Param("airmode", "int", 0, "-", "PX4's MC_AIRMODE: 0 off (PX4's default: thrust never "
+          "raised, roll/pitch then yaw given up), 1 roll/pitch (thrust moved both ways), "
+          "2 roll/pitch/yaw", lo=0, hi=2),
+), description="sequential_desaturation: PX4's ControlAllocationSequentialDesaturation "
+               "(quad_control/mixer/px4.py).")
 class PX4SequentialDesaturation:
-    """PX4's ``ControlAllocationSequentialDesaturation`` with ``MC_AIRMODE = airmode``, in SI."""
+    """PX4's ``ControlAllocationSequentialDesaturation`` with ``MC_AIRMODE = airmode``, in SI.
 
-    name = "px4"
-    airmode = 0
+    ``airmode`` 0 (PX4's default): thrust is never raised; roll/pitch, then yaw, are given up
+    to fit; yaw may lower the thrust (15 % headroom at the top). 1: thrust is raised or lowered
+    to keep the full roll/pitch torque; yaw as in 0. 2: thrust is raised or lowered to keep
+    roll, pitch and yaw; yaw is then desaturated on its own (roll/pitch over yaw)."""
 
-    def __init__(self, airframe: Airframe) -> None:
-        if airframe.servos:
-            raise InputError(f"mixer.strategy: {self.name} needs fixed rotors; airframe "
-                             f"{airframe.name} has {len(airframe.servos)} tilt servos")
-        self.ax = AllocationAxes(airframe)
-        self.tmax = np.asarray(airframe.thrust_max, float)
-        B = airframe.effectiveness_at()  # (6, n) FLU, per newton
+    name = "sequential_desaturation"
+
+    def __init__(self, effectiveness: Effectiveness, airmode: int = 0) -> None:
+        eff = effectiveness
+        if airmode not in AIRMODES:
+            raise InputError(f"mixer.sequential_desaturation.airmode: {airmode!r}, allowed: "
+                             "0, 1, 2")
+        if not eff.linear:
+            raise incompatible(self.name, eff, "PX4's desaturation inverts and normalises a "
+                               "constant effectiveness of fixed rotors (w = B u); this one is "
+                               "not linear (tilt servos, or a table about an operating point)")
+        self.effectiveness = eff
+        self.airmode = int(airmode)
+        #: [N] the rotors' upper bounds (the airframe's T_max): the normalisation of PX4
+        self.tmax = np.asarray(eff.upper, float)
+        B = eff.full  # (6, n) FLU, per newton
         # FRD rows in PX4's order, per normalised command (thrust / thrust_max)
         B_px4 = np.array([s * B[i] for i, s in _FLU_TO_PX4]) * self.tmax
         self.mix, self.scale = normalized_allocation(B_px4)
-        n = airframe.n_rotors
-        self.lo = np.zeros(n)
-        self.hi = np.ones(n)
+        #: the bounds in PX4's normalised units: [lower / T_max, 1] ([0, 1] for the airframe's)
+        self.lo = np.asarray(eff.lower, float) / self.tmax
+        self.hi = np.ones(self.tmax.size)
 
     def allocate(self, demand, actuator_state=None) -> Allocation:
         d = check_demand(demand)
-        ax = self.ax
-        u0 = ax.inverse @ d[ax.axes]  # the exact inverse [N]
+        eff = self.effectiveness
+        u0 = eff.allocation @ d[eff.axes]  # the exact inverse [N]
         c = px4_controls(d) * self.scale  # PX4's normalised controls
         un, moved = sequential_desaturation(self.mix, c, self.lo, self.hi, self.airmode)
         clipped = bool(np.any((un < self.lo) | (un > self.hi)))
@@ -222,41 +248,12 @@ class PX4SequentialDesaturation:
             u = un * self.tmax
         else:
             u = u0
-        q = ax.excess(d, u, ax.effectiveness, limited, None)
-        return Allocation(controls=u, q_x=q, saturated=ax.flags(u), unsaturated=u0)
-
-
-@register("px4_airmode0")
-class PX4AirmodeDisabled(PX4SequentialDesaturation):
-    """``MC_AIRMODE = 0`` (PX4's default): thrust is never raised; roll/pitch, then yaw, are
-    given up to fit; yaw may lower the thrust (15 % headroom at the top)."""
-
-    name = "px4_airmode0"
-    airmode = 0
-
-
-@register("px4_airmode1")
-class PX4AirmodeRollPitch(PX4SequentialDesaturation):
-    """``MC_AIRMODE = 1``: thrust is raised or lowered to keep the full roll/pitch torque; yaw
-    as in airmode 0."""
-
-    name = "px4_airmode1"
-    airmode = 1
-
-
-@register("px4_airmode2")
-class PX4AirmodeRollPitchYaw(PX4SequentialDesaturation):
-    """``MC_AIRMODE = 2``: thrust is raised or lowered to keep roll, pitch and yaw; yaw is then
-    desaturated on its own (roll/pitch over yaw)."""
-
-    name = "px4_airmode2"
-    airmode = 2
+        q = eff.excess(d, u0, u, limited, None)
+        return Allocation(controls=u, q_x=q, saturated=eff.flags(u), unsaturated=u0)
 
 
 __all__ = [
-    "PX4AirmodeDisabled",
-    "PX4AirmodeRollPitch",
-    "PX4AirmodeRollPitchYaw",
+    "AIRMODES",
     "PX4SequentialDesaturation",
     "desaturate",
     "desaturation_gain",

@@ -1,13 +1,13 @@
-"""Thrust-raising desaturation (registry key ``thrust_raising``, alias ``sequential``).
+"""Thrust-raising desaturation (``mixer.method: thrust_raising``).
 
 What it is, compared with PX4 (``quad_control/mixer/px4.py`` has PX4's exact algorithm): where
 nothing saturates it equals PX4's allocation to rounding. Where a rotor hits a bound it moves
 the collective thrust *both ways* to keep the full roll/pitch torque, which is PX4's
 ``MC_AIRMODE = 1`` (roll/pitch airmode), not airmode off; and it handles yaw differently from
 PX4 (yaw is scaled down into the room left, with no headroom above the upper bound and no
-thrust reduction for yaw). The paper-000 experiments (variant ``sequential_mixer``) use it under
-its old name ``sequential``, which stays registered so that every reproduced number stays as it
-is. Written anew:
+thrust reduction for yaw). The paper-000 experiments (variant ``sequential_mixer``) use it (it
+was the mixer ``sequential`` before the method/effectiveness split; the numbers are the same).
+Written anew:
 
 1. Roll, pitch and thrust: u = X^-1 (T, tau_x, tau_y, 0). If u leaves [0, T_max], shift all
    rotors along the thrust direction t = X^-1 e1 (this changes the collective thrust, up or
@@ -20,17 +20,16 @@ The remaining mismatch is reported as q_X = y_c - X u, like the saturated invers
 that ends within 1e-12 N of a bound (the shifts are computed in floating point) is set exactly
 to the bound, so the saturation flag is the same exact comparison as everywhere else.
 
-Fixed rotors only, on the axes (f_z, tau_x, tau_y, tau_z).
+A linear effectiveness of fixed rotors on the axes (f_z, tau_x, tau_y, tau_z) only (the
+airframe's own for such an airframe; another is refused at start-up).
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_control.interfaces import Allocation
-from quad_control.mixer.base import AllocationAxes, check_demand, register
-from quad_sim.airframe import Airframe
-from quad_sim.validation import InputError
+from quad_control.interfaces import Allocation, Effectiveness
+from quad_control.mixer.base import check_demand, incompatible, register_method
 
 #: [N] a rotor this close to a bound after desaturation is put on it
 SNAP = 1e-12
@@ -52,25 +51,30 @@ def _shift_range(u: np.ndarray, d: np.ndarray, lo: np.ndarray, hi: np.ndarray
     return kmin, kmax
 
 
-@register("thrust_raising")
+@register_method("thrust_raising", description="roll/pitch over thrust over yaw, the thrust "
+                 "moved both ways")
 class ThrustRaisingDesaturation:
     """Roll/pitch over thrust over yaw; the thrust moves both ways (roll/pitch-airmode-like)."""
 
     name = "thrust_raising"
 
-    def __init__(self, airframe: Airframe) -> None:
-        if airframe.servos or tuple(airframe.controlled_axes) != (2, 3, 4, 5):
-            raise InputError(f"mixer.strategy: {self.name} needs fixed rotors controlling (f_z, "
-                             f"tau_x, tau_y, tau_z); airframe {airframe.name} has "
-                             f"{len(airframe.servos)} servos, axes {airframe.controlled_axes}")
-        self.ax = AllocationAxes(airframe)
-        self.effectiveness = self.ax.effectiveness
-        self.inverse = self.ax.inverse
-        self.upper = self.ax.upper
-        self.lower = self.ax.lower
-        self._t = self.inverse[:, 0]
-        self._rp = self.inverse[:, 1:3]
-        self._yaw = self.inverse[:, 3]
+    def __init__(self, effectiveness: Effectiveness) -> None:
+        eff = effectiveness
+        if not eff.linear or tuple(eff.axes) != (2, 3, 4, 5):
+            what = ("linear" if eff.linear else "not linear (tilt servos, or a table about "
+                    "an operating point)")
+            raise incompatible(self.name, eff, "it needs a linear effectiveness of fixed rotors "
+                               "(u = X^+ y) controlling (f_z, tau_x, tau_y, tau_z); this one is "
+                               f"{what} on the axes {list(eff.axes)} of airframe "
+                               f"{eff.airframe.name}")
+        self.effectiveness = eff
+        self.matrix = eff.matrix
+        self.allocation = eff.allocation
+        self.upper = eff.upper
+        self.lower = eff.lower
+        self._t = self.allocation[:, 0]
+        self._rp = self.allocation[:, 1:3]
+        self._yaw = self.allocation[:, 3]
 
     def _fit_thrust(self, u: np.ndarray) -> np.ndarray | None:
         kmin, kmax = _shift_range(u, self._t, self.lower, self.upper)
@@ -82,7 +86,7 @@ class ThrustRaisingDesaturation:
     def allocate(self, demand, actuator_state=None) -> Allocation:
         d = check_demand(demand)
         y = d[2:6]
-        u0 = self.inverse @ y
+        u0 = self.allocation @ y
         base = self._t * y[0]
         rp = self._rp @ y[1:3]
         u = self._fit_thrust(base + rp)
@@ -105,13 +109,6 @@ class ThrustRaisingDesaturation:
         u = np.where(u <= self.lower + SNAP, self.lower, np.where(u >= self.upper - SNAP,
                                                                    self.upper, u))
         clipped = np.abs(u - u0) > 1e-12
-        q = self.ax.excess(d, u, self.effectiveness, bool(clipped.any()), None)
-        return Allocation(controls=u, q_x=q, saturated=self.ax.flags(u), unsaturated=u0)
-
-
-@register("sequential")
-class SequentialDesaturation(ThrustRaisingDesaturation):
-    """The same mixer under its historical name (the ``sequential_mixer`` variant of paper 000
-    and older configurations): bit for bit :class:`ThrustRaisingDesaturation`."""
-
-    name = "sequential"
+        q = self.effectiveness.excess(d, u0, u, bool(clipped.any()), None)
+        return Allocation(controls=u, q_x=q, saturated=self.effectiveness.flags(u),
+                          unsaturated=u0)

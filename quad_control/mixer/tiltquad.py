@@ -1,4 +1,6 @@
-"""PX4-style fixed mixing of the tiltquad, paper 001 (29): ``tiltquad_px4``.
+"""The fixed, normalised mixing table (29) of the tiltquad, paper 001, about hover
+(``mixer.effectiveness: paper001_29``; the paper's vehicle flies it with the ``inverse`` method,
+plain clipping).
 
 The paper flies its vehicle through PX4 with a *normalised*, constant rotor mixing matrix T_u
 from (delta T, tau_x, tau_y, tau_z) to (delta w_1..4, delta alpha_2, delta alpha_4); its printed
@@ -17,7 +19,7 @@ Normalisation (PX4's): a rotor output is its thrust as a fraction of T_max, a se
 angle as a fraction of the largest angle (25 deg), so ``D_out = diag(T_max, alpha_max)``; the
 input axes are scaled (``D_in``) so that the *diagonal* of the wrench the nominal vehicle
 produces about hover, ``X_h D_out T_u D_in``, is exactly 1 (X_h = ``effectiveness_at()`` of the
-nominal airframe at hover on f_z, tau_x, tau_y, tau_z). The mixer in SI is then
+nominal airframe at hover on f_z, tau_x, tau_y, tau_z). The unconstrained allocation in SI is
 
     u0 = u_h + T (y_c - y_h),    T = D_out T_u D_in  (6 x 4, constant),
 
@@ -27,20 +29,23 @@ of the small rotors put roll into yaw and yaw (tilt) into roll (sigma_s / l_s = 
 large rotors' drag puts pitch into yaw. The mixer is linear about hover and ignores the
 actuator state (PX4 does the same), so nothing alternates from tick to tick.
 
-Saturation: every control is clipped to its bounds (rotor thrusts to [0, T_max], tilts to
-their limits; no desaturation by thrust shifting). The excess q_X is the wrench the clipping
-removed, in the same model: ``q_X[axes] = X_h (u0 - u)`` on f_z, tau_x, tau_y, tau_z (exactly
-zero when nothing is clipped, as for every mixer, although T is not the exact inverse of X_h)
-and, on f_x, f_y (not allocated), the demand minus the linear prediction about hover
-``w(u_h) + J_h (u - u_h)`` (the common tilt pushes forward).
+Saturation (the ``inverse`` method): every control is clipped to its bounds (rotor thrusts to
+[0, T_max], tilts to their limits; no desaturation by thrust shifting). The excess q_X is the
+wrench the clipping removed, in the same model: ``q_X[axes] = X_h (u0 - u)`` on f_z, tau_x,
+tau_y, tau_z (exactly zero when nothing is clipped, as for every mixer, although T is not the
+exact inverse of X_h) and, on f_x, f_y (not allocated), the demand minus the linear prediction
+about hover ``w(u_h) + J_h (u - u_h)`` (the common tilt pushes forward).
+
+It is a table about hover with tilt servos, not a linear effectiveness of fixed rotors
+(``linear`` is False): the methods that need one (``thrust_raising``,
+``sequential_desaturation``) refuse it.
 """
 
 from __future__ import annotations
 
 import numpy as np
 
-from quad_control.interfaces import Allocation
-from quad_control.mixer.base import check_demand, register
+from quad_control.mixer.base import register_effectiveness
 from quad_sim.airframe import Airframe
 from quad_sim.validation import InputError
 
@@ -56,44 +61,53 @@ TU_NORMALISED = np.array([
 ])
 
 
-@register("tiltquad_px4")
-class TiltquadPX4:
-    """Constant normalised mixing (29) of the tiltquad about hover, clipped."""
+@register_effectiveness("paper001_29", description="paper 001's fixed table (29) about hover")
+class Paper001Table29:
+    """Constant normalised mixing (29) of the tiltquad about hover (module docstring)."""
 
-    name = "tiltquad_px4"
+    name = "paper001_29"
+    linear = False
 
     def __init__(self, airframe: Airframe) -> None:
         af = airframe
         if af.n_rotors != 4 or af.servos != (1, 3) or tuple(af.controlled_axes) != (2, 3, 4, 5):
             raise InputError(
-                f"mixer.strategy: tiltquad_px4 needs 4 rotors with tilt servos on rotors 2 and 4 "
-                f"controlling fz, tx, ty, tz; airframe {af.name} has {af.n_rotors} rotors, "
-                f"servos on {[i + 1 for i in af.servos]}")
+                f"mixer.effectiveness: paper001_29 needs 4 rotors with tilt servos on rotors 2 "
+                f"and 4 controlling fz, tx, ty, tz; airframe {af.name} has {af.n_rotors} "
+                f"rotors, servos on {[i + 1 for i in af.servos]}")
         self.airframe = af
         self.axes = [2, 3, 4, 5]
         self.free = [0, 1]
         self.lower = af.control_lower
         self.upper = af.control_upper
+        #: u_h (6,) the nominal hover controls [N, rad]; y_h: its wrench w(u_h) [N, N m]
         self.u_hover = af.hover_controls
         self.w_hover = af.wrench(self.u_hover)
-        self.J_hover = af.effectiveness_at(self.u_hover)
-        self.X_hover = self.J_hover[self.axes]
+        #: J_h (6, 6) the Jacobian at hover; X_h = J_h[axes] (4, 6)
+        self.full = af.effectiveness_at(self.u_hover)
+        self.matrix = self.full[self.axes]
         amax = np.maximum(np.abs(self.lower[4:]), np.abs(self.upper[4:]))
         self.d_out = np.r_[af.thrust_max, amax]
-        M = self.X_hover @ (self.d_out[:, None] * TU_NORMALISED)
+        M = self.matrix @ (self.d_out[:, None] * TU_NORMALISED)
         self.d_in = 1.0 / np.diag(M)
         #: T (6 x 4) in SI: [N per N, N per N m ..., rad per N m]
-        self.matrix = self.d_out[:, None] * TU_NORMALISED * self.d_in[None, :]
+        self.allocation = self.d_out[:, None] * TU_NORMALISED * self.d_in[None, :]
 
-    def allocate(self, demand, actuator_state=None) -> Allocation:
-        d = check_demand(demand)
-        u0 = self.u_hover + self.matrix @ (d[self.axes] - self.w_hover[self.axes])
-        u = np.minimum(np.maximum(u0, self.lower), self.upper)
-        clipped = (u0 < self.lower) | (u0 > self.upper)
+    def solve(self, demand: np.ndarray, actuator_state=None) -> np.ndarray:
+        """u0 = u_h + T (y_c - y_h) [N, rad]; the actuator state is ignored (as in PX4)."""
+        return self.u_hover + self.allocation @ (demand[self.axes] - self.w_hover[self.axes])
+
+    def excess(self, demand: np.ndarray, unsaturated: np.ndarray, u: np.ndarray,
+               limited: bool, actuator_state=None) -> np.ndarray:
+        """q_X (6,) [N, N m]: X_h (u0 - u) on the controlled axes (zero unless ``limited``);
+        on f_x, f_y the demand minus w(u_h) + J_h (u - u_h)."""
         q = np.zeros(6)
-        if clipped.any():
-            q[self.axes] = self.X_hover @ (u0 - u)
-        w = self.w_hover + self.J_hover @ (u - self.u_hover)
-        q[self.free] = d[self.free] - w[self.free]
-        flags = (u <= self.lower) | (u >= self.upper)
-        return Allocation(controls=u, q_x=q, saturated=clipped | flags, unsaturated=u0)
+        if limited:
+            q[self.axes] = self.matrix @ (unsaturated - u)
+        w = self.w_hover + self.full @ (u - self.u_hover)
+        q[self.free] = demand[self.free] - w[self.free]
+        return q
+
+    def flags(self, u: np.ndarray) -> np.ndarray:
+        """Per control: at (or beyond) a bound."""
+        return (u <= self.lower) | (u >= self.upper)

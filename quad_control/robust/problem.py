@@ -4,7 +4,7 @@
 
 * the run configuration of the airframe's reference scenario (``SCENARIOS``: the x500 flies
   ``config/experiments/paper000_step.yaml``, the tiltquad ``config/experiments/tiltquad_step.yaml``
-  with its mixer ``tiltquad_px4``, C_exp gains and 8 ms gyro delay), through
+  with its mixer ``inverse`` x ``paper001_29``, C_exp gains and 8 ms gyro delay), through
   :func:`quad_control.loop.configuration.node_parameters`, so the rate controller C_exp, the
   rate, the mixer and the IMU latency are the ones the vehicle flies with;
 * the model set (``quad fit-model`` output, :func:`quad_control.ident.modelset.load_model_set`,
@@ -29,6 +29,7 @@ import numpy as np
 
 from quad_control.config import CONFIG_DIR
 from quad_control.ident.fit import Weights, tustin_w
+from quad_control.mixer import MixerSpec
 from quad_control.robust import lti
 from quad_sim.validation import InputError
 
@@ -55,7 +56,7 @@ class Problem:
     airframe: str
     dt: float                     # [s] rate-loop sample time
     rate_params: dict             # flat rate_controller params of C_exp
-    mixer: str
+    mixer: MixerSpec              # the vehicle's mixer (method x effectiveness)
     imu_latency_s: float
     model_path: Path
     model_sha256: str             # fingerprint_sha256 of the model file
@@ -119,14 +120,15 @@ class Problem:
 
 
 @functools.lru_cache(maxsize=8)
-def _true_cached(airframe: str, mixer: str, latency: float, rate_hz: float):
+def _true_cached(airframe: str, mixer: MixerSpec, latency: float, rate_hz: float):
     from quad_control.bench.tune_cexp import linearise
 
     P = linearise(airframe, mixer=mixer, rate_hz=rate_hz, imu_latency_s=latency)
     return lti.ss(P.A, P.B, P.C, P.D)
 
 
-def true_plant(airframe: str, mixer: str, imu_latency_s: float, rate_hz: float) -> lti.Sys:
+def true_plant(airframe: str, mixer: MixerSpec, imu_latency_s: float,
+               rate_hz: float) -> lti.Sys:
     """P_o(z), 3 x 3, torque demand [N m] -> gyro [rad/s] (module docstring)."""
     return _true_cached(airframe, mixer, float(imu_latency_s), float(rate_hz))
 
@@ -177,7 +179,7 @@ def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
     lm = ctrl.linear_model()
     wg = data.get("W_gamma") or {"gain": data["gamma"], "zeros_rad_s": [], "poles_rad_s": []}
     return Problem(
-        airframe=airframe, dt=dt, rate_params=rp, mixer=str(params["mixer"]["strategy"]),
+        airframe=airframe, dt=dt, rate_params=rp, mixer=MixerSpec.from_params(params["mixer"]),
         imu_latency_s=float(params["sensor_emulator"]["imu.latency"]),
         model_path=path, model_sha256=str(data["fingerprint_sha256"]),
         model_file_sha256=model_content_sha256(data),

@@ -90,6 +90,7 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
     from quad_control.ident.bagdata import read_signals
     from quad_control.ident.report import entry_error, rel_error
     from quad_control.ident.truth import plant_frf, rate_controller_frf
+    from quad_control.mixer import MixerSpec
 
     if not (np.isfinite(period_s) and period_s > 0):
         raise InputError(f"--period: {period_s}, allowed > 0 s")
@@ -131,7 +132,7 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
                            physics_rate_hz=float(node["dynamics_sim"]["physics_rate_hz"])
                            if node else 1000.0,
                            sensor=node["sensor_emulator"] if node else None,
-                           mixer=str(node["mixer"]["strategy"]) if node else "inverse")
+                           mixer=MixerSpec.from_params(node["mixer"]) if node else MixerSpec())
         t_truth = time.perf_counter() - t2
     summary = {
         "format": "quad_control FRF v1", "bags": [str(b) for b in bags],
@@ -149,7 +150,8 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
     if P_true is not None:
         summary["truth"] = {"airframe": truth, "method": "simulated plant, small signal "
                             "(quad_control.ident.truth.plant_frf)",
-                            "mixer": str(node["mixer"]["strategy"]) if node else "inverse",
+                            "mixer": (MixerSpec.from_params(node["mixer"]) if node
+                                      else MixerSpec()).params(),
                             "rel_error": rel_error(res.P, P_true).tolist(),
                             "diag_rel_error": entry_error(res.P, P_true).tolist()}
     return {"result": res, "P_true": P_true, "summary": summary, "params": params}

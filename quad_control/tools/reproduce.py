@@ -249,7 +249,7 @@ def compare_variants(airframe: str) -> dict[str, tuple[str, dict | None]]:
     (saturated inverse, then PX4's mixer), with C_RP (PX4's mixer; when the airframe has a
     design ``config/rate/<airframe>_robust.yaml``), and paper 003's controllers under paper
     000's position loop (tilt references within 45 deg, PX4's mixer)."""
-    px4 = {"mixer": {"strategy": "px4_airmode0"}}
+    px4 = {"mixer": {"method": "sequential_desaturation", "sequential_desaturation.airmode": 0}}
     out: dict[str, tuple[str, dict | None]] = {
         "cascade + rate PID": ("baseline", None),
         "cascade + rate PID, PX4 mixer": ("px4_mixer", None)}
