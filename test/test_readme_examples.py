@@ -37,7 +37,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 READMES = ("README.md", "config/README.md", "quad_control/loop/README.md",
-           "quad_control/ros/README.md")
+           "quad_control/ros/README.md", "quad_control/mixer/README.md")
 _MARK = re.compile(r"^<!--\s*test:(.*?)-->\s*$")
 _FENCE = re.compile(r"^```([A-Za-z0-9_+-]*)\s*$")
 _ROS = ("RosGraph", "run_pipeline(", "rclpy.init(")
