@@ -335,7 +335,7 @@ def test_position_loop_above_paper003_controllers():
 
     sc = scenario_from_dict({"duration_s": 5.0, "airframe": "x500", "setpoints": [
         {"t_s": 0.0, "position_m": [0, 0, 0]}, {"t_s": 0.5, "position_m": [0, 0.5, 0]}],
-        "params": {"mixer": {"strategy": "px4_airmode0"}}})
+        "params": {"mixer": {"method": "sequential_desaturation"}}})
     base = build_config(sc, "baseline")
     af, ts = base.airframe, 1.0 / base.imu.rate_hz
     far = PositionOuterLoop(base.cascade.gains, af.mass, af.gravity, ts,

@@ -138,7 +138,7 @@ def test_position_loop_in_the_node_equals_the_inprocess_loop(tmp_path):
     the in-process loop."""
     sc = scenario_from_dict({"name": "p003_position", "duration_s": 1.2, "setpoints": [
         {"t_s": 0.0}, {"t_s": 0.3, "position_m": [0.4, -0.3, 0.3], "yaw_deg": 10.0}],
-        "params": {"mixer": {"strategy": "px4_airmode0"}}})
+        "params": {"mixer": {"method": "sequential_desaturation"}}})
     tr = run_inprocess(sc, "aibc")
     run = run_pipeline(sc, "aibc", timeout_s=120.0, progress=False, bag=tmp_path / "bag")
     back = _back(run.bag, "x500")
