@@ -33,41 +33,31 @@ from sensor_msgs.msg import Imu
 
 from quad_control import topics
 from quad_control.loop import node_rules
-from quad_control.loop.stages import AttitudeAltitudeStage, AttitudeSchedule, reference_pose
+from quad_control.loop.stages import reference_pose
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for, schedule_subscription
-from quad_control.nodes.sync import TickSync
+from quad_control.nodes.common import CONTROL_QOS, main_for, schedule_subscription
+from quad_control.nodes.controller import ControllerNode
 from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import InputError
 
 
-class AttitudeAltitudeControllerNode(QuadNode):
+class AttitudeAltitudeControllerNode(ControllerNode):
     # parameters: quad_control.schema.ATTITUDE_ALTITUDE_CONTROLLER
     NODE_NAME = "attitude_altitude_controller"
 
     def __init__(self) -> None:
         super().__init__()
-        ctrl, est, outer = self.validate(self.params)
-        self.stage = AttitudeAltitudeStage(ctrl, est,
-                                           AttitudeSchedule.from_flat(self.params["references"]),
-                                           outer=outer)
-        gate = inputs.StampGate
-        self.gates = {"imu": gate("/imu/data"), "mocap": gate("/mocap/pose")}
-        self.sync = TickSync(["imu", "mocap"], latest_on="imu" if self.latest else None)
-        qos = self.tick_qos()
+        self.validate(self.params)
+        self.stage = node_rules.attitude_altitude_stage(self.params)
         self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
         self._msg = WrenchStamped()
         self.ref_pub = self.create_publisher(PoseStamped, topics.ATTALT_REFERENCE, CONTROL_QOS)
         self._sent: tuple[np.ndarray, float] | None = None  # the last reference published
-        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
-        self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
-                                 qos)
+        self.setup_ticks({"imu": ("/imu/data", Imu), "mocap": ("/mocap/pose", PoseStamped)})
         schedule_subscription(self, PoseStamped, "/setpoint/attitude", self._on_reference)
-        if outer is not None:
+        if self.stage.outer is not None:
             schedule_subscription(self, PoseStamped, "/setpoint/pose",
-                                  lambda m: self.take_setpoint(outer.setpoints, m))
-        names = {"imu": "/imu/data", "mocap": "/mocap/pose"}
-        self.waiting_log(lambda: [self.topic_state(names[s]) for s in self.sync.waiting_for()])
+                                  lambda m: self.take_setpoint(self.stage.outer.setpoints, m))
 
     def validate(self, params: dict):
         """The airframe, its gains file and the controller section build; the estimator
@@ -101,36 +91,25 @@ class AttitudeAltitudeControllerNode(QuadNode):
                                 f"/setpoint/attitude: reference stamped t={t:.3f} s arrived "
                                 "after a newer one took effect: superseded")
 
-    def _check(self, stream: str, msg):
+    def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
         return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
 
-    def _push(self, stream: str, msg) -> None:
-        gate = self.gates[stream]
-        sample = self.checked(gate.topic, lambda: self._check(stream, msg), gate)
-        if sample is None:
+    def on_tick_inputs(self, item: dict) -> None:
+        resets = self.stage.resets
+        try:
+            demand = self.stage.on_tick(item["imu"], item["mocap"])
+        except InputError as exc:
+            self.get_logger().error(f"tick refused: {exc}")
             return
-        self.sync.push(stream, sample)
-        self._run()
-
-    def _run(self) -> None:
-        while (item := self.sync.pop()) is not None:
-            self.progressed()
-            resets = self.stage.resets
-            try:
-                demand = self.stage.on_tick(item["imu"], item["mocap"])
-            except InputError as exc:
-                self.get_logger().error(f"tick refused: {exc}")
-                continue
-            if self.stage.resets != resets:
-                self.get_logger().error(f"controller states reset: {self.stage.reset_reason}")
-            self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
-            ref = self.stage.reference
-            if self._sent is None or not (ref.z == self._sent[1]
-                                          and np.array_equal(ref.euler, self._sent[0])):
-                self._sent = (np.array(ref.euler, float), float(ref.z))
-                self.ref_pub.publish(convert.pose_msg(demand.stamp,
-                                                      *reference_pose(ref.euler, ref.z)))
+        self.log_reset(resets)
+        self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
+        ref = self.stage.reference
+        if self._sent is None or not (ref.z == self._sent[1]
+                                      and np.array_equal(ref.euler, self._sent[0])):
+            self._sent = (np.array(ref.euler, float), float(ref.z))
+            self.ref_pub.publish(convert.pose_msg(demand.stamp,
+                                                  *reference_pose(ref.euler, ref.z)))
 
 
 main = main_for(AttitudeAltitudeControllerNode)

@@ -9,7 +9,10 @@ vehicle_rates_setpoint), then the records /control/thrust_setpoint, /control/rat
 (the same values, for bags and the analysis), /control/position_setpoint,
 /control/attitude_setpoint (R_p) and /estimate/odom (the estimate the cascade used).
 
-Core: :class:`quad_control.loop.stages.CascadeStage`.
+Core: :class:`quad_control.loop.stages.CascadeStage`, built by
+:func:`quad_control.loop.node_rules.cascade_stage` (as the in-process loop builds it); the gates,
+the saturation feedback and the reset log are :class:`quad_control.nodes.controller.
+ControllerNode`'s.
 """
 
 from __future__ import annotations
@@ -18,47 +21,25 @@ from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
-from quad_control.aw.design_io import filter_for_node
-from quad_control.cascade import Cascade
-from quad_control.config import load_airframe
 from quad_control.failsafe import MOCAP_LOST, MocapFailsafe
-from quad_control.loop.stages import CascadeStage, ImuSample, MocapSample, SetpointSchedule
+from quad_control.loop import node_rules
+from quad_control.loop.stages import ImuSample, MocapSample
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import (
-    CONTROL_QOS,
-    QuadNode,
-    main_for,
-    schedule_subscription,
-)
-from quad_control.nodes.sync import TickSync
+from quad_control.nodes.common import CONTROL_QOS, main_for, schedule_subscription
+from quad_control.nodes.controller import ControllerNode
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw
 from quad_sim.validation import InputError
 
 
-class CascadeControllerNode(QuadNode):
+class CascadeControllerNode(ControllerNode):
     NODE_NAME = "cascade_controller"  # parameters: quad_control.schema.CASCADE_CONTROLLER
 
     def __init__(self) -> None:
         super().__init__()
-        cparams, est = self.validate(self.params)
-        self.airframe = load_airframe(self.params["airframe"])
-        every = round(float(self.params["imu_rate_hz"]) / cparams.rate_hz)
-        self.stage = CascadeStage(Cascade(cparams, self.airframe), est, every,
-                                  self._make_aw(self.params),
-                                  SetpointSchedule.from_flat(self.params["setpoints"]),
-                                  MocapFailsafe.from_params(self.params))
-        gate = inputs.StampGate
-        #: (held samples repeat their stamp: StampGate accepts an equal one)
-        self.gates = {"imu": gate("/imu/data"),
-                      "mocap": gate("/mocap/pose"),
-                      "q_x": gate("/mixer/saturation")}
-        self._force_max, self._torque_max = inputs.wrench_bounds(self.airframe)
-        aw = self.stage.aw is not None
+        self.validate(self.params)
+        self.stage = node_rules.cascade_stage(self.params)
         self.ground_truth = bool(self.params["use_ground_truth"])
-        self.sync = TickSync(["imu", "mocap"], credit=["q_x"] if aw else None,
-                             latest_on="imu" if self.latest else None)
-        qos = self.tick_qos()
         #: the critical path's one message (created first: the rate loop's input)
         self.pub_fused = self.create_publisher(TwistStamped, convert.RATES_SETPOINT, CONTROL_QOS)
         self._fused_msg = TwistStamped()  # refilled on every cascade tick (publish copies it)
@@ -70,25 +51,19 @@ class CascadeControllerNode(QuadNode):
         self.pub_est = self.create_publisher(Odometry, "/estimate/odom", CONTROL_QOS)
         self.pub_sp = self.create_publisher(PoseStamped, "/control/position_setpoint",
                                             CONTROL_QOS)
-        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
-        self.create_subscription(PoseStamped, "/mocap/pose", lambda m: self._push("mocap", m),
-                                 qos)
+        # (held samples repeat their stamp: StampGate accepts an equal one)
+        self.setup_ticks({"imu": ("/imu/data", Imu), "mocap": ("/mocap/pose", PoseStamped)},
+                         saturation=self.stage.aw is not None)
         schedule_subscription(self, PoseStamped, "/setpoint/pose", self._on_setpoint)
         self._truth: State | None = None
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
-            self.create_subscription(Odometry, "/sim/odom", self._on_truth, qos)
-        if aw:
-            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, qos)
-        topics = {"imu": "/imu/data", "mocap": "/mocap/pose", "q_x": "/mixer/saturation"}
-        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+            self.create_subscription(Odometry, "/sim/odom", self._on_truth, self.tick_qos())
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict):
         """Rules across fields (the schema has checked each one): rate_hz divides the IMU
         rate; the airframe, the cascade, the schedule, an AW design and the estimator build
         (one rule set with the experiment runner: :mod:`quad_control.loop.node_rules`)."""
-        from quad_control.loop import node_rules
-
         return node_rules.cascade_controller(params)
 
     def apply(self, params: dict, validated) -> None:
@@ -96,12 +71,6 @@ class CascadeControllerNode(QuadNode):
         self.stage.cascade.set_gains(cparams)  # every state kept (integrators, filters, R_p)
         self.stage.failsafe = MocapFailsafe.from_params(params)
         self.ground_truth = bool(params["use_ground_truth"])
-
-    def _make_aw(self, params: dict):
-        path = str(params.get("aw_design", "") or "")
-        if not path:
-            return None
-        return filter_for_node(path, "cascade_controller", params)
 
     # ------------------------------------------------------------------ callbacks
     def _on_setpoint(self, msg: PoseStamped) -> None:
@@ -113,34 +82,9 @@ class CascadeControllerNode(QuadNode):
                 "/sim/odom", lambda: inputs.check_odometry(msg), stamp=lambda t: t) is not None:
             self._truth = convert.state_from_odometry(msg)
 
-    def _on_q(self, msg: WrenchStamped) -> None:
-        gate = self.gates["q_x"]
-        q = self.checked(gate.topic, lambda: inputs.check_wrench(
-            msg, gate.topic, self._force_max, self._torque_max), gate, stamp=lambda s: s[0])
-        if q is None:
-            return
-        resets = self.stage.resets
-        self.stage.on_saturation(q[1])
-        self._log_reset(resets)
-        self.sync.add_credit("q_x")
-        self._run()
-
-    def _check(self, stream: str, msg):
+    def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
         return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
-
-    def _push(self, stream: str, msg) -> None:
-        gate = self.gates[stream]
-        sample = self.checked(gate.topic, lambda: self._check(stream, msg), gate)
-        if sample is None:  # refused: no tick consumed, nothing changed
-            return
-        self.sync.push(stream, sample)
-        self._run()
-
-    def _log_reset(self, before: int) -> None:
-        if self.stage.resets != before:
-            self.get_logger().error(f"controller states reset: {self.stage.reset_reason} "
-                                    f"({self.stage.resets} resets in all)")
 
     def _report_failsafe(self, was: bool) -> None:
         st = self.stage
@@ -158,35 +102,32 @@ class CascadeControllerNode(QuadNode):
             self.get_logger().warning("/mocap/pose back: position control resumes")
             self.status.update(failsafe="")
 
-    def _run(self) -> None:
-        while (item := self.sync.pop()) is not None:
-            self.progressed()
-            imu, mocap = item["imu"], item["mocap"]
-            if self.ground_truth and self._truth is not None:
-                s = self._truth
-                imu = ImuSample(imu.stamp, s.angular_velocity, imu.accel)
-                mocap = MocapSample(imu.stamp, s.position, s.quaternion)
-            resets, was = self.stage.resets, self.stage.failsafe_active
-            try:
-                cmd = self.stage.on_tick(imu, mocap)
-            except InputError as exc:
-                self.get_logger().error(f"tick refused: {exc}")
-                continue
-            self._log_reset(resets)
-            self._report_failsafe(was)
-            if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
-                # the rate loop's input first: it can start while the records are sent
-                self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))
-                self.pub_thrust.publish(convert.thrust_msg(cmd))
-                self.pub_rate.publish(convert.rate_msg(cmd))
-                sp = self.stage.setpoint
-                if sp is not None:
-                    self.pub_sp.publish(convert.pose_msg(cmd.stamp, sp[0], quat_from_yaw(sp[1])))
-                self.pub_att.publish(convert.pose_msg(cmd.stamp, [0.0, 0.0, 0.0],
-                                                      cmd.attitude_sp))
-                e = self.stage.estimate
-                self.pub_est.publish(convert.odometry(cmd.stamp, State(
-                    e.position, e.velocity, e.quaternion, e.angular_velocity)))
+    def on_tick_inputs(self, item: dict) -> None:
+        imu, mocap = item["imu"], item["mocap"]
+        if self.ground_truth and self._truth is not None:
+            s = self._truth
+            imu = ImuSample(imu.stamp, s.angular_velocity, imu.accel)
+            mocap = MocapSample(imu.stamp, s.position, s.quaternion)
+        resets, was = self.stage.resets, self.stage.failsafe_active
+        try:
+            cmd = self.stage.on_tick(imu, mocap)
+        except InputError as exc:
+            self.get_logger().error(f"tick refused: {exc}")
+            return
+        self.log_reset(resets)
+        self._report_failsafe(was)
+        if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
+            # the rate loop's input first: it can start while the records are sent
+            self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))
+            self.pub_thrust.publish(convert.thrust_msg(cmd))
+            self.pub_rate.publish(convert.rate_msg(cmd))
+            sp = self.stage.setpoint
+            if sp is not None:
+                self.pub_sp.publish(convert.pose_msg(cmd.stamp, sp[0], quat_from_yaw(sp[1])))
+            self.pub_att.publish(convert.pose_msg(cmd.stamp, [0.0, 0.0, 0.0], cmd.attitude_sp))
+            e = self.stage.estimate
+            self.pub_est.publish(convert.odometry(cmd.stamp, State(
+                e.position, e.velocity, e.quaternion, e.angular_velocity)))
 
 
 main = main_for(CascadeControllerNode)

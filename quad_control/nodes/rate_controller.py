@@ -9,7 +9,10 @@ the filter. With ``excitation.enabled`` it adds the identification multisine
 (:mod:`quad_control.ident.multisine`) to omega^d and publishes the value it added on
 /ident/excitation (TwistStamped, twist.angular [rad/s] body, stamped with the IMU stamp).
 
-Core: :class:`quad_control.loop.stages.RateStage` around a registered rate controller.
+Core: :class:`quad_control.loop.stages.RateStage` around a registered rate controller, built
+by :func:`quad_control.loop.node_rules.rate_stage` (as the in-process loop builds it); the
+gates, the saturation feedback and the reset log are :class:`quad_control.nodes.controller.
+ControllerNode`'s.
 """
 
 from __future__ import annotations
@@ -19,14 +22,13 @@ from geometry_msgs.msg import TwistStamped, WrenchStamped
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu
 
-from quad_control.aw.design_io import filter_for_node
 from quad_control.config import load_airframe
 from quad_control.failsafe import IMU_LOST, Watchdog
-from quad_control.ident.multisine import Excitation
-from quad_control.loop.stages import CascadeCommand, RateStage
+from quad_control.loop import node_rules
+from quad_control.loop.stages import CascadeCommand
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, LATEST_QOS, QuadNode, main_for
-from quad_control.nodes.sync import TickSync
+from quad_control.nodes.common import CONTROL_QOS, LATEST_QOS, main_for
+from quad_control.nodes.controller import ControllerNode
 from quad_sim.validation import InputError, check_divides
 
 #: the attitude setpoint of a command built here (the rate loop does not use it)
@@ -34,30 +36,19 @@ _NO_ATTITUDE = np.array([0.0, 0.0, 0.0, 1.0])
 _NO_ATTITUDE.setflags(write=False)
 
 
-class RateControllerNode(QuadNode):
+class RateControllerNode(ControllerNode):
     NODE_NAME = "rate_controller"  # parameters: quad_control.schema.RATE_CONTROLLER
 
     def __init__(self) -> None:
         super().__init__()
-        self.stage = RateStage(self.validate(self.params), self._make_aw(self.params),
-                               Excitation.from_params(self.params))
-        aw = self.stage.aw is not None
+        self.validate(self.params)
+        self.stage = node_rules.rate_stage(self.params)
         self.every = self._every(self.params)
         #: fused: one setpoint stream "sp" = (stamp, T_c^d, omega^d); split: "thrust" + "rate"
         self.fused = self.params.get("setpoint_input", "fused") == "fused"
-        sp_streams = ["sp"] if self.fused else ["thrust", "rate"]
-        self.sync = TickSync(["imu", *sp_streams], credit=["q_x"] if aw else None,
-                             latest_on="imu" if self.latest else None,
-                             every=dict.fromkeys(sp_streams, self.every))
-        qos = self.tick_qos()
         af = load_airframe(self.params["airframe"])
-        self._force_max, self._torque_max = inputs.wrench_bounds(af)
+        self._force_max, self._torque_max = self.wrench_bounds()
         self._hover = af.mass * af.gravity
-        gate = inputs.StampGate
-        # (an IMU latency holds a sample over the first ticks: its stamp repeats)
-        self.gates = {"imu": gate("/imu/data"), "sp": gate(convert.RATES_SETPOINT),
-                      "thrust": gate("/control/thrust_setpoint"),
-                      "rate": gate("/control/rate_setpoint"), "q_x": gate("/mixer/saturation")}
         #: IMU-lost failsafe (sync latest): watchdog of /imu/data on the simulated time of
         #: /clock (a paused or finished simulation stales nothing)
         self.imu_watch = Watchdog(float(self.params["failsafe.imu_timeout_s"])
@@ -69,21 +60,13 @@ class RateControllerNode(QuadNode):
         self._demand_msg = WrenchStamped()  # refilled per tick (publish serializes at once)
         self.exc_pub = (self.create_publisher(TwistStamped, "/ident/excitation", CONTROL_QOS)
                         if self.stage.excitation is not None else None)
-        self.create_subscription(Imu, "/imu/data", lambda m: self._push("imu", m), qos)
-        if self.fused:
-            self.create_subscription(TwistStamped, convert.RATES_SETPOINT,
-                                     lambda m: self._push("sp", m), qos)
-        else:
-            self.create_subscription(WrenchStamped, "/control/thrust_setpoint",
-                                     lambda m: self._push("thrust", m), qos)
-            self.create_subscription(TwistStamped, "/control/rate_setpoint",
-                                     lambda m: self._push("rate", m), qos)
-        if aw:
-            self.create_subscription(WrenchStamped, "/mixer/saturation", self._on_q, qos)
-        topics = {"imu": "/imu/data", "sp": convert.RATES_SETPOINT,
-                  "thrust": "/control/thrust_setpoint",
-                  "rate": "/control/rate_setpoint", "q_x": "/mixer/saturation"}
-        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+        # (an IMU latency holds a sample over the first ticks: its stamp repeats)
+        setpoints = ({"sp": (convert.RATES_SETPOINT, TwistStamped)} if self.fused else
+                     {"thrust": ("/control/thrust_setpoint", WrenchStamped),
+                      "rate": ("/control/rate_setpoint", TwistStamped)})
+        self.setup_ticks({"imu": ("/imu/data", Imu), **setpoints},
+                         saturation=self.stage.aw is not None,
+                         every=dict.fromkeys(setpoints, self.every))
         if self.imu_watch.timeout > 0:
             self.create_subscription(Clock, "/clock", self._on_clock, LATEST_QOS)
 
@@ -97,9 +80,8 @@ class RateControllerNode(QuadNode):
                              "rate_hz")
 
     def validate(self, params: dict):
-        # one rule set with the experiment runner: quad_control.loop.node_rules
-        from quad_control.loop import node_rules
-
+        """One rule set with the experiment runner: :func:`quad_control.loop.node_rules.
+        rate_controller`."""
         return node_rules.rate_controller(params)
 
     def apply(self, params: dict, validated) -> None:
@@ -109,14 +91,8 @@ class RateControllerNode(QuadNode):
             take(old)
         self.stage.controller = validated
 
-    def _make_aw(self, params: dict):
-        path = str(params.get("aw_design", "") or "")
-        if not path:
-            return None
-        return filter_for_node(path, "rate_controller", params)
-
     # ------------------------------------------------------------------ inputs
-    def _check(self, stream: str, msg):
+    def check_input(self, stream: str, msg):
         """The checked sample of a tick input (:mod:`quad_control.nodes.inputs`): fields, frame,
         stamp order, and for the setpoints a stamp within 1 s of the newest IMU sample."""
         clock = self.gates["imu"].last
@@ -131,37 +107,13 @@ class RateControllerNode(QuadNode):
         inputs.check_near(self.gates[stream].topic, out[0], clock, 1.0)
         return out
 
-    def _push(self, stream: str, msg) -> None:
-        gate = self.gates[stream]
-        sample = self.checked(gate.topic, lambda: self._check(stream, msg), gate,
-                              stamp=lambda s: s.stamp if stream == "imu" else s[0])
-        if sample is None:  # refused: no tick consumed, nothing changed
-            return
+    def accepted(self, stream: str, sample) -> None:
         if stream == "imu":
             self.imu_watch.feed(sample.stamp)
             if self.failsafe:
                 self.get_logger().warning(f"/imu/data back at t = {sample.stamp:.3f} s: "
                                           "rate control resumes")
                 self._set_failsafe("")
-        self.sync.push(stream, sample)
-        self._run()
-
-    def _on_q(self, msg: WrenchStamped) -> None:
-        gate = self.gates["q_x"]
-        q = self.checked(gate.topic, lambda: inputs.check_wrench(
-            msg, gate.topic, self._force_max, self._torque_max), gate, stamp=lambda s: s[0])
-        if q is None:
-            return
-        resets = self.stage.resets
-        self.stage.on_saturation(q[1])
-        self._log_reset(resets)
-        self.sync.add_credit("q_x")
-        self._run()
-
-    def _log_reset(self, before: int) -> None:
-        if self.stage.resets != before:
-            self.get_logger().error(f"controller states reset: {self.stage.reset_reason} "
-                                    f"({self.stage.resets} resets in all)")
 
     # ------------------------------------------------------------------ failsafe
     def _set_failsafe(self, name: str) -> None:
@@ -212,28 +164,26 @@ class RateControllerNode(QuadNode):
                 f"t = {t_imu:.6f} s: set rate_controller.setpoint_rate_hz to "
                 "cascade_controller.rate_hz")
 
-    def _run(self) -> None:
-        while (item := self.sync.pop()) is not None:
-            self.progressed()
-            imu = item["imu"]
-            self._check_period(imu.stamp)
-            if self.fused:
-                t_sp, thrust, rate = item["sp"]
-                cmd = CascadeCommand(t_sp, thrust, rate, _NO_ATTITUDE)
-            else:
-                cmd = inputs.command(item["thrust"], item["rate"])
-            self._check_setpoint(imu.stamp, cmd.stamp)
-            resets = self.stage.resets
-            try:
-                d = self.stage.on_tick(imu, cmd)
-            except InputError as exc:
-                self.get_logger().error(f"tick refused: {exc}")
-                continue
-            self._log_reset(resets)
-            if self.exc_pub is not None:  # before the demand: recorded when the tick is
-                self.exc_pub.publish(convert.rate_msg(CascadeCommand(
-                    d.stamp, 0.0, self.stage.excitation_value, cmd.attitude_sp)))
-            self.pub.publish(convert.wrench_msg(d.stamp, d.wrench, out=self._demand_msg))
+    def on_tick_inputs(self, item: dict) -> None:
+        imu = item["imu"]
+        self._check_period(imu.stamp)
+        if self.fused:
+            t_sp, thrust, rate = item["sp"]
+            cmd = CascadeCommand(t_sp, thrust, rate, _NO_ATTITUDE)
+        else:
+            cmd = inputs.command(item["thrust"], item["rate"])
+        self._check_setpoint(imu.stamp, cmd.stamp)
+        resets = self.stage.resets
+        try:
+            d = self.stage.on_tick(imu, cmd)
+        except InputError as exc:
+            self.get_logger().error(f"tick refused: {exc}")
+            return
+        self.log_reset(resets)
+        if self.exc_pub is not None:  # before the demand: recorded when the tick is
+            self.exc_pub.publish(convert.rate_msg(CascadeCommand(
+                d.stamp, 0.0, self.stage.excitation_value, cmd.attitude_sp)))
+        self.pub.publish(convert.wrench_msg(d.stamp, d.wrench, out=self._demand_msg))
 
 
 main = main_for(RateControllerNode)

@@ -1,0 +1,129 @@
+"""The base of the controller nodes (``cascade_controller``, ``rate_controller``,
+``attitude_altitude_controller``): what every one of them does around its stage.
+
+- **Tick inputs**: each stream (``imu``, ``mocap``, a setpoint ...) has its topic, message
+  type, a check of its fields (:meth:`ControllerNode.check_input`, overridden per node) and a
+  :class:`~quad_control.nodes.inputs.StampGate`; a message that passes goes into the node's
+  :class:`~quad_control.nodes.sync.TickSync`, which pairs the n-th of every stream (lockstep)
+  or samples the newest (``sync: latest``); a refused one changes nothing and is counted and
+  logged (:meth:`QuadNode.checked`). :meth:`ControllerNode.run_ticks` is called for every
+  complete tick.
+- **Saturation feedback**: with :meth:`ControllerNode.subscribe_saturation` the node reads the
+  mixer's q_X (``/mixer/saturation``), checked against the airframe's wrench bounds, hands it to
+  its stage's ``on_saturation`` (the node's slice of an AW filter, or a saturation-aware
+  controller) and, in lockstep, waits for it before the next tick (a credit).
+- **Resets**: a stage that reset non-finite states says so (``resets``, ``reset_reason``);
+  :meth:`ControllerNode.log_reset` logs it once per reset.
+- **Waiting**: what the node waits for (``waiting_for`` on ``/quad/status``) names the topics
+  of the streams still missing.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+from geometry_msgs.msg import WrenchStamped
+
+from quad_control.config import load_airframe
+from quad_control.nodes import inputs
+from quad_control.nodes.common import QuadNode
+from quad_control.nodes.sync import TickSync
+
+#: the mixer's saturation excess q_X
+SATURATION_TOPIC = "/mixer/saturation"
+
+
+class ControllerNode(QuadNode):
+    """A controller node: tick streams, saturation feedback, reset logging (module
+    docstring). Subclasses call :meth:`setup_ticks` in ``__init__`` and implement
+    :meth:`check_input` and :meth:`on_ticks`; ``self.stage`` is their stage object."""
+
+    stage: object
+
+    def setup_ticks(self, streams: dict[str, tuple[str, type]], *, saturation: bool = False,
+                    every: dict[str, int] | None = None) -> None:
+        """Subscribe the tick streams ``{stream: (topic, message type)}`` (the first one is the
+        clock of ``sync: latest``), with the saturation credit when ``saturation``; ``every``:
+        per stream, the ticks between two of its messages (held in between)."""
+        names = list(streams)
+        self.stream_topics = {s: t for s, (t, _) in streams.items()}
+        self.gates = {s: inputs.StampGate(t) for s, t in self.stream_topics.items()}
+        self.sync = TickSync(names, credit=["q_x"] if saturation else None,
+                             latest_on=names[0] if self.latest else None, every=every)
+        qos = self.tick_qos()
+        for s, (topic, msg_type) in streams.items():
+            self.create_subscription(msg_type, topic, self._pusher(s), qos)
+        if saturation:
+            self.subscribe_saturation()
+        topics = {**self.stream_topics, "q_x": SATURATION_TOPIC}
+        self.waiting_log(lambda: [self.topic_state(topics[s]) for s in self.sync.waiting_for()])
+
+    def _pusher(self, stream: str) -> Callable:
+        return lambda m: self.push(stream, m)
+
+    def wrench_bounds(self) -> tuple[float, float]:
+        """(force, torque) bounds [N, N m] a wrench on this airframe's topics may carry."""
+        if not hasattr(self, "_bounds"):
+            self._bounds = inputs.wrench_bounds(load_airframe(self.params["airframe"]))
+        return self._bounds
+
+    # ------------------------------------------------------------------ inputs
+    def check_input(self, stream: str, msg):
+        """The checked sample of one tick-input message (raise InputError naming the field)."""
+        raise NotImplementedError
+
+    def stamp_of(self, stream: str, sample) -> float:
+        """The stamp [s] of a checked sample (for its gate)."""
+        return sample.stamp if hasattr(sample, "stamp") else sample[0]
+
+    def accepted(self, stream: str, sample) -> None:
+        """Called when a sample passed its check and gate, before it enters the tick sync."""
+
+    def push(self, stream: str, msg) -> None:
+        gate = self.gates[stream]
+        sample = self.checked(gate.topic, lambda: self.check_input(stream, msg), gate,
+                              stamp=lambda s: self.stamp_of(stream, s))
+        if sample is None:  # refused: no tick consumed, nothing changed
+            return
+        self.accepted(stream, sample)
+        self.sync.push(stream, sample)
+        self.run_ticks()
+
+    def run_ticks(self) -> None:
+        """Every tick the sync has complete, in order, to :meth:`on_ticks`."""
+        while (item := self.sync.pop()) is not None:
+            self.progressed()
+            self.on_tick_inputs(item)
+
+    def on_tick_inputs(self, item: dict) -> None:
+        """One complete tick (``{stream: sample}``): run the stage, publish."""
+        raise NotImplementedError
+
+    # ------------------------------------------------------------------ saturation
+    def subscribe_saturation(self) -> None:
+        self.gates["q_x"] = inputs.StampGate(SATURATION_TOPIC)
+        self.create_subscription(WrenchStamped, SATURATION_TOPIC, self._on_saturation,
+                                 self.tick_qos())
+
+    def _on_saturation(self, msg: WrenchStamped) -> None:
+        gate = self.gates["q_x"]
+        force_max, torque_max = self.wrench_bounds()
+        q = self.checked(gate.topic, lambda: inputs.check_wrench(
+            msg, gate.topic, force_max, torque_max), gate, stamp=lambda s: s[0])
+        if q is None:
+            return
+        resets = self.stage.resets
+        self.stage.on_saturation(q[1])
+        self.log_reset(resets)
+        self.sync.add_credit("q_x")
+        self.run_ticks()
+
+    # ------------------------------------------------------------------ resets
+    def log_reset(self, before: int) -> None:
+        """Log the stage's reset since ``before`` resets (none: nothing)."""
+        if self.stage.resets != before:
+            self.get_logger().error(f"controller states reset: {self.stage.reset_reason} "
+                                    f"({self.stage.resets} resets in all)")
+
+
+__all__ = ["SATURATION_TOPIC", "ControllerNode"]
