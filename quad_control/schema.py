@@ -35,7 +35,7 @@ from quad_control.cascade.attitude import ATTITUDE_LAWS
 from quad_control.mixer import EFFECTIVENESSES, METHODS
 from quad_control.params import _NBSP, NodeSchema, Param, unknown_message
 from quad_control.rate import RATE_CONTROLLERS
-from quad_control.topics import DEFAULT_STACK, STACK_NODES
+from quad_control.topics import DEFAULT_STACK, STACK_NODES, STATUS
 from quad_sim.validation import InputError
 
 #: First line of every generated ``config/<node>.yaml``.
@@ -417,7 +417,7 @@ Units: discovery_period_s, flush_period_s [s] of wall time.""", (
     Param("topics", "str_array", [], read_only=True,
           description="topics to record (absolute names); [] = all discovered minus "
                       "exclude_topics"),
-    Param("exclude_topics", "str_array", ["/rosout", "/parameter_events", "/quad/status"],
+    Param("exclude_topics", "str_array", ["/rosout", "/parameter_events", STATUS],
           read_only=True,
           description="topics never recorded when topics is []"),
     Param("discovery_period_s", "float", 0.1, "s", "graph polling period (wall time)", True,

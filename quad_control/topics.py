@@ -44,6 +44,30 @@ ALL_NODES = tuple(dict.fromkeys(
      *BAG_NODES]))
 
 
+#: The topic names (every module names a topic by these).
+CLOCK = "/clock"
+SIM_ODOM = "/sim/odom"
+SIM_IMU = "/sim/imu"
+SIM_MOTORS = "/sim/motors"
+MOCAP_POSE = "/mocap/pose"
+IMU_DATA = "/imu/data"
+VEHICLE_RATES_SETPOINT = "/control/vehicle_rates_setpoint"
+THRUST_SETPOINT = "/control/thrust_setpoint"
+RATE_SETPOINT = "/control/rate_setpoint"
+ATTITUDE_SETPOINT = "/control/attitude_setpoint"
+POSITION_SETPOINT = "/control/position_setpoint"
+ESTIMATE_ODOM = "/estimate/odom"
+ATTALT_REFERENCE = "/control/attitude_altitude_reference"
+WRENCH_DEMAND = "/control/wrench_demand"
+MIXER_SATURATION = "/mixer/saturation"
+MOTORS_COMMAND = "/motors/command"
+IDENT_EXCITATION = "/ident/excitation"
+SETPOINT_POSE = "/setpoint/pose"
+SETPOINT_ATTITUDE = "/setpoint/attitude"
+SIM_DISTURBANCE = "/sim/disturbance"
+STATUS = "/quad/status"
+
+
 @dataclass(frozen=True)
 class Topic:
     """One topic: ``name``, message ``type`` (``pkg/msg/Type``), ``qos`` kind, the nodes that
@@ -69,65 +93,63 @@ _TICK_READERS_IMU = ("cascade_controller", "rate_controller", "attitude_altitude
 
 #: Every topic, in the order of the chain.
 TOPICS: tuple[Topic, ...] = (
-    Topic("/clock", "rosgraph_msgs/msg/Clock", "clock", ("dynamics_sim",),
+    Topic(CLOCK, "rosgraph_msgs/msg/Clock", "clock", ("dynamics_sim",),
           description="simulated time, at the truth rate"),
-    Topic("/sim/odom", "nav_msgs/msg/Odometry", "control", ("dynamics_sim",),
+    Topic(SIM_ODOM, "nav_msgs/msg/Odometry", "control", ("dynamics_sim",),
           ("sensor_emulator",), description="true state (REP-105: twist in body axes)"),
-    Topic("/sim/imu", "sensor_msgs/msg/Imu", "control", ("dynamics_sim",), ("sensor_emulator",),
+    Topic(SIM_IMU, "sensor_msgs/msg/Imu", "control", ("dynamics_sim",), ("sensor_emulator",),
           description="true body rate and specific force, every control tick"),
-    Topic("/sim/motors", "sensor_msgs/msg/JointState", "control", ("dynamics_sim",),
+    Topic(SIM_MOTORS, "sensor_msgs/msg/JointState", "control", ("dynamics_sim",),
           description="actuator outputs after the motor and servo dynamics"),
-    Topic("/mocap/pose", "geometry_msgs/msg/PoseStamped", "control", ("sensor_emulator",),
+    Topic(MOCAP_POSE, "geometry_msgs/msg/PoseStamped", "control", ("sensor_emulator",),
           ("cascade_controller", "attitude_altitude_controller"),
           description="motion-capture pose (noise, latency, dropouts held)"),
-    Topic("/imu/data", "sensor_msgs/msg/Imu", "control", ("sensor_emulator",),
+    Topic(IMU_DATA, "sensor_msgs/msg/Imu", "control", ("sensor_emulator",),
           _TICK_READERS_IMU, description="gyro and accelerometer, one per control tick"),
-    Topic("/control/vehicle_rates_setpoint", "geometry_msgs/msg/TwistStamped", "control",
+    Topic(VEHICLE_RATES_SETPOINT, "geometry_msgs/msg/TwistStamped", "control",
           _CTRL, ("rate_controller",), recorded=False,
           description="the rate loop's input: twist.angular = omega^d [rad/s], "
                       "twist.linear.z = T_c^d [N] (PX4's vehicle_rates_setpoint)",
-          alternatives=("/control/thrust_setpoint", "/control/rate_setpoint")),
-    Topic("/control/thrust_setpoint", "geometry_msgs/msg/WrenchStamped", "control", _CTRL,
+          alternatives=(THRUST_SETPOINT, RATE_SETPOINT)),
+    Topic(THRUST_SETPOINT, "geometry_msgs/msg/WrenchStamped", "control", _CTRL,
           description="T_c^d [N] (wrench.force.z), for bags and the analysis"),
-    Topic("/control/rate_setpoint", "geometry_msgs/msg/TwistStamped", "control", _CTRL,
+    Topic(RATE_SETPOINT, "geometry_msgs/msg/TwistStamped", "control", _CTRL,
           description="omega^d [rad/s] (twist.angular), for bags and the analysis"),
-    Topic("/control/attitude_setpoint", "geometry_msgs/msg/PoseStamped", "control", _CTRL,
+    Topic(ATTITUDE_SETPOINT, "geometry_msgs/msg/PoseStamped", "control", _CTRL,
           description="R_p, the attitude the cascade's attitude loop tracks"),
-    Topic("/control/position_setpoint", "geometry_msgs/msg/PoseStamped", "control", _CTRL,
+    Topic(POSITION_SETPOINT, "geometry_msgs/msg/PoseStamped", "control", _CTRL,
           description="the position setpoint in force (position + yaw)"),
-    Topic("/estimate/odom", "nav_msgs/msg/Odometry", "control", _CTRL,
+    Topic(ESTIMATE_ODOM, "nav_msgs/msg/Odometry", "control", _CTRL,
           description="the estimate the cascade used"),
-    Topic("/control/attitude_altitude_reference", "geometry_msgs/msg/PoseStamped", "control",
+    Topic(ATTALT_REFERENCE, "geometry_msgs/msg/PoseStamped", "control",
           ("attitude_altitude_controller",),
           description="the attitude (orientation) and altitude (position.z) reference an "
                       "attitude/altitude controller tracks, on change"),
-    Topic("/control/wrench_demand", "geometry_msgs/msg/WrenchStamped", "control", _RATE_OUT,
+    Topic(WRENCH_DEMAND, "geometry_msgs/msg/WrenchStamped", "control", _RATE_OUT,
           ("mixer",), description="y_c = (T [N], tau [N m]) (force.z, torque)"),
-    Topic("/mixer/saturation", "geometry_msgs/msg/WrenchStamped", "control", ("mixer",),
+    Topic(MIXER_SATURATION, "geometry_msgs/msg/WrenchStamped", "control", ("mixer",),
           description="q_X, the saturation excess (paper 000 (18)), every tick"),
-    Topic("/motors/command", "sensor_msgs/msg/JointState", "control", ("mixer",),
+    Topic(MOTORS_COMMAND, "sensor_msgs/msg/JointState", "control", ("mixer",),
           ("dynamics_sim",), description="rotor thrusts [N] (effort), tilt angles [rad]"),
-    Topic("/ident/excitation", "geometry_msgs/msg/TwistStamped", "control",
+    Topic(IDENT_EXCITATION, "geometry_msgs/msg/TwistStamped", "control",
           ("rate_controller",), description="the identification multisine added to omega^d "
                                             "(only with excitation.enabled)"),
-    Topic("/setpoint/pose", "geometry_msgs/msg/PoseStamped", "schedule", (),
+    Topic(SETPOINT_POSE, "geometry_msgs/msg/PoseStamped", "schedule", (),
           ("cascade_controller",), recorded=False,
           description="position setpoints (schedule: effective from the stamp)"),
-    Topic("/setpoint/attitude", "geometry_msgs/msg/PoseStamped", "schedule", (),
+    Topic(SETPOINT_ATTITUDE, "geometry_msgs/msg/PoseStamped", "schedule", (),
           ("attitude_altitude_controller",), recorded=False,
           description="attitude/altitude references (schedule)"),
-    Topic("/sim/disturbance", "geometry_msgs/msg/WrenchStamped", "schedule", (),
+    Topic(SIM_DISTURBANCE, "geometry_msgs/msg/WrenchStamped", "schedule", (),
           ("dynamics_sim",), recorded=False,
           description="disturbance wrench (schedule): force world [N], torque body [N m]"),
-    Topic("/quad/status", "diagnostic_msgs/msg/DiagnosticStatus", "status", (),
+    Topic(STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "status", (),
           recorded=False, description="every node's state and per-topic counts"),
 )
 
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
-#: the reference an attitude/altitude controller tracks (published on change)
-ATTALT_REFERENCE = "/control/attitude_altitude_reference"
 #: Topics published only with an option (a bag holds them when a node published them).
-OPTIONAL_TOPICS = ("/ident/excitation",)
+OPTIONAL_TOPICS = (IDENT_EXCITATION,)
 
 
 def topic(name: str) -> Topic:
@@ -167,6 +189,5 @@ def start_condition(nodes: tuple[str, ...], extra: int = 0) -> tuple:
     return tuple(out)
 
 
-__all__ = ["ALLOCATION_NODES", "ALL_NODES", "BAG_NODES", "BY_NAME", "DEFAULT_STACK",
-           "OPTIONAL_TOPICS", "PLANT_NODES", "STACK_NODES", "TOPICS", "Topic", "graph_nodes",
-           "graph_topics", "recorded_topics", "start_condition", "topic"]
+__all__ = sorted({*(n for n in dir() if n.isupper() and not n.startswith("_")), "Topic",
+                  "graph_nodes", "graph_topics", "recorded_topics", "start_condition", "topic"})

@@ -34,21 +34,30 @@ from quad_control.analysis import metrics
 from quad_control.analysis.run import Run
 from quad_control.analysis.topics import rotor_efforts, stamp_ns, trajectory_from_topics
 from quad_control.bag import open_bag
-from quad_control.topics import ATTALT_REFERENCE
+from quad_control.topics import (
+    ATTALT_REFERENCE,
+    ATTITUDE_SETPOINT,
+    ESTIMATE_ODOM,
+    MIXER_SATURATION,
+    MOTORS_COMMAND,
+    POSITION_SETPOINT,
+    SIM_ODOM,
+    WRENCH_DEMAND,
+)
 from quad_sim.rotation import euler_from_quat, quat_conjugate, quat_multiply
 from quad_sim.validation import InputError
 
 #: Topics a trajectory cannot be built without.
-REQUIRED = ("/sim/odom", "/motors/command")
+REQUIRED = (SIM_ODOM, MOTORS_COMMAND)
 #: What a controller tracked: one of these is needed (the cascade's, an attitude/altitude
 #: controller's).
-TRACKED = ("/control/attitude_setpoint", ATTALT_REFERENCE)
+TRACKED = (ATTITUDE_SETPOINT, ATTALT_REFERENCE)
 #: Topics used when present (the first four: the cascade's records).
-OPTIONAL = ("/control/position_setpoint", "/mixer/saturation", "/control/wrench_demand",
-            "/estimate/odom", *TRACKED)
+OPTIONAL = (POSITION_SETPOINT, MIXER_SATURATION, WRENCH_DEMAND,
+            ESTIMATE_ODOM, *TRACKED)
 #: The optional topics whose absence a run's warnings name (an attitude/altitude controller's
 #: bag has no position setpoint: not named there).
-_EXPECTED = ("/control/position_setpoint", "/mixer/saturation", "/control/wrench_demand")
+_EXPECTED = (POSITION_SETPOINT, MIXER_SATURATION, WRENCH_DEMAND)
 
 
 @dataclass
@@ -85,7 +94,7 @@ def message_problem(topic: str, msg: Any, n_rotors: int | None = None) -> str | 
     Checks the fields the analysis reads: finite values, unit quaternions and, for
     ``/motors/command``, one effort entry per rotor of the airframe (``n_rotors``).
     """
-    if topic == "/motors/command":
+    if topic == MOTORS_COMMAND:
         eff = rotor_efforts(msg)
         if n_rotors is not None and len(eff) != n_rotors:
             return f"effort has {len(eff)} entries, airframe has {n_rotors}"
@@ -93,21 +102,21 @@ def message_problem(topic: str, msg: Any, n_rotors: int | None = None) -> str | 
             return "effort is empty"
         if not _finite(*eff):
             return "effort has non-finite entries"
-    elif topic == "/sim/odom":
+    elif topic == SIM_ODOM:
         p, tw = msg.pose.pose.position, msg.twist.twist
         if not _finite(p.x, p.y, p.z, tw.linear.x, tw.linear.y, tw.linear.z,
                        tw.angular.x, tw.angular.y, tw.angular.z):
             return "non-finite position or twist"
         if not _unit(msg.pose.pose.orientation):
             return "orientation is not a finite unit quaternion"
-    elif topic in ("/control/attitude_setpoint", "/control/position_setpoint",
-                   "/control/attitude_altitude_reference"):
+    elif topic in (ATTITUDE_SETPOINT, POSITION_SETPOINT,
+                   ATTALT_REFERENCE):
         p = msg.pose.position
-        if topic != "/control/attitude_setpoint" and not _finite(p.x, p.y, p.z):
+        if topic != ATTITUDE_SETPOINT and not _finite(p.x, p.y, p.z):
             return "non-finite position"
         if not _unit(msg.pose.orientation):
             return "orientation is not a finite unit quaternion"
-    elif topic in ("/mixer/saturation", "/control/wrench_demand"):
+    elif topic in (MIXER_SATURATION, WRENCH_DEMAND):
         f, t = msg.wrench.force, msg.wrench.torque
         if not _finite(f.x, f.y, f.z, t.x, t.y, t.z):
             return "non-finite force or torque"
@@ -191,9 +200,9 @@ def _q(q: Any) -> np.ndarray:
 def attitude_errors(topics: dict[str, list]) -> tuple[np.ndarray, np.ndarray]:
     """(t [s], (n, 3) roll/pitch/yaw error [rad]) at the stamps of the attitude setpoints
     that have a truth sample (``/sim/odom``) of the same stamp."""
-    odom = {stamp_ns(m): m for m in topics["/sim/odom"]}
+    odom = {stamp_ns(m): m for m in topics[SIM_ODOM]}
     ts, errs = [], []
-    for sp in sorted(topics["/control/attitude_setpoint"], key=stamp_ns):
+    for sp in sorted(topics[ATTITUDE_SETPOINT], key=stamp_ns):
         ns = stamp_ns(sp)
         o = odom.get(ns)
         if o is None:
@@ -212,7 +221,7 @@ def attitude_errors(topics: dict[str, list]) -> tuple[np.ndarray, np.ndarray]:
 
 def step_time_of(topics: dict[str, list], default: float = 0.0) -> float:
     """Time [s] of the first position/yaw setpoint change in ``/control/position_setpoint``."""
-    sps = sorted(topics.get("/control/position_setpoint", []), key=stamp_ns)
+    sps = sorted(topics.get(POSITION_SETPOINT, []), key=stamp_ns)
     if not sps:
         return default
 
@@ -259,7 +268,7 @@ def analyse_bag(path: str | Path, thrust_max: np.ndarray, label: str | None = No
                          "empty (what the controller tracked); the bag has: "
                          + ", ".join(sorted(counts)))
     name = label or (p.parent.name if p.is_file() else p.name)
-    cascade = bool(topics.get("/control/attitude_setpoint"))
+    cascade = bool(topics.get(ATTITUDE_SETPOINT))
     expected = _EXPECTED if cascade else _EXPECTED[1:]  # (no position setpoint: a reference)
     missing = [t for t in expected if not topics.get(t)]
     st = step_time if step_time is not None else step_time_of(topics)
@@ -272,11 +281,11 @@ def analyse_bag(path: str | Path, thrust_max: np.ndarray, label: str | None = No
                         "/motors/command + /sim/odom pair): "
                         + ", ".join(f"{a:.3f}-{b_:.3f} s" for a, b_ in gaps[:10])
                         + ("" if len(gaps) <= 10 else ", ..."))
-    if "/control/position_setpoint" in missing and cascade:
+    if POSITION_SETPOINT in missing and cascade:
         warnings.append("no usable /control/position_setpoint: step metrics omitted ("
                         + ", ".join(metrics.STEP_METRICS) + ")")
     for t in missing:
-        if t != "/control/position_setpoint":
+        if t != POSITION_SETPOINT:
             warnings.append(f"no usable {t}: its columns in the figures are empty")
     if not cascade:
         k = int(np.argmax(np.isfinite(tr.reference[:, 0])))

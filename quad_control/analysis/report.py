@@ -23,6 +23,7 @@ from quad_control.analysis.figures import plot_attitude_errors, plot_runs
 from quad_control.analysis.metrics import AXES, REF_AXES, UNITS
 from quad_control.analysis.run import Run, inprocess_run, run_metrics
 from quad_control.analysis.trajectory import Trajectory
+from quad_control.topics import POSITION_SETPOINT
 from quad_sim.validation import InputError
 
 #: Figure formats of ``--format``.
@@ -110,7 +111,7 @@ def write_bag_report(out: Path, runs: list[Run], title: str = "",
     metrics: dict[str, Any] = {
         "bags": {r.label: str(r.path) for r in runs},
         "step_time_s": next((r.trajectory.step_time for r in runs
-                             if "/control/position_setpoint" not in r.missing
+                             if POSITION_SETPOINT not in r.missing
                              and r.trajectory.has_position_setpoint), None),
         "variants": {r.label: run_metrics(r, hover_from) for r in runs},
     }

@@ -13,7 +13,16 @@ from __future__ import annotations
 import numpy as np
 
 from quad_control.analysis.trajectory import Trajectory
-from quad_control.topics import ATTALT_REFERENCE
+from quad_control.topics import (
+    ATTALT_REFERENCE,
+    ATTITUDE_SETPOINT,
+    ESTIMATE_ODOM,
+    MIXER_SATURATION,
+    MOTORS_COMMAND,
+    POSITION_SETPOINT,
+    SIM_ODOM,
+    WRENCH_DEMAND,
+)
 from quad_sim.rotation import euler_from_quat, quat_to_rot, yaw_from_quat
 from quad_sim.validation import InputError
 
@@ -54,21 +63,21 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
     every tick); the cascade's attitude setpoint is that of the same stamp (new there, held in
     between).
     """
-    for t in ("/sim/odom", "/motors/command"):
+    for t in (SIM_ODOM, MOTORS_COMMAND):
         if not topics.get(t):
             raise InputError(f"analysis: topic {t} is missing or empty")
-    odom = {stamp_ns(m): m for m in topics["/sim/odom"]}
-    motors = sorted(topics["/motors/command"], key=stamp_ns)
+    odom = {stamp_ns(m): m for m in topics[SIM_ODOM]}
+    motors = sorted(topics[MOTORS_COMMAND], key=stamp_ns)
     ticks = [stamp_ns(m) for m in motors if stamp_ns(m) in odom]
     if not ticks:
         raise InputError("analysis: no /motors/command stamp matches a /sim/odom stamp")
     by_stamp = {stamp_ns(m): m for m in motors}
-    sat = {stamp_ns(m): m for m in topics.get("/mixer/saturation", [])}
-    dem = {stamp_ns(m): m for m in topics.get("/control/wrench_demand", [])}
-    sps = sorted(((stamp_ns(m), m) for m in topics.get("/control/position_setpoint", [])),
+    sat = {stamp_ns(m): m for m in topics.get(MIXER_SATURATION, [])}
+    dem = {stamp_ns(m): m for m in topics.get(WRENCH_DEMAND, [])}
+    sps = sorted(((stamp_ns(m), m) for m in topics.get(POSITION_SETPOINT, [])),
                  key=lambda x: x[0])
-    att = {stamp_ns(m): m for m in topics.get("/control/attitude_setpoint", [])}
-    est = {stamp_ns(m): m for m in topics.get("/estimate/odom", [])}
+    att = {stamp_ns(m): m for m in topics.get(ATTITUDE_SETPOINT, [])}
+    est = {stamp_ns(m): m for m in topics.get(ESTIMATE_ODOM, [])}
     refs = sorted(((stamp_ns(m), m) for m in topics.get(ATTALT_REFERENCE, [])),
                   key=lambda x: x[0])
     ref_rows: list = []

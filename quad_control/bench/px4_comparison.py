@@ -36,6 +36,7 @@ from quad_control.analysis.bag import analyse_bag
 from quad_control.config import load_airframe
 from quad_control.loop.scenario import load_scenario
 from quad_control.ros.pipeline import run_pipeline
+from quad_control.topics import RATE_SETPOINT
 from quad_sim.rotation import quat_to_rot
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -114,8 +115,8 @@ def _rate_peak(bag: Path) -> float | None:
     """Peak |omega^d| over the three axes [deg/s] from ``/control/rate_setpoint``."""
     from quad_control.analysis.bag import load_bag
 
-    b = load_bag(bag, optional=("/control/rate_setpoint",))
-    msgs = b.topics.get("/control/rate_setpoint") or []
+    b = load_bag(bag, optional=(RATE_SETPOINT,))
+    msgs = b.topics.get(RATE_SETPOINT) or []
     if not msgs:
         return None
     peak = max(max(abs(m.twist.angular.x), abs(m.twist.angular.y), abs(m.twist.angular.z))

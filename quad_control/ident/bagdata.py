@@ -21,12 +21,13 @@ import numpy as np
 
 from quad_control.bag import open_bag
 from quad_control.ident.frf import Signals
+from quad_control.topics import IDENT_EXCITATION, IMU_DATA, RATE_SETPOINT, WRENCH_DEMAND
 from quad_sim.validation import InputError
 
-EXCITATION = "/ident/excitation"
-IMU = "/imu/data"
-DEMAND = "/control/wrench_demand"
-RATE_SP = "/control/rate_setpoint"
+EXCITATION = IDENT_EXCITATION
+IMU = IMU_DATA
+DEMAND = WRENCH_DEMAND
+RATE_SP = RATE_SETPOINT
 TOPICS = (EXCITATION, IMU, DEMAND, RATE_SP)
 
 #: bytes after the header to the vector used: Imu angular_velocity (after orientation and its

@@ -24,11 +24,12 @@ from rosbags.typesys import Stores, get_typestore
 
 from quad_control.bag import BagWriter
 from quad_control.loop.stages import to_ns
+from quad_control.topics import IDENT_EXCITATION, IMU_DATA, RATE_SETPOINT, WRENCH_DEMAND
 
-TOPICS = {"/ident/excitation": "geometry_msgs/msg/TwistStamped",
-          "/imu/data": "sensor_msgs/msg/Imu",
-          "/control/wrench_demand": "geometry_msgs/msg/WrenchStamped",
-          "/control/rate_setpoint": "geometry_msgs/msg/TwistStamped"}
+TOPICS = {IDENT_EXCITATION: "geometry_msgs/msg/TwistStamped",
+          IMU_DATA: "sensor_msgs/msg/Imu",
+          WRENCH_DEMAND: "geometry_msgs/msg/WrenchStamped",
+          RATE_SETPOINT: "geometry_msgs/msg/TwistStamped"}
 BODY = "base_link"
 
 
@@ -85,13 +86,13 @@ class IdentBagWriter:
         wr = self._WrenchStamped(header=self._header(wrench_stamp),
                                  wrench=self._Wrench(force=self._v3(w[0:3]),
                                                      torque=self._v3(w[3:6])))
-        self.bag.write("/imu/data", ns, self._ser(imu, TOPICS["/imu/data"]))
-        self.bag.write("/control/rate_setpoint", ns,
-                       self._ser(self._twist(rate_stamp, rate_sp), TOPICS["/ident/excitation"]))
-        self.bag.write("/ident/excitation", ns,
-                       self._ser(self._twist(imu_stamp, excitation), TOPICS["/ident/excitation"]))
-        self.bag.write("/control/wrench_demand", ns,
-                       self._ser(wr, TOPICS["/control/wrench_demand"]))
+        self.bag.write(IMU_DATA, ns, self._ser(imu, TOPICS[IMU_DATA]))
+        self.bag.write(RATE_SETPOINT, ns,
+                       self._ser(self._twist(rate_stamp, rate_sp), TOPICS[IDENT_EXCITATION]))
+        self.bag.write(IDENT_EXCITATION, ns,
+                       self._ser(self._twist(imu_stamp, excitation), TOPICS[IDENT_EXCITATION]))
+        self.bag.write(WRENCH_DEMAND, ns,
+                       self._ser(wr, TOPICS[WRENCH_DEMAND]))
 
     def close(self) -> None:
         self.bag.close()

@@ -29,14 +29,20 @@ from __future__ import annotations
 
 import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
-from sensor_msgs.msg import Imu
 
 from quad_control import topics
 from quad_control.loop import node_rules
 from quad_control.loop.stages import reference_pose
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, main_for, schedule_subscription
+from quad_control.nodes.common import main_for, schedule_subscription
 from quad_control.nodes.controller import ControllerNode
+from quad_control.topics import (
+    IMU_DATA,
+    MOCAP_POSE,
+    SETPOINT_ATTITUDE,
+    SETPOINT_POSE,
+    WRENCH_DEMAND,
+)
 from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import InputError
 
@@ -49,14 +55,14 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         super().__init__()
         self.validate(self.params)
         self.stage = node_rules.attitude_altitude_stage(self.params)
-        self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
+        self.pub = self.publisher_for(WRENCH_DEMAND)
         self._msg = WrenchStamped()
-        self.ref_pub = self.create_publisher(PoseStamped, topics.ATTALT_REFERENCE, CONTROL_QOS)
+        self.ref_pub = self.publisher_for(topics.ATTALT_REFERENCE)
         self._sent: tuple[np.ndarray, float] | None = None  # the last reference published
-        self.setup_ticks({"imu": ("/imu/data", Imu), "mocap": ("/mocap/pose", PoseStamped)})
-        schedule_subscription(self, PoseStamped, "/setpoint/attitude", self._on_reference)
+        self.setup_ticks({"imu": IMU_DATA, "mocap": MOCAP_POSE})
+        schedule_subscription(self, PoseStamped, SETPOINT_ATTITUDE, self._on_reference)
         if self.stage.outer is not None:
-            schedule_subscription(self, PoseStamped, "/setpoint/pose",
+            schedule_subscription(self, PoseStamped, SETPOINT_POSE,
                                   lambda m: self.take_setpoint(self.stage.outer.setpoints, m))
 
     def validate(self, params: dict):
@@ -71,7 +77,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
     def _on_reference(self, msg: PoseStamped) -> None:
         t, p, q = convert.pose_parts(msg)
         if self.stage.outer is not None:
-            self.refuse("/setpoint/attitude", "position_loop is on: the attitude and altitude "
+            self.refuse(SETPOINT_ATTITUDE, "position_loop is on: the attitude and altitude "
                         "references come from the position loop (send /setpoint/pose)")
             return
         try:
@@ -84,7 +90,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
                                  "1 +- 1e-3")
             stored = self.stage.references.add(t, np.array(euler_from_quat(q / n)), p[2])
         except InputError as exc:
-            self.refuse("/setpoint/attitude", exc, "keeping the current reference")
+            self.refuse(SETPOINT_ATTITUDE, exc, "keeping the current reference")
             return
         if not stored:
             self.warn_throttled("/setpoint/attitude superseded",

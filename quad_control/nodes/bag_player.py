@@ -55,6 +55,7 @@ from quad_control.bag import open_bag
 from quad_control.bag.reader import BagReader
 from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
+from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
 
 
@@ -140,8 +141,8 @@ class BagPlayerNode(QuadNode):
         for w in self.bag.warnings:
             self.get_logger().warning(w)
         self.clock_pub = None
-        if p["publish_clock"] and "/clock" not in self.pubs:
-            self.clock_pub = self.create_publisher(Clock, "/clock", CLOCK_QOS)
+        if p["publish_clock"] and CLOCK not in self.pubs:
+            self.clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
         self.published = 0
         self.done = False
         #: why the playback failed (unacknowledged topics, a read error); None: it did not

@@ -55,6 +55,7 @@ from quad_control.bag import BagWriter
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
 from quad_control.nodes.executor import PolledGroup, drain
 from quad_control.nodes.status import RECORDED
+from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
 
 STORAGES = ("mcap", "sqlite3")
@@ -149,15 +150,15 @@ class BagRecorderNode(QuadNode):
         self._group = PolledGroup() if self._take_period > 0 else None
         # /clock is subscribed from the start (not on discovery): its value is the log time of
         # header-less messages, and a volatile /clock publisher has no history to fetch later.
-        self._record_clock = "/clock" in self.wanted or (not self.wanted
-                                                          and "/clock" not in self.exclude)
+        self._record_clock = CLOCK in self.wanted or (not self.wanted
+                                                          and CLOCK not in self.exclude)
         if self._record_clock:
-            self.subscribed["/clock"] = "rosgraph_msgs/msg/Clock"
-            self._stamped["/clock"] = True
+            self.subscribed[CLOCK] = "rosgraph_msgs/msg/Clock"
+            self._stamped[CLOCK] = True
         clock_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                                reliability=CLOCK_QOS.reliability,
                                durability=CLOCK_QOS.durability)
-        self._clock_sub = self.create_subscription(Clock, "/clock", self._on_clock, clock_qos,
+        self._clock_sub = self.create_subscription(Clock, CLOCK, self._on_clock, clock_qos,
                                                    raw=True, callback_group=self._group)
         if self._group is not None:
             self.create_timer(self._take_period, self._drain)
@@ -231,7 +232,7 @@ class BagRecorderNode(QuadNode):
         if ns is not None:
             self.clock_ns = ns
         if self._record_clock:
-            self._record("/clock", raw)
+            self._record(CLOCK, raw)
 
     def _log_time(self, topic: str, raw: bytes) -> int:
         """Bag timestamp [ns]: header stamp, else last /clock, else wall clock."""

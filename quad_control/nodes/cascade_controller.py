@@ -17,16 +17,26 @@ ControllerNode`'s.
 
 from __future__ import annotations
 
-from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
-from sensor_msgs.msg import Imu
 
 from quad_control.failsafe import MOCAP_LOST, MocapFailsafe
 from quad_control.loop import node_rules
 from quad_control.loop.stages import ImuSample, MocapSample
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, main_for, schedule_subscription
+from quad_control.nodes.common import main_for, schedule_subscription
 from quad_control.nodes.controller import ControllerNode
+from quad_control.topics import (
+    ATTITUDE_SETPOINT,
+    ESTIMATE_ODOM,
+    IMU_DATA,
+    MOCAP_POSE,
+    POSITION_SETPOINT,
+    RATE_SETPOINT,
+    SETPOINT_POSE,
+    SIM_ODOM,
+    THRUST_SETPOINT,
+)
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_from_yaw
 from quad_sim.validation import InputError
@@ -41,23 +51,20 @@ class CascadeControllerNode(ControllerNode):
         self.stage = node_rules.cascade_stage(self.params)
         self.ground_truth = bool(self.params["use_ground_truth"])
         #: the critical path's one message (created first: the rate loop's input)
-        self.pub_fused = self.create_publisher(TwistStamped, convert.RATES_SETPOINT, CONTROL_QOS)
+        self.pub_fused = self.publisher_for(convert.RATES_SETPOINT)
         self._fused_msg = TwistStamped()  # refilled on every cascade tick (publish copies it)
-        self.pub_thrust = self.create_publisher(WrenchStamped, "/control/thrust_setpoint",
-                                                CONTROL_QOS)
-        self.pub_rate = self.create_publisher(TwistStamped, "/control/rate_setpoint", CONTROL_QOS)
-        self.pub_att = self.create_publisher(PoseStamped, "/control/attitude_setpoint",
-                                             CONTROL_QOS)
-        self.pub_est = self.create_publisher(Odometry, "/estimate/odom", CONTROL_QOS)
-        self.pub_sp = self.create_publisher(PoseStamped, "/control/position_setpoint",
-                                            CONTROL_QOS)
+        self.pub_thrust = self.publisher_for(THRUST_SETPOINT)
+        self.pub_rate = self.publisher_for(RATE_SETPOINT)
+        self.pub_att = self.publisher_for(ATTITUDE_SETPOINT)
+        self.pub_est = self.publisher_for(ESTIMATE_ODOM)
+        self.pub_sp = self.publisher_for(POSITION_SETPOINT)
         # (held samples repeat their stamp: StampGate accepts an equal one)
-        self.setup_ticks({"imu": ("/imu/data", Imu), "mocap": ("/mocap/pose", PoseStamped)},
+        self.setup_ticks({"imu": IMU_DATA, "mocap": MOCAP_POSE},
                          saturation=self.stage.aw is not None)
-        schedule_subscription(self, PoseStamped, "/setpoint/pose", self._on_setpoint)
+        schedule_subscription(self, PoseStamped, SETPOINT_POSE, self._on_setpoint)
         self._truth: State | None = None
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
-            self.create_subscription(Odometry, "/sim/odom", self._on_truth, self.tick_qos())
+            self.create_subscription(Odometry, SIM_ODOM, self._on_truth, self.tick_qos())
 
     # ------------------------------------------------------------------ parameters
     def validate(self, params: dict):
@@ -79,7 +86,7 @@ class CascadeControllerNode(ControllerNode):
 
     def _on_truth(self, msg: Odometry) -> None:
         if self.ground_truth and self.checked(
-                "/sim/odom", lambda: inputs.check_odometry(msg), stamp=lambda t: t) is not None:
+                SIM_ODOM, lambda: inputs.check_odometry(msg), stamp=lambda t: t) is not None:
             self._truth = convert.state_from_odometry(msg)
 
     def check_input(self, stream: str, msg):

@@ -24,6 +24,7 @@ Every node:
 
 from __future__ import annotations
 
+import importlib
 import math
 import os
 import re
@@ -43,11 +44,12 @@ from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-from quad_control import schema
+from quad_control import schema, topics
 from quad_control.config import default_params
 from quad_control.nodes import convert, inputs, timing
 from quad_control.nodes.executor import LeanExecutor
-from quad_control.nodes.status import CountingPublisher, NodeStatus
+from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
+from quad_control.topics import SETPOINT_POSE
 from quad_sim.validation import InputError
 
 #: Control path and truth: every message counts (lockstep pairs the n-th of each stream).
@@ -123,6 +125,20 @@ EXECUTOR_ENV = "QUAD_EXECUTOR"
 #: full, and the recorder must get every tick. A best-effort subscriber still matches.
 CLOCK_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                        depth=1000)
+
+
+def message_class(topic_name: str) -> type:
+    """The message class of a topic of the table (:data:`quad_control.topics.TOPICS`:
+    ``pkg/msg/Type`` -> ``pkg.msg.Type``)."""
+    pkg, _, name = topics.topic(topic_name).type.split("/")
+    return getattr(importlib.import_module(f"{pkg}.msg"), name)
+
+
+def qos_of(topic_name: str) -> QoSProfile:
+    """The publisher QoS of a topic of the table (its QoS kind as a profile)."""
+    kinds = {"control": CONTROL_QOS, "clock": CLOCK_QOS, "schedule": SCHEDULE_QOS,
+             "status": STATUS_QOS}
+    return kinds[topics.topic(topic_name).qos]
 
 
 #: Wall time [s] between two log lines about one kind of refused message on one topic.
@@ -260,6 +276,10 @@ class QuadNode(Node):
         kwargs.setdefault("publisher_class", CountingPublisher)
         return status.count(super().create_publisher(msg_type, topic, qos_profile, **kwargs))
 
+    def publisher_for(self, topic_name: str):
+        """A publisher of a topic of the table, with its message type and QoS from there."""
+        return self.create_publisher(message_class(topic_name), topic_name, qos_of(topic_name))
+
     def destroy_node(self) -> None:
         if getattr(self, "_cb_timer", None) is not None:
             print(self._cb_timer.line(), flush=True)
@@ -394,7 +414,7 @@ class QuadNode(Node):
             inputs.check_schedule_header("setpoint", msg.header, "setpoints are world ENU poses")
             stored = schedule.add(t, p, q)
         except InputError as exc:
-            self.refuse("/setpoint/pose", exc, "keeping the current setpoint")
+            self.refuse(SETPOINT_POSE, exc, "keeping the current setpoint")
             return
         if not stored:
             self.warn_throttled("/setpoint/pose superseded", (

@@ -22,15 +22,14 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
-from geometry_msgs.msg import WrenchStamped
-
 from quad_control.config import load_airframe
 from quad_control.nodes import inputs
-from quad_control.nodes.common import QuadNode
+from quad_control.nodes.common import QuadNode, message_class
 from quad_control.nodes.sync import TickSync
+from quad_control.topics import MIXER_SATURATION
 
 #: the mixer's saturation excess q_X
-SATURATION_TOPIC = "/mixer/saturation"
+SATURATION_TOPIC = MIXER_SATURATION
 
 
 class ControllerNode(QuadNode):
@@ -40,19 +39,20 @@ class ControllerNode(QuadNode):
 
     stage: object
 
-    def setup_ticks(self, streams: dict[str, tuple[str, type]], *, saturation: bool = False,
+    def setup_ticks(self, streams: dict[str, str], *, saturation: bool = False,
                     every: dict[str, int] | None = None) -> None:
-        """Subscribe the tick streams ``{stream: (topic, message type)}`` (the first one is the
-        clock of ``sync: latest``), with the saturation credit when ``saturation``; ``every``:
-        per stream, the ticks between two of its messages (held in between)."""
+        """Subscribe the tick streams ``{stream: topic}`` (types from the topic table; the
+        first stream is the clock of ``sync: latest``), with the saturation credit when
+        ``saturation``; ``every``: per stream, the ticks between two of its messages (held in
+        between)."""
         names = list(streams)
-        self.stream_topics = {s: t for s, (t, _) in streams.items()}
+        self.stream_topics = dict(streams)
         self.gates = {s: inputs.StampGate(t) for s, t in self.stream_topics.items()}
         self.sync = TickSync(names, credit=["q_x"] if saturation else None,
                              latest_on=names[0] if self.latest else None, every=every)
         qos = self.tick_qos()
-        for s, (topic, msg_type) in streams.items():
-            self.create_subscription(msg_type, topic, self._pusher(s), qos)
+        for s, topic in streams.items():
+            self.create_subscription(message_class(topic), topic, self._pusher(s), qos)
         if saturation:
             self.subscribe_saturation()
         topics = {**self.stream_topics, "q_x": SATURATION_TOPIC}
@@ -102,10 +102,10 @@ class ControllerNode(QuadNode):
     # ------------------------------------------------------------------ saturation
     def subscribe_saturation(self) -> None:
         self.gates["q_x"] = inputs.StampGate(SATURATION_TOPIC)
-        self.create_subscription(WrenchStamped, SATURATION_TOPIC, self._on_saturation,
-                                 self.tick_qos())
+        self.create_subscription(message_class(SATURATION_TOPIC), SATURATION_TOPIC,
+                                 self._on_saturation, self.tick_qos())
 
-    def _on_saturation(self, msg: WrenchStamped) -> None:
+    def _on_saturation(self, msg) -> None:
         gate = self.gates["q_x"]
         force_max, torque_max = self.wrench_bounds()
         q = self.checked(gate.topic, lambda: inputs.check_wrench(

@@ -14,6 +14,7 @@ from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
 
 from quad_control.loop.stages import CascadeCommand, Demand, ImuSample, MocapSample, from_ns, to_ns
+from quad_control.topics import VEHICLE_RATES_SETPOINT
 from quad_sim.dynamics import State
 from quad_sim.rotation import quat_to_rot
 from quad_sim.validation import InputError
@@ -150,7 +151,7 @@ def rate_msg(c: CascadeCommand) -> TwistStamped:
 #: ``twist.angular`` = omega^d [rad/s] and ``twist.linear.z`` = T_c^d [N] (collective thrust
 #: along body z; ``twist.linear.x``, ``.y`` = 0). The same values as the record topics
 #: ``/control/thrust_setpoint`` and ``/control/rate_setpoint``, published before them.
-RATES_SETPOINT = "/control/vehicle_rates_setpoint"
+RATES_SETPOINT = VEHICLE_RATES_SETPOINT
 
 
 def rates_setpoint_msg(c: CascadeCommand, out: TwistStamped | None = None) -> TwistStamped:

@@ -20,7 +20,6 @@ from collections import deque
 
 import numpy as np
 from geometry_msgs.msg import WrenchStamped
-from nav_msgs.msg import Odometry
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import Imu, JointState
 
@@ -30,8 +29,6 @@ from quad_control.failsafe import COMMAND_LOST
 from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import (
-    CLOCK_QOS,
-    CONTROL_QOS,
     LATEST_QOS,
     TICK_QOS,
     QuadNode,
@@ -39,7 +36,15 @@ from quad_control.nodes.common import (
     schedule_subscription,
 )
 from quad_control.nodes.realtime import RealtimeQuality
-from quad_control.topics import graph_nodes
+from quad_control.topics import (
+    CLOCK,
+    MOTORS_COMMAND,
+    SIM_DISTURBANCE,
+    SIM_IMU,
+    SIM_MOTORS,
+    SIM_ODOM,
+    graph_nodes,
+)
 from quad_sim.dynamics import State
 from quad_sim.validation import InputError, check_vector
 
@@ -81,20 +86,20 @@ class DynamicsSimNode(QuadNode):
         self.quality = RealtimeQuality()
         #: messages refilled on every tick (publish serializes at once: reuse is safe)
         self._imu_msg, self._motors_msg = Imu(), JointState()
-        self.gate = inputs.StampGate("/motors/command")
+        self.gate = inputs.StampGate(MOTORS_COMMAND)
         self._cmd_time = 0.0  # simulated time of the newest valid command (or the start)
         self.command_lost = False
         self.started = False
         self.finished = False
         self._graph_seen = None
-        self.pub_clock = self.create_publisher(Clock, "/clock", CLOCK_QOS)
-        self.pub_odom = self.create_publisher(Odometry, "/sim/odom", CONTROL_QOS)
-        self.pub_imu = self.create_publisher(Imu, "/sim/imu", CONTROL_QOS)
-        self.pub_motors = self.create_publisher(JointState, "/sim/motors", CONTROL_QOS)
+        self.pub_clock = self.publisher_for(CLOCK)
+        self.pub_odom = self.publisher_for(SIM_ODOM)
+        self.pub_imu = self.publisher_for(SIM_IMU)
+        self.pub_motors = self.publisher_for(SIM_MOTORS)
         # realtime: only the newest command matters (the chain runs with sync: latest)
-        self.create_subscription(JointState, "/motors/command", self._on_command,
+        self.create_subscription(JointState, MOTORS_COMMAND, self._on_command,
                                  TICK_QOS if self.lockstep else LATEST_QOS)
-        schedule_subscription(self, WrenchStamped, "/sim/disturbance", self._on_disturbance)
+        schedule_subscription(self, WrenchStamped, SIM_DISTURBANCE, self._on_disturbance)
         self.create_timer(0.05, self._try_start)
         self._wall0: float | None = None
         self.rtf = float(p["real_time_factor"])
@@ -179,7 +184,7 @@ class DynamicsSimNode(QuadNode):
         return t, u
 
     def _on_command(self, msg: JointState) -> None:
-        c = self.checked("/motors/command", lambda: self._check_command(msg), self.gate,
+        c = self.checked(MOTORS_COMMAND, lambda: self._check_command(msg), self.gate,
                          stamp=lambda c: c[0], consequence="keeping the previous command")
         if c is None:  # lockstep: a refused command does not advance the simulation
             return
@@ -241,7 +246,7 @@ class DynamicsSimNode(QuadNode):
             stored = self.wrench.add(t, [w.force.x, w.force.y, w.force.z],
                                      [w.torque.x, w.torque.y, w.torque.z])
         except InputError as exc:
-            self.refuse("/sim/disturbance", exc, "keeping the current disturbance")
+            self.refuse(SIM_DISTURBANCE, exc, "keeping the current disturbance")
             return
         if not stored:
             self.warn_throttled("/sim/disturbance superseded", (

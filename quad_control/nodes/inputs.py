@@ -30,6 +30,15 @@ import numpy as np
 
 from quad_control.loop.stages import CascadeCommand, ImuSample, MocapSample, from_ns
 from quad_control.nodes.convert import motor_controls  # the one place for the joint layout
+from quad_control.topics import (
+    IMU_DATA,
+    MOCAP_POSE,
+    MOTORS_COMMAND,
+    RATE_SETPOINT,
+    SIM_ODOM,
+    THRUST_SETPOINT,
+    VEHICLE_RATES_SETPOINT,
+)
 from quad_sim.validation import InputError
 
 WORLD = "world"
@@ -105,7 +114,7 @@ def check_quat(topic: str, name: str, q, tol: float = LIMITS.quat_norm_tol) -> n
 
 
 # ----------------------------------------------------------------------------- sensors
-def check_imu(m, topic: str = "/imu/data", lim: Limits = LIMITS, truth: bool = False
+def check_imu(m, topic: str = IMU_DATA, lim: Limits = LIMITS, truth: bool = False
               ) -> ImuSample:
     """An IMU message (frame ``base_link``): stamp, body rate, specific force. ``truth``:
     the simulator's /sim/imu (only absurd values refused)."""
@@ -118,7 +127,7 @@ def check_imu(m, topic: str = "/imu/data", lim: Limits = LIMITS, truth: bool = F
     return ImuSample(t, g, a)
 
 
-def check_mocap(m, topic: str = "/mocap/pose", lim: Limits = LIMITS) -> MocapSample:
+def check_mocap(m, topic: str = MOCAP_POSE, lim: Limits = LIMITS) -> MocapSample:
     """A mo-cap pose (frame ``world``): stamp, position, unit quaternion."""
     check_frame(topic, m.header.frame_id, WORLD)
     t = check_stamp(topic, m.header.stamp)
@@ -151,7 +160,7 @@ def check_estimator_input(stream: str, msg, imu_clock: float | None):
     return s
 
 
-def check_odometry(m, topic: str = "/sim/odom", lim: Limits = LIMITS) -> float:
+def check_odometry(m, topic: str = SIM_ODOM, lim: Limits = LIMITS) -> float:
     """Ground truth odometry (pose in ``world``, twist in ``base_link``): returns the stamp."""
     check_frame(topic, m.header.frame_id, WORLD)
     if m.child_frame_id != BODY:
@@ -165,7 +174,7 @@ def check_odometry(m, topic: str = "/sim/odom", lim: Limits = LIMITS) -> float:
 
 
 # ----------------------------------------------------------------------------- control path
-def check_thrust_setpoint(m, thrust_max: float, topic: str = "/control/thrust_setpoint"
+def check_thrust_setpoint(m, thrust_max: float, topic: str = THRUST_SETPOINT
                           ) -> tuple[float, float]:
     """(stamp, T_c^d [N]): ``wrench.force.z`` finite in [0, thrust_max]."""
     check_frame(topic, m.header.frame_id, BODY)
@@ -178,7 +187,7 @@ def check_thrust_setpoint(m, thrust_max: float, topic: str = "/control/thrust_se
     return t, f
 
 
-def check_rate_setpoint(m, topic: str = "/control/rate_setpoint", lim: Limits = LIMITS
+def check_rate_setpoint(m, topic: str = RATE_SETPOINT, lim: Limits = LIMITS
                         ) -> tuple[float, np.ndarray]:
     """(stamp, omega^d [rad/s]) from ``twist.angular``."""
     check_frame(topic, m.header.frame_id, BODY)
@@ -186,7 +195,7 @@ def check_rate_setpoint(m, topic: str = "/control/rate_setpoint", lim: Limits = 
     return t, check_vec3(topic, "twist.angular", m.twist.angular, lim.rate_sp_max)
 
 
-def check_rates_setpoint(m, thrust_max: float, topic: str = "/control/vehicle_rates_setpoint",
+def check_rates_setpoint(m, thrust_max: float, topic: str = VEHICLE_RATES_SETPOINT,
                          lim: Limits = LIMITS) -> tuple[float, float, np.ndarray]:
     """(stamp, T_c^d [N], omega^d [rad/s]) of the fused setpoint (frame ``base_link``):
     ``twist.linear.z`` finite in [0, thrust_max], ``twist.angular`` finite within the rate
@@ -223,7 +232,7 @@ def wrench_bounds(airframe, lim: Limits = LIMITS) -> tuple[float, float]:
     return lim.wrench_factor * total, lim.wrench_factor * total * max(arm, 0.1)
 
 
-def check_controls(m, airframe, topic: str = "/motors/command") -> tuple[float, np.ndarray]:
+def check_controls(m, airframe, topic: str = MOTORS_COMMAND) -> tuple[float, np.ndarray]:
     """(stamp, u) of an actuator command: rotor thrusts [N] (``effort``), then servo angles
     [rad] (``position``), lengths from the airframe, every entry finite and within
     ``wrench_factor`` x its bound (a gross fault); clipping to the bounds is the caller's."""

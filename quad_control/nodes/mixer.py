@@ -9,7 +9,8 @@ from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.common import QuadNode, main_for
+from quad_control.topics import MIXER_SATURATION, MOTORS_COMMAND, WRENCH_DEMAND
 from quad_sim.validation import InputError
 
 
@@ -21,15 +22,15 @@ class MixerNode(QuadNode):
         self.mixer = self.validate(self.params)
         #: the previous command: airframes with servos are linearised about it
         self._last = self._airframe.hover_controls
-        self.pub_motor = self.create_publisher(JointState, "/motors/command", CONTROL_QOS)
-        self.pub_q = self.create_publisher(WrenchStamped, "/mixer/saturation", CONTROL_QOS)
+        self.pub_motor = self.publisher_for(MOTORS_COMMAND)
+        self.pub_q = self.publisher_for(MIXER_SATURATION)
         #: refilled per demand (publish serializes at once)
         self._motor_msg, self._q_msg = JointState(), WrenchStamped()
-        self.create_subscription(WrenchStamped, "/control/wrench_demand", self._on_demand,
+        self.create_subscription(WrenchStamped, WRENCH_DEMAND, self._on_demand,
                                  self.tick_qos())
-        self.waiting_log(lambda: [self.topic_state("/control/wrench_demand")])
+        self.waiting_log(lambda: [self.topic_state(WRENCH_DEMAND)])
         self.count = 0
-        self.gate = inputs.StampGate("/control/wrench_demand")
+        self.gate = inputs.StampGate(WRENCH_DEMAND)
 
     def validate(self, params: dict):
         # one rule set with the experiment runner: quad_control.loop.node_rules
@@ -43,7 +44,7 @@ class MixerNode(QuadNode):
 
     def _on_demand(self, msg: WrenchStamped) -> None:
         self.progressed()
-        topic = "/control/wrench_demand"
+        topic = WRENCH_DEMAND
         fmax, tmax = inputs.wrench_bounds(self._airframe)
         d = self.checked(topic, lambda: inputs.check_wrench(msg, topic, fmax, tmax), self.gate,
                          stamp=lambda s: s[0], consequence="motors keep the previous command")

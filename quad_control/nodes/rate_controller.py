@@ -18,17 +18,25 @@ ControllerNode`'s.
 from __future__ import annotations
 
 import numpy as np
-from geometry_msgs.msg import TwistStamped, WrenchStamped
+from geometry_msgs.msg import WrenchStamped
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import Imu
 
 from quad_control.config import load_airframe
 from quad_control.failsafe import IMU_LOST, Watchdog
 from quad_control.loop import node_rules
 from quad_control.loop.stages import CascadeCommand
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, LATEST_QOS, main_for
+from quad_control.nodes.common import LATEST_QOS, main_for
 from quad_control.nodes.controller import ControllerNode
+from quad_control.topics import (
+    CLOCK,
+    IDENT_EXCITATION,
+    IMU_DATA,
+    RATE_SETPOINT,
+    THRUST_SETPOINT,
+    VEHICLE_RATES_SETPOINT,
+    WRENCH_DEMAND,
+)
 from quad_sim.validation import InputError, check_divides
 
 #: the attitude setpoint of a command built here (the rate loop does not use it)
@@ -53,22 +61,21 @@ class RateControllerNode(ControllerNode):
         #: /clock (a paused or finished simulation stales nothing)
         self.imu_watch = Watchdog(float(self.params["failsafe.imu_timeout_s"])
                                   if self.latest else 0.0)
-        self._clock_gate = inputs.StampGate("/clock")
+        self._clock_gate = inputs.StampGate(CLOCK)
         self.failsafe = ""
         self._fs_count = 0
-        self.pub = self.create_publisher(WrenchStamped, "/control/wrench_demand", CONTROL_QOS)
+        self.pub = self.publisher_for(WRENCH_DEMAND)
         self._demand_msg = WrenchStamped()  # refilled per tick (publish serializes at once)
-        self.exc_pub = (self.create_publisher(TwistStamped, "/ident/excitation", CONTROL_QOS)
+        self.exc_pub = (self.publisher_for(IDENT_EXCITATION)
                         if self.stage.excitation is not None else None)
         # (an IMU latency holds a sample over the first ticks: its stamp repeats)
-        setpoints = ({"sp": (convert.RATES_SETPOINT, TwistStamped)} if self.fused else
-                     {"thrust": ("/control/thrust_setpoint", WrenchStamped),
-                      "rate": ("/control/rate_setpoint", TwistStamped)})
-        self.setup_ticks({"imu": ("/imu/data", Imu), **setpoints},
+        setpoints = ({"sp": VEHICLE_RATES_SETPOINT} if self.fused else
+                     {"thrust": THRUST_SETPOINT, "rate": RATE_SETPOINT})
+        self.setup_ticks({"imu": IMU_DATA, **setpoints},
                          saturation=self.stage.aw is not None,
                          every=dict.fromkeys(setpoints, self.every))
         if self.imu_watch.timeout > 0:
-            self.create_subscription(Clock, "/clock", self._on_clock, LATEST_QOS)
+            self.create_subscription(Clock, CLOCK, self._on_clock, LATEST_QOS)
 
     @staticmethod
     def _every(params: dict) -> int:
@@ -124,7 +131,7 @@ class RateControllerNode(ControllerNode):
         """IMU lost (sync latest): while the simulated time advances and /imu/data is older
         than failsafe.imu_timeout_s, a demand of zero torque and the failsafe thrust per
         /clock sample, stamped with its time, until a valid /imu/data sample comes back."""
-        now = self.checked("/clock", lambda: inputs.check_stamp("/clock", msg.clock),
+        now = self.checked(CLOCK, lambda: inputs.check_stamp(CLOCK, msg.clock),
                            self._clock_gate, stamp=lambda t: t)
         if now is None or not self.imu_watch.expired(now):
             return

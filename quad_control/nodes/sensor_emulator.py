@@ -13,13 +13,13 @@ Core: :class:`quad_control.loop.stages.SensorStage`.
 
 from __future__ import annotations
 
-from geometry_msgs.msg import PoseStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert, inputs
-from quad_control.nodes.common import CONTROL_QOS, QuadNode, main_for
+from quad_control.nodes.common import QuadNode, main_for
+from quad_control.topics import IMU_DATA, MOCAP_POSE, SIM_IMU, SIM_ODOM
 from quad_sim.validation import InputError
 
 
@@ -30,12 +30,12 @@ class SensorEmulatorNode(QuadNode):
         super().__init__()
         self.stage = self.validate(self.params)
         qos = self.tick_qos()
-        self.pub_mocap = self.create_publisher(PoseStamped, "/mocap/pose", CONTROL_QOS)
-        self.pub_imu = self.create_publisher(Imu, "/imu/data", CONTROL_QOS)
+        self.pub_mocap = self.publisher_for(MOCAP_POSE)
+        self.pub_imu = self.publisher_for(IMU_DATA)
         self._imu_msg = Imu()  # refilled per sample (publish serializes at once)
-        self.create_subscription(Imu, "/sim/imu", self._on_imu, qos)
-        self.create_subscription(Odometry, "/sim/odom", self._on_odom, qos)
-        self._seen = {"/sim/imu": False, "/sim/odom": False}
+        self.create_subscription(Imu, SIM_IMU, self._on_imu, qos)
+        self.create_subscription(Odometry, SIM_ODOM, self._on_odom, qos)
+        self._seen = {SIM_IMU: False, SIM_ODOM: False}
         self.gates = {t: inputs.StampGate(t) for t in self._seen}
         self.waiting_log(lambda: [self.topic_state(t) for t, seen in self._seen.items()
                                   if not seen])
@@ -56,15 +56,15 @@ class SensorEmulatorNode(QuadNode):
     def _on_imu(self, msg: Imu) -> None:
         """/sim/imu -> /imu/data at a control tick (the rate loop's input: nothing else first)."""
         self.progressed()
-        self._seen["/sim/imu"] = True
-        truth = self.checked("/sim/imu", lambda: inputs.check_imu(msg, "/sim/imu", truth=True),
-                             self.gates["/sim/imu"])
+        self._seen[SIM_IMU] = True
+        truth = self.checked(SIM_IMU, lambda: inputs.check_imu(msg, SIM_IMU, truth=True),
+                             self.gates[SIM_IMU])
         if truth is None:
             return
         try:
             s = self.stage.imu_step(truth.stamp, truth.gyro, truth.accel)
         except InputError as exc:
-            self.refuse("/sim/imu", exc)
+            self.refuse(SIM_IMU, exc)
             return
         if s is not None:
             p = self.stage.suite.imu.params
@@ -74,15 +74,15 @@ class SensorEmulatorNode(QuadNode):
     def _on_odom(self, msg: Odometry) -> None:
         """/sim/odom -> /mocap/pose of every tick now fixed."""
         self.progressed()
-        self._seen["/sim/odom"] = True
-        t = self.checked("/sim/odom", lambda: inputs.check_odometry(msg), self.gates["/sim/odom"],
+        self._seen[SIM_ODOM] = True
+        t = self.checked(SIM_ODOM, lambda: inputs.check_odometry(msg), self.gates[SIM_ODOM],
                          stamp=lambda t: t)
         if t is None:
             return
         try:
             out = self.stage.mocap_step(t, convert.state_from_odometry(msg))
         except InputError as exc:
-            self.refuse("/sim/odom", exc)
+            self.refuse(SIM_ODOM, exc)
             return
         for s in out:
             self.pub_mocap.publish(convert.mocap_msg(s))

@@ -48,7 +48,9 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
-STATUS_TOPIC = "/quad/status"
+from quad_control.topics import STATUS
+
+STATUS_TOPIC = STATUS
 #: Low rate: reliable and transient local, so the runner gets the last reports whenever it joins.
 STATUS_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, history=HistoryPolicy.KEEP_LAST,
                         depth=10, durability=DurabilityPolicy.TRANSIENT_LOCAL)

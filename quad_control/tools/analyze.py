@@ -58,7 +58,7 @@ from quad_control.analysis.run import Run
 from quad_control.bag import open_bag
 from quad_control.config import load_airframe
 from quad_control.tools.reproduce import LABELS, PAPER003_HOVER, PAPER003_TABLE2
-from quad_control.topics import ATTALT_REFERENCE
+from quad_control.topics import ATTALT_REFERENCE, ATTITUDE_SETPOINT
 from quad_sim.validation import InputError
 
 
@@ -120,7 +120,7 @@ def _is_attalt(path: str | Path) -> bool:
     try:
         with open_bag(path) as bag:
             return (ATTALT_REFERENCE in bag.topics
-                    and "/control/attitude_setpoint" not in bag.topics)
+                    and ATTITUDE_SETPOINT not in bag.topics)
     except Exception:  # unreadable: the analysis reports it, naming the bag
         return False
 

@@ -64,6 +64,7 @@ from quad_control.ros.pipeline import (
     graph_of,
     run_pipeline,
 )
+from quad_control.topics import SIM_IMU
 from quad_sim.validation import InputError
 
 
@@ -259,7 +260,7 @@ def _fly_pipeline(scenario: Scenario, variants: list[str], out: Path, fmt: str,
                         "messages_lost": sum(x["lost"] for x in table.values()),
                         "realtime": realtime_stats(lockstep, r.real_time_factor,
                                                    r.node_logs.get("dynamics_sim", ""),
-                                                   counts.get("/sim/imu"))}
+                                                   counts.get(SIM_IMU))}
         print(f"[quad experiment]   done in {time.perf_counter() - t0:.1f} s, exit codes "
               f"{r.exit_codes}, {sum(counts.values())} messages recorded, "
               f"{runs_info[v]['messages_lost']} lost", flush=True)
