@@ -188,10 +188,12 @@ def paper001(args) -> int:
         rows = []
         for af in table.AIRFRAMES:
             try:
-                rows += table.rows_for(af, log=lambda m: print(m, file=sys.stderr))
+                rows += table.rows_for(af, grid="both", log=lambda m: print(m, file=sys.stderr))
             except InputError as exc:
                 print(f"[quad reproduce] table 1: {af} skipped ({exc})", file=sys.stderr)
-        print("Table 1 (paper 001): J(P^, C), crossovers, J_WC, J on the true plant")
+        print("Table 1 (paper 001): J(P^, C) and where it peaks, crossovers, J_WC, J on the "
+              "true plant; on the identification band (0.01-20 Hz) and on the paper's grid "
+              "(34) (0.25-20 Hz)")
         print(table.markdown(rows))
         for g in table.goals(rows):
             print(g)
