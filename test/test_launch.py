@@ -18,6 +18,7 @@ import pytest
 import yaml
 
 from quad_control.nodes import CHAIN_NODES
+from quad_control.topics import graph_nodes
 
 ROOT = Path(__file__).resolve().parents[1]
 LAUNCH_FILE = ROOT / "launch" / "pipeline.launch.py"
@@ -57,6 +58,20 @@ def test_nodes_are_the_runners_chain_nodes(launch_file, mode):
     assert tuple(exe for exe, _, _ in recorded) == ("bag_recorder", *CHAIN_NODES)
 
 
+def test_either_stacks_graph_from_the_same_node_lists(launch_file):
+    """``stack:=attitude_altitude`` starts paper 003's graph (the runner's list), the simulator
+    waits for that graph, and one airframe goes to every node that has one."""
+    specs = launch_file.node_specs("lockstep", str(ROOT), stack="attitude_altitude",
+                                   airframe="xpro")
+    assert tuple(exe for exe, _, _ in specs) == graph_nodes("attitude_altitude")
+    over = {exe: o for exe, _, o in specs}
+    assert over[SIM]["start_graph"] == "attitude_altitude"
+    assert {exe for exe, o in over.items() if o.get("airframe") == "xpro"} == {
+        "dynamics_sim", "mixer", "attitude_altitude_controller"}
+    with pytest.raises(ValueError, match="stack"):
+        launch_file.node_specs("lockstep", str(ROOT), stack="pid")
+
+
 @pytest.mark.parametrize("record", [False, True])
 def test_every_node_gets_its_shipped_params_file(launch_file, record):
     for exe, (files, over) in _specs(launch_file, record=record).items():
@@ -74,15 +89,18 @@ def test_realtime_sets_mode_and_latest_sync(launch_file):
     chain = [n for n in CHAIN_NODES if n != SIM]
     assert len(chain) == 4
     for name in chain:
-        assert specs[name][1] == {"sync": "latest", "use_sim_time": True}
+        assert {k: v for k, v in specs[name][1].items() if k != "airframe"} == {
+            "sync": "latest", "use_sim_time": True}
 
 
 def test_lockstep_and_use_sim_time(launch_file):
     specs = _specs(launch_file, "lockstep", use_sim_time=False)
-    assert specs[SIM][1] == {"mode": "lockstep", "extra_subscribers": 0}
+    assert specs[SIM][1] == {"mode": "lockstep", "extra_subscribers": 0,
+                             "start_graph": "cascade_rate", "airframe": "x500"}
     for name in CHAIN_NODES:
         if name != SIM:
-            assert specs[name][1] == {"sync": "lockstep", "use_sim_time": False}
+            assert {k: v for k, v in specs[name][1].items() if k != "airframe"} == {
+                "sync": "lockstep", "use_sim_time": False}
     with pytest.raises(ValueError, match="mode"):
         launch_file.node_specs("fast", str(ROOT))
 
@@ -109,7 +127,7 @@ def test_generate_launch_description(launch_file, monkeypatch):
         if isinstance(entity, DeclareLaunchArgument):
             entity.visit(context)  # sets the defaults
     assert {e.name for e in description.entities if isinstance(e, DeclareLaunchArgument)} == {
-        "mode", "use_sim_time", "record", "bag"}
+        "mode", "stack", "airframe", "use_sim_time", "record", "bag"}
     (nodes_fn,) = [e for e in description.entities if isinstance(e, OpaqueFunction)]
     nodes = nodes_fn.visit(context)
     assert len(nodes) == len(CHAIN_NODES) and all(isinstance(n, Node) for n in nodes)
