@@ -32,6 +32,7 @@ from pathlib import Path
 import yaml
 
 from quad_control.cascade.attitude import ATTITUDE_LAWS
+from quad_control.config import CONFIG_DIR
 from quad_control.mixer import EFFECTIVENESSES, METHODS
 from quad_control.params import _NBSP, NodeSchema, Param, unknown_message
 from quad_control.rate import RATE_CONTROLLERS
@@ -126,7 +127,6 @@ def to_yaml(node: str | NodeSchema) -> str:
 
 
 def _config_dir() -> Path:
-    from quad_control.config import CONFIG_DIR
 
     return CONFIG_DIR
 

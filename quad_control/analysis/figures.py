@@ -37,6 +37,7 @@ import matplotlib.pyplot as plt
 import numpy as np
 from matplotlib.patches import Patch
 
+from quad_control.config import load_airframe
 from quad_sim.validation import InputError
 
 _STYLES = ["--", "-", "-.", ":", (0, (5, 1)), (0, (3, 1, 1, 1))]
@@ -518,7 +519,6 @@ def _airframe_of(airframe: Any, scenario: Any) -> Any:
     if airframe is None and scenario is not None:
         airframe = getattr(scenario, "airframe", None)
     if isinstance(airframe, str | Path):
-        from quad_control.config import load_airframe
 
         airframe = load_airframe(airframe)
     return airframe

@@ -19,7 +19,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from quad_control.analysis.figures import plot_attitude_errors, plot_runs
+from quad_control.analysis.figures import plot_attitude_errors, plot_runs, scenario_title
 from quad_control.analysis.metrics import AXES, REF_AXES, UNITS
 from quad_control.analysis.run import Run, inprocess_run, run_metrics
 from quad_control.analysis.trajectory import Trajectory
@@ -37,11 +37,13 @@ def _check_format(fmt: str) -> str:
 
 
 def _write(out: Path, metrics: dict, runs: list[Run], title: str, fmt: str,
-           scenario: Any = None, airframe: Any = None) -> dict:
+           scenario: Any = None, airframe: Any = None,
+           descriptions: dict[str, str] | None = None) -> dict:
     """Figures (titles, captions and disturbance windows from ``scenario``; rotor names from
-    ``airframe`` or the scenario's) and ``metrics.json``."""
+    ``airframe`` or the scenario's; ``descriptions``: label -> what the run is, in the
+    legends) and ``metrics.json``."""
     _check_format(fmt)
-    descriptions = {r.label: _variant_description(r.label) for r in runs}
+    descriptions = descriptions or {}
     if scenario is not None:
         title = ""  # the scenario's name and description
     figs = plot_runs(out, [(r.label, r.trajectory) for r in runs], title, scenario=scenario,
@@ -57,35 +59,16 @@ def _write(out: Path, metrics: dict, runs: list[Run], title: str, fmt: str,
     return metrics
 
 
-def _variant_description(label: str) -> str:
-    """A known variant's description ('' for a bag label that is no variant name)."""
-    from quad_control.loop import variants
-
-    describe = getattr(variants, "variant_description", None)
-    try:
-        if describe is not None:
-            return str(describe(label))
-        return str(variants.VARIANTS[label].description)
-    except (KeyError, InputError):
-        return ""
-
-
 def scenario_title_of(scenario: Any) -> str:
     """The figures' title of ``scenario`` ("" without one)."""
-    if scenario is None:
-        return ""
-    try:
-        from quad_control.analysis.figures import scenario_title
-    except ImportError:
-        return scenario.name
-    return scenario_title(scenario)
+    return "" if scenario is None else scenario_title(scenario)
 
 
 def write_report(out: Path, scenario, runs: list[Trajectory | Run], extra: dict | None = None,
-                 fmt: str = "png") -> dict:
+                 fmt: str = "png", descriptions: dict[str, str] | None = None) -> dict:
     """metrics.json and figures for the runs of one scenario (in-process Trajectories, or
     :class:`Run` s of in-process runs or bags): the same keys as :func:`write_bag_report`, plus
-    the scenario."""
+    the scenario; ``descriptions``: label -> what the run is (the variant's description)."""
     out.mkdir(parents=True, exist_ok=True)
     rs = [r if isinstance(r, Run) else inprocess_run(r, source=scenario.source) for r in runs]
     metrics: dict[str, Any] = {
@@ -98,12 +81,13 @@ def write_report(out: Path, scenario, runs: list[Trajectory | Run], extra: dict 
     }
     if extra:
         metrics.update(extra)
-    return _write(out, metrics, rs, scenario.name, fmt, scenario)
+    return _write(out, metrics, rs, scenario.name, fmt, scenario, descriptions=descriptions)
 
 
 def write_bag_report(out: Path, runs: list[Run], title: str = "",
                      extra: dict | None = None, fmt: str = "png", scenario: Any = None,
-                     airframe: Any = None, hover_from: float = 1.0) -> dict:
+                     airframe: Any = None, hover_from: float = 1.0,
+                     descriptions: dict[str, str] | None = None) -> dict:
     """``metrics.json`` and the figures of :mod:`quad_control.tools.analyze` for ``runs``
     (``scenario``: the scenario the bags ran, for the figures' titles and shading;
     ``hover_from`` [s]: the hover window of runs without a reference step)."""
@@ -117,7 +101,7 @@ def write_bag_report(out: Path, runs: list[Run], title: str = "",
     }
     if extra:
         metrics.update(extra)
-    return _write(out, metrics, runs, title, fmt, scenario, airframe)
+    return _write(out, metrics, runs, title, fmt, scenario, airframe, descriptions)
 
 
 # --------------------------------------------------------------------------- tables

@@ -44,12 +44,12 @@ def run(args: argparse.Namespace) -> int:
     if args.pipeline:
         pipeline.run(args)
     if args.ident:
-        from quad_control.bench import ident
+        from quad_control.bench import ident  # (when the command runs: CLI start-up time)
 
         ident.run(argparse.Namespace(bag=None, pipeline=False, repeat=args.repeat,
                                      experiment=getattr(args, "ident_experiment", None)))
     if getattr(args, "robust", False):
-        from quad_control.bench import robust
+        from quad_control.bench import robust  # (when the command runs: CLI start-up time)
 
         robust.run(argparse.Namespace(airframes="x500,tiltquad", no_dk=False, ticks=20000))
     return 0

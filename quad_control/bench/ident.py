@@ -36,7 +36,7 @@ def make_bag(path: Path, pipeline: bool = False, seed: int | None = None,
     ``periods``: excitation periods per axis (default the scenario's; fewer for short runs)."""
     import dataclasses
 
-    from quad_control.loop.scenario import load_scenario
+    from quad_control.loop.scenario import load_scenario  # (CLI start-up time)
 
     sc = load_scenario(scenario)
     if seed is not None:
@@ -56,7 +56,7 @@ def make_bag(path: Path, pipeline: bool = False, seed: int | None = None,
                                  duration=start + n_axes * periods * period + 0.5)
     t0 = time.perf_counter()
     if pipeline:
-        from quad_control.ros.pipeline import run_pipeline
+        from quad_control.ros.pipeline import run_pipeline  # (CLI start-up time)
 
         run_pipeline(sc, "baseline", bag=path, progress=True)
         return time.perf_counter() - t0
@@ -71,9 +71,9 @@ def inprocess_bag(sc, path: Path, thrust_scale: float = 1.0) -> int:
     limits scaled (the controllers and the mixer keep the nominal airframe)."""
     import dataclasses
 
-    from quad_control.ident.bagwrite import IdentBagWriter
-    from quad_control.loop.closed_loop import run_inprocess
-    from quad_control.loop.configuration import build_config
+    from quad_control.ident.bagwrite import IdentBagWriter  # (CLI start-up time)
+    from quad_control.loop.closed_loop import run_inprocess  # (CLI start-up time)
+    from quad_control.loop.configuration import build_config  # (CLI start-up time)
 
     plant = None
     if thrust_scale != 1.0:
@@ -93,11 +93,11 @@ def bench(bag: Path, out: Path, repeat: int = 3, truth: str | None = "x500",
           experiment: str | Path = SCENARIO) -> dict:
     """Best-of-``repeat`` wall times [s] of ``quad identify BAG --out OUT --experiment FILE
     [--truth AIRFRAME]`` (``identify_s``) and of the FRF estimation alone (``estimate_s``)."""
-    from quad_control.cli import main
-    from quad_control.ident import frf
-    from quad_control.ident.bagdata import read_signals
-    from quad_control.ident.truth import rate_controller_frf
-    from quad_control.tools.identify import controller_params
+    from quad_control.cli import main  # (when the command runs: CLI start-up time)
+    from quad_control.ident import frf  # (when the command runs: CLI start-up time)
+    from quad_control.ident.bagdata import read_signals  # (CLI start-up time)
+    from quad_control.ident.truth import rate_controller_frf  # (CLI start-up time)
+    from quad_control.tools.identify import controller_params  # (CLI start-up time)
 
     cli, cpu, est = [], [], []
     for _ in range(repeat):
@@ -123,7 +123,7 @@ def bench_fit(frf_dir: Path, repeat: int = 1, experiment: str | Path = SCENARIO,
     """Best-of-``repeat`` wall times [s] of ``quad fit-model`` on one FRF (fit, factors, bound
     and overbound: :func:`quad_control.tools.fit_model.fit_model`, nothing written;
     ``fit_model_s``) and of the SK + Lawson fit alone (``fit_s``, as the command reports it)."""
-    from quad_control.tools.fit_model import fit_model
+    from quad_control.tools.fit_model import fit_model  # (when the command runs: CLI start-up time)
 
     total, cpu, fit = [], [], []
     for _ in range(repeat):
@@ -169,7 +169,7 @@ def run(args) -> None:
     """The benchmark of ``args`` (``bag``, ``experiment``, ``pipeline``, ``repeat``, ``seed``,
     ``thrust_scale``, ``keep``, ``no_fit``, ``order``; missing ones take the defaults of
     :func:`main`)."""
-    from quad_control.loop.scenario import load_scenario
+    from quad_control.loop.scenario import load_scenario  # (CLI start-up time)
 
     experiment = Path(getattr(args, "experiment", None) or SCENARIO)
     if args.repeat < 1:

@@ -113,7 +113,7 @@ def run_metrics(run, scenario_name: str, rate_peak: float | None) -> dict:
 
 def _rate_peak(bag: Path) -> float | None:
     """Peak |omega^d| over the three axes [deg/s] from ``/control/rate_setpoint``."""
-    from quad_control.analysis.bag import load_bag
+    from quad_control.analysis.bag import load_bag  # (when the command runs: CLI start-up time)
 
     b = load_bag(bag, optional=(RATE_SETPOINT,))
     msgs = b.topics.get(RATE_SETPOINT) or []

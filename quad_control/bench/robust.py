@@ -44,10 +44,10 @@ def tick_cost(make, ticks: int = 20000, batch: int = 100) -> float:
 
 
 def bench_airframe(airframe: str, dk: bool = True, ticks: int = 20000) -> dict:
-    from quad_control.config import load_airframe
-    from quad_control.rate import make_rate_controller
-    from quad_control.robust import design
-    from quad_control.robust.problem import load_problem
+    from quad_control.config import load_airframe  # (when the command runs: CLI start-up time)
+    from quad_control.rate import make_rate_controller  # (when the command runs: CLI start-up time)
+    from quad_control.robust import design  # (when the command runs: CLI start-up time)
+    from quad_control.robust.problem import load_problem  # (CLI start-up time)
 
     out = {"airframe": airframe}
     t0 = time.perf_counter()
@@ -74,7 +74,7 @@ def bench_airframe(airframe: str, dk: bool = True, ticks: int = 20000) -> dict:
         out["statespace_tick_us"] = 1e6 * tick_cost(
             lambda: make_rate_controller("statespace", {"design": str(path)}, prob.dt,
                                          airframe=af), ticks)
-        from quad_control.rate.statespace import load_design
+        from quad_control.rate.statespace import load_design  # (CLI start-up time)
 
         out["statespace_states"] = load_design(path)[0].nstates
     return out
@@ -104,7 +104,7 @@ def print_results(rows: list[dict]) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
-    from quad_sim.validation import InputError
+    from quad_sim.validation import InputError  # (when the command runs: CLI start-up time)
 
     rows = []
     for af in [a.strip() for a in args.airframes.split(",") if a.strip()]:

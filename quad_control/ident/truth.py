@@ -23,6 +23,7 @@ import dataclasses
 
 import numpy as np
 
+from quad_control.aw.linearize import linearize
 from quad_control.config import default_params, load_airframe
 from quad_control.ident.frf import controller_frf
 from quad_control.ident.multisine import axis_value
@@ -135,7 +136,6 @@ def plant_frf(airframe, harmonics, period_s: float = 4.0, rate_hz: float = 250.0
 
 def linear_model_frf(config, freq_hz) -> np.ndarray:
     """(K, 3, 3) torque -> body rate of :func:`quad_control.aw.linearize.linearize`."""
-    from quad_control.aw.linearize import linearize
 
     m = linearize(config)
     C = m.Cy[9:12]

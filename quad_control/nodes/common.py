@@ -50,6 +50,7 @@ from quad_control.nodes import convert, inputs, timing
 from quad_control.nodes.executor import LeanExecutor
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.topics import SETPOINT_POSE
+from quad_control.yaml_load import load_yaml_file
 from quad_sim.validation import InputError
 
 #: Control path and truth: every message counts (lockstep pairs the n-th of each stream).
@@ -525,7 +526,6 @@ def check_params_file(node_name: str, path: str) -> None:
     :meth:`QuadNode._start_params`."""
     import difflib
 
-    from quad_control.yaml_load import load_yaml_file
 
     source = f"params file {path}"
     data = load_yaml_file(path, "params file")

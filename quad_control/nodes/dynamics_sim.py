@@ -26,6 +26,7 @@ from sensor_msgs.msg import Imu, JointState
 from quad_control import topics
 from quad_control.config import load_airframe
 from quad_control.failsafe import COMMAND_LOST
+from quad_control.loop import node_rules
 from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import (
@@ -112,7 +113,6 @@ class DynamicsSimNode(QuadNode):
         """Rules across fields (the schema has checked each one): the control tick and the
         truth rate divide the physics rate; the airframe loads; the schedule is whole (one
         rule set with the experiment runner: :mod:`quad_control.loop.node_rules`)."""
-        from quad_control.loop import node_rules
 
         return node_rules.dynamics_sim(params)
 

@@ -8,6 +8,7 @@ from __future__ import annotations
 from geometry_msgs.msg import WrenchStamped
 from sensor_msgs.msg import JointState
 
+from quad_control.loop import node_rules
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import QuadNode, main_for
 from quad_control.topics import MIXER_SATURATION, MOTORS_COMMAND, WRENCH_DEMAND
@@ -34,7 +35,6 @@ class MixerNode(QuadNode):
 
     def validate(self, params: dict):
         # one rule set with the experiment runner: quad_control.loop.node_rules
-        from quad_control.loop import node_rules
 
         self._airframe, mixer = node_rules.mixer(params)
         return mixer

@@ -16,6 +16,7 @@ from __future__ import annotations
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu
 
+from quad_control.loop import node_rules
 from quad_control.loop.stages import SensorStage
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import QuadNode, main_for
@@ -43,7 +44,6 @@ class SensorEmulatorNode(QuadNode):
     def validate(self, params: dict) -> SensorStage:
         """The sensor models (whole physics steps per period and latency: across fields; one
         rule set with the experiment runner: :mod:`quad_control.loop.node_rules`)."""
-        from quad_control.loop import node_rules
 
         # lockstep: mo-cap messages leave as soon as their content is fixed (see SensorStage)
         return node_rules.sensor_emulator(params, mocap_ahead=not self.latest)

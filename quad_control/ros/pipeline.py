@@ -48,6 +48,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 
 from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario
+from quad_control.nodes.common import QuadNode
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, NodeReport, StatusBoard
 from quad_control.ros.graph import RosGraph
 from quad_control.topics import DEFAULT_STACK, TOPICS, graph_nodes, recorded_topics
@@ -79,7 +80,6 @@ def recorder_priority(params: dict[str, dict]) -> int:
     chain runs on the normal scheduler. A normal recorder beside a FIFO chain gets too little
     CPU to acknowledge the reliable writers before their keep-last 1000 histories wrap, and
     messages are lost (measured at 500 Hz, and at a lower FIFO priority too)."""
-    from quad_control.nodes.common import QuadNode
 
     realtime = params["dynamics_sim"].get("mode") == "realtime"
     out = 0

@@ -57,6 +57,7 @@ from quad_control.analysis.report import FORMATS, print_tables, write_bag_report
 from quad_control.analysis.run import Run
 from quad_control.bag import open_bag
 from quad_control.config import load_airframe
+from quad_control.loop.variants import VARIANTS
 from quad_control.tools.reproduce import LABELS, PAPER003_HOVER, PAPER003_TABLE2
 from quad_control.topics import ATTALT_REFERENCE, ATTITUDE_SETPOINT
 from quad_sim.validation import InputError
@@ -115,6 +116,12 @@ def analyse_bags(paths: list[str | Path], thrust_max: Any, step_time: float | No
     return runs
 
 
+def _description(label: str) -> str:
+    """A built-in variant's description for a bag named after it ('' for any other name)."""
+    name = label.split("#")[0]
+    return VARIANTS[name].description if name in VARIANTS else ""
+
+
 def _is_attalt(path: str | Path) -> bool:
     """True for a bag of an attitude/altitude controller (see the module docstring)."""
     try:
@@ -151,7 +158,8 @@ def run(args: argparse.Namespace) -> int:
                                {"airframe": shown[0] if len(shown) == 1 else shown},
                                fmt=getattr(args, "fmt", "png"),
                                airframe=shown[0] if len(shown) == 1 else None,
-                               hover_from=args.hover_from)
+                               hover_from=args.hover_from,
+                               descriptions={r.label: _description(r.label) for r in runs})
     print_tables(metrics, hover_from=args.hover_from, labels=LABELS,
                  paper={"table2": PAPER003_TABLE2, "hover": PAPER003_HOVER})
     print(f"[quad analyze] report: {out / 'metrics.json'} and {', '.join(metrics['figures'])}")

@@ -54,7 +54,7 @@ from quad_control.config import load_airframe
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.configuration import check_node_parameters, node_parameters
 from quad_control.loop.scenario import Scenario, load_scenario
-from quad_control.loop.variants import available_variants
+from quad_control.loop.variants import available_variants, variant_description
 from quad_control.nodes.realtime import parse_line as parse_quality
 from quad_control.ros.graph import user_domain_id
 from quad_control.ros.pipeline import (
@@ -168,7 +168,13 @@ def _fly_inprocess(scenario: Scenario, variants: list[str], out: Path,
                                                "transport: latency 0)"}}
         print(f"[quad experiment]   done in {wall:.2f} s", flush=True)
     extra = {"mode": "inprocess", "runs": runs_info}
-    return write_report(out, scenario, runs, extra, fmt=fmt), runs
+    return write_report(out, scenario, runs, extra, fmt=fmt,
+                        descriptions=_descriptions(scenario, variants)), runs
+
+
+def _descriptions(scenario: Scenario, variants: list[str]) -> dict[str, str]:
+    """Each variant's description (the figures' legends)."""
+    return {v: variant_description(v, scenario) for v in variants}
 
 
 _RT_LINE = re.compile(r"realtime: (\d+) motor commands for (\d+) ticks \(\d+ %\), command age "
@@ -269,5 +275,6 @@ def _fly_pipeline(scenario: Scenario, variants: list[str], out: Path, fmt: str,
     extra = {"scenario": scenario.name, "scenario_file": scenario.source, "mode": "pipeline",
              "runs": runs_info}
     metrics = write_bag_report(out, runs, scenario.name, extra, fmt=fmt, scenario=scenario,
-                               hover_from=scenario.hover_from)
+                               hover_from=scenario.hover_from,
+                               descriptions=_descriptions(scenario, variants))
     return metrics, runs

@@ -56,7 +56,7 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 
 def _load(path: str) -> dict:
-    from quad_control.ident.report import load_npz
+    from quad_control.ident.report import load_npz  # (when the command runs: CLI start-up time)
 
     p = Path(path)
     if p.is_dir():
@@ -81,10 +81,10 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     """Everything ``quad fit-model`` computes, nothing written. ``experiment``: the scenario
     file of the runs (C_exp and the airframe, :func:`quad_control.tools.identify.
     controller_params`)."""
-    from quad_control.ident import fit as fm
-    from quad_control.ident.modelset import cplx
-    from quad_control.ident.truth import rate_controller_frf
-    from quad_control.tools.identify import controller_params
+    from quad_control.ident import fit as fm  # (when the command runs: CLI start-up time)
+    from quad_control.ident.modelset import cplx  # (when the command runs: CLI start-up time)
+    from quad_control.ident.truth import rate_controller_frf  # (CLI start-up time)
+    from quad_control.tools.identify import controller_params  # (CLI start-up time)
 
     if not 1 <= order <= 8:
         raise InputError(f"--order: {order}, allowed 1..8")
@@ -223,8 +223,8 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
 def closed_loop_poles(P, params) -> np.ndarray:
     """Poles of P^ (discrete :class:`~quad_control.blocks.StateSpace`) under the rate
     controller of ``params`` (u = C_r r - C_y y)."""
-    from quad_control.config import load_airframe
-    from quad_control.rate import make_rate_controller
+    from quad_control.config import load_airframe  # (when the command runs: CLI start-up time)
+    from quad_control.rate import make_rate_controller  # (when the command runs: CLI start-up time)
 
     kind = str(params["type"])
     sub = {k[len(kind) + 1:]: v for k, v in params.items() if k.startswith(kind + ".")}
@@ -248,7 +248,7 @@ def closed_loop_poles(P, params) -> np.ndarray:
 
 
 def run(args: argparse.Namespace) -> int:
-    from quad_control.ident.modelset import save_model_set
+    from quad_control.ident.modelset import save_model_set  # (CLI start-up time)
 
     fbw = None
     if args.fbw:

@@ -60,8 +60,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 def experiment_params(path: str) -> dict[str, dict]:
     """The flat parameters of every node for the baseline run of the experiment (scenario) file
     ``path`` (:func:`quad_control.loop.configuration.node_parameters`)."""
-    from quad_control.loop.configuration import node_parameters
-    from quad_control.loop.scenario import load_scenario
+    from quad_control.loop.configuration import node_parameters  # (CLI start-up time)
+    from quad_control.loop.scenario import load_scenario  # (CLI start-up time)
 
     if not Path(path).is_file():
         raise InputError(f"--experiment: {path}: no such file")
@@ -71,7 +71,7 @@ def experiment_params(path: str) -> dict[str, dict]:
 def controller_params(rate_params: str | None = None, experiment: str | None = None) -> dict:
     """C_exp's flat ``rate_controller`` parameters: the shipped ones, then the experiment's
     (``experiment``: a scenario file), then ``rate_params`` (a ROS parameter file)."""
-    from quad_control.config import default_params, load_node_params
+    from quad_control.config import default_params, load_node_params  # (CLI start-up time)
 
     params = (experiment_params(experiment)["rate_controller"] if experiment
               else default_params("rate_controller"))
@@ -86,11 +86,11 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
     """Everything ``quad identify`` computes, nothing written: ``result`` (FrfResult),
     ``P_true`` (or None), ``summary`` (the frf.json content), ``params`` (C_exp's).
     ``experiment``: the scenario file of the run (C_exp; the truth's mixer and sensor)."""
-    from quad_control.ident import frf
-    from quad_control.ident.bagdata import read_signals
-    from quad_control.ident.report import entry_error, rel_error
-    from quad_control.ident.truth import plant_frf, rate_controller_frf
-    from quad_control.mixer import MixerSpec
+    from quad_control.ident import frf  # (when the command runs: CLI start-up time)
+    from quad_control.ident.bagdata import read_signals  # (CLI start-up time)
+    from quad_control.ident.report import entry_error, rel_error  # (CLI start-up time)
+    from quad_control.ident.truth import plant_frf, rate_controller_frf  # (CLI start-up time)
+    from quad_control.mixer import MixerSpec  # (when the command runs: CLI start-up time)
 
     if not (np.isfinite(period_s) and period_s > 0):
         raise InputError(f"--period: {period_s}, allowed > 0 s")
@@ -158,7 +158,7 @@ def identify(bags: list[str], period_s: float = 4.0, n_transient: int = 2,
 
 
 def run(args: argparse.Namespace) -> int:
-    from quad_control.ident.report import plot_frf, save_npz
+    from quad_control.ident.report import plot_frf, save_npz  # (CLI start-up time)
 
     grid = None
     if args.grid:

@@ -35,7 +35,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_control.analysis import figures
-from quad_control.analysis.figures import check_format
+from quad_control.analysis.figures import check_format, scenario_title
 from quad_control.analysis.metrics import attitude_errors, attitude_metrics, trajectory_metrics
 from quad_control.analysis.run import inprocess_run, run_metrics
 from quad_control.config import CONFIG_DIR, default_params, load_airframe
@@ -196,7 +196,6 @@ class VariantsStudy:
     def figure(self, runs: list[dict], s: dict, out: Path, fmt: str) -> Path:
         base, var = s["variants"]
         sc = load_scenario(s["scenario"])
-        from quad_control.analysis.figures import scenario_title
 
         descs = [f"{v}: {d}" for v in (var, base) if (d := _description(v, sc))]
         name = f"montecarlo_{s['metric'].split('_')[0]}_gain.png"  # montecarlo_x1_gain

@@ -128,7 +128,7 @@ def _clean(o):
 
 
 def run_table(args) -> int:
-    from quad_control.robust import table
+    from quad_control.robust import table  # (when the command runs: CLI start-up time)
 
     afs = [a.strip() for a in args.airframes.split(",") if a.strip()]
     rows = []
@@ -154,14 +154,14 @@ def run_plots(args) -> int:
     """``--plot-gains`` and ``--loop`` (module docstring)."""
     import yaml
 
-    from quad_control.robust import design as dsg
-    from quad_control.robust import figures
-    from quad_control.robust.problem import RATE_DIR, load_problem
+    from quad_control.robust import design as dsg  # (when the command runs: CLI start-up time)
+    from quad_control.robust import figures  # (when the command runs: CLI start-up time)
+    from quad_control.robust.problem import RATE_DIR, load_problem  # (CLI start-up time)
 
     airframe, raw, params = args.airframe, None, None
     if args.loop:
-        from quad_control.loop.configuration import node_parameters
-        from quad_control.loop.scenario import load_scenario
+        from quad_control.loop.configuration import node_parameters  # (CLI start-up time)
+        from quad_control.loop.scenario import load_scenario  # (CLI start-up time)
 
         sc = load_scenario(args.loop)
         if airframe is not None and airframe != sc.airframe:
@@ -200,9 +200,9 @@ def run(args) -> int:
         return run_table(args)
     if args.plot_gains or args.loop:
         return run_plots(args)
-    from quad_control.robust import design as dsg
-    from quad_control.robust import table
-    from quad_control.robust.problem import load_problem
+    from quad_control.robust import design as dsg  # (when the command runs: CLI start-up time)
+    from quad_control.robust import table  # (when the command runs: CLI start-up time)
+    from quad_control.robust.problem import load_problem  # (CLI start-up time)
 
     prob = load_problem(args.airframe, args.model)
     _err(f"{args.airframe}: model set {prob.model_path} (gamma {prob.gamma:.4f}), dt "
