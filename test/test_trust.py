@@ -13,6 +13,7 @@ import yaml
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import JointState
 
+from quad_control.analysis.bag import load_topics
 from quad_control.config import CONFIG_DIR
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.configuration import node_parameters
@@ -87,8 +88,18 @@ EXPECTED = {
 }
 
 
+def _positions(bag) -> np.ndarray:
+    """The true positions of a run's bag (recorded by the runner's bag_recorder, a process of
+    its own: no test reads a whole run through an in-process reader, which can fall behind
+    the publisher on a loaded machine)."""
+    topics, _, _ = load_topics(bag)
+    odom = sorted(topics["/sim/odom"], key=lambda m: convert.seconds(m.header.stamp))
+    return np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
+                     for m in odom])
+
+
 @pytest.fixture(scope="module")
-def poisoned_run():
+def poisoned_run(tmp_path_factory):
     """A lockstep step with the AW filter (every input topic has a consumer), every bad
     message of :func:`_bad_messages` sent 5 times at t = 0.5 s, and the in-process loop."""
     from diagnostic_msgs.msg import DiagnosticStatus
@@ -113,7 +124,7 @@ def poisoned_run():
         sent.append((t, seen.latest["dynamics_sim"].sim_time_s))
 
     run = run_pipeline(sc, "aw_position", progress=False, during=inject,
-                       record={"/sim/odom": ("nav_msgs.msg", "Odometry")})
+                       bag=tmp_path_factory.mktemp("poisoned") / "bag")
     return sc, run, run_inprocess(sc, "aw_position"), sent
 
 
@@ -124,9 +135,7 @@ def test_bad_inputs_are_refused_and_do_not_advance_the_lockstep_chain(poisoned_r
     assert sent, "the run ended before the injection"
     assert sent[0][1] < sc.duration, sent  # all refused before the end of the run
     assert set(run.exit_codes.values()) == {0}, run.exit_codes
-    odom = sorted(run.topics["/sim/odom"], key=lambda m: convert.seconds(m.header.stamp))
-    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
-                    for m in odom])
+    pos = _positions(run.bag)
     assert len(pos) == len(ref.t) == round(sc.duration * 250) + 1
     np.testing.assert_array_equal(pos, ref.position)
 
@@ -237,12 +246,9 @@ def test_lockstep_mocap_loss_reproduces_inprocess_failsafe(tmp_path):
     d["setpoints"] = [{"t_s": 0.0}]
     d["params"] = {"sensor_emulator": {"mocap.dropout_probability": 1.0}}
     sc = scenario_from_dict(d, source="mocap_lost")
-    run = run_pipeline(sc, progress=False, record={"/sim/odom": ("nav_msgs.msg", "Odometry")})
+    run = run_pipeline(sc, progress=False, bag=tmp_path / "bag")
     ref = run_inprocess(sc)
-    odom = sorted(run.topics["/sim/odom"], key=lambda m: convert.seconds(m.header.stamp))
-    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
-                    for m in odom])
-    np.testing.assert_array_equal(pos, ref.position)
+    np.testing.assert_array_equal(_positions(run.bag), ref.position)
     assert run.status["cascade_controller"].values.get("failsafe") == "mocap_lost"
     assert "/mocap/pose lost" in run.node_logs["cascade_controller"]
 
@@ -324,18 +330,15 @@ def test_stalled_lockstep_run_names_the_stopped_node_within_seconds():
     assert took < 30.0, took
 
 
-def test_lockstep_with_imu_latency_reproduces_inprocess_loop():
+def test_lockstep_with_imu_latency_reproduces_inprocess_loop(tmp_path):
     """An IMU latency holds the pre-roll sample over the first ticks (its stamp repeats, and
     with it the stamps of the messages computed from it): the stamp checks accept an equal
     stamp, so the lockstep chain runs and equals the in-process loop bit for bit."""
     d = _step(0.6)
     d["params"] = {"sensor_emulator": {"imu.latency": 0.008}}
     sc = scenario_from_dict(d, source="imu_latency")
-    run = run_pipeline(sc, progress=False, record={"/sim/odom": ("nav_msgs.msg", "Odometry")})
+    run = run_pipeline(sc, progress=False, bag=tmp_path / "bag")
     ref = run_inprocess(sc)
-    odom = sorted(run.topics["/sim/odom"], key=lambda m: convert.seconds(m.header.stamp))
-    pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
-                    for m in odom])
-    np.testing.assert_array_equal(pos, ref.position)
+    np.testing.assert_array_equal(_positions(run.bag), ref.position)
     assert not any(run.status[n].refused for n in CHAIN_NODES), {
         n: run.status[n].refused for n in CHAIN_NODES}

@@ -234,10 +234,11 @@ class StatusBoard:
         return a is not None and b is not None and a.published == b.published
 
     def unrecorded(self, topics, recorder: str = "bag_recorder") -> dict[str, tuple[int, int]]:
-        """``{topic: (published, recorded)}`` for the topics whose counts differ."""
+        """``{topic: (published, recorded)}`` for the topics the recorder holds fewer messages of
+        than the graph's nodes published (more: it also recorded another publisher's)."""
         out = {}
         for t in topics:
             pub, rec = self.published(t), self.recorded(t, recorder)
-            if pub != rec:
+            if rec < pub:
                 out[t] = (pub, rec)
         return out
