@@ -170,16 +170,17 @@ def test_synth_rate_cli_end_to_end_and_refusals(tmp_path, capsys):
         assert quad(["synth-rate", *args]) == 2, args
         err = capsys.readouterr().err
         assert msg in err and "Traceback" not in err, (args, err)
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["x500_ls.yaml"]
-    # Table 1 of the stored x500 design, next to the paper's figures
-    js = tmp_path / "t1.json"
-    assert quad(["synth-rate", "--table", "--airframes", "x500", "--json", str(js)]) == 0
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["x500_ls.yaml"]  # refusals: nothing
+    # Table 1 of the stored designs, next to the paper's figures (quad reproduce paper001)
+    out = tmp_path / "t1"
+    assert quad(["reproduce", "paper001", "--only", "table1", "--out", str(out)]) == 0
     text = capsys.readouterr().out
     assert "| x500 | C_RP |" in text and "| paper (tiltquad) | C_RP | J_WC | 3.04 |" in text
     assert "x500: J(C_RP) / J(C_exp) =" in text
     import json
 
-    rows = json.loads(js.read_text())
+    rows = [r for r in json.loads((out / "table1.json").read_text())["ours"]
+            if r["airframe"] == "x500" and r["grid"] == "band"]
     assert [r["controller"] for r in rows] == ["C_exp", "C_RP"]
     assert rows[1]["J_model"] < rows[0]["J_model"] / 4
 

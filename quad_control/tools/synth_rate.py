@@ -4,7 +4,6 @@
     quad synth-rate --airframe tiltquad|x500 --method loopshape|skewmu|best
                     [--model FILE] --out FILE.yaml [--order N] [--iterations N]
                     [--gamma-factor X]
-    quad synth-rate --table [--airframes tiltquad,x500] [--json FILE]
 
     quad synth-rate --airframe A [--design FILE] --plot-gains FIG.png
     quad synth-rate [--design FILE] --loop SCENARIO [--plot-loop FIG.png]
@@ -18,8 +17,8 @@ lower J_WC(P_dyn). The controller is reduced (balanced truncation; ``--order`` f
 shaped controller's states, 0 = no reduction), discretised at the rate-loop sample time and
 written as a ``statespace`` rate-controller design (``rate_controller`` node: ``type:
 statespace``, ``statespace.design: FILE``) with its fingerprint (airframe, model file, dt) and
-its Table 1 figures. The second form prints Table 1 for the stored designs
-``config/rate/<airframe>_robust.yaml`` beside the paper's figures. ``--plot-gains`` draws
+its Table 1 figures (Table 1 of the stored designs ``config/rate/<airframe>_robust.yaml``
+beside the paper's figures: ``quad reproduce paper001 --only table1``). ``--plot-gains`` draws
 paper 001's Fig. 13 (|C_ij| of C_exp and of the design ``--design``, default the stored one;
 :func:`quad_control.robust.figures.plot_gains`). ``--loop SCENARIO`` prints, for the
 scenario's airframe, attitude gains, gyro noise and gusts, what the true linearised attitude
@@ -36,7 +35,6 @@ linearised loop.
 from __future__ import annotations
 
 import argparse
-import json
 import sys
 import time
 from pathlib import Path
@@ -60,9 +58,6 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--iterations", type=int, default=3, help="D-K iterations (skewmu)")
     p.add_argument("--gamma-factor", type=float, default=1.1,
                    help="Glover-McFarlane central controller at this factor of gamma_opt")
-    p.add_argument("--table", action="store_true", help="print Table 1 of the stored designs")
-    p.add_argument("--airframes", default="tiltquad,x500", help="airframes of --table")
-    p.add_argument("--json", default=None, help="with --table: also write the rows as JSON")
     p.add_argument("--design", default=None,
                    help="with --plot-gains / --loop: the design file (default "
                         "config/rate/<airframe>_robust.yaml)")
@@ -89,8 +84,6 @@ def _fig_format(path: str, key: str) -> str:
 
 
 def _check(args) -> None:
-    if args.table:
-        return
     if args.plot_loop and not args.loop:
         raise InputError("--plot-loop: needs --loop SCENARIO")
     if args.plot_gains or args.loop:
@@ -101,7 +94,8 @@ def _check(args) -> None:
             raise InputError("--airframe: required with --plot-gains (tiltquad or x500)")
         return
     if args.airframe is None:
-        raise InputError("--airframe: required (tiltquad or x500), or use --table")
+        raise InputError("--airframe: required (tiltquad or x500); Table 1 of the stored "
+                         "designs: quad reproduce paper001 --only table1")
     if not args.out:
         raise InputError("--out: required (a .yaml design file, e.g. "
                          f"config/rate/{args.airframe}_robust.yaml)")
@@ -113,41 +107,6 @@ def _check(args) -> None:
         raise InputError(f"--iterations: {args.iterations}, allowed 1..10")
     if not 1.0 < args.gamma_factor <= 3.0:
         raise InputError(f"--gamma-factor: {args.gamma_factor}, allowed (1, 3]")
-
-
-def _clean(o):
-    if isinstance(o, dict):
-        return {k: _clean(v) for k, v in o.items()}
-    if isinstance(o, list | tuple):
-        return [_clean(v) for v in o]
-    if isinstance(o, float) and o != o:
-        return None
-    if isinstance(o, float) and o in (float("inf"), float("-inf")):
-        return str(o)
-    return o
-
-
-def run_table(args) -> int:
-    from quad_control.robust import table  # (when the command runs: CLI start-up time)
-
-    afs = [a.strip() for a in args.airframes.split(",") if a.strip()]
-    rows = []
-    for af in afs:
-        t0 = time.perf_counter()
-        try:
-            rows += table.rows_for(af, log=_err)
-        except InputError as exc:
-            _err(f"{af}: skipped ({exc})")
-            continue
-        _err(f"{af}: evaluated in {time.perf_counter() - t0:.1f} s")
-    if not rows:
-        raise InputError("no airframe could be evaluated")
-    print(table.markdown(rows))
-    for g in table.goals(rows):
-        print(g)
-    if args.json:
-        Path(args.json).write_text(json.dumps(_clean(rows), indent=1, default=float))
-    return 0
 
 
 def run_plots(args) -> int:
@@ -196,8 +155,6 @@ def run_plots(args) -> int:
 
 def run(args) -> int:
     _check(args)
-    if args.table:
-        return run_table(args)
     if args.plot_gains or args.loop:
         return run_plots(args)
     from quad_control.robust import design as dsg  # (when the command runs: CLI start-up time)
