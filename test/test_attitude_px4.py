@@ -8,6 +8,11 @@ AttitudeControlConvergence (gains 0.5, 0.6, 0.3, yaw weight 0.4, rate limit 100 
 quaternions, every pair, with the state negated after every step against unwinding) and
 YawWeightScaling (gains 6.5, 6.5, 2.8, yaw weight 0.4 and 0). PX4 writes quaternions (w, x, y, z);
 here they are (x, y, z, w). The algorithm: ``AttitudeControl.cpp`` of the same versions.
+
+Then PX4 in its own frames: ``AttitudeControl::update`` and the ``matrix::Quaternion`` functions
+it calls transcribed in NED/FRD, run on the same physical situations (random attitudes, the
+ported quaternions, yaw errors within 1.37e-5 deg of 180 deg, a 180 deg pitch error, opposite
+thrust axes with a tie) and compared with the law in ENU/FLU.
 """
 
 from __future__ import annotations
@@ -26,7 +31,13 @@ from quad_control.cascade.attitude import (
 )
 from quad_control.config import default_params
 from quad_control.schema import check
-from quad_sim.rotation import quat_conjugate, quat_exp, quat_from_euler, quat_multiply
+from quad_sim.rotation import (
+    quat_conjugate,
+    quat_exp,
+    quat_from_euler,
+    quat_multiply,
+    quat_to_rot,
+)
 from quad_sim.validation import InputError
 
 IDENTITY = np.array([0.0, 0.0, 0.0, 1.0])
@@ -215,3 +226,249 @@ def test_unknown_attitude_law_is_refused():
     p = default_params("cascade_controller")
     with pytest.raises(InputError, match=r"attitude_law.*'magic'"):
         CascadeParams.from_params({**p, "attitude_law": "magic"})
+
+
+# --------------------------------------------------------------------------------------------
+# PX4 in its own frames. PX4 runs AttitudeControl::update on quaternions (w, x, y, z) of body
+# FRD -> world NED; this package on (x, y, z, w) of body FLU -> world ENU. Below, PX4's update
+# as written (AttitudeControl.cpp and matrix/Quaternion.hpp of the versions in the module
+# docstring: Quaternion(src, dst), canonical(), dcm_z(), inversed(), operator*), in NED/FRD, fed
+# with the same physical situation, its rates turned back to FLU. It runs in float64 (PX4:
+# float32): the vectors below sit well inside or outside the FLT_EPSILON band, so the rounding
+# does not move a decision (test_near_180_deg_vectors_in_float32 runs them in float32 too).
+_FLT_EPS = float(np.finfo(np.float32).eps)  # FLT_EPSILON
+_A_ENU_TO_NED = np.array([0.0, math.sqrt(0.5), math.sqrt(0.5), 0.0])  # (w, x, y, z): x <-> y, -z
+_B_FRD_TO_FLU = np.array([0.0, 1.0, 0.0, 0.0])  # 180 deg about x: y, z negated
+
+
+def _px4_mul(q, p):
+    """matrix::Quaternion::operator* (Hamilton), (w, x, y, z)."""
+    return np.array([q[0] * p[0] - q[1] * p[1] - q[2] * p[2] - q[3] * p[3],
+                     q[1] * p[0] + q[0] * p[1] - q[3] * p[2] + q[2] * p[3],
+                     q[2] * p[0] + q[3] * p[1] + q[0] * p[2] - q[1] * p[3],
+                     q[3] * p[0] - q[2] * p[1] + q[1] * p[2] + q[0] * p[3]])
+
+
+def _px4_inversed(q):
+    n = q @ q
+    return np.array([q[0] / n, -q[1] / n, -q[2] / n, -q[3] / n])
+
+
+def _px4_canonical(q):
+    """Quaternion::canonical(): the first element with |q(i)| > FLT_EPSILON made positive."""
+    for i in range(4):
+        if abs(q[i]) > _FLT_EPS:
+            return q * (1 if q[i] > 0 else -1)
+    return q
+
+
+def _px4_dcm_z(q):
+    a, b, c, d = q
+    return np.array([2 * (a * c + b * d), 2 * (c * d - a * b), a * a - b * b - c * c + d * d])
+
+
+def _px4_two_vectors(src, dst, eps=1e-5):
+    """Quaternion(src, dst): the shortest rotation; for opposite vectors 180 deg about src x
+    the axis of src's smallest component."""
+    cr = np.cross(src, dst)
+    dt = src @ dst
+    q = np.zeros(4, dtype=src.dtype)
+    if np.linalg.norm(cr) < eps and dt < 0:
+        a = np.abs(src)
+        if a[0] < a[1]:
+            cr = np.array([1, 0, 0]) if a[0] < a[2] else np.array([0, 0, 1])
+        else:
+            cr = np.array([0, 1, 0]) if a[1] < a[2] else np.array([0, 0, 1])
+        q[0] = 0
+        cr = np.cross(src, cr.astype(src.dtype))
+    else:
+        q[0] = dt + np.sqrt((src @ src) * (dst @ dst))
+    q[1:] = cr
+    return q / np.linalg.norm(q)
+
+
+def _px4_update(q, qd, kp, yaw_weight, rate_limit, yawspeed=math.nan):
+    """AttitudeControl::setProportionalGain then ::update, as written (NED, FRD, (w,x,y,z))."""
+    dtype = q.dtype
+    gain = np.array(kp, dtype)
+    yaw_w = min(max(yaw_weight, 0.0), 1.0)
+    if yaw_w > 1e-4:
+        gain[2] /= dtype.type(yaw_w)
+    yaw_w = dtype.type(yaw_w)
+    e_z, e_z_d = _px4_dcm_z(q), _px4_dcm_z(qd)
+    qd_red = _px4_two_vectors(e_z, e_z_d)
+    if abs(qd_red[1]) > 1 - 1e-5 or abs(qd_red[2]) > 1 - 1e-5:
+        qd_red = qd
+    else:
+        qd_red = _px4_mul(qd_red, q)
+    qd_dyaw = _px4_canonical(_px4_mul(_px4_inversed(qd_red), qd))
+    qd_dyaw[0] = min(max(qd_dyaw[0], -1), 1)
+    qd_dyaw[3] = min(max(qd_dyaw[3], -1), 1)
+    qd = _px4_mul(qd_red, np.array([np.cos(yaw_w * np.arccos(qd_dyaw[0])), 0, 0,
+                                    np.sin(yaw_w * np.arcsin(qd_dyaw[3]))], dtype))
+    qe = _px4_mul(_px4_inversed(q), qd)
+    rate = 2 * _px4_canonical(qe)[1:] * gain
+    if math.isfinite(yawspeed):
+        rate = rate + _px4_dcm_z(_px4_inversed(q)) * dtype.type(yawspeed)
+    lim = np.asarray(rate_limit, dtype)
+    return np.clip(rate, -lim, lim)
+
+
+def _ned_frd(q, dtype=np.float64):
+    """The attitude (x, y, z, w) body FLU -> world ENU as PX4's (w, x, y, z) FRD -> NED."""
+    x, y, z, w = q
+    p = np.array([w, x, y, z], dtype)
+    return _px4_mul(_px4_mul(_A_ENU_TO_NED.astype(dtype), p), _B_FRD_TO_FLU.astype(dtype))
+
+
+def _px4_rates(q, qd, kp, yaw_weight, rate_limit, yaw_rate=math.nan, dtype=np.float64):
+    """PX4's body-rate setpoint [rad/s] for attitude q and setpoint qd (x, y, z, w, FLU ->
+    ENU) and the yaw-rate feed-forward about ENU z (up; PX4's yawspeed is about NED z, down),
+    as FLU rates."""
+    r = _px4_update(_ned_frd(q, dtype), _ned_frd(qd, dtype), kp, yaw_weight, rate_limit,
+                    -yaw_rate)
+    return np.array([r[0], -r[1], -r[2]], float)
+
+
+def test_ned_frd_conversion_is_the_same_physical_attitude():
+    rng = np.random.default_rng(3)
+    a_mat = np.array([[0.0, 1.0, 0.0], [1.0, 0.0, 0.0], [0.0, 0.0, -1.0]])  # ENU -> NED
+    b_mat = np.diag([1.0, -1.0, -1.0])  # FRD -> FLU
+    for q in _random_quats(rng, 20):
+        p = _ned_frd(q)
+        np.testing.assert_allclose(quat_to_rot(np.array([*p[1:], p[0]])),
+                                   a_mat @ quat_to_rot(q) @ b_mat, atol=1e-15)
+    # facing east (ENU identity) is yaw 90 deg in NED (up to the sign of the quaternion)
+    np.testing.assert_allclose(-_ned_frd(IDENTITY), [math.sqrt(0.5), 0, 0, math.sqrt(0.5)])
+
+
+def test_the_law_is_px4s_transcription_on_random_attitudes():
+    rng = np.random.default_rng(11)
+    law = make_attitude_controller("px4", PX4_DEFAULTS["kp"])
+    for q, qp in zip(_random_quats(rng, 300), _random_quats(rng, 300), strict=True):
+        ff = float(rng.normal())
+        np.testing.assert_allclose(law.update(q, qp, ff),
+                                   _px4_rates(q, qp, PX4_DEFAULTS["kp"], 0.4,
+                                              PX4_DEFAULTS["rate_max"], ff), atol=1e-10)
+
+
+@pytest.mark.parametrize("i", range(8))
+def test_the_law_is_px4s_transcription_on_the_ported_quaternions(i):
+    kp, limit = [0.5, 0.6, 0.3], [100.0] * 3  # AttitudeControlConvergence's settings
+    law = PX4AttitudeControl(kp, yaw_weight=0.4, rate_max=limit)
+    for goal in PX4_QUATS:
+        np.testing.assert_allclose(law.update(PX4_QUATS[i], goal),
+                                   _px4_rates(PX4_QUATS[i], goal, kp, 0.4, limit), atol=1e-9)
+
+
+def _yaw_then(q, deg):
+    """q followed by a rotation of ``deg`` about body z."""
+    return quat_multiply(q, quat_from_euler(0.0, 0.0, math.radians(deg)))
+
+
+_TILTED = quat_from_euler(math.radians(10.0), math.radians(-5.0), math.radians(20.0))
+#: (attitude, setpoint): a yaw error within 1.37e-5 deg of 180 deg (|q_e,w| <= FLT_EPSILON), and
+#: a 180 deg pitch error (q_e = (0, +-1, 0, 0)): the sign of z (y) decides the way to turn, and
+#: it flips between FLU and FRD. Before the fix the law turned the other way from PX4 on each.
+NEAR_180 = {
+    "yaw 180 deg": (IDENTITY, quat_from_euler(0.0, 0.0, math.pi)),
+    "yaw 180 - 1e-5 deg": (IDENTITY, quat_from_euler(0.0, 0.0, math.radians(180.0 - 1e-5))),
+    "yaw 180 + 1e-5 deg": (IDENTITY, quat_from_euler(0.0, 0.0, math.radians(180.0 + 1e-5))),
+    "yaw 180 - 1.3e-5 deg": (IDENTITY, quat_from_euler(0.0, 0.0, math.radians(180.0 - 1.3e-5))),
+    "heading 30 -> 210 deg": (quat_from_euler(0.0, 0.0, math.radians(30.0)),
+                              quat_from_euler(0.0, 0.0, math.radians(210.0))),
+    "tilted, 180 deg about body z": (_TILTED, _yaw_then(_TILTED, 180.0)),
+    "ported pair (w=1) -> (z=1)": (PX4_QUATS[0], PX4_QUATS[3]),
+    "pitch 180 deg": (IDENTITY, np.array([0.0, 1.0, 0.0, 0.0])),
+}
+
+
+@pytest.mark.parametrize("name", list(NEAR_180))
+def test_near_180_deg_errors_turn_the_way_px4_does(name):
+    q, qp = NEAR_180[name]
+    kp, w, limit = PX4_DEFAULTS["kp"], PX4_DEFAULTS["yaw_weight"], PX4_DEFAULTS["rate_max"]
+    px4 = _px4_rates(q, qp, kp, w, limit)
+    rate = make_attitude_controller("px4", kp).update(q, qp)
+    np.testing.assert_allclose(rate, px4, atol=1e-9)
+    # PX4 turns the clamped way about FRD +z / +y, i.e. about FLU -z / -y
+    axis = 1 if name.startswith("pitch") else 2
+    assert px4[axis] == pytest.approx(-limit[axis], rel=1e-12)
+    # the same without the rate limits: 2 sin(0.4 * 90 deg) K_yaw / 0.4 about -z
+    free = PX4AttitudeControl(kp, rate_max=None).update(q, qp)
+    np.testing.assert_allclose(free, _px4_rates(q, qp, kp, w, [1e9] * 3), atol=1e-9)
+    if axis == 2:
+        assert free[2] == pytest.approx(-2 * math.sin(math.radians(36.0)) * kp[2] / w, rel=1e-6)
+
+
+@pytest.mark.parametrize("name", ["yaw 180 deg", "yaw 180 - 1e-5 deg", "pitch 180 deg"])
+def test_near_180_deg_vectors_in_float32(name):
+    """PX4 computes in float32: the decision is the same there."""
+    q, qp = NEAR_180[name]
+    kp, limit = PX4_DEFAULTS["kp"], PX4_DEFAULTS["rate_max"]
+    np.testing.assert_allclose(_px4_rates(q, qp, kp, 0.4, limit, dtype=np.float32),
+                               make_attitude_controller("px4", kp).update(q, qp), atol=1e-5)
+
+
+@pytest.mark.parametrize("deg, sign", [(180.0 - 2e-5, 1.0), (180.0 + 2e-5, -1.0),
+                                       (179.0, 1.0), (181.0, -1.0)])
+def test_just_outside_the_band_both_take_the_short_way(deg, sign):
+    qp = quat_from_euler(0.0, 0.0, math.radians(deg))
+    kp, limit = PX4_DEFAULTS["kp"], PX4_DEFAULTS["rate_max"]
+    rate = make_attitude_controller("px4", kp).update(IDENTITY, qp)
+    np.testing.assert_allclose(rate, _px4_rates(IDENTITY, qp, kp, 0.4, limit), atol=1e-9)
+    assert rate[2] == pytest.approx(sign * limit[2], rel=1e-12)
+
+
+@pytest.mark.parametrize("theta", [0.3, 0.7])
+def test_opposite_thrust_axes_with_a_tie_take_px4s_axis(theta):
+    """Thrust axes exactly opposite and |e_x| = |e_y| < |e_z|: PX4's Quaternion(src, dst)
+    gives the tie to its y axis, NED y = east = ENU x; on ENU components it went to ENU y."""
+    u = np.array([1.0, -1.0, 0.0]) / math.sqrt(2.0)
+    q = np.array([*(u * math.sin(theta / 2)), math.cos(theta / 2)])
+    qp = quat_multiply(q, np.array([1.0, 0.0, 0.0, 0.0]))  # flipped about body x
+    e_z, e_z_ned = quat_to_rot(q)[:, 2], _px4_dcm_z(_ned_frd(q))
+    assert abs(e_z[0]) == abs(e_z[1]) < abs(e_z[2])  # the tie, exactly, in both frames
+    assert abs(e_z_ned[0]) == abs(e_z_ned[1])
+    kp, limit = PX4_DEFAULTS["kp"], [100.0] * 3
+    np.testing.assert_allclose(PX4AttitudeControl(kp, rate_max=limit).update(q, qp),
+                               _px4_rates(q, qp, kp, 0.4, limit), atol=1e-9)
+
+
+def _canonical_flu(q: np.ndarray) -> np.ndarray:
+    """The rule the law applied before: PX4's canonical() on the FLU components as given."""
+    for c in (q[3], q[0], q[1], q[2]):
+        if abs(c) > _FLT_EPS:
+            return q if c > 0.0 else -q
+    return q
+
+
+def test_every_ported_vector_unchanged_but_the_exact_180_deg_pairs(monkeypatch):
+    """The fix changes the first-step rates of PX4's own vectors only for the pairs whose error
+    is exactly 180 deg about body y or z (in the band, so they now turn PX4's way); every other
+    pair and the yaw-weight vectors give the same rates to the last bit."""
+    from quad_control.cascade import attitude
+
+    kp, limit = [0.5, 0.6, 0.3], [100.0] * 3
+    law = PX4AttitudeControl(kp, yaw_weight=0.4, rate_max=limit)
+    pure_yaw = np.array([0.0, 0.0, math.sin(0.05), math.cos(0.05)])
+    yaw_laws = [PX4AttitudeControl([6.5, 6.5, 2.8], yaw_weight=w, rate_max=[1000.0] * 3)
+                for w in (0.4, 0.0)]
+
+    def rates():
+        pairs = {(i, j): law.update(a, b) for i, a in enumerate(PX4_QUATS)
+                 for j, b in enumerate(PX4_QUATS)}
+        return pairs, [c.update(IDENTITY, pure_yaw) for c in yaw_laws]
+
+    new_pairs, new_yaw = rates()
+    shortest = attitude.shortest_rotation
+    monkeypatch.setattr(attitude, "_canonical_frd", _canonical_flu)
+    monkeypatch.setattr(attitude, "shortest_rotation",
+                        lambda src, dst, eps=1e-5, ned=False: shortest(src, dst, eps))
+    old_pairs, old_yaw = rates()
+    changed = {k for k in new_pairs if not np.array_equal(new_pairs[k], old_pairs[k])}
+    assert changed == {(0, 2), (0, 3), (1, 2), (1, 3), (2, 0), (2, 1), (3, 0), (3, 1)}
+    for k in changed:  # 180 deg about y or z: the old rule turned the other way
+        np.testing.assert_array_equal(np.abs(new_pairs[k]), np.abs(old_pairs[k]))
+        assert np.sign(new_pairs[k]).tolist() != np.sign(old_pairs[k]).tolist()
+    for a, b in zip(new_yaw, old_yaw, strict=True):
+        np.testing.assert_array_equal(a, b)

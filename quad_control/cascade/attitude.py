@@ -14,23 +14,35 @@ yaw de-prioritisation; optional per-axis rate limits (``rate_max``, default off)
 ``src/modules/mc_att_control/AttitudeControl/AttitudeControl.cpp``, the v1.14/v1.15 algorithm,
 read at yuxuan20230525/PX4-Autopilot 3e99bd0b and ANCL/PX4-Autopilot b50690b3; tests after
 ``AttitudeControlTest.cpp``, lectronuser/PX4-Autopilot 7abef0bc), in this package's frames (the
-algorithm is frame-free: "thrust axis" is the body z axis, yaw is about world z):
+algorithm is frame-free: "thrust axis" is the body z axis, yaw is about world z, except for
+the sign choice of canon, see below):
 
 1. tilt first: q_red = (shortest rotation taking the body z axis e_z = R e3 to the desired
    e_z,d = R_p e3, in world axes) (x) q, the desired attitude reached by tilting only;
-2. yaw blended with the yaw weight w (``MC_YAW_WEIGHT``): q_dyaw = q_red^-1 (x) q_p (a pure
-   rotation about z, canonical w >= 0), q_d = q_red (x) (cos(w acos q_dyaw,w), 0, 0,
-   sin(w asin q_dyaw,z));
+2. yaw blended with the yaw weight w (``MC_YAW_WEIGHT``): q_dyaw = canon(q_red^-1 (x) q_p) (a
+   pure rotation about z), q_d = q_red (x) (cos(w acos q_dyaw,w), 0, 0, sin(w asin q_dyaw,z));
 3. omega^d = K' 2 canon(q^-1 (x) q_d)_vec, with K' = K but the yaw gain divided by w (PX4
    compensates the yaw weight, so a small pure yaw error still sees K_yaw);
 4. yaw-rate feed-forward: + R^T e3 psi_dot_ff (world-z rate in body axes);
 5. clamp each axis to +-rate_max (``MC_ROLLRATE_MAX``, ``MC_PITCHRATE_MAX``, ``MC_YAWRATE_MAX``).
 
-PX4's defaults: ``MC_ROLL_P`` = ``MC_PITCH_P`` = 6.5, ``MC_YAW_P`` = 2.8 [1/s], ``MC_YAW_WEIGHT``
-= 0.4, ``MC_ROLLRATE_MAX`` = ``MC_PITCHRATE_MAX`` = 220 deg/s, ``MC_YAWRATE_MAX`` = 200 deg/s
-(:data:`PX4_DEFAULTS`). The ``cascade_controller`` node passes its ``kp_att`` (the paper's 8, 8,
-4 by default, so that the two laws differ in structure only), ``px4.yaw_weight`` and
-``px4.rate_max``.
+canon is PX4's ``canonical()`` (the first of (w, x, y, z) whose magnitude exceeds FLT_EPSILON
+made positive) applied in PX4's frame: both canonicalised rotations are in body axes, and PX4's
+body frame is FRD, where y and z are the negated FLU y and z (:func:`_canonical_frd`). The
+frame matters only when w and x are both within FLT_EPSILON of 0, e.g. a yaw error within
+1.37e-5 deg of 180 deg or a 180 deg pitch error: there the sign of z (or y) decides the way
+to turn, and applied to the FLU components (as this law did before, CHANGELOG.md) it
+turned the other way from PX4. Everything else is frame-free, so the law equals PX4's on the
+same physical situation (``test/test_attitude_px4.py`` runs a transcription of PX4's
+``update`` in NED/FRD against it).
+
+PX4's defaults (v1.15 and before): ``MC_ROLL_P`` = ``MC_PITCH_P`` = 6.5, ``MC_YAW_P`` = 2.8
+[1/s], ``MC_YAW_WEIGHT`` = 0.4, ``MC_ROLLRATE_MAX`` = ``MC_PITCHRATE_MAX`` = 220 deg/s,
+``MC_YAWRATE_MAX`` = 200 deg/s (:data:`PX4_DEFAULTS`; PX4-Autopilot PR #24968, merged June
+2025, lowered ``MC_ROLL_P`` / ``MC_PITCH_P`` to 4.0 on main). The ``cascade_controller`` node
+passes its ``kp_att`` (the paper's 8, 8, 4 by default, so that the two laws differ in
+structure only; the ``px4_defaults`` variant sets PX4's), ``px4.yaw_weight``,
+``px4.rate_max`` and, with ``yaw_rate_ff``, the setpoint's yaw rate.
 
 Both laws give the same omega^d for q and -q (attitude or setpoint): the error is made canonical.
 """
@@ -132,18 +144,39 @@ PX4_DEFAULTS = {
 }
 
 
-def shortest_rotation(src: np.ndarray, dst: np.ndarray, eps: float = 1e-5) -> np.ndarray:
+def _px4_axis(a0: float, a1: float, a2: float) -> int:
+    """Index of the axis PX4's ``Quaternion(src, dst)`` takes for opposite vectors, from the
+    magnitudes (a0, a1, a2) of ``src``'s components: the smallest, ties to the later axis."""
+    if a0 < a1:
+        return 0 if a0 < a2 else 2
+    return 1 if a1 < a2 else 2
+
+
+#: PX4's world NED axes x, y, z as ENU vectors (north = ENU y, east = ENU x, down = -ENU z)
+_NED_AXES_IN_ENU = ((0.0, 1.0, 0.0), (1.0, 0.0, 0.0), (0.0, 0.0, -1.0))
+_ENU_AXES = ((1.0, 0.0, 0.0), (0.0, 1.0, 0.0), (0.0, 0.0, 1.0))
+
+
+def shortest_rotation(src: np.ndarray, dst: np.ndarray, eps: float = 1e-5,
+                      ned: bool = False) -> np.ndarray:
     """Quaternion (x, y, z, w) of the shortest rotation taking ``src`` to ``dst`` (PX4's
     ``Quaternion(src, dst)``: half-way construction; for opposite vectors, 180 deg about an
-    axis normal to ``src`` chosen from its smallest component)."""
+    axis normal to ``src``, ``src`` crossed with the coordinate axis of its smallest component,
+    ties going to the later axis).
+
+    ``ned``: ``src`` and ``dst`` are world ENU vectors and the axis for opposite vectors is the
+    one PX4 picks on their NED components (x and y swapped, z negated), so that the rotation
+    is PX4's on the same physical vectors. The choice differs from the one on the ENU
+    components only on a tie |src_x| = |src_y| < |src_z|: on ENU components the tie goes to
+    ENU y, on NED components to NED y = east = ENU x. Every other branch is frame-free."""
     cr = np.cross(src, dst)
     dt = float(src @ dst)
     if np.linalg.norm(cr) < eps and dt < 0.0:
         a = np.abs(src)
-        if a[0] < a[1]:
-            axis = np.array([1.0, 0.0, 0.0]) if a[0] < a[2] else np.array([0.0, 0.0, 1.0])
+        if ned:
+            axis = np.array(_NED_AXES_IN_ENU[_px4_axis(a[1], a[0], a[2])])
         else:
-            axis = np.array([0.0, 1.0, 0.0]) if a[1] < a[2] else np.array([0.0, 0.0, 1.0])
+            axis = np.array(_ENU_AXES[_px4_axis(a[0], a[1], a[2])])
         w = 0.0
         cr = np.cross(src, axis)
     else:
@@ -155,9 +188,18 @@ def shortest_rotation(src: np.ndarray, dst: np.ndarray, eps: float = 1e-5) -> np
 _FLT_EPSILON = float(np.finfo(np.float32).eps)
 
 
-def _canonical(q: np.ndarray) -> np.ndarray:
-    """PX4's ``canonical()``: the first non-zero of (w, x, y, z) made positive."""
-    for c in (q[3], q[0], q[1], q[2]):
+def _canonical_frd(q: np.ndarray) -> np.ndarray:
+    """PX4's ``canonical()`` applied in PX4's body frame FRD to a body-axes rotation ``q``
+    (x, y, z, w) expressed in FLU; the result in FLU.
+
+    From FLU to FRD a body-axes rotation keeps w and x and negates y and z (conjugation by
+    180 deg about x), so PX4 decides on (w, x, -y, -z): the first whose magnitude exceeds
+    ``FLT_EPSILON`` is made positive. Deciding on the FLU components as given (what this law
+    did before) differs only when |w| <= FLT_EPSILON and |x| <= FLT_EPSILON, so that y or z
+    decides: a rotation within 2 asin(FLT_EPSILON) = 2.4e-7 rad (1.37e-5 deg) of 180 deg
+    about an axis (nearly) normal to body x, e.g. a yaw error of 180 deg. There the two turn
+    opposite ways. Negating is exact: the decision is bit for bit PX4's on FRD components."""
+    for c in (q[3], q[0], -q[1], -q[2]):
         if abs(c) > _FLT_EPSILON:
             return q if c > 0.0 else -q
     return q
@@ -209,19 +251,19 @@ class PX4AttitudeControl:
         R = quat_to_rot(q)
         e_z = R[:, 2]
         e_z_d = quat_to_rot(qd)[:, 2]
-        q_red = shortest_rotation(e_z, e_z_d)
+        q_red = shortest_rotation(e_z, e_z_d, ned=True)  # PX4's axis for opposite e_z
         if abs(q_red[0]) > 1.0 - 1e-5 or abs(q_red[1]) > 1.0 - 1e-5:
             # thrust axes exactly opposite: full attitude control (PX4's corner case)
             q_red = qd
         else:
             q_red = quat_multiply(q_red, q)  # the tilt, in world axes, applied to q
-        q_dyaw = _canonical(quat_multiply(quat_conjugate(q_red), qd))
+        q_dyaw = _canonical_frd(quat_multiply(quat_conjugate(q_red), qd))
         cw = min(max(q_dyaw[3], -1.0), 1.0)
         sz = min(max(q_dyaw[2], -1.0), 1.0)
         w = self.yaw_weight
         q_d = quat_multiply(q_red, np.array([0.0, 0.0, math.sin(w * math.asin(sz)),
                                              math.cos(w * math.acos(cw))]))
-        qe = _canonical(quat_multiply(quat_conjugate(q), q_d))
+        qe = _canonical_frd(quat_multiply(quat_conjugate(q), q_d))
         rate = 2.0 * qe[:3] * self._gain
         rate = rate + R[2, :] * ff  # world z in body axes (row 3 of R = R^T e3)
         if self.rate_max is not None:
