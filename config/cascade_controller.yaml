@@ -41,12 +41,18 @@ cascade_controller:
     kd_vel: [0.3, 0.3, 0.3]
     # [rad/s] velocity D filter bandwidth (N ts <= 1); 3 entries; each in [0, 10000]
     n_vel: [50.0, 50.0, 50.0]
-    # [1/s] attitude P gains roll, pitch, yaw (both laws; PX4's defaults MC_ROLL_P, MC_PITCH_P,
-    # MC_YAW_P: 6.5, 6.5, 2.8); 3 entries; each in [0, 10000]
+    # [1/s] attitude P gains roll, pitch, yaw (both laws; PX4 v1.15's defaults MC_ROLL_P,
+    # MC_PITCH_P, MC_YAW_P: 6.5, 6.5, 2.8, the variant px4_defaults); 3 entries; each in [0, 10000]
     kp_att: [8.0, 8.0, 4.0]
     # registered attitude law (quad_control/cascade/attitude.py): paper000 (paper 000 (7), the paper
     # experiments) or px4 (PX4 AttitudeControl: tilt first, yaw weighted, rate limits); read-only
     attitude_law: paper000
+    # pass the setpoint's yaw rate [rad/s] about world z to the attitude law as its yaw-rate
+    # feed-forward (PX4: trajectory_setpoint.yawspeed, NaN -> 0, -> AttitudeControl's
+    # yawspeed_setpoint; the px4 law adds it, paper000 has none). The setpoint schedules carry no
+    # yaw rate: 0 between entries, and a step gets none, as in PX4 (a position/yaw setpoint has
+    # yawspeed NaN), so they fly with 0 at every tick; false: no feed-forward (the paper's runs)
+    yaw_rate_ff: false
     # Attitude law paper000 (attitude_law: paper000).
     paper000:
       # [deg/s] attitude_law paper000: body-rate setpoint limits roll, pitch, yaw; 0 = no limit (the

@@ -222,6 +222,37 @@ def test_cascade_builds_the_law_from_its_parameters(x500):
     np.testing.assert_allclose(c4.attitude.rate_max, np.radians([90.0, 90.0, 45.0]))
 
 
+def test_cascade_yaw_rate_feed_forward_is_off_by_default_and_as_px4s(x500):
+    """yaw_rate_ff: the setpoint's yaw rate goes to the law (PX4: trajectory_setpoint.yawspeed,
+    NaN -> 0); a yaw step without a rate gets none (PX4 does not differentiate the setpoint)."""
+    p = default_params("cascade_controller")
+    assert p["yaw_rate_ff"] is False and CascadeParams.from_params(p).yaw_rate_ff is False
+    base = check("cascade_controller", {**p, "attitude_law": "px4", "kp_att": [6.5, 6.5, 2.8]})
+    on_p = CascadeParams.from_params({**base, "yaw_rate_ff": True})
+    ref, off, on = (Cascade(CascadeParams.from_params(base), x500),
+                    Cascade(CascadeParams.from_params(base), x500), Cascade(on_p, x500))
+    q = quat_from_euler(0.05, -0.03, 0.3)
+    x, v, sp = np.array([0.0, 0.0, 1.0]), np.array([0.1, 0.0, 0.0]), np.array([0.2, 0.1, 1.1])
+    R = quat_to_rot(q)
+    # yaw 0.3 rad, then a step to 1.0 rad: no rate given (NaN or 0), no feed-forward, on or off
+    for yaw, rate in ((0.3, math.nan), (0.3, 0.0), (1.0, math.nan), (1.0, 0.0), (1.0, 0.4)):
+        r_ref = ref.update(x, v, q, sp, yaw).rate_sp
+        r_off = off.update(x, v, q, sp, yaw, rate).rate_sp
+        r_on = on.update(x, v, q, sp, yaw, rate).rate_sp
+        np.testing.assert_array_equal(r_off, r_ref)  # off: a given rate is ignored
+        if rate == 0.4:  # R^T e3 times the world-z rate, in body axes (within the limits)
+            np.testing.assert_allclose(r_on - r_off, R[2, :] * 0.4, atol=1e-12)
+        else:
+            np.testing.assert_array_equal(r_on, r_off)
+    on.set_gains(CascadeParams.from_params(base))  # at run time: off again
+    np.testing.assert_array_equal(on.update(x, v, q, sp, 1.0, 0.4).rate_sp,
+                                  ref.update(x, v, q, sp, 1.0).rate_sp)
+    # the paper's law has no feed-forward: on changes nothing
+    paper = [Cascade(CascadeParams.from_params({**p, "yaw_rate_ff": f}), x500)
+             for f in (False, True)]
+    np.testing.assert_array_equal(*(c.update(x, v, q, sp, 1.0, 0.4).rate_sp for c in paper))
+
+
 def test_unknown_attitude_law_is_refused():
     p = default_params("cascade_controller")
     with pytest.raises(InputError, match=r"attitude_law.*'magic'"):
@@ -472,3 +503,4 @@ def test_every_ported_vector_unchanged_but_the_exact_180_deg_pairs(monkeypatch):
         assert np.sign(new_pairs[k]).tolist() != np.sign(old_pairs[k]).tolist()
     for a, b in zip(new_yaw, old_yaw, strict=True):
         np.testing.assert_array_equal(a, b)
+

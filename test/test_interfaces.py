@@ -205,6 +205,12 @@ def test_second_attitude_law_plugs_into_the_cascade(x500):
     assert abs(out.rate_sp[0]) <= 1.0
     with pytest.raises(InputError, match="unknown"):
         Cascade(params, x500, attitude_law="magic")
+    # the cascade's yaw-rate feed-forward reaches a plugged-in law (keyword yaw_rate_ff) only
+    # with cascade_controller.yaw_rate_ff
+    ff = CascadeParams.from_params({**default_params("cascade_controller"), "yaw_rate_ff": True})
+    for p, expected in ((params, 0.0), (ff, 0.3)):
+        c = Cascade(p, x500, attitude_law="test_reduced")
+        assert c.update(np.zeros(3), np.zeros(3), q, np.zeros(3), 0.0, 0.3).rate_sp[2] == expected
 
 
 def test_runtime_gain_change_keeps_every_cascade_state(x500):

@@ -1,12 +1,23 @@
 """Position loop plus attitude P: everything the ``cascade_controller`` node computes.
 
 Inputs per sample (ts): position [m], velocity [m/s], attitude quaternion (x, y, z, w), the
-setpoint (position [m], yaw [rad]). Outputs: collective thrust T_c^d [N], body-rate setpoint
-omega^d [rad/s], the attitude reference R_p (quaternion) and f_c^d [N].
+setpoint (position [m], yaw [rad], optionally its yaw rate [rad/s]). Outputs: collective thrust
+T_c^d [N], body-rate setpoint omega^d [rad/s], the attitude reference R_p (quaternion) and
+f_c^d [N].
+
+Yaw-rate feed-forward (``yaw_rate_ff``, off by default) follows PX4: the trajectory setpoint
+carries a yaw rate (``trajectory_setpoint.yawspeed``), ``PositionControl::update`` makes a NaN
+0 and passes it as ``vehicle_attitude_setpoint.yaw_sp_move_rate`` to ``AttitudeControl``, which
+adds it about world z. PX4 never differentiates the yaw setpoint for it in this path: a
+position/yaw setpoint without a yaw rate (offboard, as the setpoint schedules here) gets 0, also
+at a step of the yaw setpoint (a step's derivative is not fed forward; the attitude P and the
+rate limits take it). So ``update`` takes the setpoint's rate (``yaw_rate_sp``, NaN = none
+given = 0); the schedules, piecewise constant, give none.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 
 import numpy as np
@@ -36,6 +47,8 @@ class CascadeParams:
     #: parameter table (``<law>.<option>``: rate limits [deg/s], the PX4 law's yaw weight)
     attitude_law: str = "paper000"
     attitude_options: dict = field(default_factory=dict)
+    #: pass the setpoint's yaw rate to the attitude law as its feed-forward (``yaw_rate_ff``)
+    yaw_rate_ff: bool = False
 
     @property
     def ts(self) -> float:
@@ -50,7 +63,7 @@ class CascadeParams:
         gains = PositionGains(v["kp_pos"], v["kp_vel"], v["ki_vel"], v["kd_vel"], v["n_vel"])
         law, options = _attitude_law(p)
         return cls(rate_hz=rate, gains=gains, kp_att=v["kp_att"], attitude_law=law,
-                   attitude_options=options)
+                   attitude_options=options, yaw_rate_ff=bool(p.get("yaw_rate_ff", False)))
 
 
 def _attitude_law(p: dict) -> tuple[str, dict]:
@@ -117,8 +130,17 @@ class Cascade:
         return CascadeOutput(thrust=out.thrust, rate_sp=rate_sp, attitude_sp=out.attitude,
                              force=out.force)
 
-    def update(self, position, velocity, attitude, position_sp, yaw_sp: float) -> CascadeOutput:
+    def update(self, position, velocity, attitude, position_sp, yaw_sp: float,
+               yaw_rate_sp: float = math.nan) -> CascadeOutput:
+        """One cascade sample: position [m], velocity [m/s] (world), attitude (x, y, z, w), the
+        setpoint position [m] and yaw [rad] and the setpoint's yaw rate [rad/s] about world z
+        (NaN: none given, 0 as in PX4; fed forward only with ``params.yaw_rate_ff``)."""
         out = self.position.update(position, velocity, position_sp, yaw_sp)
-        rate_sp = self.attitude.update(attitude, out.attitude)
+        if self.params.yaw_rate_ff:
+            ff = float(yaw_rate_sp)
+            rate_sp = self.attitude.update(attitude, out.attitude,
+                                           yaw_rate_ff=ff if math.isfinite(ff) else 0.0)
+        else:
+            rate_sp = self.attitude.update(attitude, out.attitude)
         return CascadeOutput(thrust=out.thrust, rate_sp=rate_sp, attitude_sp=out.attitude,
                              force=out.force)
