@@ -81,3 +81,21 @@ integral_lqr:
   stack: attitude_altitude
   params:
     attitude_altitude_controller: {controller: integral_lqr}
+# PX4's shipped defaults, as far as the package expresses them (docs/px4_comparison.md, "The
+# px4_defaults variant"), to compare a run with a PX4 log as PX4 flies.
+px4_defaults:
+  description: "PX4 v1.15's defaults: sequential desaturation with MC_AIRMODE 0; PX4's attitude
+    law with MC_ROLL_P = MC_PITCH_P = 6.5, MC_YAW_P = 2.8 [1/s], MC_YAW_WEIGHT 0.4,
+    MC_ROLLRATE_MAX = MC_PITCHRATE_MAX = 220, MC_YAWRATE_MAX = 200 deg/s, and the setpoint's yaw
+    rate fed forward (trajectory_setpoint.yawspeed; 0 for position/yaw setpoints). Not PX4's:
+    the rate PID (MC_*RATE_P/I/D/K are normalised torque units), the position loop (MPC_* gains
+    are accelerations, and its velocity, tilt and thrust limits are not modelled), the filters
+    and loop rates"
+  params:
+    mixer: {method: sequential_desaturation, sequential_desaturation.airmode: 0}
+    cascade_controller:
+      attitude_law: px4
+      kp_att: [6.5, 6.5, 2.8]
+      px4.yaw_weight: 0.4
+      px4.rate_max: [220.0, 220.0, 200.0]
+      yaw_rate_ff: true

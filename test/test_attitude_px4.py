@@ -504,3 +504,44 @@ def test_every_ported_vector_unchanged_but_the_exact_180_deg_pairs(monkeypatch):
     for a, b in zip(new_yaw, old_yaw, strict=True):
         np.testing.assert_array_equal(a, b)
 
+
+# --------------------------------------------------------------------------------------------
+def test_px4_defaults_variant_flies_the_step_with_px4s_law_and_mixer():
+    """The px4_defaults variant on the paper-000 step, in process: stable, every rate setpoint
+    PX4's law (its gains, yaw weight, limits) on the cascade's estimate and R_p, within
+    MC_*RATE_MAX, and every rotor command PX4's sequential desaturation (MC_AIRMODE 0)."""
+    from quad_control.interfaces import wrench_from_yc
+    from quad_control.loop.closed_loop import run_inprocess
+    from quad_control.loop.configuration import build_config
+    from quad_control.loop.scenario import load_scenario
+    from quad_control.mixer import make_mixer
+
+    sc = load_scenario("paper000_step")
+    cfg = build_config(sc, "px4_defaults")
+    assert (cfg.mixer.method, dict(cfg.mixer.options)) == (
+        "sequential_desaturation", {"sequential_desaturation.airmode": 0})
+    cp = cfg.cascade
+    assert (cp.attitude_law, cp.attitude_options, cp.yaw_rate_ff) == (
+        "px4", {"yaw_weight": 0.4, "rate_max": [220.0, 220.0, 200.0]}, True)
+    np.testing.assert_array_equal(cp.kp_att, PX4_DEFAULTS["kp"])
+    law = Cascade(cp, cfg.airframe).attitude
+    assert isinstance(law, PX4AttitudeControl)
+    np.testing.assert_allclose(law.rate_max, PX4_DEFAULTS["rate_max"], rtol=1e-15)
+
+    tr = run_inprocess(sc, "px4_defaults")
+    assert tr.t[-1] == pytest.approx(sc.duration) and np.isfinite(tr.position).all()
+    last = tr.t > sc.duration - 1.0  # settled on the setpoint (x2 4 m, x3 2 m, yaw 30 deg)
+    assert np.abs(tr.position[last] - tr.position_sp[last]).max() < 0.03
+    assert np.abs(tr.yaw[last] - tr.yaw_sp[last]).max() < math.radians(0.2)
+    assert np.abs(tr.angular_velocity[last]).max() < 0.05
+    new = np.flatnonzero(tr.attitude_sp_new)
+    assert new.size == tr.t.size  # cascade at the IMU rate
+    for k in new:
+        np.testing.assert_array_equal(
+            tr.rate_sp[k], law.update(tr.estimate_quaternion[k], tr.attitude_sp[k]))
+    assert np.all(np.abs(tr.rate_sp) <= law.rate_max)
+    mixer = make_mixer(cfg.mixer, cfg.airframe)
+    for k in np.flatnonzero(tr.saturated)[::5]:
+        np.testing.assert_array_equal(
+            tr.thrust_cmd[k], mixer.allocate(wrench_from_yc(tr.demand[k])).controls)
+    assert tr.saturated.any()  # the step saturates: the desaturation acted

@@ -33,7 +33,7 @@ def _sc(**extra):
 
 
 #: the PX4 comparison variants (mixers and attitude law: test_mixer_px4.py, test_attitude_px4.py)
-PX4 = ("px4_mixer", "px4_airmode1", "px4_airmode2", "px4_attitude", "px4_full")
+PX4 = ("px4_mixer", "px4_airmode1", "px4_airmode2", "px4_attitude", "px4_full", "px4_defaults")
 #: paper 003's controllers, variants of the attitude_altitude stack
 PAPER003 = ("aibc", "aibc_fixed", "tlc_pid", "tlc_pid_retuned", "integral_lqr")
 
