@@ -94,7 +94,8 @@ class AttitudeController(Protocol):
     def update(self, attitude: np.ndarray, attitude_sp: np.ndarray,
                yaw_rate_ff: float = 0.0) -> np.ndarray:
         """Rate setpoint omega^d (3,) [rad/s, body] from quaternions (x, y, z, w); the yaw-rate
-        feed-forward [rad/s] is used by laws that have one."""
+        feed-forward [rad/s] about world z is used by laws that have one (the cascade passes
+        it, by keyword, only with ``cascade_controller.yaw_rate_ff``)."""
         ...
 
 
