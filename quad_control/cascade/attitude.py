@@ -15,7 +15,7 @@ yaw de-prioritisation; optional per-axis rate limits (``rate_max``, default off)
 read at yuxuan20230525/PX4-Autopilot 3e99bd0b and ANCL/PX4-Autopilot b50690b3; tests after
 ``AttitudeControlTest.cpp``, lectronuser/PX4-Autopilot 7abef0bc), in this package's frames (the
 algorithm is frame-free: "thrust axis" is the body z axis, yaw is about world z, except for
-the sign choice of canon, see below):
+two choices PX4 makes on its own components, see below):
 
 1. tilt first: q_red = (shortest rotation taking the body z axis e_z = R e3 to the desired
    e_z,d = R_p e3, in world axes) (x) q, the desired attitude reached by tilting only;
@@ -32,17 +32,19 @@ body frame is FRD, where y and z are the negated FLU y and z (:func:`_canonical_
 frame matters only when w and x are both within FLT_EPSILON of 0, e.g. a yaw error within
 1.37e-5 deg of 180 deg or a 180 deg pitch error: there the sign of z (or y) decides the way
 to turn, and applied to the FLU components (as this law did before, CHANGELOG.md) it
-turned the other way from PX4. Everything else is frame-free, so the law equals PX4's on the
-same physical situation (``test/test_attitude_px4.py`` runs a transcription of PX4's
-``update`` in NED/FRD against it).
+turned the other way from PX4. The other choice is the 180 deg axis of step 1 for exactly
+opposite thrust axes, which PX4 takes from the NED components of e_z (ties included,
+:func:`shortest_rotation` with ``ned=True``). Everything else is frame-free, so the law equals
+PX4's on the same physical situation (``test/test_attitude_px4.py`` runs a transcription of
+PX4's ``update`` in NED/FRD against it).
 
-PX4's defaults (v1.15 and before): ``MC_ROLL_P`` = ``MC_PITCH_P`` = 6.5, ``MC_YAW_P`` = 2.8
-[1/s], ``MC_YAW_WEIGHT`` = 0.4, ``MC_ROLLRATE_MAX`` = ``MC_PITCHRATE_MAX`` = 220 deg/s,
-``MC_YAWRATE_MAX`` = 200 deg/s (:data:`PX4_DEFAULTS`; PX4-Autopilot PR #24968, merged June
-2025, lowered ``MC_ROLL_P`` / ``MC_PITCH_P`` to 4.0 on main). The ``cascade_controller`` node
-passes its ``kp_att`` (the paper's 8, 8, 4 by default, so that the two laws differ in
-structure only; the ``px4_defaults`` variant sets PX4's), ``px4.yaw_weight``,
-``px4.rate_max`` and, with ``yaw_rate_ff``, the setpoint's yaw rate.
+PX4's defaults (v1.15 and the releases before it): ``MC_ROLL_P`` = ``MC_PITCH_P`` = 6.5,
+``MC_YAW_P`` = 2.8 [1/s], ``MC_YAW_WEIGHT`` = 0.4, ``MC_ROLLRATE_MAX`` = ``MC_PITCHRATE_MAX`` =
+220 deg/s, ``MC_YAWRATE_MAX`` = 200 deg/s (:data:`PX4_DEFAULTS`; PX4-Autopilot PR #24968,
+merged June 2025, lowered ``MC_ROLL_P`` / ``MC_PITCH_P`` to 4.0 on main). The
+``cascade_controller`` node passes its ``kp_att`` (the paper's 8, 8, 4 by default, so that the
+two laws differ in structure only; the ``px4_defaults`` variant sets PX4's),
+``px4.yaw_weight``, ``px4.rate_max`` and, with ``yaw_rate_ff``, the setpoint's yaw rate.
 
 Both laws give the same omega^d for q and -q (attitude or setpoint): the error is made canonical.
 """
