@@ -344,3 +344,43 @@ def test_real_sigkill_mid_recording(tmp_path: Path) -> None:
     with open_bag(path) as bag:
         assert bag.mode == "recovered" and bag.recovered_messages == 40
         assert all(bag.deserialize(m.raw, m.msgtype).data == "hello" for m in bag.messages())
+
+
+# A bag of the BagWriter that wrapped rosbags' MCAP writer (see test/fixtures/README.md).
+ROSBAGS_WRITER_BAG = Path(__file__).resolve().parent / "fixtures" / "bagwriter_rosbags" / "sample"
+
+
+def test_bag_of_the_rosbags_based_writer_still_reads(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    mcap = ROSBAGS_WRITER_BAG / "sample.mcap"
+    with mcap.open("rb") as fh:
+        assert make_reader(fh).get_header().library == "rosbags-0.11.9"
+    written = _write_sample(tmp_path / "ref", "mcap", n=30, chunk_size=2048)  # the same content
+    with open_bag(ROSBAGS_WRITER_BAG) as bag:
+        assert bag.mode == "folder" and not bag.warnings and bag.metadata_version == 9
+        assert bag.crc_coverage == (6, 6)
+        assert [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()] == written
+        assert bag.topics["/pose"].offered_qos_profiles[0].depth == 1
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "cut.mcap").write_bytes(data[: len(data) // 2])
+    with open_bag(cut) as bag:
+        n = bag.recovered_messages
+        assert bag.mode == "recovered" and 0 < n < 40
+        assert [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()] == written[:n]
+    with mcap.open("rb") as fh:
+        third = sorted(c.chunk_start_offset for c in make_reader(fh).get_summary().chunk_indexes)[2]
+    flipped = tmp_path / "flipped"
+    shutil.copytree(ROSBAGS_WRITER_BAG, flipped)
+    damaged = bytearray(data)
+    damaged[third + 200] ^= 0xFF
+    (flipped / "sample.mcap").write_bytes(bytes(damaged))
+    with open_bag(flipped) as bag:
+        (rec,) = bag.recovery
+        assert bag.mode == "recovered" and rec["damaged"][0].startswith(f"chunk at offset {third} ")
+        assert rec["messages_expected"] == 40
+        assert bag.message_count + sum(rec["not_recovered"].values()) == 40
+        got = [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()]
+    assert got and set(got) < set(written)
