@@ -384,3 +384,35 @@ def test_bag_of_the_rosbags_based_writer_still_reads(tmp_path: Path) -> None:
         assert bag.message_count + sum(rec["not_recovered"].values()) == 40
         got = [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()]
     assert got and set(got) < set(written)
+
+
+def test_written_mcap_records_are_what_rosbag2_jazzy_writes(tmp_path: Path) -> None:
+    """mcap's Writer writes the file (profile, encodings, channel metadata, metadata record,
+    statistics, CRCs); metadata.yaml stays what the rosbags-based writer wrote, byte for byte."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "sample"  # the fixture's name: its file is sample.mcap too
+    written = _write_sample(path, "mcap", n=30, chunk_size=2048)
+    meta = (path / "metadata.yaml").read_text()
+    assert meta == (ROSBAGS_WRITER_BAG / "metadata.yaml").read_text()
+    with (path / "sample.mcap").open("rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        header, summary = reader.get_header(), reader.get_summary()
+        assert header.profile == "ros2" and header.library.startswith("mcap-python/")
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {
+            "sensor_msgs/msg/Imu": "ros2msg", "geometry_msgs/msg/PoseStamped": "ros2msg"}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert sorted(ch.metadata) == ["offered_qos_profiles", "topic_type_hash"]
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert ch.metadata["topic_type_hash"] in meta
+        assert summary.statistics.message_count == len(written) == 40
+        assert len(summary.chunk_indexes) > 3
+        assert all(c.compression == "" and c.message_index_length > 0
+                   for c in summary.chunk_indexes)
+        (record,) = list(reader.iter_metadata())
+        assert record.name == "rosbag2" and "version: 9" in record.metadata["serialized_metadata"]
+        got = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(
+            log_time_order=False)]
+    assert got == written
+

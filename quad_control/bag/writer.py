@@ -1,37 +1,40 @@
 """Write rosbag2 bags (metadata version 9, MCAP or sqlite3) from serialized CDR, no rclpy.
 
-:class:`BagWriter` wraps ``rosbags.rosbag2.Writer`` with the ROS 2 Jazzy type store. Messages
-are written exactly as received (no deserialize/serialize round trip). Each topic stores the
-offered QoS profile(s) of its publishers the way rosbag2 Jazzy does (``offered_qos_profiles``
-as a list with ``keep_last``/``reliable``/... names in ``metadata.yaml``, the YAML text of
-that list in the MCAP channel metadata or the sqlite3 ``topics`` table).
+:class:`BagWriter` drives ``rosbags.rosbag2.Writer`` with the ROS 2 Jazzy type store: rosbags
+provides the rosbag2 layer (message definitions, type hashes, the QoS text, ``metadata.yaml``)
+and the sqlite3 storage; the MCAP file itself is written by ``mcap.writer.Writer``
+(:class:`_McapStorage`, plugged into rosbags' writer), which stores chunk CRCs, message
+indexes, statistics and the summary CRC. Messages are written exactly as received (no
+deserialize/serialize round trip). Each topic stores the offered QoS profile(s) of its
+publishers the way rosbag2 Jazzy does (``offered_qos_profiles`` as a list with
+``keep_last``/``reliable``/... names in ``metadata.yaml``, the YAML text of that list in the
+MCAP channel metadata or the sqlite3 ``topics`` table).
 
-Robustness against SIGKILL: rosbags keeps the current MCAP chunk in memory (up to 1 MiB) and
-commits sqlite3 only on close. This writer therefore *flushes* (closes the MCAP chunk and
-flushes the file to the OS, or commits sqlite3) whenever the pending chunk exceeds
-``chunk_size`` bytes or ``flush_interval`` seconds have passed since the last flush (checked
-on every :meth:`BagWriter.write`), and on :meth:`BagWriter.flush`. After a SIGKILL everything
-up to the last flush survives; ``metadata.yaml`` and the MCAP summary/footer are missing,
-which :func:`quad_control.bag.reader.open_bag` handles (it streams and recovers the file).
-
-Integrity: every MCAP chunk carries the CRC32 of its records and the footer the CRC of the
-summary (rosbags alone writes 0, "none"), so flipped bytes are detected by any MCAP reader.
+Robustness against SIGKILL: the writer *flushes* (closes the MCAP chunk and flushes the file
+to the OS, or commits sqlite3) whenever mcap closes a chunk of ``chunk_size`` bytes or
+``flush_interval`` seconds have passed since the last flush (checked on every
+:meth:`BagWriter.write`), and on :meth:`BagWriter.flush`. After a SIGKILL everything up to the
+last flush survives; ``metadata.yaml`` and the MCAP summary/footer are missing, which
+:func:`quad_control.bag.reader.open_bag` handles (it streams and recovers the file).
 """
 
 from __future__ import annotations
 
 import math
 import os
-import struct
 import time
-import zlib
 from collections.abc import Mapping, Sequence
+from functools import partial
 from pathlib import Path
 from types import TracebackType
-from typing import Any
+from typing import Any, cast
 
+from mcap.writer import LIBRARY_IDENTIFIER, CompressionType, IndexType
+from mcap.writer import Writer as McapWriter
 from rosbags.interfaces import (
     Connection,
+    ConnectionExtRosbag2,
+    MessageDefinitionFormat,
     Qos,
     QosDurability,
     QosHistory,
@@ -44,6 +47,9 @@ from rosbags.typesys import Stores, get_typestore
 from rosbags.typesys.store import Typestore
 
 from quad_sim.validation import InputError
+
+#: The MCAP header's library field (rosbag2 writes ``libmcap <version>`` there).
+LIBRARY = f"{LIBRARY_IDENTIFIER} (quad_control.bag)"
 
 #: ``rmw_time_t`` RMW_DURATION_INFINITE, what the ROS graph reports for "no deadline" etc.
 DURATION_INFINITE = QosTime(9223372036, 854775807)
@@ -174,42 +180,72 @@ def _qos_list(offered_qos: Any) -> list[Qos]:
     return [to_qos(offered_qos)]
 
 
-def _add_chunk_crcs(storage: Any) -> None:
-    """Make a rosbags ``McapWriter`` store each chunk's CRC32 (rosbags writes 0, "none").
+class _McapStorage:
+    """The MCAP file of a bag, written with ``mcap.writer.Writer``.
 
-    The CRC (of the uncompressed chunk records, as the MCAP spec defines it) lets every
-    reader (rosbags, the ``mcap`` package, :mod:`quad_control.bag.reader`) detect flipped
-    bytes inside a chunk instead of decoding them as data. The chunk record's layout is
-    fixed: the CRC field is 33 bytes after the record start (opcode, length, start time,
-    end time, uncompressed size).
+    A storage plugin of ``rosbags.rosbag2.Writer`` (same methods as rosbags' own MCAP storage):
+    rosbags keeps the rosbag2 layer (message definitions, type hashes, QoS text,
+    ``metadata.yaml``), mcap writes the file. Records as rosbag2 Jazzy writes them: profile
+    ``ros2``, one schema per type (``ros2msg``/``ros2idl``), one channel per topic (message
+    encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``), chunks
+    without compression, message indexes, chunk indexes, statistics, repeated schemas and
+    channels, a ``rosbag2`` metadata record (``serialized_metadata``) and the summary CRC.
+    Unlike rosbag2's default (``noChunkCRC``), every chunk also stores its CRC.
     """
-    original = storage.close_chunk
 
-    def close_chunk() -> None:
-        crc = zlib.crc32(storage.chunk.bio.getbuffer())
-        start = storage.bio.tell()
-        original()
-        end = storage.bio.tell()
-        storage.bio.seek(start + 9 + 24)
-        storage.bio.write(struct.pack("<I", crc))
-        storage.bio.seek(end)
+    def __init__(self, path: Path, _compression: Any, *, chunk_size: int) -> None:
+        self.path = path / f"{path.name}.mcap"
+        self.file = self.path.open("xb")
+        self.mcap = McapWriter(self.file, chunk_size=chunk_size, compression=CompressionType.NONE,
+                               index_types=IndexType.CHUNK | IndexType.MESSAGE
+                               | IndexType.METADATA, enable_crcs=True)
+        self.mcap.start(profile="ros2", library=LIBRARY)
+        self.schema_ids: dict[str, int] = {}
+        self.channel_ids: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
+        self.written = self.file.tell()  # bytes handed to the file (grows when a chunk closes)
 
-    storage.close_chunk = close_chunk
+    def add_msgtype(self, connection: Connection) -> None:
+        """One schema record per message type."""
+        fmt = "ros2idl" if connection.msgdef.format == MessageDefinitionFormat.IDL else "ros2msg"
+        self.schema_ids[connection.msgtype] = self.mcap.register_schema(
+            connection.msgtype, fmt, connection.msgdef.data.encode())
 
+    def add_connection(self, connection: Connection, offered_qos_profiles: str) -> None:
+        """One channel record per topic (``offered_qos_profiles``: rosbags' YAML text)."""
+        meta = {"offered_qos_profiles": offered_qos_profiles,
+                "topic_type_hash": connection.digest}
+        ext = cast(ConnectionExtRosbag2, connection.ext)
+        self.channel_ids[connection.id] = self.mcap.register_channel(
+            connection.topic, ext.serialization_format, self.schema_ids[connection.msgtype],
+            meta)
 
-def _set_summary_crc(path: Path) -> None:
-    """Store the footer's summary CRC (rosbags writes 0) of a finalized MCAP file."""
-    size = path.stat().st_size
-    with path.open("r+b") as fh:
-        fh.seek(size - 37)
-        tail = fh.read(37)
-        if tail[0] != 0x02 or len(tail) != 37:
-            return
-        start = struct.unpack_from("<Q", tail, 9)[0]
-        fh.seek(start)
-        crc = zlib.crc32(fh.read(size - 37 - start) + tail[:25])
-        fh.seek(size - 12)
-        fh.write(struct.pack("<I", crc))
+    def write(self, connection: Connection, timestamp: int, data: bytes) -> None:
+        """Add a message to the pending chunk (mcap closes it beyond ``chunk_size`` bytes)."""
+        self.mcap.add_message(self.channel_ids[connection.id], timestamp, data, timestamp)
+
+    def chunk_closed(self) -> bool:
+        """True once after mcap has written a chunk to the file (its pending chunk was full)."""
+        pos = self.file.tell()
+        closed, self.written = pos != self.written, pos
+        return closed
+
+    def flush(self, fsync: bool) -> None:
+        """Close the pending chunk (if it holds messages) and flush the file to the OS."""
+        self.mcap.flush()
+        self.written = self.file.tell()
+        if fsync:
+            os.fsync(self.file.fileno())
+
+    def close(self, _version: int, metadata: str) -> None:
+        """Last chunk, the ``rosbag2`` metadata record, summary and footer."""
+        self.mcap.flush()
+        self.mcap.add_metadata("rosbag2", {"serialized_metadata": metadata})
+        self.mcap.finish()
+        self.file.close()
+
+    def abort(self) -> None:
+        """Close the file as it is (no summary)."""
+        self.file.close()
 
 
 class BagWriter:
@@ -261,14 +297,15 @@ class BagWriter:
         self._conns: dict[str, Connection] = {}
         self._writer = Writer(self.path, version=Writer.VERSION_LATEST,
                               storage_plugin=plugins[storage])
+        # the MCAP file is written by mcap's Writer (see _McapStorage), the rest by rosbags
+        self._writer.STORAGE_PLUGINS = {**Writer.STORAGE_PLUGINS, StoragePlugin.MCAP: partial(
+            _McapStorage, chunk_size=chunk_size)}
         try:
             self._writer.open()
         except (WriterError, OSError) as exc:
             raise InputError(f"bag {self.path}: cannot create: {exc}") from None
         self._last_flush = time.monotonic()
         self._closed = False
-        if storage == "mcap":
-            _add_chunk_crcs(self._writer.storage)
 
     @property
     def message_count(self) -> int:
@@ -333,9 +370,8 @@ class BagWriter:
             raise InputError(f"raw_cdr: expected bytes, got {type(raw_cdr).__name__}")
         self._writer.write(conn, timestamp_ns, bytes(raw_cdr))
         self.counts[topic] += 1
-        chunk = getattr(self._writer.storage, "chunk", None)
-        pending = chunk.bio.tell() if chunk is not None else 0
-        if pending >= self.chunk_size or \
+        storage = self._writer.storage
+        if (isinstance(storage, _McapStorage) and storage.chunk_closed()) or \
                 time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
@@ -348,12 +384,8 @@ class BagWriter:
         self._check_open()
         storage = self._writer.storage
         self._last_flush = time.monotonic()
-        if hasattr(storage, "close_chunk"):  # rosbags McapWriter
-            if storage.chunk.msgs:
-                storage.close_chunk()
-            storage.bio.flush()
-            if self.fsync:
-                os.fsync(storage.bio.fileno())
+        if isinstance(storage, _McapStorage):
+            storage.flush(self.fsync)
         elif hasattr(storage, "conn"):  # rosbags Sqlite3Writer
             storage.conn.commit()
             if self.fsync:
@@ -366,10 +398,7 @@ class BagWriter:
             return
         self._closed = True
         try:
-            mcap = getattr(self._writer.storage, "path", None) if self.storage == "mcap" else None
             self._writer.close()
-            if mcap is not None:
-                _set_summary_crc(Path(mcap))
         except Exception as exc:
             raise InputError(f"bag {self.path}: cannot finalize: {exc}") from None
 
