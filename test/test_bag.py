@@ -416,3 +416,24 @@ def test_written_mcap_records_are_what_rosbag2_jazzy_writes(tmp_path: Path) -> N
             log_time_order=False)]
     assert got == written
 
+
+@needs_fixtures
+@pytest.mark.parametrize("fixture_bag", [("mcap", "cdr_test")], indirect=True,
+                         ids=lambda x: "/".join(x))
+def test_chunk_without_crc_with_broken_records_is_named(fixture_bag: Path) -> None:
+    """rosbag2 writes no chunk CRCs by default: a record length inside such a chunk that runs
+    past the chunk is found on opening and the chunk named (rosbags would fail part-way)."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+
+    f = fixture_bag / "cdr_test_0.mcap"
+    with f.open("rb") as fh:
+        (ci,) = make_reader(fh).get_summary().chunk_indexes
+        fh.seek(min(ci.message_index_offsets.values()))
+        index = next(StreamReader(fh, skip_magic=True).records)  # a message index record
+    data = bytearray(f.read_bytes())
+    records_start = ci.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8  # no compression name
+    data[records_start + index.records[0][1] + 1 + 5] ^= 0x40  # a message's record length
+    f.write_bytes(bytes(data))
+    with pytest.raises(InputError, match=f"chunk at offset {ci.chunk_start_offset} .*do not fill"):
+        open_bag(fixture_bag)

@@ -25,8 +25,21 @@ from collections.abc import Iterable, Iterator
 from dataclasses import dataclass, field
 from pathlib import Path
 from types import TracebackType
-from typing import Any, NamedTuple
+from typing import Any, BinaryIO, NamedTuple
 
+from mcap.opcode import Opcode
+from mcap.reader import FOOTER_SIZE, SeekingReader
+from mcap.records import (
+    Channel,
+    Chunk,
+    DataEnd,
+    Footer,
+    Message,
+    MessageIndex,
+    Schema,
+)
+from mcap.stream_reader import StreamReader, breakup_chunk, get_chunk_data_stream
+from mcap.summary import Summary
 from rosbags.interfaces import MessageDefinition, MessageDefinitionFormat, Qos
 from rosbags.rosbag2 import Reader, ReaderError
 from rosbags.typesys import Stores, get_types_from_idl, get_types_from_msg, get_typestore
@@ -36,7 +49,8 @@ from quad_sim.validation import InputError
 
 STORAGE_SUFFIXES = {".mcap": "mcap", ".db3": "sqlite3"}
 _MCAP_MAGIC = b"\x89MCAP0\r\n"
-_READ_ERRORS = (ReaderError, OSError, sqlite3.Error, ValueError, KeyError, struct.error, TypeError)
+_READ_ERRORS = (ReaderError, OSError, sqlite3.Error, ValueError, KeyError, struct.error, TypeError,
+                OverflowError)
 
 
 class BagMessage(NamedTuple):
@@ -122,28 +136,34 @@ class _RosbagsSource:
 
 
 class _McapScanSource:
-    """Integrity check and recovery reader of one MCAP file (no rosbags, no seeking index).
+    """Integrity check and recovery reader of one MCAP file.
 
-    Scans the file record by record. Every chunk is checked: record framing, decompression,
-    uncompressed size and, when the writer stored one (``BagWriter`` does, rosbag2 does), its
-    CRC32. A damaged chunk is skipped (its messages are counted per topic from the message
-    index records that follow it) and the scan goes on with the next record; if the record
-    framing itself is broken, it resumes at the next chunk listed in the summary, or stops
-    there when the file has no usable summary (a truncated file). The summary (footer, chunk
-    indexes, statistics) is read first and its CRC checked when one is stored.
+    The ``mcap`` package reads every record: the footer and the summary
+    (``SeekingReader.get_summary``), each chunk (a ``StreamReader`` at its offset), the records
+    inside a chunk (``breakup_chunk``, its CRC checked when the writer stored one, as
+    ``BagWriter`` does). What is left here is what the package cannot do: check the summary
+    CRC, go on past a damaged chunk and say where it was and what it held, and stop cleanly
+    where a truncated file ends. There are two ways through a file:
+
+    * **Summary intact** (footer, summary CRC, chunk indexes, channels, statistics): every
+      chunk of the chunk index is read at its offset and checked (framing, decompression,
+      size, CRC; the records of a chunk without CRC are parsed). A damaged chunk is skipped
+      and named with its offset; the statistics tell how many messages each topic should
+      have, so what is missing is known per topic.
+    * **No usable summary** (a writer killed with SIGKILL leaves no summary and no footer; or
+      the summary is damaged): ``StreamReader`` reads the file from the start, record by
+      record. A damaged chunk is skipped and its messages are counted per topic from the
+      message index records that follow it. The stream stops at the first record that does
+      not parse or that runs past the end of the file (a truncated file).
 
     :attr:`clean` is True if the file is complete and nothing is damaged: the bag is then read
-    with rosbags; otherwise :meth:`messages` yields the intact messages in file order.
+    with rosbags; otherwise :meth:`load` counts the intact messages and :meth:`messages`
+    yields them in file order.
     """
 
     def __init__(self, path: Path) -> None:
-        from rosbags.rosbag2.metadata import parse_qos
-
         self.path = path
         self.size = path.stat().st_size
-        with path.open("rb") as fh:
-            if fh.read(8) != _MCAP_MAGIC:
-                raise InputError(f"bag {path}: not an MCAP file (bad magic bytes)")
         self.schemas: dict[int, Any] = {}
         self.channels: dict[int, Any] = {}
         self.counts: dict[int, int] = {}
@@ -151,45 +171,32 @@ class _McapScanSource:
         self.count = 0
         self.start_ns = 2**63 - 1
         self.end_ns = 0
-        self.embedded_metadata: str | None = None
         self.stop_reason = "end of file"
         self.stop_offset: int | None = None  # where an unrecoverable tail begins
         self.damage: list[str] = []  # damaged chunks/records, with offsets
         self.chunks = 0
         self.crc_chunks = 0  # chunks that carry a CRC (all checked)
-        self.complete = False  # data end, summary and footer present and valid
-        self.expected: dict[int, int] | None = None  # per-channel counts of the summary
+        self.complete = False  # data, summary and footer present and valid
+        self.expected: dict[int, int] | None = None  # per-channel counts of the statistics
         self.summary_problem = ""
-        self._good: list[int] = []  # offsets of intact chunk / message records
-        self._chunk_starts: list[int] = []
-        self._summary_ok = False
-        self._read_summary()
-        self._scan()
-        if not self.count:
-            self.start_ns = 0
-        fmt = {"ros2msg": MessageDefinitionFormat.MSG, "ros2idl": MessageDefinitionFormat.IDL}
         self.conns: list[_Conn] = []
-        for cid, ch in self.channels.items():
-            schema = self.schemas.get(ch.schema_id)
-            if schema is not None and schema.encoding in fmt:
-                msgdef = MessageDefinition(fmt[schema.encoding], schema.data.decode())
-            else:
-                msgdef = MessageDefinition(MessageDefinitionFormat.NONE, "")
+        self._good: list[tuple[int, int]] = []  # (start, end) of intact chunk/message records
+        self._loaded = False
+        with path.open("rb") as fh:
             try:
-                qos = parse_qos(ch.metadata.get("offered_qos_profiles", ""))
-            except _READ_ERRORS:
-                qos = []
-            self.conns.append(
-                _Conn(
-                    ch.topic,
-                    schema.name if schema is not None else "",
-                    self.counts.get(cid, 0),
-                    ch.message_encoding,
-                    qos,
-                    msgdef,
-                    cid,
-                )
-            )
+                reader = SeekingReader(fh, record_size_limit=self.size)
+            except Exception:
+                raise InputError(f"bag {path}: not an MCAP file (bad magic bytes)") from None
+            summary = self._read_summary(fh, reader)
+            if summary is not None and summary.statistics is not None:
+                self.expected = dict(summary.statistics.channel_message_counts)
+            if summary is not None and summary.chunk_indexes and summary.channels \
+                    and summary.statistics is not None:
+                self.schemas.update(summary.schemas)
+                self.channels.update(summary.channels)
+                self._check_indexed(fh, summary.chunk_indexes)
+            else:
+                self._stream(fh)
 
     @property
     def clean(self) -> bool:
@@ -213,163 +220,165 @@ class _McapScanSource:
                 out[self.topic_of(cid)] = out.get(self.topic_of(cid), 0) + n
         return out
 
-    def _read_summary(self) -> None:
-        """Footer -> summary: chunk offsets (to resync after damage) and message counts."""
-        from mcap.records import ChunkIndex, Statistics
-        from mcap.stream_reader import ReadDataStream
-
-        if self.size < 8 + 8 + 29:
-            self.summary_problem = "no footer"
-            return
-        with self.path.open("rb") as fh:
-            fh.seek(self.size - 37)
-            tail = fh.read(37)
-            if tail[29:] != _MCAP_MAGIC or tail[0] != 0x02:
-                self.summary_problem = "no footer (the file ends without the closing records)"
-                return
-            length, start, _offset_start, crc = struct.unpack("<QQQI", tail[1:29])
-            end = self.size - 37
-            if length != 20 or start == 0 or not 8 <= start <= end:
-                self.summary_problem = f"footer at offset {end} is damaged"
-                return
-            fh.seek(start)
-            data = fh.read(end - start)
-            if crc and zlib.crc32(data + tail[:25]) != crc:
-                self.summary_problem = (f"summary section (offset {start}-{end}) fails its CRC; "
-                                        "it is not used")
-                return
-        pos, starts, expected = 0, [], None
+    def _read_summary(self, fh: BinaryIO, reader: SeekingReader) -> Summary | None:
+        """The summary, if the footer is there and the summary CRC (when stored) matches."""
+        end = self.size - FOOTER_SIZE - len(_MCAP_MAGIC)
+        fh.seek(max(0, end))
+        tail = fh.read()
+        if end < len(_MCAP_MAGIC) or tail[-len(_MCAP_MAGIC):] != _MCAP_MAGIC:
+            self.summary_problem = "no footer (the file ends without the closing records)"
+            return None
         try:
-            while pos < len(data):
-                op = data[pos]
-                (n,) = struct.unpack_from("<Q", data, pos + 1)
-                body = data[pos + 9: pos + 9 + n]
-                if len(body) != n:
-                    raise ValueError(f"record at offset {start + pos} runs past the footer")
-                if op == 0x08:
-                    starts.append(ChunkIndex.read(ReadDataStream(io.BytesIO(body)))
-                                  .chunk_start_offset)
-                elif op == 0x0B:
-                    stats = Statistics.read(ReadDataStream(io.BytesIO(body)))
-                    expected = dict(stats.channel_message_counts)
-                pos += 9 + n
+            footer = _parse(fh, end, end + FOOTER_SIZE)
+        except Exception:
+            footer = None
+        if not isinstance(footer, Footer) or not 0 <= footer.summary_start <= end \
+                or 0 < footer.summary_start < len(_MCAP_MAGIC):
+            self.summary_problem = f"footer at offset {end} is damaged"
+            return None
+        if footer.summary_start == 0:
+            return None  # a file without summary section: streamed
+        fh.seek(footer.summary_start)
+        crc = zlib.crc32(fh.read(end - footer.summary_start) + tail[:FOOTER_SIZE - 4])
+        if footer.summary_crc and crc != footer.summary_crc:
+            self.summary_problem = (f"summary section (offset {footer.summary_start}-{end}) "
+                                    "fails its CRC; it is not used")
+            return None
+        try:
+            return reader.get_summary()
         except Exception as exc:
-            self.summary_problem = f"summary section (offset {start}) is damaged: {exc}"
-            return
-        self._chunk_starts = sorted(s for s in starts if 8 <= s < self.size)
-        self.expected = expected
-        self._summary_ok = True
+            self.summary_problem = (f"summary section (offset {footer.summary_start}) is "
+                                    f"damaged: {_describe(exc)}")
+            return None
 
-    def _next_chunk(self, pos: int) -> int | None:
-        return next((s for s in self._chunk_starts if s > pos), None)
+    def _check_indexed(self, fh: BinaryIO, indexes: list[Any]) -> None:
+        """Check the header record and every chunk of the chunk index (the summary is
+        intact; rosbags reads nothing else of the data section)."""
+        try:
+            op, end = _frame(fh, len(_MCAP_MAGIC), self.size)
+            if op != Opcode.HEADER:
+                raise ValueError(f"opcode 0x{op:02x}, not a header")
+            _parse(fh, len(_MCAP_MAGIC), end)
+        except Exception as exc:
+            self.damage.append(f"header record at offset {len(_MCAP_MAGIC)} is damaged: "
+                               f"{_describe(exc)}")
+        for ci in sorted(indexes, key=lambda c: c.chunk_start_offset):
+            pos = ci.chunk_start_offset
+            self.chunks += 1
+            try:
+                op, end = _frame(fh, pos, self.size)
+                if op != Opcode.CHUNK:
+                    raise ValueError(f"the record there has opcode 0x{op:02x}, not a chunk")
+                chunk = _parse(fh, pos, end)
+                self.crc_chunks += chunk.uncompressed_crc != 0
+                for m in _chunk_records(chunk, parse=False):  # records only without a CRC
+                    if isinstance(m, Message) and (m.channel_id not in self.channels or not
+                            chunk.message_start_time <= m.log_time <= chunk.message_end_time):
+                        raise ValueError(f"a message (channel {m.channel_id}, log time "
+                                         f"{m.log_time}) does not fit the chunk")
+            except Exception as exc:
+                self.damage.append(f"chunk at offset {pos} ({ci.chunk_length} bytes) is "
+                                   f"damaged: {_describe(exc)}")
+                continue
+            self._good.append((pos, end))
+        self.complete = True
 
-    def _scan(self) -> None:
-        """One pass over the data section (see the class docstring)."""
-        from mcap.records import Channel, Message, MessageIndex, Metadata, Schema
-        from mcap.stream_reader import ReadDataStream
-
-        pos, bad_chunk, data_end = 8, False, False
-        with self.path.open("rb") as fh:
-            while True:
-                fh.seek(pos)
-                head = fh.read(9)
-                if not head:
-                    self.stop_reason = f"end of file at offset {pos} without footer"
-                    self.stop_offset = pos
-                    break
-                op = head[0]
-                length = struct.unpack("<Q", head[1:])[0] if len(head) == 9 else 0
-                if len(head) < 9 or op not in _MCAP_OPCODES or pos + 9 + length > self.size:
-                    if len(head) < 9 or (pos + 9 + length > self.size and op in _MCAP_OPCODES):
-                        why = (f"incomplete record at offset {pos} (the file ends at "
-                               f"{self.size})")
-                    else:
-                        why = f"bad record header at offset {pos} (opcode 0x{op:02x})"
-                    nxt = self._next_chunk(pos)
-                    if nxt is not None:
-                        self.damage.append(f"bytes {pos}-{nxt} unreadable ({why}); "
-                                           "skipped to the next chunk")
-                        pos, bad_chunk = nxt, False
-                        continue
-                    self.stop_reason, self.stop_offset = why, pos
-                    break
-                body = fh.read(length)
-                if op == 0x07:  # message index: counts the messages of a damaged chunk
-                    if bad_chunk:
-                        try:
-                            mi = MessageIndex.read(ReadDataStream(io.BytesIO(body)))
-                            self.lost[mi.channel_id] = (self.lost.get(mi.channel_id, 0)
-                                                        + len(mi.records))
-                        except Exception:
-                            pass
-                    pos += 9 + length
-                    continue
+    def _stream(self, fh: BinaryIO) -> None:
+        """Read the records one after the other from the start (no usable summary)."""
+        pos, bad_chunk, data_end = len(_MCAP_MAGIC), False, False
+        while not data_end:
+            if pos >= self.size:
+                self.stop_reason = f"end of file at offset {pos} without footer"
+                self.stop_offset = pos
+                break
+            try:
+                op, end = _frame(fh, pos, self.size)
+            except _FramingError as exc:
+                self.stop_reason, self.stop_offset = str(exc), pos
+                break
+            if op == Opcode.MESSAGE_INDEX and not bad_chunk:
+                pos = end
+                continue
+            self.chunks += op == Opcode.CHUNK
+            try:
+                rec = _parse(fh, pos, end)
+                self.crc_chunks += isinstance(rec, Chunk) and rec.uncompressed_crc != 0
+                recs = _chunk_records(rec, parse=True)
+            except Exception as exc:
+                what = "chunk" if op == Opcode.CHUNK else f"record (opcode 0x{op:02x})"
+                self.damage.append(f"{what} at offset {pos} ({end - pos} bytes) is damaged: "
+                                   f"{_describe(exc)}")
+                bad_chunk = op == Opcode.CHUNK or (bad_chunk and op == Opcode.MESSAGE_INDEX)
+                pos = end
+                continue
+            if isinstance(rec, MessageIndex):  # counts the messages of a damaged chunk
+                self.lost[rec.channel_id] = self.lost.get(rec.channel_id, 0) + len(rec.records)
+            else:
                 bad_chunk = False
-                try:
-                    if op == 0x06:
-                        self.chunks += 1
-                        recs, has_crc = _chunk_records(body)
-                        self.crc_chunks += has_crc
-                    elif op == 0x03:
-                        recs = [Schema.read(ReadDataStream(io.BytesIO(body)))]
-                    elif op == 0x04:
-                        recs = [Channel.read(ReadDataStream(io.BytesIO(body)))]
-                    elif op == 0x05:
-                        recs = [Message.read(ReadDataStream(io.BytesIO(body)), length)]
-                    elif op == 0x0C:
-                        recs = [Metadata.read(ReadDataStream(io.BytesIO(body)))]
-                    else:
-                        recs = []
-                except Exception as exc:
-                    what = "chunk" if op == 0x06 else f"record (opcode 0x{op:02x})"
-                    self.damage.append(f"{what} at offset {pos} ({length} bytes) is damaged: "
-                                       f"{_describe(exc)}")
-                    bad_chunk = op == 0x06
-                    pos += 9 + length
-                    continue
-                if op in (0x05, 0x06):
-                    self._good.append(pos)
-                for rec in recs:
-                    kind = type(rec).__name__
-                    if kind == "Message":
-                        self.count += 1
-                        self.counts[rec.channel_id] = self.counts.get(rec.channel_id, 0) + 1
-                        self.start_ns = min(self.start_ns, rec.log_time)
-                        self.end_ns = max(self.end_ns, rec.log_time)
-                    elif kind == "Schema":
-                        self.schemas[rec.id] = rec
-                    elif kind == "Channel":
-                        self.channels[rec.id] = rec
-                    elif kind == "Metadata" and rec.name == "rosbag2":
-                        self.embedded_metadata = rec.metadata.get("serialized_metadata")
-                pos += 9 + length
-                if op == 0x0F:  # data end: the summary follows (read by _read_summary)
-                    data_end = True
-                    break
-                if op == 0x02:
-                    break
-        self.complete = data_end and self._summary_ok
-        if data_end and not self.complete:
+            if isinstance(rec, Chunk | Message):
+                self._good.append((pos, end))
+            self._tally(recs)
+            data_end = isinstance(rec, DataEnd | Footer)
+            pos = end
+        self.complete = data_end and not self.summary_problem
+        if data_end and self.summary_problem:
             self.damage.append(self.summary_problem)
+        self._loaded = True
+        self._make_conns()
+
+    def _tally(self, recs: Iterable[Any]) -> None:
+        for rec in recs:
+            if isinstance(rec, Message) and rec.channel_id not in self.channels:
+                self.lost[rec.channel_id] = self.lost.get(rec.channel_id, 0) + 1
+            elif isinstance(rec, Message):
+                self.count += 1
+                self.counts[rec.channel_id] = self.counts.get(rec.channel_id, 0) + 1
+                self.start_ns = min(self.start_ns, rec.log_time)
+                self.end_ns = max(self.end_ns, rec.log_time)
+            elif isinstance(rec, Schema):
+                self.schemas.setdefault(rec.id, rec)
+            elif isinstance(rec, Channel):
+                self.channels.setdefault(rec.id, rec)  # the summary's (CRC-checked) wins
+
+    def load(self) -> None:
+        """Count the intact messages per topic (read once, before the file is used as a source)."""
+        if self._loaded:
+            return
+        self._loaded = True
+        with self.path.open("rb") as fh:
+            for pos, end in self._good:
+                self._tally(_chunk_records(_parse(fh, pos, end), parse=True))
+        self._make_conns()
+
+    def _make_conns(self) -> None:
+        from rosbags.rosbag2.metadata import parse_qos
+
+        if not self.count:
+            self.start_ns = 0
+        fmt = {"ros2msg": MessageDefinitionFormat.MSG, "ros2idl": MessageDefinitionFormat.IDL}
+        self.conns = []
+        for cid, ch in self.channels.items():
+            schema = self.schemas.get(ch.schema_id)
+            if schema is not None and schema.encoding in fmt:
+                msgdef = MessageDefinition(fmt[schema.encoding],
+                                           schema.data.decode(errors="replace"))
+            else:
+                msgdef = MessageDefinition(MessageDefinitionFormat.NONE, "")
+            try:
+                qos = parse_qos(ch.metadata.get("offered_qos_profiles", ""))
+            except _READ_ERRORS:
+                qos = []
+            self.conns.append(_Conn(ch.topic, schema.name if schema is not None else "",
+                                    self.counts.get(cid, 0), ch.message_encoding, qos, msgdef,
+                                    cid))
 
     def messages(self, topics: set[str] | None) -> Iterator[BagMessage]:
         """Yield the intact messages in file order (the order the writer wrote them)."""
-        from mcap.records import Message
-        from mcap.stream_reader import ReadDataStream
-
         by_id = {c.handle: c for c in self.conns}
         with self.path.open("rb") as fh:
-            for pos in self._good:
-                fh.seek(pos)
-                head = fh.read(9)
-                length = struct.unpack("<Q", head[1:])[0]
-                body = fh.read(length)
-                if head[0] == 0x06:
-                    recs = _chunk_records(body)[0]
-                else:
-                    recs = [Message.read(ReadDataStream(io.BytesIO(body)), length)]
-                for rec in recs:
-                    if type(rec).__name__ != "Message":
+            for pos, end in self._good:
+                for rec in _chunk_records(_parse(fh, pos, end), parse=True):
+                    if not isinstance(rec, Message):
                         continue
                     conn = by_id.get(rec.channel_id)
                     if conn is None or (topics is not None and conn.topic not in topics):
@@ -380,25 +389,59 @@ class _McapScanSource:
         """Nothing to close: every pass opens and closes the file itself."""
 
 
-_MCAP_OPCODES = frozenset(range(0x01, 0x11))
-
-
 def _describe(exc: BaseException) -> str:
     return f"{type(exc).__name__}: {exc}".rstrip(": ")
 
 
-def _chunk_records(body: bytes) -> tuple[list[Any], bool]:
-    """The records of one chunk record body, checked (framing, size, CRC); (records, has CRC)."""
-    from mcap.records import Chunk
-    from mcap.stream_reader import ReadDataStream, breakup_chunk, get_chunk_data_stream
+class _FramingError(ValueError):
+    """No record can be read at an offset (a truncated file or a damaged record header)."""
 
-    chunk = Chunk.read(ReadDataStream(io.BytesIO(body)))
-    if chunk.compression not in ("", "zstd", "lz4"):
-        raise ValueError(f"unknown chunk compression {chunk.compression!r}")
-    _stream, size = get_chunk_data_stream(chunk, validate_crc=True)
-    if size != chunk.uncompressed_size:
-        raise ValueError(f"chunk holds {size} bytes, its header says {chunk.uncompressed_size}")
-    return breakup_chunk(chunk, validate_crc=False), chunk.uncompressed_crc != 0
+
+_OPCODES = frozenset(int(op) for op in Opcode)
+
+
+def _frame(fh: BinaryIO, pos: int, size: int) -> tuple[int, int]:
+    """(opcode, end offset) of the record at ``pos``, checked against the file size.
+
+    The one piece of MCAP framing read here: ``StreamReader`` reads a record's fields from
+    its stream as they say, so a record cut off by the end of the file or a damaged length
+    would make it read past the record (or allocate what the length says); the record is
+    therefore cut out by its header first and only then parsed (:func:`_parse`).
+    """
+    fh.seek(pos)
+    head = fh.read(9)
+    length = struct.unpack_from("<Q", head, 1)[0] if len(head) == 9 else 0
+    if len(head) < 9 or (head[0] in _OPCODES and pos + 9 + length > size):
+        raise _FramingError(f"incomplete record at offset {pos} (the file ends at {size})")
+    if head[0] not in _OPCODES or pos + 9 + length > size:
+        raise _FramingError(f"bad record header at offset {pos} (opcode 0x{head[0]:02x})")
+    return head[0], pos + 9 + length
+
+
+def _parse(fh: BinaryIO, pos: int, end: int) -> Any:
+    """The record in bytes ``pos``..``end`` of the file, parsed by ``mcap``'s StreamReader."""
+    fh.seek(pos)
+    body = io.BytesIO(fh.read(end - pos))
+    return next(StreamReader(body, skip_magic=True, emit_chunks=True).records)
+
+
+def _chunk_records(rec: Any, *, parse: bool) -> list[Any]:
+    """Check a chunk (compression, size, CRC; without a CRC its records must parse) and return
+    its records if ``parse``; any other record is returned as it is."""
+    if not isinstance(rec, Chunk):
+        return [rec]
+    if rec.compression not in ("", "zstd", "lz4"):
+        raise ValueError(f"unknown chunk compression {rec.compression!r}")
+    stream, size = get_chunk_data_stream(rec, validate_crc=True)
+    if size != rec.uncompressed_size:
+        raise ValueError(f"chunk holds {size} bytes, its header says {rec.uncompressed_size}")
+    if not rec.uncompressed_crc:  # nothing vouches for the bytes: the records must fill it
+        data, pos = stream.read(size), 0  # (breakup_chunk accepts a record cut off at its end)
+        while pos + 9 <= size and data[pos] in (Opcode.SCHEMA, Opcode.CHANNEL, Opcode.MESSAGE):
+            pos += 9 + struct.unpack_from("<Q", data, pos + 1)[0]
+        if pos != size:
+            raise ValueError(f"the records of the chunk do not fill it (a record at byte {pos})")
+    return breakup_chunk(rec) if parse or not rec.uncompressed_crc else []
 
 
 def _yaml_load(text: str) -> Any:
@@ -544,7 +587,14 @@ class BagReader:
             )
             self._open_files(files)
             return
-        silent = [c.topic for c in src.conns if c.count > 0 and not src.probe(c)]
+        try:
+            silent = [c.topic for c in src.conns if c.count > 0 and not src.probe(c)]
+        except _READ_ERRORS as exc:
+            src.close()
+            self.warnings.append(f"rosbags could not read the folder {folder} ({exc}); "
+                                 "read the storage files directly")
+            self._open_files(files)
+            return
         if not silent and src.count > 0:
             self._sources = [src]
             self.mode = "folder"
@@ -596,6 +646,7 @@ class BagReader:
                     f"bag {f}: damaged or incomplete MCAP file ({problem}); open it with "
                     "recover=True to salvage the intact records"
                 ) from None
+            scan.load()
             if scan.count == 0:
                 raise InputError(
                     f"bag {f}: unreadable or corrupt MCAP file ({problem}); "
@@ -603,11 +654,6 @@ class BagReader:
                 )
             self._sources.append(scan)
             self._add_recovery(f, scan, error)
-            if self.metadata_version is None and scan.embedded_metadata:
-                try:
-                    self.metadata_version = int(_yaml_load(scan.embedded_metadata)["version"])
-                except Exception:
-                    pass
         if self.metadata_version is None and files:
             self.metadata_version = _embedded_version(files[0])
 
