@@ -181,16 +181,11 @@ def _qos_list(offered_qos: Any) -> list[Qos]:
 
 
 class _McapStorage:
-    """The MCAP file of a bag, written with ``mcap.writer.Writer``.
-
-    A storage plugin of ``rosbags.rosbag2.Writer`` (same methods as rosbags' own MCAP storage):
-    rosbags keeps the rosbag2 layer (message definitions, type hashes, QoS text,
-    ``metadata.yaml``), mcap writes the file. Records as rosbag2 Jazzy writes them: profile
-    ``ros2``, one schema per type (``ros2msg``/``ros2idl``), one channel per topic (message
-    encoding ``cdr``, metadata ``offered_qos_profiles`` and ``topic_type_hash``), chunks
-    without compression, message indexes, chunk indexes, statistics, repeated schemas and
-    channels, a ``rosbag2`` metadata record (``serialized_metadata``) and the summary CRC.
-    Unlike rosbag2's default (``noChunkCRC``), every chunk also stores its CRC.
+    """The MCAP file of a bag, written by ``mcap.writer.Writer``: the MCAP storage plugin of
+    ``rosbags.rosbag2.Writer`` (the methods of rosbags' own). The records are the ones rosbag2
+    Jazzy writes (profile ``ros2``, ``ros2msg`` schemas, ``cdr`` channels with
+    ``offered_qos_profiles`` and ``topic_type_hash``, uncompressed chunks, indexes,
+    statistics, a ``rosbag2`` metadata record, the summary CRC) plus a CRC in every chunk.
     """
 
     def __init__(self, path: Path, _compression: Any, *, chunk_size: int) -> None:
