@@ -243,6 +243,23 @@ def test_flush_makes_data_survive_without_close(tmp_path: Path) -> None:
         bag.close()
 
 
+def test_full_chunk_reaches_the_file_without_flush_or_close(tmp_path: Path) -> None:
+    """A chunk closed because it outgrew chunk_size is flushed to the OS at once: a killed
+    writer loses at most the pending chunk (here 100 records of 46 bytes, 1 KiB chunks)."""
+    raw = bytes.fromhex("000100000600000068656c6c6f0000")  # std_msgs/String 'hello'
+    bag = BagWriter(tmp_path / "b", chunk_size=1024, flush_interval=3600)
+    bag.add_topic("/s", "std_msgs/msg/String")
+    for i in range(100):
+        bag.write("/s", 1000 + i, raw)
+    snap = tmp_path / "snap"
+    snap.mkdir()
+    shutil.copy(tmp_path / "b" / "b.mcap", snap / "snap.mcap")  # the file as it is on disk
+    with open_bag(snap) as got:
+        assert got.mode == "recovered"
+        assert 100 - (1024 // (31 + len(raw)) + 1) <= got.message_count < 100
+    bag.close()
+
+
 def test_errors_nonexistent_corrupt_empty(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no such file"):
         open_bag(tmp_path / "missing")

@@ -20,6 +20,7 @@ last flush survives; ``metadata.yaml`` and the MCAP summary/footer are missing, 
 
 from __future__ import annotations
 
+import io
 import math
 import os
 import time
@@ -180,6 +181,18 @@ def _qos_list(offered_qos: Any) -> list[Qos]:
     return [to_qos(offered_qos)]
 
 
+class _WatchedFile(io.BufferedWriter):
+    """A file that notes when it is written to: mcap writes to it only when it closes a chunk
+    (or on start, metadata and finish), so a write means a chunk has been closed."""
+
+    written = False
+
+    def write(self, data: Any) -> int:
+        """Write and note it."""
+        self.written = True
+        return super().write(data)
+
+
 class _McapStorage:
     """The MCAP file of a bag, written by ``mcap.writer.Writer``: the MCAP storage plugin of
     ``rosbags.rosbag2.Writer`` (the methods of rosbags' own). The records are the ones rosbag2
@@ -190,14 +203,14 @@ class _McapStorage:
 
     def __init__(self, path: Path, _compression: Any, *, chunk_size: int) -> None:
         self.path = path / f"{path.name}.mcap"
-        self.file = self.path.open("xb")
+        self.file = _WatchedFile(io.FileIO(self.path, "x"))
         self.mcap = McapWriter(self.file, chunk_size=chunk_size, compression=CompressionType.NONE,
                                index_types=IndexType.CHUNK | IndexType.MESSAGE
                                | IndexType.METADATA, enable_crcs=True)
         self.mcap.start(profile="ros2", library=LIBRARY)
+        self.file.written = False  # (the header: no chunk closed yet)
         self.schema_ids: dict[str, int] = {}
         self.channel_ids: dict[int, int] = {}  # rosbags connection id -> MCAP channel id
-        self.written = self.file.tell()  # bytes handed to the file (grows when a chunk closes)
 
     def add_msgtype(self, connection: Connection) -> None:
         """One schema record per message type."""
@@ -219,15 +232,13 @@ class _McapStorage:
         self.mcap.add_message(self.channel_ids[connection.id], timestamp, data, timestamp)
 
     def chunk_closed(self) -> bool:
-        """True once after mcap has written a chunk to the file (its pending chunk was full)."""
-        pos = self.file.tell()
-        closed, self.written = pos != self.written, pos
-        return closed
+        """True if mcap has written to the file since the last flush (it closed a full chunk)."""
+        return self.file.written
 
     def flush(self, fsync: bool) -> None:
         """Close the pending chunk (if it holds messages) and flush the file to the OS."""
         self.mcap.flush()
-        self.written = self.file.tell()
+        self.file.written = False
         if fsync:
             os.fsync(self.file.fileno())
 
