@@ -454,3 +454,25 @@ def test_chunk_without_crc_with_broken_records_is_named(fixture_bag: Path) -> No
     f.write_bytes(bytes(data))
     with pytest.raises(InputError, match=f"chunk at offset {ci.chunk_start_offset} .*do not fill"):
         open_bag(fixture_bag)
+
+
+def test_damaged_first_chunk_keeps_the_topics_of_the_summary(tmp_path: Path) -> None:
+    """The first chunk holds the schema and channel records. Damaged, the CRC-checked summary
+    still names every topic: the other chunks' messages are all read, the loss is per topic."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "out"
+    written = _write_sample(path, "mcap", n=60, chunk_size=2048)
+    f = path / "out.mcap"
+    with f.open("rb") as fh:
+        first = min(c.chunk_start_offset for c in make_reader(fh).get_summary().chunk_indexes)
+    data = bytearray(f.read_bytes())
+    data[first + 100] ^= 0xFF  # inside the chunk's records (its header is 49 bytes)
+    f.write_bytes(bytes(data))
+    with open_bag(path) as bag:
+        (rec,) = bag.recovery
+        got = [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()]
+        assert rec["damaged"][0].startswith(f"chunk at offset {first} ")
+        assert len(got) == bag.message_count > 0 and set(got) < set(written)
+        assert rec["not_recovered"] and set(rec["not_recovered"]) <= {"/imu", "/pose"}  # named
+        assert sum(rec["not_recovered"].values()) == len(written) - len(got)
