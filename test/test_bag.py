@@ -243,6 +243,23 @@ def test_flush_makes_data_survive_without_close(tmp_path: Path) -> None:
         bag.close()
 
 
+def test_full_chunk_reaches_the_file_without_flush_or_close(tmp_path: Path) -> None:
+    """A chunk closed because it outgrew chunk_size is flushed to the OS at once: a killed
+    writer loses at most the pending chunk (here 100 records of 46 bytes, 1 KiB chunks)."""
+    raw = bytes.fromhex("000100000600000068656c6c6f0000")  # std_msgs/String 'hello'
+    bag = BagWriter(tmp_path / "b", chunk_size=1024, flush_interval=3600)
+    bag.add_topic("/s", "std_msgs/msg/String")
+    for i in range(100):
+        bag.write("/s", 1000 + i, raw)
+    snap = tmp_path / "snap"
+    snap.mkdir()
+    shutil.copy(tmp_path / "b" / "b.mcap", snap / "snap.mcap")  # the file as it is on disk
+    with open_bag(snap) as got:
+        assert got.mode == "recovered"
+        assert 100 - (1024 // (31 + len(raw)) + 1) <= got.message_count < 100
+    bag.close()
+
+
 def test_errors_nonexistent_corrupt_empty(tmp_path: Path) -> None:
     with pytest.raises(InputError, match="no such file"):
         open_bag(tmp_path / "missing")
@@ -344,3 +361,118 @@ def test_real_sigkill_mid_recording(tmp_path: Path) -> None:
     with open_bag(path) as bag:
         assert bag.mode == "recovered" and bag.recovered_messages == 40
         assert all(bag.deserialize(m.raw, m.msgtype).data == "hello" for m in bag.messages())
+
+
+# A bag of the BagWriter that wrapped rosbags' MCAP writer (see test/fixtures/README.md).
+ROSBAGS_WRITER_BAG = Path(__file__).resolve().parent / "fixtures" / "bagwriter_rosbags" / "sample"
+
+
+def test_bag_of_the_rosbags_based_writer_still_reads(tmp_path: Path) -> None:
+    from mcap.reader import make_reader
+
+    mcap = ROSBAGS_WRITER_BAG / "sample.mcap"
+    with mcap.open("rb") as fh:
+        assert make_reader(fh).get_header().library == "rosbags-0.11.9"
+    written = _write_sample(tmp_path / "ref", "mcap", n=30, chunk_size=2048)  # the same content
+    with open_bag(ROSBAGS_WRITER_BAG) as bag:
+        assert bag.mode == "folder" and not bag.warnings and bag.metadata_version == 9
+        assert bag.crc_coverage == (6, 6)
+        assert [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()] == written
+        assert bag.topics["/pose"].offered_qos_profiles[0].depth == 1
+    data = mcap.read_bytes()
+    cut = tmp_path / "cut"
+    cut.mkdir()
+    (cut / "cut.mcap").write_bytes(data[: len(data) // 2])
+    with open_bag(cut) as bag:
+        n = bag.recovered_messages
+        assert bag.mode == "recovered" and 0 < n < 40
+        assert [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()] == written[:n]
+    with mcap.open("rb") as fh:
+        third = sorted(c.chunk_start_offset for c in make_reader(fh).get_summary().chunk_indexes)[2]
+    flipped = tmp_path / "flipped"
+    shutil.copytree(ROSBAGS_WRITER_BAG, flipped)
+    damaged = bytearray(data)
+    damaged[third + 200] ^= 0xFF
+    (flipped / "sample.mcap").write_bytes(bytes(damaged))
+    with open_bag(flipped) as bag:
+        (rec,) = bag.recovery
+        assert bag.mode == "recovered" and rec["damaged"][0].startswith(f"chunk at offset {third} ")
+        assert rec["messages_expected"] == 40
+        assert bag.message_count + sum(rec["not_recovered"].values()) == 40
+        got = [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()]
+    assert got and set(got) < set(written)
+
+
+def test_written_mcap_records_are_what_rosbag2_jazzy_writes(tmp_path: Path) -> None:
+    """mcap's Writer writes the file (profile, encodings, channel metadata, metadata record,
+    statistics, CRCs); metadata.yaml stays what the rosbags-based writer wrote, byte for byte."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "sample"  # the fixture's name: its file is sample.mcap too
+    written = _write_sample(path, "mcap", n=30, chunk_size=2048)
+    meta = (path / "metadata.yaml").read_text()
+    assert meta == (ROSBAGS_WRITER_BAG / "metadata.yaml").read_text()
+    with (path / "sample.mcap").open("rb") as fh:
+        reader = make_reader(fh, validate_crcs=True)
+        header, summary = reader.get_header(), reader.get_summary()
+        assert header.profile == "ros2" and header.library.startswith("mcap-python/")
+        assert {s.name: s.encoding for s in summary.schemas.values()} == {
+            "sensor_msgs/msg/Imu": "ros2msg", "geometry_msgs/msg/PoseStamped": "ros2msg"}
+        for ch in summary.channels.values():
+            assert ch.message_encoding == "cdr"
+            assert sorted(ch.metadata) == ["offered_qos_profiles", "topic_type_hash"]
+            assert ch.metadata["topic_type_hash"].startswith("RIHS01_")
+            assert ch.metadata["topic_type_hash"] in meta
+        assert summary.statistics.message_count == len(written) == 40
+        assert len(summary.chunk_indexes) > 3
+        assert all(c.compression == "" and c.message_index_length > 0
+                   for c in summary.chunk_indexes)
+        (record,) = list(reader.iter_metadata())
+        assert record.name == "rosbag2" and "version: 9" in record.metadata["serialized_metadata"]
+        got = [(c.topic, m.log_time, m.data) for _, c, m in reader.iter_messages(
+            log_time_order=False)]
+    assert got == written
+
+
+@needs_fixtures
+@pytest.mark.parametrize("fixture_bag", [("mcap", "cdr_test")], indirect=True,
+                         ids=lambda x: "/".join(x))
+def test_chunk_without_crc_with_broken_records_is_named(fixture_bag: Path) -> None:
+    """rosbag2 writes no chunk CRCs by default: a record length inside such a chunk that runs
+    past the chunk is found on opening and the chunk named (rosbags would fail part-way)."""
+    from mcap.reader import make_reader
+    from mcap.stream_reader import StreamReader
+
+    f = fixture_bag / "cdr_test_0.mcap"
+    with f.open("rb") as fh:
+        (ci,) = make_reader(fh).get_summary().chunk_indexes
+        fh.seek(min(ci.message_index_offsets.values()))
+        index = next(StreamReader(fh, skip_magic=True).records)  # a message index record
+    data = bytearray(f.read_bytes())
+    records_start = ci.chunk_start_offset + 9 + 8 + 8 + 8 + 4 + 4 + 8  # no compression name
+    data[records_start + index.records[0][1] + 1 + 5] ^= 0x40  # a message's record length
+    f.write_bytes(bytes(data))
+    with pytest.raises(InputError, match=f"chunk at offset {ci.chunk_start_offset} .*do not fill"):
+        open_bag(fixture_bag)
+
+
+def test_damaged_first_chunk_keeps_the_topics_of_the_summary(tmp_path: Path) -> None:
+    """The first chunk holds the schema and channel records. Damaged, the CRC-checked summary
+    still names every topic: the other chunks' messages are all read, the loss is per topic."""
+    from mcap.reader import make_reader
+
+    path = tmp_path / "out"
+    written = _write_sample(path, "mcap", n=60, chunk_size=2048)
+    f = path / "out.mcap"
+    with f.open("rb") as fh:
+        first = min(c.chunk_start_offset for c in make_reader(fh).get_summary().chunk_indexes)
+    data = bytearray(f.read_bytes())
+    data[first + 100] ^= 0xFF  # inside the chunk's records (its header is 49 bytes)
+    f.write_bytes(bytes(data))
+    with open_bag(path) as bag:
+        (rec,) = bag.recovery
+        got = [(m.topic, m.timestamp_ns, m.raw) for m in bag.messages()]
+        assert rec["damaged"][0].startswith(f"chunk at offset {first} ")
+        assert len(got) == bag.message_count > 0 and set(got) < set(written)
+        assert rec["not_recovered"] and set(rec["not_recovered"]) <= {"/imu", "/pose"}  # named
+        assert sum(rec["not_recovered"].values()) == len(written) - len(got)
