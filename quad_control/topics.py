@@ -189,5 +189,35 @@ def start_condition(nodes: tuple[str, ...], extra: int = 0) -> tuple:
     return tuple(out)
 
 
+#: The columns of :func:`markdown_table`.
+TABLE_COLUMNS = ("topic", "type", "QoS", "publishers", "subscribers", "recorded",
+                 "description")
+
+
+def _names(names: tuple[str, ...], empty: str) -> str:
+    return ", ".join(f"`{n}`" for n in names) if names else empty
+
+
+def markdown_table() -> str:
+    """The topic table of ``docs/topics.md``, generated from :data:`TOPICS` (a Markdown table,
+    one row per topic in table order, ending with a newline). Publishers ``any node``: a
+    schedule or the status topic; a subscriber's ``alternatives`` follow its name."""
+    rows = ["| " + " | ".join(TABLE_COLUMNS) + " |",
+            "| " + " | ".join("---" for _ in TABLE_COLUMNS) + " |"]
+    for t in TOPICS:
+        subs = _names(t.subscribers, "-")
+        if t.alternatives:
+            subs += f" (or {' + '.join(f'`{a}`' for a in t.alternatives)})"
+        cells = (f"`{t.name}`", t.type, t.qos, _names(t.publishers, "any node"), subs,
+                 "yes" if t.recorded else "no", t.description)
+        rows.append("| " + " | ".join(c.replace("|", "\\|") for c in cells) + " |")
+    return "\n".join(rows) + "\n"
+
+
+if __name__ == "__main__":  # python -m quad_control.topics: print the table of docs/topics.md
+    print(markdown_table(), end="")
+
+
 __all__ = sorted({*(n for n in dir() if n.isupper() and not n.startswith("_")), "Topic",
-                  "graph_nodes", "graph_topics", "recorded_topics", "start_condition", "topic"})
+                  "graph_nodes", "graph_topics", "markdown_table", "recorded_topics",
+                  "start_condition", "topic"})

@@ -1,4 +1,4 @@
-"""The READMEs' code blocks, checked by running them.
+"""The code blocks of the READMEs, docs/howto.md and every folder README, checked by running them.
 
 Every fenced ``python`` block of the READMEs below is ruff-checked (the project's rules) and
 executed in a subprocess whose working folder is a fresh temporary one (blocks reach the shipped
@@ -36,8 +36,10 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
-READMES = ("README.md", "config/README.md", "quad_control/loop/README.md",
-           "quad_control/ros/README.md", "quad_control/mixer/README.md")
+#: the top README, the how-to page and every folder README (each one's examples run)
+READMES = ("README.md", "docs/howto.md",
+           *sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("quad_control/**/README.md")),
+           "quad_sim/README.md", "config/README.md")
 _MARK = re.compile(r"^<!--\s*test:(.*?)-->\s*$")
 _FENCE = re.compile(r"^```([A-Za-z0-9_+-]*)\s*$")
 _ROS = ("RosGraph", "run_pipeline(", "rclpy.init(")
@@ -117,8 +119,8 @@ def test_readme_blocks_found():
     """The how-to examples are here and marked as the tests expect."""
     ids = {b.id for b in PYTHON + SHELL}
     assert len(ids) == len(PYTHON) + len(SHELL)
-    assert sum(b.file == "README.md" and b.lang == "python" for b in PYTHON) >= 5
-    assert sum(b.file == "README.md" and b.marks.get("run") is True for b in SHELL) >= 2
+    assert sum(b.file == "docs/howto.md" and b.lang == "python" for b in PYTHON) >= 5
+    assert sum(b.file == "docs/howto.md" and b.marks.get("run") is True for b in SHELL) >= 2
 
 
 def test_readme_python_blocks_pass_ruff(tmp_path):

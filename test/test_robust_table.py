@@ -1,6 +1,6 @@
 """Paper 001, Table 1 on two grids (:mod:`quad_control.robust.table`): the band rows are the
 figures stored with the designs, the rows on the paper's grid (34), and where the sup of
-J(P^, C_exp) sits (``docs/paper001_table1.md``): at an edge of the grid, by closed forms of
+J(P^, C_exp) sits (``docs/paper001.md``): at an edge of the grid, by closed forms of
 the PI and the weights, on both airframes."""
 
 from __future__ import annotations

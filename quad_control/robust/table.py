@@ -14,7 +14,7 @@ J and J_WC are a sup over a frequency grid, on one of two grids (``grid`` of :fu
 The sup of J(P^, C_exp) sits at an edge of the grid on both airframes (``f_peak_hz``, the
 column "J at f"): the pitch PI's low-frequency limit sqrt(1 + (k z1 / ki)^2) on the tiltquad,
 the yaw PI's proportional gain against the roll-off of W2 at 20 Hz on the x500
-(``docs/paper001_table1.md``), so its value depends on where the grid ends. Crossovers, the
+(``docs/paper001.md``), so its value depends on where the grid ends. Crossovers, the
 stability flags, margins and the last column (J on the whole axis to 0.98 Nyquist) do not
 depend on the grid: they are the band evaluation's in every row.
 """
