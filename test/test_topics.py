@@ -48,6 +48,4 @@ def test_no_other_copy_of_the_topic_table():
                 if (m := row.match(line)) and m.group(1) in names]
         if len(hits) > 3:
             copies[str(f.relative_to(ROOT))] = hits
-    # the top README's table goes when it links to docs/topics.md
-    copies.pop("README.md", None)
     assert not copies, copies
