@@ -3,8 +3,9 @@
 Every name, message type and QoS kind of a topic is written here once; the nodes, the
 experiment runner, the launch file, the recorder and the analysis read them from this table.
 The QoS kinds are names: the ROS layer maps them to ``rclpy`` profiles
-(:mod:`quad_control.nodes.qos`), so this module (and the core that reads topic names) never
-imports rclpy. ``setup.py`` reads this file as text (it needs no import of the package).
+(:func:`quad_control.nodes.common.qos_of`), so this module (and the core that reads topic
+names) never imports rclpy. ``setup.py`` loads this one file on its own (it needs no import of
+the package).
 
 A *graph* is the set of node processes of one experiment: the simulator, the sensor emulator,
 the controller nodes of the variant's controller stack and the mixer. :func:`graph_nodes` lists
