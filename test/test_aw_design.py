@@ -76,9 +76,9 @@ def test_saturated_linear_loop_converges_and_l2_bound(name, config, model):
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_filter_is_decentralised(name, config):
+def test_filter_is_decentralised(name, config, model):
     d = _design(name, config)
-    assert offdiag_ratio(d["B_aw"], d["D_aw"][:12]) < OFFDIAG_TOL
+    assert offdiag_ratio(d["B_aw"], d["D_aw"][:12], build_augmented(model)) < OFFDIAG_TOL
     assert np.all(d["D_aw"][12:] == 0)
 
 

@@ -34,6 +34,9 @@ def test_structure_and_signs():
     assert m.Ap[7, 3] < 0 and m.Ap[6, 4] > 0
     # controller: a +y error (x2^d > 0) asks for negative roll, +x error for positive pitch
     assert m.Dcw[1, 1] < 0 and m.Dcw[2, 0] > 0
-    assert np.allclose(m.bounds, np.minimum(m.hover, m.thrust_max - m.hover))
+    hover = m.T @ np.zeros(4) + build_config(sc).airframe.hover_thrusts
+    tmax = build_config(sc).airframe.thrust_max
+    assert np.allclose(m.bounds, np.minimum(hover, tmax - hover))
+    assert np.allclose(m.X @ m.T, np.eye(4)) and np.array_equal(m.M, np.eye(4))
     A, _, _, _ = m.closed_loop()
     assert np.abs(np.linalg.eigvals(A)).max() < 1.0

@@ -32,7 +32,7 @@ def test_small_instance_certificate(small):
     for r in verts:
         xi = aug.vertex_state(r)
         assert xi @ P @ xi <= 1.0 + 1e-6
-    assert np.allclose(res.D_aw[12:], 0.0)
+    assert np.allclose(res.D_aw[res.n_c:], 0.0)
 
 
 def test_small_instance_simulation(small):
@@ -52,14 +52,14 @@ def test_small_instance_simulation(small):
     ("altitude/x2_roll+x1_pitch/yaw", [12, 40, 12]),
     ("yaw+altitude/x1_pitch/x2_roll", [24, 20, 20]),
 ])
-def test_q_blocks_partition_the_state(structure, sizes):
-    blocks = q_blocks(structure)
+def test_q_blocks_partition_the_state(structure, sizes, small):
+    blocks = q_blocks(structure, small[0])
     assert [len(b) for b in blocks] == sizes
     assert sorted(i for b in blocks for i in b) == list(range(64))
 
 
 @pytest.mark.parametrize("structure", ["altitude/yaw", "altitude/x2_roll/x1_pitch/yaw/yaw",
                                        "altitude/x2_roll+x1_pitch/heading", ""])
-def test_q_blocks_refuse_a_bad_structure(structure):
+def test_q_blocks_refuse_a_bad_structure(structure, small):
     with pytest.raises(ValueError, match="structure"):
-        q_blocks(structure)
+        q_blocks(structure, small[0])

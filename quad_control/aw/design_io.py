@@ -1,11 +1,20 @@
 """AW designs as YAML files (``config/aw/*.yaml``) with a fingerprint of what they were made for.
 
-A design stores B_aw, D_aw (16 x 4, v_y rows zero), gamma, W, the vertices, t_s (``ts_s``), the
-airframe name and, as its fingerprint (:mod:`quad_control.fingerprint`), a copy of every
-parameter the linearisation uses (``params``: mass, inertia, X, hover, T_max, motor lag,
-cascade and rate gains) with its SHA-256 (``params_sha256``). Loading against a running
-configuration rebuilds the fingerprint and refuses a mismatch, naming the parameters that differ
-with their values then and now and the ``quad synth-aw`` command that remakes the design.
+A design stores B_aw, D_aw ((n_c + 4) x 4, n_c = 6 + the rate controller's states; v_y rows
+zero), gamma, W, the vertices, t_s (``ts_s``), the airframe name and, as its fingerprint
+(:mod:`quad_control.fingerprint`), a copy of every parameter the linearisation uses
+(``params``: mass, inertia, X, T_max, motor lag, the tilt servos' lag and bounds, the mixer's
+effectiveness when it is not the airframe's own, cascade gains, the rate controller: its type,
+the rate PID's gains or the SHA-256 of a state-space design's system) with its SHA-256
+(``params_sha256``). Loading against a running configuration rebuilds the fingerprint and
+refuses a mismatch, naming the parameters that differ with their values then and now and the
+``quad synth-aw`` command that remakes the design. Keys that only some configurations have
+(servos, a non-default mixer table, a state-space design) are left out where they do not
+apply, so designs made before they existed keep their fingerprint.
+
+A design is named by a path or a name: ``position`` is ``config/aw/position.yaml``, and on
+the airframe ``tiltquad`` ``c_rp_position`` is ``config/aw/tiltquad_c_rp_position.yaml`` when
+there is no ``config/aw/c_rp_position.yaml`` (``<airframe>_<name>``).
 """
 
 from __future__ import annotations
@@ -18,6 +27,8 @@ import yaml
 from quad_control.aw.filter import LmiAntiWindup
 from quad_control.config import CONFIG_DIR, load_airframe
 from quad_control.fingerprint import check, make, sha256, shown_path
+from quad_control.rate.statespace import design_fingerprint
+from quad_control.rate.statespace import load_design as load_rate_design
 from quad_sim.validation import InputError
 
 AW_DIR = CONFIG_DIR / "aw"
@@ -26,30 +37,47 @@ _AIRFRAME_KEYS = ("airframe", "mass_kg", "gravity_m_s2", "inertia_kg_m2", "effec
                   "thrust_max_n", "tau_up_s", "tau_down_s")
 _CASCADE_GAINS = ("kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel", "kp_att")
 #: the order of the fingerprint in a design file
-_ORDER = (*_AIRFRAME_KEYS, "cascade_rate_hz", "rate_hz", *_CASCADE_GAINS, "rate_type", "rate_pid")
+#: keys only some configurations have (left out where they do not apply)
+_SERVO_KEYS = ("servo_tau_s", "servo_bounds_rad")
+_ORDER = (*_AIRFRAME_KEYS, *_SERVO_KEYS, "mixer_effectiveness", "cascade_rate_hz", "rate_hz",
+          *_CASCADE_GAINS, "rate_type", "rate_pid", "rate_design")
 #: what each field belongs to, for the refusal
-_LABELS = {**dict.fromkeys(_AIRFRAME_KEYS, "airframe"),
+_LABELS = {**dict.fromkeys((*_AIRFRAME_KEYS, *_SERVO_KEYS), "airframe"),
            **dict.fromkeys(("ts_s", "cascade_rate_hz", "rate_hz"), "sample time"),
            **dict.fromkeys(_CASCADE_GAINS, "set of cascade gains"),
-           "rate_type": "rate controller type", "rate_pid": "set of rate gains"}
+           "mixer_effectiveness": "mixer", "rate_type": "rate controller type",
+           "rate_pid": "set of rate gains", "rate_design": "rate controller design"}
 
 
 def _airframe_part(af) -> dict:
-    return make(airframe=af.name, mass_kg=af.mass, gravity_m_s2=af.gravity,
-                inertia_kg_m2=af.inertia, effectiveness=af.effectiveness,
-                thrust_max_n=af.thrust_max, tau_up_s=[x.tau_up for x in af.rotors],
-                tau_down_s=[x.tau_down for x in af.rotors])
+    p = make(airframe=af.name, mass_kg=af.mass, gravity_m_s2=af.gravity,
+             inertia_kg_m2=af.inertia, effectiveness=af.effectiveness,
+             thrust_max_n=af.thrust_max, tau_up_s=[x.tau_up for x in af.rotors],
+             tau_down_s=[x.tau_down for x in af.rotors])
+    if af.servos:
+        p.update(make(servo_tau_s=[af.rotors[i].tilt.time_constant for i in af.servos],
+                      servo_bounds_rad=[[af.rotors[i].tilt.angle_min,
+                                         af.rotors[i].tilt.angle_max] for i in af.servos]))
+    return p
+
+
+def _mixer_part(effectiveness: str) -> dict:
+    return {} if effectiveness == "airframe" else make(mixer_effectiveness=effectiveness)
 
 
 def _cascade_part(rate_hz: float, gains) -> dict:
     return make(cascade_rate_hz=rate_hz, **{k: gains[k] for k in _CASCADE_GAINS})
 
 
-def _rate_part(rate_hz: float, kind: str, pid) -> dict:
-    """``pid``: {kp, ki, kd, n_filter} of the rate PID (read only when ``kind`` is pid)."""
-    return make(rate_hz=rate_hz, rate_type=str(kind),
-                rate_pid={k: pid[k] for k in ("kp", "ki", "kd", "n_filter")}
-                if kind == "pid" else {})
+def _rate_part(rate_hz: float, kind: str, params: dict, airframe: str | None) -> dict:
+    """``params``: the rate controller's own options ({kp, ki, kd, n_filter} of the rate PID,
+    {design} of a state-space controller)."""
+    p = make(rate_hz=rate_hz, rate_type=str(kind),
+             rate_pid={k: params[k] for k in ("kp", "ki", "kd", "n_filter")}
+             if kind == "pid" else {})
+    if kind == "statespace":
+        p["rate_design"] = design_fingerprint(load_rate_design(params["design"], airframe)[0])
+    return p
 
 
 def fingerprint_params(config) -> dict:
@@ -58,9 +86,11 @@ def fingerprint_params(config) -> dict:
     cp = config.cascade
     g = cp.gains
     gains = {**{k: getattr(g, k) for k in _CASCADE_GAINS[:-1]}, "kp_att": cp.kp_att}
-    p = {**_airframe_part(config.airframe), **_cascade_part(cp.rate_hz, gains),
-         **_rate_part(config.rate_hz, config.rate_type, config.rate_params)}
-    return {k: p[k] for k in _ORDER}
+    p = {**_airframe_part(config.airframe), **_mixer_part(config.mixer.effectiveness),
+         **_cascade_part(cp.rate_hz, gains),
+         **_rate_part(config.rate_hz, config.rate_type, config.rate_params,
+                      config.airframe.name)}
+    return {k: p[k] for k in _ORDER if k in p}
 
 
 def save_design(path, result, config, extra: dict | None = None) -> Path:
@@ -75,7 +105,8 @@ def save_design(path, result, config, extra: dict | None = None) -> Path:
         "structure": result.structure,
         "solver": {"name": result.check.get("solver", "CLARABEL"), "status": result.status,
                    "time_s": round(float(result.solve_time), 3), **(result.check or {})},
-        "coords": "xi = [x_p - x_rm (16), x_c - x_rm,c (12), x_aw (4), x_rm (28), w (4)]",
+        "coords": (f"xi = [x_p - x_rm (16), x_c - x_rm,c ({result.n_c}), x_aw (4), "
+                   f"x_rm ({16 + result.n_c}), w (4)]"),
         "B_aw": np.asarray(result.B_aw).tolist(),
         "D_aw": np.asarray(result.D_aw).tolist(),
         # Lyapunov certificate: E = {xi : xi^T Q^-1 xi <= 1}, Q = S Q~ S (for the checks)
@@ -94,19 +125,28 @@ def save_design(path, result, config, extra: dict | None = None) -> Path:
     return path
 
 
-def resolve(name_or_path) -> Path:
-    p = Path(name_or_path)
-    if not p.suffix:
-        p = AW_DIR / f"{name_or_path}.yaml"
-    if not p.is_file():
-        raise InputError(f"aw design: no such file {p}")
-    return p
+def resolve(name_or_path, airframe: str | None = None) -> Path:
+    """The design file of a name or path (module docstring)."""
+    text = str(name_or_path)
+    p = Path(text)
+    if not p.suffix and len(p.parts) == 1:
+        tried = [AW_DIR / f"{text}.yaml"] + ([AW_DIR / f"{airframe}_{text}.yaml"]
+                                             if airframe else [])
+    else:
+        tried = [p] + ([CONFIG_DIR.parent / p] if not p.is_absolute() else [])
+    for c in tried:
+        if c.is_file():
+            return c
+    raise InputError(f"aw design: no such file {text!r} (tried "
+                     f"{', '.join(str(c) for c in tried)})")
 
 
-def load_design(name_or_path, config=None) -> dict:
+def load_design(name_or_path, config=None, airframe: str | None = None) -> dict:
     """Read a design (``path``: the file read); with ``config``, refuse it unless it was made
-    for that configuration."""
-    p = resolve(name_or_path)
+    for that configuration (and look a name up for its airframe)."""
+    if config is not None:
+        airframe = config.airframe.name
+    p = resolve(name_or_path, airframe)
     with p.open() as fh:
         data = yaml.safe_load(fh)
     for k in ("B_aw", "D_aw", "params", "params_sha256", "ts_s"):
@@ -114,9 +154,11 @@ def load_design(name_or_path, config=None) -> dict:
             raise InputError(f"aw design {p}: missing key {k!r}")
     data["B_aw"] = np.asarray(data["B_aw"], float)
     data["D_aw"] = np.asarray(data["D_aw"], float)
-    if data["B_aw"].shape != (4, 4) or data["D_aw"].shape != (16, 4):
-        raise InputError(f"aw design {p}: B_aw must be 4x4 and D_aw 16x4")
-    if np.any(data["D_aw"][12:] != 0):
+    if (data["B_aw"].shape != (4, 4) or data["D_aw"].ndim != 2 or data["D_aw"].shape[1] != 4
+            or data["D_aw"].shape[0] < 10):
+        raise InputError(f"aw design {p}: B_aw must be 4 x 4 and D_aw (n_c + 4) x 4 with n_c = "
+                         "6 + the rate controller's states")
+    if np.any(data["D_aw"][-4:] != 0):
         raise InputError(f"aw design {p}: the v_y rows of D_aw must be zero (v_y = x_aw)")
     data["path"] = str(p)
     if config is not None:
@@ -132,10 +174,15 @@ def _remake(data: dict) -> str:
             "the experiment file of this configuration), then aw_design: FILE.yaml")
 
 
-def _check(data: dict, now: dict, source: str) -> None:
-    """The stored ``ts_s`` and ``params`` against ``now`` (its fields only)."""
+def _check(data: dict, now: dict, source: str, optional: tuple[str, ...] = ()) -> None:
+    """The stored ``ts_s`` and ``params`` against ``now``: its fields, and the ``optional``
+    ones (keys that some configurations leave out) whether either side has them (absent on
+    one side is a difference: a design over C_RP refused for a rate PID, one for paper 001's
+    mixer table refused for the airframe's own)."""
     stored = {"ts_s": data["ts_s"], **data["params"]}
-    check({k: stored[k] for k in now if k in stored}, now, source=source,
+    keys = [k for k in now if k in stored or k in optional]
+    keys += [k for k in optional if k in stored and k not in keys]
+    check({k: stored.get(k) for k in keys}, {k: now.get(k) for k in keys}, source=source,
           remake=_remake(data), labels=_LABELS,
           sealed=(data["params"], data["params_sha256"]))
 
@@ -147,7 +194,17 @@ def check_match(data: dict, config, source: str = "aw design") -> None:
     if abs(1.0 / config.rate_hz - ts) > 1e-12:
         raise InputError(f"{source}: the loop runs the cascade at {config.cascade.rate_hz} Hz and "
                          f"the rate loop at {config.rate_hz} Hz; the AW filter needs one rate")
-    _check(data, {"ts_s": ts, **fingerprint_params(config)}, source)
+    _check(data, {"ts_s": ts, **fingerprint_params(config)}, source,
+           optional=(*_SERVO_KEYS, "mixer_effectiveness", "rate_design"))
+
+
+def check_mixer(design, airframe: str, effectiveness: str) -> None:
+    """Refuse the design unless it was made for the mixer's effectiveness (the nodes check
+    the rest; the stack checks this across the mixer and the controllers before a run)."""
+    data = load_design(design, airframe=airframe)
+    _check(data, _mixer_part(str(effectiveness)),
+           f"aw design {design!r} ({shown_path(data['path'])}, mixer)",
+           optional=("mixer_effectiveness",))
 
 
 def filter_for_node(design, node_name: str, params: dict):
@@ -156,17 +213,22 @@ def filter_for_node(design, node_name: str, params: dict):
     ``params`` are the node's flattened parameters; the airframe they name and the node's own
     gains / rate must equal those the design was made for (clear error otherwise). Each node keeps
     its own copy of the filter, fed with the same q_X: the cascade node applies v_x[0:6] and
-    v_y[0], the rate node v_x[6:12] and v_y[1:4]."""
+    v_y[0], the rate node v_x[6:] (its controller's states) and v_y[1:4]. The rate node's
+    check includes its controller (type, the PID's gains or the state-space design's
+    system); the mixer's effectiveness is the cascade node's to check (it is in the node's
+    parameters as ``mixer_effectiveness`` when the loop passes it, else not checked here)."""
     if node_name not in ("cascade_controller", "rate_controller"):
         raise InputError(f"aw design: node {node_name!r} applies no AW slice")
-    data = load_design(design)
+    af_name = params.get("airframe")
+    data = load_design(design, airframe=af_name)
     rate = float(params["rate_hz"])
-    af = load_airframe(params.get("airframe", data["params"].get("airframe")))
+    af = load_airframe(af_name if af_name else data["params"].get("airframe"))
     if node_name == "cascade_controller":
-        part = _cascade_part(rate, params)
+        part, optional = _cascade_part(rate, params), _SERVO_KEYS
     else:
-        part = _rate_part(rate, params["type"], {k: params[f"pid.{k}"]
-                                                 for k in ("kp", "ki", "kd", "n_filter")})
+        kind = str(params["type"])
+        own = {k[len(kind) + 1:]: v for k, v in params.items() if k.startswith(kind + ".")}
+        part, optional = _rate_part(rate, kind, own, af.name), (*_SERVO_KEYS, "rate_design")
     _check(data, {"ts_s": 1.0 / rate, **_airframe_part(af), **part},
-           f"aw design {design!r} ({shown_path(data['path'])}, {node_name})")
-    return LmiAntiWindup(data["B_aw"], data["D_aw"][:12], name=str(design))
+           f"aw design {design!r} ({shown_path(data['path'])}, {node_name})", optional)
+    return LmiAntiWindup(data["B_aw"], data["D_aw"][:-4], name=str(design))

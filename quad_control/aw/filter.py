@@ -1,16 +1,17 @@
 """Runtime AW filter (17)-(18) of paper 000, implementing the loop's ``AntiWindup`` protocol.
 
     x_aw+ = B_aw q_X
-    v_x   = D_bar q_X            (12,) = [v_x,pos (6): velocity-PID integ x,y,z, filt x,y,z;
-                                           v_x,att (6): rate-PID integ r,p,y, filt r,p,y]
+    v_x   = D_bar q_X            (n_c,) = [v_x,pos (6): velocity-PID integ x,y,z, filt x,y,z;
+                                           v_x,att (n_r): the rate controller's states, e.g.
+                                           the rate PID's integ r,p,y, filt r,p,y, or C_RP's]
     v_y   = x_aw                 (4,)  = added to (T_c^d, tau_c^d) of the next sample
 
 One object holds the whole filter. Split for the ROS nodes: the **cascade node** applies
 ``v_x[0:6]`` (``update`` first return value) to its velocity PID and ``v_y[0]`` (thrust row) to
-T_c^d; the **rate node** applies ``v_x[6:12]`` to its rate PID and ``v_y[1:4]`` (torque rows) to
-tau_c^d. Both need the same q_X (from the mixer) and the same x_aw, so either node may run the
-filter and publish x_aw, or each node runs its own copy fed by the same q_X (the state update
-x_aw+ = B_aw q_X is memoryless in x_aw, so two copies cannot drift apart).
+T_c^d; the **rate node** applies ``v_x[6:]`` to its rate controller and ``v_y[1:4]`` (torque
+rows) to tau_c^d. Both need the same q_X (from the mixer) and the same x_aw, so either node
+may run the filter and publish x_aw, or each node runs its own copy fed by the same q_X (the
+state update x_aw+ = B_aw q_X is memoryless in x_aw, so two copies cannot drift apart).
 """
 
 from __future__ import annotations
@@ -23,7 +24,10 @@ class LmiAntiWindup:
 
     def __init__(self, B_aw: np.ndarray, D_bar: np.ndarray, name: str = "aw") -> None:
         self.B_aw = np.asarray(B_aw, float).reshape(4, 4)
-        self.D_bar = np.asarray(D_bar, float).reshape(12, 4)
+        self.D_bar = np.asarray(D_bar, float).reshape(-1, 4)
+        if self.D_bar.shape[0] < 7:
+            raise ValueError(f"aw filter {name}: D_bar has {self.D_bar.shape[0]} rows, needs 6 "
+                             "(velocity PID) + the rate controller's states")
         self.name = name
         self.x_aw = np.zeros(4)
 

@@ -42,7 +42,7 @@ def make_rate_controller(name: str, params: dict, ts: float, *, needs_injection:
     if needs_injection and not isinstance(ctrl, SupportsInjection):
         raise InputError(f"rate_controller.type: {name!r} takes no anti-windup state correction; "
                          "an AW design (aw_design) needs a rate controller that supports it "
-                         "(pid)")
+                         "(pid, statespace)")
     if needs_linear_model and not isinstance(ctrl, Linearizable):
         raise InputError(f"rate_controller.type: {name!r} gives no linear model; the AW "
                          "linearisation needs one")

@@ -14,9 +14,18 @@
                               # set; refused when the airframe file's values differ
                               # (quad_control.robust.design_io, quad_control.fingerprint)
 
+``design`` is a path (absolute, or relative to the working folder or to the installed
+package's root, where ``config/`` lives) or a name: ``x500_robust`` is
+``config/rate/x500_robust.yaml``, and ``robust`` on the airframe ``x500`` is
+``config/rate/x500_robust.yaml`` too (``<airframe>_<name>``), so one variant names the robust
+controller of whichever vehicle flies it.
+
 The state starts at zero (bumpless from hover: the torque demand is zero there). When ticks
 are skipped (``dt`` a multiple m of the design's sample time), the state advances m - 1 steps
 on the previous input (what the controller would have seen, held) before the new sample.
+An anti-windup filter may correct the state after a sample's update (``inject``: x+ = A x +
+B u + v_x, paper 000 (15)); :func:`design_fingerprint` identifies the system an AW design was
+made for.
 """
 
 from __future__ import annotations
@@ -27,7 +36,8 @@ import numpy as np
 import yaml
 
 from quad_control.blocks import DiscreteStateSpace, StateSpace
-from quad_control.fingerprint import check
+from quad_control.config import CONFIG_DIR
+from quad_control.fingerprint import check, num, sha256
 from quad_control.params import Param
 from quad_control.rate.base import register
 from quad_control.robust.design_io import check_design, remake
@@ -52,13 +62,44 @@ def save_design(path: str | Path, system: StateSpace, airframe: str,
     return p
 
 
-def load_design(path: str | Path) -> tuple[DiscreteStateSpace, dict]:
-    """The system and the whole file's contents; refuses a file that is not a design."""
-    p = Path(path)
-    if not str(path):
+#: where design names are looked up
+RATE_DIR = CONFIG_DIR / "rate"
+
+
+def resolve_design(design: str | Path, airframe: str | None = None) -> Path:
+    """The design file that ``design`` names (module docstring): a path as given, else relative
+    to the package root; a name ``NAME`` (no suffix, no folder) as ``config/rate/NAME.yaml``,
+    else ``config/rate/<airframe>_NAME.yaml``. InputError naming what was tried."""
+    text = str(design)
+    if not text:
         raise InputError("rate_controller.statespace.design: empty; name a design file")
-    if not p.is_file():
-        raise InputError(f"rate_controller.statespace.design: no such file {p}")
+    p = Path(text)
+    tried = [p]
+    if not p.is_absolute():
+        tried.append(CONFIG_DIR.parent / p)
+    if not p.suffix and len(p.parts) == 1:
+        tried.append(RATE_DIR / f"{text}.yaml")
+        if airframe:
+            tried.append(RATE_DIR / f"{airframe}_{text}.yaml")
+    for c in tried:
+        if c.is_file():
+            return c
+    raise InputError(f"rate_controller.statespace.design: no such file {text!r} (tried "
+                     f"{', '.join(str(c) for c in tried)})")
+
+
+def design_fingerprint(system: DiscreteStateSpace) -> str:
+    """SHA-256 of a design's system (A, B, C, D, dt to 12 significant digits): what an AW
+    design made over this controller records, so that another system is refused."""
+    return sha256({k: [[num(x) for x in row] for row in np.atleast_2d(v)] if k != "dt"
+                   else num(v) for k, v in system.to_dict().items()})
+
+
+def load_design(path: str | Path, airframe: str | None = None) -> tuple[DiscreteStateSpace,
+                                                                        dict]:
+    """The system and the whole file's contents (``path``: a path or a name,
+    :func:`resolve_design`); refuses a file that is not a design."""
+    p = resolve_design(path, airframe)
     try:
         data = yaml.safe_load(p.read_text())
     except yaml.YAMLError as exc:
@@ -104,7 +145,8 @@ class StateSpaceRateController:
     name = "statespace"
 
     def __init__(self, params: dict, ts: float, airframe=None, **_context) -> None:
-        self.system, self.design = load_design(params["design"])
+        self.system, self.design = load_design(params["design"],
+                                               airframe.name if airframe else None)
         check_made_for(self.design, self.system, airframe.name if airframe else None, ts,
                        f"rate controller design {params['design']}")
         self.ts = ts
@@ -127,6 +169,14 @@ class StateSpaceRateController:
         self.x = s.next_state(self.x, u)
         self._u_prev = u
         return tau
+
+    def inject(self, v_x: np.ndarray) -> None:
+        """Anti-windup correction of the state (after this sample's update), [state units]."""
+        v = np.asarray(v_x, float)
+        if v.shape != self.x.shape:
+            raise InputError(f"rate_controller.statespace: AW correction of {v.size} states, "
+                             f"the design has {self.x.size}")
+        self.x = self.x + v
 
     def linear_model(self) -> DiscreteStateSpace:
         return self.system

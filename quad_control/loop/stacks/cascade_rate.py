@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import numpy as np
 
+from quad_control.aw.design_io import check_mixer
 from quad_control.loop import node_rules
 from quad_control.loop.stacks.base import STACKS
 from quad_control.loop.stages import (
@@ -102,6 +103,9 @@ class CascadeRateStack:
         if a and every != 1:
             raise InputError("an AW variant needs the cascade and rate loop at one sampling "
                              "time")
+        if a:  # the nodes check their own slices; the mixer's table is checked here
+            check_mixer(a, str(params["mixer"]["airframe"]),
+                        str(params["mixer"]["effectiveness"]))
 
     def build(self, params: dict[str, dict]) -> CascadeRateControl:
         return CascadeRateControl(node_rules.cascade_stage(params["cascade_controller"]),
