@@ -254,3 +254,61 @@ def test_cli_bad_inputs_exit_2_nothing_written(tmp_path, exact, capsys, case):
     assert main(["fit-model", *args, "--out", str(out), *extra]) == 2
     assert "error:" in capsys.readouterr().err
     assert not out.exists() and not out.parent.exists()
+
+
+def test_diagonal_fit_has_exact_zero_cross_terms(exact):
+    """structure="diagonal": the off-diagonal numerator terms are no parameters but exact
+    zeros, the realisation is block-diagonal by axis (roll states, then pitch, then yaw) with
+    exact zeros, and it is the model's frequency response; on a decoupled plant the fit is
+    exact."""
+    from quad_control.robust import lti
+
+    r = fm.fit(GRID, exact["T"], exact["C_y"], exact["wts"], DT, order=2, structure="diagonal")
+    off = ~np.eye(3, dtype=bool)
+    assert np.all(r.model.B[:, off] == 0.0) and r.model.diagonal
+    assert np.all(r.model.B[:, ~off] != 0.0)
+    for sys_ in (r.model.state_space(), r.model.continuous_ss()):
+        assert sys_.nstates == 6
+        assert lti.is_block_diagonal_by_axis(sys_, [0, 1, 2], [0, 1, 2])
+        assert lti.axis_blocks(sys_, [0, 1, 2], [0, 1, 2]) == [[0, 1], [2, 3], [4, 5]]
+        for M in (sys_.A, sys_.B, sys_.C, sys_.D):      # every cross entry exactly 0.0
+            blk = np.kron(np.eye(3), np.ones((M.shape[0] // 3, M.shape[1] // 3)))
+            assert np.all(M[blk == 0] == 0.0)
+    assert np.abs(fm.ss_frf(r.model.state_space(), GRID) - r.model.frf(GRID)).max() < \
+        1e-9 * np.abs(r.model.frf(GRID)).max()
+    # the full fit of the same data uses the couplings (the diagonal one cannot)
+    full = fm.fit(GRID, exact["T"], exact["C_y"], exact["wts"], DT, order=2)
+    assert full.error.max() < 1e-6 < r.error.max()
+    assert not full.model.diagonal
+    # a decoupled plant: recovered exactly
+    m = _true_model()
+    Bd = m.B * np.eye(3)[None]
+    dec = fm.RationalModel(m.a, Bd, m.w_s, DT)
+    T = fm.T_of(dec.frf(GRID), exact["C_y"])
+    r2 = fm.fit(GRID, T, exact["C_y"], exact["wts"], DT, order=2, structure="diagonal")
+    assert r2.error.max() < 1e-6
+    with pytest.raises(ValueError, match="structure"):
+        fm.fit(GRID, T, exact["C_y"], exact["wts"], DT, order=2, structure="sparse")
+
+
+def test_cli_fit_model_diagonal_structure(tmp_path, exact):
+    """`quad fit-model --structure diagonal`: the file says so, holds the states per axis and
+    the command that made it, and its A, B, C, D are block-diagonal by axis, exactly."""
+    from quad_control.robust import lti
+
+    m = _true_model()
+    P = fm.RationalModel(m.a, m.B * np.eye(3)[None], m.w_s, DT).frf(GRID)
+    a = _write_frf(tmp_path / "a" / "frf.npz", exact, P=P)
+    b = _write_frf(tmp_path / "b" / "frf.npz", exact, P=P * 1.01)
+    out = tmp_path / "m.yaml"
+    assert main(["fit-model", str(a.parent), str(b), "--out", str(out), "--order", "2",
+                 "--structure", "diagonal", "--fbw", "3,3,1.4"]) == 0
+    d = load_model_set(out, "x500", default_params("rate_controller"))
+    assert d["structure"] == "diagonal" and d["model"]["axis_states"] == [2, 2, 2]
+    assert d["made_by"] == (f"quad fit-model {a.parent} {b} --out {out} --order 2 --fbw 3,3,1.4 "
+                            "--structure diagonal")
+    assert d["validation_frfs"] == [str(b)]
+    sys_ = lti.ss(*(d["model"][k] for k in "ABCD"), DT)
+    assert lti.is_block_diagonal_by_axis(sys_, [0, 1, 2], [0, 1, 2])
+    assert main(["fit-model", str(a), "--out", str(tmp_path / "x.yaml"), "--structure",
+                 "banded"]) == 2

@@ -18,6 +18,9 @@ so W T(P, C) V = T(Ps, Cs), Ps = W2 P W1, Cs = W1^-1 C W2^-1 (the *shaped* domai
   MFD: (35)-(37) with A = a I), minimising max_k sigma_max(W (T_o - T(P^, C)) V)(w_k) by
   Sanathanan-Koerner iterations (weighted linear least squares on
   W (G_o (a I + C B) - [B; a I]) Y_prev^-1 W1 [Cs I]) then Lawson reweighting to the minimax.
+  ``structure="diagonal"``: the off-diagonal terms of B are not parameters but exact zeros (a
+  vehicle whose cross-axis FRFs are noise), and the realisation is block-diagonal by axis
+  (:meth:`RationalModel.state_space`: the roll states, then pitch, then yaw).
 * :func:`model_factors` (18): [N^; D^] = [Ps; I](D~ + N~ Ps)^-1, Bezout D~ D^ + N~ N^ = I.
 * :func:`delta` / :func:`gamma_per_bin` (38): Delta = [D_c; -N_c]^H ([N_o; D_o] - [N^; D^]),
   [N_o; D_o] = W T_o V [N~ D~]^H (20); gamma~(w) = sigma_max(Delta(w)) = sigma_max(W (T_o - T^) V).
@@ -42,6 +45,8 @@ import scipy.signal as ssig
 from quad_control.blocks import StateSpace
 
 F_BW_HZ = (3.0, 3.0, 0.5)        #: paper 7.1.1: target crossovers roll, pitch, yaw [Hz]
+#: model structures of :func:`fit`: "full" (3 x 3 numerator), "diagonal" (off-diagonal terms 0)
+STRUCTURES = ("full", "diagonal")
 
 
 def tustin_w(freq_hz, dt: float | None) -> np.ndarray:
@@ -113,12 +118,12 @@ def shaped_T(wts: Weights, w, T):
 
 def T_of(P, C):
     """T(P, C) (K, 6, 6)."""
-    K = P.shape[0]
-    out = np.empty((K, 6, 6), complex)
+    K, m = P.shape[0], P.shape[-1]
+    out = np.empty((K, 2 * m, 2 * m), complex)
     for k in range(K):
-        Si = np.linalg.inv(np.eye(3) + C[k] @ P[k])
-        G = np.vstack([P[k], np.eye(3)]) @ Si
-        out[k] = G @ np.hstack([C[k], np.eye(3)])
+        Si = np.linalg.inv(np.eye(m) + C[k] @ P[k])
+        G = np.vstack([P[k], np.eye(m)]) @ Si
+        out[k] = G @ np.hstack([C[k], np.eye(m)])
     return out
 
 
@@ -131,23 +136,23 @@ def _inv_sqrt(H):
 def controller_factors(Cs):
     """Per bin: left (Nl, Dl) with Cs = Dl^-1 Nl, [Nl Dl] co-inner; right (Nc, Dc) with
     Cs = Nc Dc^-1, [Dc; -Nc] inner. Each (K, 3, 3)."""
-    K = Cs.shape[0]
-    Nl, Dl, Nc, Dc = (np.empty((K, 3, 3), complex) for _ in range(4))
+    K, m = Cs.shape[0], Cs.shape[-1]
+    Nl, Dl, Nc, Dc = (np.empty((K, m, m), complex) for _ in range(4))
     for k in range(K):
         c = Cs[k]
-        Dl[k] = _inv_sqrt(np.eye(3) + c @ c.conj().T)
+        Dl[k] = _inv_sqrt(np.eye(m) + c @ c.conj().T)
         Nl[k] = Dl[k] @ c
-        Dc[k] = _inv_sqrt(np.eye(3) + c.conj().T @ c)
+        Dc[k] = _inv_sqrt(np.eye(m) + c.conj().T @ c)
         Nc[k] = c @ Dc[k]
     return Nl, Dl, Nc, Dc
 
 
 def model_factors(Ps, Nl, Dl):
     """(18): [N^; D^] (K, 6, 3) = [Ps; I](D~ + N~ Ps)^-1."""
-    K = Ps.shape[0]
-    out = np.empty((K, 6, 3), complex)
+    K, m = Ps.shape[0], Ps.shape[-1]
+    out = np.empty((K, 2 * m, m), complex)
     for k in range(K):
-        out[k] = np.vstack([Ps[k], np.eye(3)]) @ np.linalg.inv(Dl[k] + Nl[k] @ Ps[k])
+        out[k] = np.vstack([Ps[k], np.eye(m)]) @ np.linalg.inv(Dl[k] + Nl[k] @ Ps[k])
     return out
 
 
@@ -181,6 +186,12 @@ class RationalModel:
     def order(self) -> int:
         return len(self.a)
 
+    @property
+    def diagonal(self) -> bool:
+        """Every off-diagonal numerator coefficient exactly zero (a decoupled model)."""
+        off = ~np.eye(self.B.shape[1], dtype=bool)
+        return bool(np.all(self.B[:, off] == 0.0))
+
     def num_den(self, w):
         x = np.asarray(w) / self.w_s
         n = self.order
@@ -194,7 +205,11 @@ class RationalModel:
         return num / den[:, None, None]
 
     def continuous_ss(self) -> StateSpace:
-        """The model in the variable w (continuous, state 3 n): block controller form."""
+        """The model in the variable w (continuous, state 3 n): block controller form; for a
+        :attr:`diagonal` model one SISO controller form per axis, block-diagonal (roll states
+        0 .. n-1, pitch n .. 2n-1, yaw 2n .. 3n-1; every cross entry an exact zero)."""
+        if self.diagonal:
+            return self._axis_ss(None)
         n, ws = self.order, self.w_s
         I3 = np.eye(3)
         Ac = np.zeros((3 * n, 3 * n))
@@ -208,9 +223,32 @@ class RationalModel:
         Cm = np.hstack([R[i] for i in range(n)])
         return StateSpace(ws * Ac, ws * Bc, Cm, Dm)
 
+    def _axis_ss(self, dt: float | None) -> StateSpace:
+        """Block-diagonal realisation of a diagonal model, each axis's SISO controller form
+        built (and, with ``dt``, discretised) on its own, so the zeros between axes are exact."""
+        n, ws = self.order, self.w_s
+        Ac = np.zeros((n, n))
+        if n > 1:
+            Ac[: n - 1, 1:] = np.eye(n - 1)
+        Ac[n - 1, :] = -self.a
+        Bc = np.zeros((n, 1))
+        Bc[n - 1, 0] = 1.0
+        blocks = []
+        for i in range(self.B.shape[1]):
+            d = self.B[n, i, i]
+            Cm = (self.B[:n, i, i] - self.a * d)[None, :]
+            blk = (ws * Ac, ws * Bc, Cm, np.array([[d]]))
+            if dt:
+                blk = ssig.cont2discrete(blk, dt, method="bilinear")[:4]
+            blocks.append(blk)
+        A, B, C, D = (sla.block_diag(*[b[j] for b in blocks]) for j in range(4))
+        return StateSpace(A, B, C, D, dt or None)
+
     def state_space(self) -> StateSpace:
         """The model at ``dt``: discrete by the bilinear map (exact: w is its variable), or
         continuous (``dt`` None)."""
+        if self.diagonal:
+            return self._axis_ss(self.dt)
         c = self.continuous_ss()
         if not self.dt:
             return c
@@ -237,9 +275,14 @@ class FitResult:
 
 
 def fit(freq_hz, T_o, C, wts: Weights, dt, order: int = 4, w_s: float | None = None,
-        n_sk: int = 15, n_lawson: int = 40, lawson_power: float = 1.0) -> FitResult:
+        n_sk: int = 15, n_lawson: int = 40, lawson_power: float = 1.0,
+        structure: str = "full") -> FitResult:
     """The control-relevant fit (module docstring). ``T_o`` (K, 6, 6) = T(P_o, C) of the FRF,
-    ``C`` (K, 3, 3) its controller."""
+    ``C`` (K, 3, 3) its controller. ``structure``: "full" (every B_i[p, q] a parameter) or
+    "diagonal" (B_i[p, q] = 0 exactly for p != q: the parameters are a and the diagonals)."""
+    if structure not in STRUCTURES:
+        raise ValueError(f"structure: {structure!r}, allowed {STRUCTURES}")
+    diag = structure == "diagonal"
     f = np.asarray(freq_hz, float)
     K = len(f)
     w = tustin_w(f, dt)
@@ -256,7 +299,9 @@ def fit(freq_hz, T_o, C, wts: Weights, dt, order: int = 4, w_s: float | None = N
     for k in range(K):
         lam, U = np.linalg.eigh(np.eye(3) + Cs[k] @ Cs[k].conj().T)
         Lam[k] = W1[k][:, None] * ((U * np.sqrt(lam)) @ U.conj().T)
-    npar = n + 9 * (n + 1)
+    #: the numerator entries (p, q) that are parameters, in the order of theta
+    entries = [(p, q) for q in range(3) for p in range(3) if not diag or p == q]
+    npar = n + len(entries) * (n + 1)
 
     def linear_terms(k):
         """Residual at bin k as R0 + sum_j theta_j R_j (6 x 3 each), before Y_prev^-1 Lam."""
@@ -268,13 +313,12 @@ def fit(freq_hz, T_o, C, wts: Weights, dt, order: int = 4, w_s: float | None = N
         E = np.zeros((3, 3))
         idx = n
         for i in range(n + 1):                    # B_i[p, q]
-            for q in range(3):
-                for p in range(3):
-                    E[:] = 0.0
-                    E[p, q] = 1.0
-                    Rj[idx] = (G_o[k] @ (C[k] @ E) - np.vstack([E, np.zeros((3, 3))])) \
-                        * V[k, i]
-                    idx += 1
+            for p, q in entries:
+                E[:] = 0.0
+                E[p, q] = 1.0
+                Rj[idx] = (G_o[k] @ (C[k] @ E) - np.vstack([E, np.zeros((3, 3))])) \
+                    * V[k, i]
+                idx += 1
         return R0, Rj
 
     terms = [linear_terms(k) for k in range(K)]
@@ -304,9 +348,10 @@ def fit(freq_hz, T_o, C, wts: Weights, dt, order: int = 4, w_s: float | None = N
 
     def unpack(th):
         a = th[:n].copy()
-        B = th[n:].reshape(n + 1, 3, 3, order="C")
-        # index order above: i, then q, then p -> B[i, p, q]
-        B = np.transpose(B, (0, 2, 1)).copy()
+        B = np.zeros((n + 1, 3, 3))               # entries not in ``entries`` stay exact zeros
+        vals = th[n:].reshape(n + 1, len(entries))
+        for j, (p, q) in enumerate(entries):       # index order above: i, then (p, q)
+            B[:, p, q] = vals[:, j]
         return RationalModel(a, B, w_s, dt)
 
     def errors(model):

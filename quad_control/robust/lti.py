@@ -171,3 +171,60 @@ def balred(sys: StateSpace, order: int) -> StateSpace:
         raise ValueError("balred: a continuous system (the shaped controller in w)")
     r = control.balred(control.ss(sys.A, sys.B, sys.C, sys.D), order)
     return ss(r.A, r.B, r.C, r.D)
+
+
+def axis_blocks(sys: StateSpace, input_axis, output_axis) -> list[list[int]]:
+    """The states of each axis of a system decoupled by axis, exactly: ``input_axis`` /
+    ``output_axis`` give the axis (0, 1, ...) of every input / output; returns per axis the
+    states reached from its inputs or seen by its outputs (through A). ``ValueError`` when an
+    entry of A, B, C or D couples two axes (a nonzero, however small: the zeros must be exact)
+    or a state belongs to no axis."""
+    A, B, C, D = sys.A, sys.B, sys.C, sys.D
+    ia, oa = np.asarray(input_axis, int), np.asarray(output_axis, int)
+    if ia.shape != (B.shape[1],) or oa.shape != (C.shape[0],):
+        raise ValueError(f"axis_blocks: {B.shape[1]} inputs, {C.shape[0]} outputs; got "
+                         f"{ia.size} input and {oa.size} output axes")
+    n_ax = int(max(ia.max(initial=-1), oa.max(initial=-1))) + 1
+    bad = [(i, j) for i, j in zip(*np.nonzero(D), strict=True) if oa[i] != ia[j]]
+    if bad:
+        raise ValueError(f"axis_blocks: D[{bad[0][0]}, {bad[0][1]}] = {D[bad[0]]!r} couples "
+                         "two axes")
+    axis = np.full(A.shape[0], -1)
+    for k in range(n_ax):
+        seen = set(np.nonzero(np.any(B[:, ia == k] != 0, axis=1))[0]) \
+            | set(np.nonzero(np.any(C[oa == k] != 0, axis=0))[0])
+        todo = list(seen)
+        while todo:                                  # connected through A (either direction)
+            j = todo.pop()
+            for q in np.nonzero((A[j] != 0) | (A[:, j] != 0))[0]:
+                if q not in seen:
+                    seen.add(int(q))
+                    todo.append(int(q))
+        for j in seen:
+            if axis[j] not in (-1, k):
+                raise ValueError(f"axis_blocks: state {j} couples axes {axis[j]} and {k}")
+            axis[j] = k
+    if np.any(axis < 0):
+        raise ValueError(f"axis_blocks: states {np.nonzero(axis < 0)[0].tolist()} belong to no "
+                         "axis")
+    return [np.nonzero(axis == k)[0].tolist() for k in range(n_ax)]
+
+
+def axis_part(sys: StateSpace, states, inputs, outputs) -> StateSpace:
+    """The subsystem on ``states`` from ``inputs`` to ``outputs`` (index lists), e.g. one axis
+    of :func:`axis_blocks`."""
+    s, i, o = (np.asarray(x, int) for x in (states, inputs, outputs))
+    return StateSpace(sys.A[np.ix_(s, s)], sys.B[np.ix_(s, i)], sys.C[np.ix_(o, s)],
+                      sys.D[np.ix_(o, i)], sys.dt)
+
+
+def is_block_diagonal_by_axis(sys: StateSpace, input_axis, output_axis) -> bool:
+    """True when :func:`axis_blocks` finds the axes exactly decoupled and each axis's states
+    contiguous, in axis order (axis 0's states first): the block-diagonal layout, no
+    permutation needed."""
+    try:
+        blocks = axis_blocks(sys, input_axis, output_axis)
+    except ValueError:
+        return False
+    flat = [j for b in blocks for j in b]
+    return flat == list(range(sys.nstates))

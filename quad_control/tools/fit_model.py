@@ -1,11 +1,15 @@
 """``quad fit-model FRF [FRF ...] --out FILE.yaml [--airframe NAME] [--rate-params FILE]
-[--experiment FILE] [--order N] [--fbw HZ,HZ,HZ]``: nominal model, coprime factors and
+[--experiment FILE] [--order N] [--fbw HZ,HZ,HZ] [--structure full|diagonal]``: nominal model,
+coprime factors and
 model-set bound from ``quad identify`` outputs (paper 001, Sections 4.4-4.5, 7.1.2-7.2;
 :mod:`quad_control.ident.fit`).
 
 The first FRF (an ``frf.npz`` or the folder holding it) is fitted: P^ = B(w) / a(w) of degree
 ``--order`` in the Tustin variable, minimising max_k sigma_max(W (T_o - T(P^, C_exp)) V) with the
-loop-shaping weights of Section 7.1.1 (SK iterations, then Lawson). The others are independent
+loop-shaping weights of Section 7.1.1 (SK iterations, then Lawson); ``--structure diagonal``
+fixes the off-diagonal numerator terms at exact zeros (a vehicle whose cross-axis FRFs are noise)
+and stores a realisation block-diagonal by axis (``structure: diagonal``, ``model.axis_states``;
+``quad synth-rate`` then designs per axis). The others are independent
 validation sets (same grid, same controller): gamma~(w_k) = sigma_max(Delta_u(w_k)) per set, the
 bound gamma (38) = its max over bins and sets, and a dynamic overbound W_gamma (39)-(40). With
 one FRF the bound is computed on the identification data (flagged ``independent: false``).
@@ -52,6 +56,9 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
     p.add_argument("--order", type=int, default=4, help="degree of the common denominator")
     p.add_argument("--fbw", default=None, help="target crossovers roll,pitch,yaw [Hz] "
                                               "(default 3,3,0.5)")
+    p.add_argument("--structure", default="full",
+                   help="full: a 3 x 3 numerator (default); diagonal: the off-diagonal terms "
+                        "exactly zero, a realisation block-diagonal by axis")
     p.set_defaults(func=run)
 
 
@@ -77,10 +84,12 @@ def _load(path: str) -> dict:
 
 
 def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | None = None,
-              order: int = 4, fbw=None, experiment: str | None = None) -> dict:
+              order: int = 4, fbw=None, experiment: str | None = None,
+              structure: str = "full", command: str | None = None) -> dict:
     """Everything ``quad fit-model`` computes, nothing written. ``experiment``: the scenario
     file of the runs (C_exp and the airframe, :func:`quad_control.tools.identify.
-    controller_params`)."""
+    controller_params`); ``structure``: "full" or "diagonal" (:func:`quad_control.ident.fit.
+    fit`); ``command``: the command line, stored as ``made_by``."""
     from quad_control.ident import fit as fm  # (when the command runs: CLI start-up time)
     from quad_control.ident.modelset import cplx  # (when the command runs: CLI start-up time)
     from quad_control.ident.truth import rate_controller_frf  # (CLI start-up time)
@@ -88,6 +97,8 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
 
     if not 1 <= order <= 8:
         raise InputError(f"--order: {order}, allowed 1..8")
+    if structure not in fm.STRUCTURES:
+        raise InputError(f"--structure: {structure!r}, allowed {', '.join(fm.STRUCTURES)}")
     fb = fm.F_BW_HZ if fbw is None else tuple(float(x) for x in fbw)
     if len(fb) != 3 or not all(np.isfinite(x) and x > 0 for x in fb):
         raise InputError(f"--fbw: {fb}, need three frequencies > 0 Hz")
@@ -123,7 +134,7 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     w = fm.tustin_w(f, dt)
     wts = fm.loop_weights(f, d0["P"], dt, fb)
     t0 = time.perf_counter()
-    r = fm.fit(f, d0["T"], C, wts, dt, order=order)
+    r = fm.fit(f, d0["T"], C, wts, dt, order=order, structure=structure)
     t_fit = time.perf_counter() - t0
     P_hat = r.model.frf(f)
     P_ss = r.model.state_space()
@@ -162,13 +173,20 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
     obi = fm.overbound(f, gi)
     num_i, den_i = obi.tf()
     P_true = d0.get("P_true")
-    out = {
+    out = {}
+    if command:
+        out["made_by"] = command
+    out.update({
         "source_frf": d0["path"],
+        "validation_frfs": [d["path"] for d in data[1:]],
         "grid_hz": f.tolist(),
         "criterion": "max_k sigma_max(W (T_o - T(P^, C_exp)) V), W = diag(W2, W1^-1), "
                      "V = diag(W2^-1, W1) (paper (17), (19))",
         "weights": wts.as_dict(),
-        "method": {"structure": "P^ = B(w/w_s) / a(w/w_s), a scalar monic, Tustin variable w",
+        "method": {"structure": "P^ = B(w/w_s) / a(w/w_s), a scalar monic, Tustin variable w"
+                                + ("; B diagonal: every off-diagonal term an exact zero, the "
+                                   "realisation block-diagonal by axis (roll, pitch, yaw states)"
+                                   if structure == "diagonal" else ""),
                    "order": order, "w_s_rad_s": r.model.w_s,
                    "sk_iterations": r.sk_iterations, "lawson_iterations": r.lawson_iterations,
                    "fit_time_s": round(t_fit, 3)},
@@ -177,7 +195,8 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
                   "inputs": "torque demand roll, pitch, yaw [N m]",
                   "outputs": "gyro roll, pitch, yaw [rad/s]",
                   "denominator_a": r.model.a.tolist(), "numerator_B": r.model.B.tolist(),
-                  "closed_loop_pole_radius": float(np.max(np.abs(cl)))},
+                  "closed_loop_pole_radius": float(np.max(np.abs(cl))),
+                  **({"axis_states": [order] * 3} if structure == "diagonal" else {})},
         "fit_error": {"per_bin": r.error.tolist(), "max": float(r.error.max()),
                       "P_rel_error_to_frf": (fm.smax(P_hat - d0["P"]) / fm.smax(d0["P"])).tolist()},
         "factors": {"note": "shaped domain, per grid bin: [N~ D~] co-inner (left, of Cs), "
@@ -208,7 +227,9 @@ def fit_model(frfs: list[str], airframe: str | None = None, rate_params: str | N
                                "on_grid": obi.mag(f).tolist(),
                                "max_ratio_to_gamma_tilde_3sigma": float(np.max(obi.mag(f) / gi))},
         },
-    }
+    })
+    if structure == "diagonal":
+        out = {"structure": "diagonal", **out}
     if P_true is not None:
         out["fit_error"]["P_rel_error_to_truth"] = (fm.smax(P_hat - P_true)
                                                     / fm.smax(P_true)).tolist()
@@ -247,6 +268,20 @@ def closed_loop_poles(P, params) -> np.ndarray:
     return np.linalg.eigvals(Acl)
 
 
+def command_line(args: argparse.Namespace) -> str:
+    """The ``quad fit-model`` command that makes the same file (recorded as ``made_by``)."""
+    parts = ["quad fit-model", *args.frfs, "--out", str(args.out)]
+    for key in ("airframe", "rate_params", "experiment"):
+        if getattr(args, key):
+            parts += [f"--{key.replace('_', '-')}", str(getattr(args, key))]
+    parts += ["--order", str(args.order)]
+    if args.fbw:
+        parts += ["--fbw", str(args.fbw)]
+    if args.structure != "full":
+        parts += ["--structure", args.structure]
+    return " ".join(parts)
+
+
 def run(args: argparse.Namespace) -> int:
     from quad_control.ident.modelset import save_model_set  # (CLI start-up time)
 
@@ -258,7 +293,8 @@ def run(args: argparse.Namespace) -> int:
             raise InputError(f"--fbw: {args.fbw!r} is not three comma-separated Hz") from None
     if not str(args.out).endswith((".yaml", ".yml")):
         raise InputError(f"--out: {args.out!r}, need a .yaml file")
-    r = fit_model(args.frfs, args.airframe, args.rate_params, args.order, fbw, args.experiment)
+    r = fit_model(args.frfs, args.airframe, args.rate_params, args.order, fbw, args.experiment,
+                  args.structure, command=command_line(args))
     d = r["data"]
     path = save_model_set(args.out, d, r["airframe"], r["params"])
     print(f"[quad fit-model] {r['airframe']}: order {d['method']['order']} "
