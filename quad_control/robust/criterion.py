@@ -74,7 +74,7 @@ def crossovers(Pf, Cf, f) -> list[float]:
     nan if it never does."""
     out = []
     lf = np.log(np.asarray(f, float))
-    for i in range(3):
+    for i in range(Pf.shape[-1]):
         g = np.log(np.abs(Pf[:, i, i] * Cf[:, i, i]))
         idx = np.nonzero((g[:-1] >= 0.0) & (g[1:] < 0.0))[0]
         if idx.size == 0:
@@ -89,21 +89,21 @@ def crossovers(Pf, Cf, f) -> list[float]:
 # --------------------------------------------------------------------------- worst case
 def lft_blocks(Ps_hat, Cs, Cs_exp):
     """M (K, 9, 9) of the dual-Youla LFT (module docstring), rows [q (3); y, u (6)], columns
-    [v (3); r2, r1 (6)], shaped domain."""
+    [v (3); r2, r1 (6)], shaped domain ((K, 3, 3) for a single-axis problem)."""
     Nl, Dl, Nc, Dc = fm.controller_factors(Cs_exp)
     ND = fm.model_factors(Ps_hat, Nl, Dl)
-    K = Ps_hat.shape[0]
-    I3 = np.eye(3)
-    M = np.empty((K, 9, 9), complex)
+    K, m = Ps_hat.shape[0], Ps_hat.shape[-1]
+    I3 = np.eye(m)
+    M = np.empty((K, 3 * m, 3 * m), complex)
     for k in range(K):
         P, C = Ps_hat[k], Cs[k]
         S = np.linalg.inv(I3 + C @ P)
-        Dh_inv = np.linalg.inv(ND[k, 3:])
+        Dh_inv = np.linalg.inv(ND[k, m:])
         X = Nc[k] - C @ Dc[k]
-        M[k, :3, :3] = Dh_inv @ S @ X
-        M[k, :3, 3:] = Dh_inv @ S @ np.hstack([C, I3])
-        M[k, 3:, :3] = np.vstack([Dc[k], -Nc[k]]) + np.vstack([P, I3]) @ S @ X
-        M[k, 3:, 3:] = np.vstack([P, I3]) @ S @ np.hstack([C, I3])
+        M[k, :m, :m] = Dh_inv @ S @ X
+        M[k, :m, m:] = Dh_inv @ S @ np.hstack([C, I3])
+        M[k, m:, :m] = np.vstack([Dc[k], -Nc[k]]) + np.vstack([P, I3]) @ S @ X
+        M[k, m:, m:] = np.vstack([P, I3]) @ S @ np.hstack([C, I3])
     return M
 
 
@@ -160,7 +160,8 @@ def worst_case(prob, C: StateSpace, freq_hz=None, dynamic: bool = True) -> dict:
     _, Cse = shaped(prob, Ph, Ce, f)
     M = lft_blocks(Ps, Cs, Cse)
     g = np.minimum(prob.w_gamma_mag(f), prob.gamma) if dynamic else np.full(len(f), prob.gamma)
-    out = np.array([skewed_mu(M[k], g[k]) for k in range(len(f))])
+    nu = Ps.shape[-1]
+    out = np.array([skewed_mu(M[k], g[k], nu) for k in range(len(f))])
     stable, _ = loop_stable(prob.P_hat, C)
     J = float(out[:, 0].max()) if stable else float("inf")
     return {"J_WC": J, "per_bin": out[:, 0], "d": out[:, 1], "freq_hz": f, "gamma": g,

@@ -15,6 +15,15 @@
    design's B = [B_C, -B_C], D = [D_C, -D_C] on the inputs [omega^d, omega];
 5. the figures: J on the model and on the true linearised plant, crossovers, J_WC over P_dyn
    and P_sta, per-axis loop-at-a-time gain / phase margins on the true plant.
+
+:func:`synthesize_per_axis` does steps 1-4 once per axis on the single-axis problems of a
+``diagonal`` model set (:func:`quad_control.robust.problem.axis_problem`: P^_ii, the axis's
+weights and C_exp, the same gamma), with the same method, and assembles the block-diagonal
+controller: states roll block, then pitch, then yaw, every entry between axes an exact zero (a
+downstream synthesis can keep its matrices block-diagonal per axis). The reduction keeps, per
+axis, the smallest order of ``AXIS_REDUCTION_ORDERS`` within ``REDUCTION_TOL`` of that axis's
+full-order J which stabilises P^_ii and the true (3-axis) plant with the other two axes at full
+order. The figures (step 5) are taken on the 3-axis problem, as for :func:`synthesize`.
 """
 
 from __future__ import annotations
@@ -28,11 +37,15 @@ import numpy as np
 from quad_control.blocks import StateSpace
 from quad_control.rate.statespace import check_made_for, load_design, save_design
 from quad_control.robust import criterion as cr
-from quad_control.robust import loopshape, lti, skewmu
+from quad_control.robust import loopshape, lti, problem, skewmu
 from quad_control.robust.design_io import check_model, make_fingerprint
 from quad_sim.validation import InputError
 
 REDUCTION_ORDERS = (6, 9, 12, 15, 18, 21, 24, 30, 36)
+AXIS_REDUCTION_ORDERS = (2, 3, 4, 5, 6, 7, 8, 10, 12)   #: per axis (:func:`synthesize_per_axis`)
+AXIS_NAMES = ("roll", "pitch", "yaw")
+#: the axis of each input ([omega^d (3), omega (3)]) and output (tau (3)) of a design
+DESIGN_INPUT_AXES, DESIGN_OUTPUT_AXES = [0, 1, 2, 0, 1, 2], [0, 1, 2]
 REDUCTION_TOL = 0.01
 METHODS = ("loopshape", "skewmu")
 
@@ -121,6 +134,8 @@ class Synthesis:
     dk: list = field(default_factory=list)
     seconds: dict = field(default_factory=dict)
     figures: dict = field(default_factory=dict)
+    structure: str = "full"       # "per-axis": block-diagonal by axis (synthesize_per_axis)
+    axes: list = field(default_factory=list)      # per axis: gamma_opt, orders, reduction, D-K
 
 
 def synthesize(prob, method: str = "loopshape", order: int | None = None, iterations: int = 3,
@@ -147,7 +162,6 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
     # ---- reduction
     t2 = time.perf_counter()
     fgrid = prob.band_grid(200)
-    red = []
 
     def score(Cs_r):
         C = shaped_to_rate(prob, Cs_r)
@@ -155,11 +169,25 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
         j = cr.criterion(prob, prob.P_hat, C, fgrid)["J"] if ok else float("inf")
         return j, C
 
+    Cs_r, C, red = _reduce(score, Cs, REDUCTION_ORDERS, order)
+    j_full = red[0]["J_model"]
+    secs["reduction_s"] = time.perf_counter() - t2
+    say(f"order: shaped controller {n_full} -> {Cs_r.nstates} states (rate controller "
+        f"{C.nstates}); J(P^, C) {j_full:.4f} -> "
+        f"{next(r['J_model'] for r in reversed(red) if 'J_model' in r):.4f}")
+    secs["total_s"] = time.perf_counter() - t0
+    return Synthesis(method, C, n_full, C.nstates, g0, g, red, dk, secs)
+
+
+def _reduce(score, Cs, orders, order):
+    """(Cs_r, C, reduction log) by the rule of :func:`synthesize`: ``score(Cs_r) -> (J, C)``
+    (J inf when a loop is unstable)."""
     j_full, C_full = score(Cs)
-    red.append({"order": n_full, "J_model": j_full})
+    n_full = Cs.nstates
+    red = [{"order": n_full, "J_model": j_full}]
     chosen = (Cs, C_full)
     if order is None:
-        for n in REDUCTION_ORDERS:
+        for n in orders:
             if n >= n_full:
                 break
             try:
@@ -179,13 +207,72 @@ def synthesize(prob, method: str = "loopshape", order: int | None = None, iterat
         if not np.isfinite(j):
             raise InputError(f"--order: {order} states lose closed-loop stability; take more")
         chosen = (Cs_r, C)
+    return chosen[0], chosen[1], red
+
+
+def synthesize_per_axis(prob, method: str = "loopshape", order: int | None = None,
+                        iterations: int = 3, gamma_factor: float = loopshape.GAMMA_FACTOR,
+                        d_order: int = 2, log: Callable[[str], None] | None = None) -> Synthesis:
+    """C_RP for a ``diagonal`` model set, axis by axis (module docstring): the same ``method``
+    on each single-axis problem, assembled block-diagonal (states roll, pitch, yaw). ``order``:
+    states of each axis's shaped controller after reduction (None: automatic, 0: none)."""
+    say = log or (lambda _m: None)
+    if method not in METHODS:
+        raise ValueError(method)
+    t0 = time.perf_counter()
+    axes = [problem.axis_problem(prob, i) for i in range(3)]
+    full, info = [], []
+    for i, pa in enumerate(axes):
+        name = AXIS_NAMES[i]
+        Ps = skewmu.shaped_plant_w(pa)
+        Cs, g, g0 = loopshape.central(Ps, factor=gamma_factor)
+        say(f"{name}: shaped plant {Ps.nstates} states; Glover-McFarlane gamma_opt {g0:.4f}, "
+            f"central controller at {g:.4f}")
+        entry = {"axis": name, "gamma_opt_loopshape": g0, "gamma_loopshape": g}
+        if method == "skewmu":
+            r = skewmu.dk_iteration(pa, Cs, iterations=iterations, d_order=d_order,
+                                    log=lambda m, n=name: say(f"{n}:{m}"))
+            Cs = r.Cs
+            entry["dk_iterations"] = r.history
+        entry["shaped_controller_order_full"] = Cs.nstates
+        full.append(Cs)
+        info.append(entry)
+    secs = {"synthesis_s": time.perf_counter() - t0}
+    t2 = time.perf_counter()
+    fgrid = prob.band_grid(200)
+    C_full = [shaped_to_rate(pa, Cs) for pa, Cs in zip(axes, full, strict=True)]
+    parts = []
+    for i, pa in enumerate(axes):
+        def score(Cs_r, i=i, pa=pa):
+            C = shaped_to_rate(pa, Cs_r)
+            others = [C if j == i else C_full[j] for j in range(3)]
+            ok = cr.loop_stable(pa.P_hat, C)[0] and \
+                cr.loop_stable(prob.P_true, lti.append(*others))[0]
+            j = cr.criterion(pa, pa.P_hat, C, fgrid)["J"] if ok else float("inf")
+            return j, C
+
+        Cs_r, C, red = _reduce(score, full[i], AXIS_REDUCTION_ORDERS, order)
+        info[i].update({"shaped_controller_order": Cs_r.nstates,
+                        "rate_controller_order": C.nstates, "reduction": red})
+        say(f"{AXIS_NAMES[i]}: shaped controller {full[i].nstates} -> {Cs_r.nstates} states "
+            f"(rate controller {C.nstates}); J(P^_ii, C_ii) {red[0]['J_model']:.4f} -> "
+            f"{next(r['J_model'] for r in reversed(red) if 'J_model' in r):.4f}")
+        parts.append(C)
     secs["reduction_s"] = time.perf_counter() - t2
-    Cs_r, C = chosen
-    say(f"order: shaped controller {n_full} -> {Cs_r.nstates} states (rate controller "
-        f"{C.nstates}); J(P^, C) {j_full:.4f} -> "
-        f"{next(r['J_model'] for r in reversed(red) if 'J_model' in r):.4f}")
+    C = lti.append(*parts)                       # block-diagonal: roll, pitch, yaw states
     secs["total_s"] = time.perf_counter() - t0
-    return Synthesis(method, C, n_full, C.nstates, g0, g, red, dk, secs)
+    return Synthesis(method, C, sum(x.nstates for x in full), C.nstates,
+                     max(e["gamma_opt_loopshape"] for e in info),
+                     max(e["gamma_loopshape"] for e in info), seconds=secs,
+                     structure="per-axis", axes=info)
+
+
+def axis_states(sys_: StateSpace) -> list[int] | None:
+    """States per axis (roll, pitch, yaw) of a rate-controller design ([omega^d, omega] ->
+    tau) that is block-diagonal by axis in that order with exact zeros, else None."""
+    if not lti.is_block_diagonal_by_axis(sys_, DESIGN_INPUT_AXES, DESIGN_OUTPUT_AXES):
+        return None
+    return [len(b) for b in lti.axis_blocks(sys_, DESIGN_INPUT_AXES, DESIGN_OUTPUT_AXES)]
 
 
 def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
@@ -201,30 +288,53 @@ def design_extra(prob, syn: Synthesis, figures: dict, cexp: dict) -> dict:
             return int(d)
         return float(d) if np.isfinite(d) else str(float(d))
 
-    return {
-        "description": f"paper 001 robust rate controller C_RP ({syn.method}) for "
+    per_axis = syn.structure == "per-axis"
+    out = {
+        "description": f"paper 001 robust rate controller C_RP ({syn.method}"
+                       f"{', designed per axis' if per_axis else ''}) for "
                        f"{prob.airframe}: tau = C(z) (omega^d - omega), B = [B_C, -B_C], "
                        "D = [D_C, -D_C]; made by `quad synth-rate`",
         "method": syn.method,
-        "synthesis": clean({"gamma_opt_loopshape": syn.gamma_opt,
-                            "gamma_loopshape": syn.gamma,
-                            "shaped_controller_order_full": syn.Cs_full_order,
-                            "rate_controller_order": syn.order,
-                            "reduction": syn.reduction, "dk_iterations": syn.dk,
-                            "seconds": syn.seconds}),
-        "table1": clean({"C_RP": figures, "C_exp": cexp}),
-        "fingerprint": make_fingerprint(prob),
     }
+    if per_axis:
+        out["structure"] = "per-axis"
+        out["structure_note"] = ("block-diagonal by axis, exact zeros between axes: states "
+                                 "[roll (axis_states[0]), pitch, yaw]; B columns [omega^d "
+                                 "roll, pitch, yaw, omega roll, pitch, yaw], C rows tau roll, "
+                                 "pitch, yaw")
+        out["axis_states"] = [int(e["rate_controller_order"]) for e in syn.axes]
+    synth = {"gamma_opt_loopshape": syn.gamma_opt, "gamma_loopshape": syn.gamma,
+             "shaped_controller_order_full": syn.Cs_full_order,
+             "rate_controller_order": syn.order}
+    if per_axis:
+        synth["axes"] = syn.axes
+    else:
+        synth.update({"reduction": syn.reduction, "dk_iterations": syn.dk})
+    synth["seconds"] = syn.seconds
+    out.update({"synthesis": clean(synth), "table1": clean({"C_RP": figures, "C_exp": cexp}),
+                "fingerprint": make_fingerprint(prob)})
+    return out
 
 
 def save(path, prob, syn: Synthesis, figures: dict, cexp: dict):
-    return save_design(path, two_dof(syn.C), prob.airframe, design_extra(prob, syn, figures, cexp))
+    sys_ = two_dof(syn.C)
+    if syn.structure == "per-axis":
+        # -B_C turns the zeros between axes into -0.0: written as 0.0 (the same number)
+        sys_ = StateSpace(*(x + 0.0 for x in (sys_.A, sys_.B, sys_.C, sys_.D)), sys_.dt)
+        if axis_states(sys_) is None:
+            raise InputError("per-axis design: the assembled controller is not block-diagonal "
+                             "by axis (a bug)")
+    return save_design(path, sys_, prob.airframe, design_extra(prob, syn, figures, cexp))
 
 
 def load(path, prob=None) -> tuple[StateSpace, dict]:
     """(C 1-DOF, file contents) of a stored design; with ``prob``, refused unless it was made
     for that airframe, sample time and model set."""
     sys_, data = load_design(path)
+    if data.get("structure") == "per-axis" and axis_states(sys_) != data.get("axis_states"):
+        raise InputError(f"design {path}: structure per-axis, but its A, B, C, D are not "
+                         f"block-diagonal by axis with axis_states {data.get('axis_states')} "
+                         "(exact zeros between axes)")
     if prob is not None:
         check_made_for(data, sys_, prob.airframe, prob.dt, f"design {path}")
         check_model(data.get("fingerprint") or {}, prob, f"design {path}")

@@ -15,11 +15,18 @@
   simulator's own tick map differentiated at the trim of the simulated vehicle, mixer, gyro
   delay), computed on demand (about 3 s) and cached per process.
 
+A model set fitted with ``quad fit-model --structure diagonal`` (``structure: diagonal``) must be
+block-diagonal by axis with exact zeros (refused otherwise); :func:`axis_problem` gives the
+single-axis problem of one axis of it (P^_ii, the weights and C_exp of that axis, the same
+gamma and W_gamma), which the per-axis design
+(:func:`quad_control.robust.design.synthesize_per_axis`) solves.
+
 Units: SI; torques [N m], rates [rad/s], frequencies [Hz] unless named ``_rad_s``.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import functools
 import math
 from dataclasses import dataclass, field
@@ -43,6 +50,9 @@ from quad_sim.validation import InputError
 SCENARIOS = {"x500": CONFIG_DIR / "experiments" / "paper000_step.yaml",
              "tiltquad": CONFIG_DIR / "experiments" / "tiltquad_step.yaml"}
 RATE_DIR = CONFIG_DIR / "rate"
+#: model structures (``quad fit-model --structure``) and the axis of each input / output
+STRUCTURES = ("full", "diagonal")
+AXES = [0, 1, 2]
 
 
 def run_params(airframe: str) -> dict:
@@ -70,18 +80,29 @@ class Problem:
     gamma: float
     W_gamma: dict                 # zeros_rad_s, poles_rad_s, gain (continuous s)
     grid_hz: np.ndarray
+    structure: str = "full"       # the model set's: "full" or "diagonal" (exactly by axis)
+    axis: int | None = None       # the axis of a single-axis problem (:func:`axis_problem`)
     _true: StateSpace | None = field(default=None, repr=False)
+
+    @property
+    def n_axes(self) -> int:
+        """Channels of the problem: 3 (roll, pitch, yaw), or 1 for a single-axis problem."""
+        return int(np.asarray(self.wts.k).size)
 
     @property
     def C_exp(self) -> StateSpace:
         """C_y of C_exp (feedback path, error convention: tau = -C_y omega), discrete."""
-        c = self.C_exp_2dof
-        return StateSpace(c.A, -c.B[:, 3:], c.C, -c.D[:, 3:], c.dt)
+        c, m = self.C_exp_2dof, self.n_axes
+        return StateSpace(c.A, -c.B[:, m:], c.C, -c.D[:, m:], c.dt)
 
     @property
     def P_true(self) -> StateSpace:
         """The true plant at this problem's sample time ``dt`` (the very float: 1 / (1 / dt)
-        need not be dt)."""
+        need not be dt). A single-axis problem has none: the true plant is not exactly
+        decoupled, so it is checked on the assembled 3-axis controller."""
+        if self.axis is not None:
+            raise ValueError("P_true: a single-axis problem has no true plant (check the "
+                             "assembled controller on the 3-axis problem)")
         if self._true is None:
             P = true_plant(self.airframe, self.mixer, self.imu_latency_s, 1.0 / self.dt)
             self._true = StateSpace(P.A, P.B, P.C, P.D, self.dt)
@@ -108,16 +129,16 @@ class Problem:
 
     # ---- weights as state space in the Tustin variable w (continuous)
     def w1_ss(self) -> StateSpace:
-        k, z1 = self.wts.k, self.wts.z1
-        return StateSpace(np.zeros((3, 3)), np.eye(3), np.diag(k * z1), np.diag(k))
+        k, z1, m = self.wts.k, self.wts.z1, self.n_axes
+        return StateSpace(np.zeros((m, m)), np.eye(m), np.diag(k * z1), np.diag(k))
 
     def w1_inv_ss(self) -> StateSpace:
-        k, z1 = self.wts.k, self.wts.z1
-        return StateSpace(-np.diag(z1), np.eye(3), -np.diag(z1 / k), np.diag(1.0 / k))
+        k, z1, m = self.wts.k, self.wts.z1, self.n_axes
+        return StateSpace(-np.diag(z1), np.eye(m), -np.diag(z1 / k), np.diag(1.0 / k))
 
     def w2_ss(self) -> StateSpace:
-        p = self.wts.p2
-        return StateSpace(-np.diag(p), np.eye(3), np.diag(p), np.zeros((3, 3)))
+        p, m = self.wts.p2, self.n_axes
+        return StateSpace(-np.diag(p), np.eye(m), np.diag(p), np.zeros((m, m)))
 
     def w_of(self, freq_hz) -> np.ndarray:
         """The Tustin variable on the grid (where the weights are evaluated)."""
@@ -176,13 +197,40 @@ def load_problem(airframe: str, model: str | Path | None = None) -> Problem:
                                 needs_linear_model=True)
     lm = ctrl.linear_model()
     wg = data.get("W_gamma") or {"gain": data["gamma"], "zeros_rad_s": [], "poles_rad_s": []}
+    structure = str(data.get("structure", "full"))
+    P_hat = lti.ss(m["A"], m["B"], m["C"], m["D"], dt)
+    if structure not in STRUCTURES:
+        raise InputError(f"model set {path}: structure {structure!r}, allowed {STRUCTURES}")
+    if structure == "diagonal" and not lti.is_block_diagonal_by_axis(P_hat, AXES, AXES):
+        raise InputError(f"model set {path}: structure diagonal, but its A, B, C, D are not "
+                         "block-diagonal by axis with exact zeros (roll, pitch, yaw states)")
     return Problem(
         airframe=airframe, dt=dt, rate_params=rp, mixer=MixerSpec.from_params(params["mixer"]),
         imu_latency_s=float(params["sensor_emulator"]["imu.latency"]),
         model_path=path, model_sha256=str(data["fingerprint_sha256"]),
         model_file_sha256=model_content_sha256(data),
         wts=Weights.from_dict(data["weights"]),
-        P_hat=lti.ss(m["A"], m["B"], m["C"], m["D"], dt),
+        P_hat=P_hat,
         C_exp_2dof=lm,
         gamma=float(data["gamma"]), W_gamma=wg,
-        grid_hz=np.asarray(data["grid_hz"], float))
+        grid_hz=np.asarray(data["grid_hz"], float), structure=structure)
+
+
+def axis_problem(prob: Problem, i: int) -> Problem:
+    """The single-axis problem of axis ``i`` (0 roll, 1 pitch, 2 yaw) of a ``diagonal`` model
+    set: P^_ii (its own states), the weights of axis i, C_exp's axis-i part (inputs
+    [omega^d_i, omega_i]; C_exp must be exactly decoupled, as the rate PID is), the same gamma and
+    W_gamma (gamma bounds sigma_max of the full 3 x 3 Delta, so |Delta_ii| too), no true plant."""
+    if prob.structure != "diagonal":
+        raise InputError(f"model set {prob.model_path}: structure {prob.structure!r}; a per-axis "
+                         "design needs `quad fit-model --structure diagonal`")
+    try:
+        pb = lti.axis_blocks(prob.P_hat, AXES, AXES)
+        cb = lti.axis_blocks(prob.C_exp_2dof, AXES + AXES, AXES)
+    except ValueError as exc:
+        raise InputError(f"per-axis design of {prob.airframe}: {exc}") from None
+    w = prob.wts
+    wts = Weights(*(np.asarray(getattr(w, k), float)[[i]] for k in ("k", "z1", "p2", "f_bw_hz")))
+    return dataclasses.replace(
+        prob, wts=wts, P_hat=lti.axis_part(prob.P_hat, pb[i], [i], [i]),
+        C_exp_2dof=lti.axis_part(prob.C_exp_2dof, cb[i], [i, 3 + i], [i]), axis=i, _true=None)

@@ -83,34 +83,35 @@ def generalized_plant(prob, Ps: StateSpace | None = None) -> StateSpace:
     controller's)."""
     Ps = shaped_plant_w(prob) if Ps is None else Ps
     right, left = coprime_factors_w(prob)
-    Ar, Br, CN, DN, CM, DM = right.A, right.B, right.C[:3], right.D[:3], right.C[3:], right.D[3:]
+    m = Ps.D.shape[0]                     # channels: 3, or 1 for a single-axis problem
+    Ar, Br, CN, DN, CM, DM = right.A, right.B, right.C[:m], right.D[:m], right.C[m:], right.D[m:]
     Al, Bl, Cl, Dl = left.A, left.B, left.C, left.D
     Ap, Bp, Cp, Dp = Ps.A, Ps.B, Ps.C, Ps.D
     nr, npl, nl = Ar.shape[0], Ap.shape[0], Al.shape[0]
     n = nr + npl + nl
-    I3, Z3 = np.eye(3), np.zeros((3, 3))
+    I3, Z3 = np.eye(m), np.zeros((m, m))
     sr, sp, sl = slice(0, nr), slice(nr, nr + npl), slice(nr + npl, n)
 
     def sig():
-        return np.zeros((3, n)), np.zeros((3, 12))
+        return np.zeros((m, n)), np.zeros((m, 4 * m))
 
     Nv, Dv = sig(), sig()
-    Nv[0][:, sr], Nv[1][:, 0:3] = CN, DN
-    Dv[0][:, sr], Dv[1][:, 0:3] = CM, DM
+    Nv[0][:, sr], Nv[1][:, 0:m] = CN, DN
+    Dv[0][:, sr], Dv[1][:, 0:m] = CM, DM
     xi = (Nv[0].copy(), Nv[1] + np.hstack([Z3, Z3, I3, I3]))
-    psxi = (np.zeros((3, n)), Dp @ xi[1])
+    psxi = (np.zeros((m, n)), Dp @ xi[1])
     psxi[0][:, sp] = Cp
     psxi = (psxi[0] + Dp @ xi[0], psxi[1])
     y = (psxi[0] + Dv[0], psxi[1] + Dv[1])
     lin = (np.vstack([psxi[0], xi[0]]), np.vstack([psxi[1], xi[1]]))
     q = (Dl @ lin[0], Dl @ lin[1])
     q[0][:, sl] += Cl
-    u = (np.zeros((3, n)), np.hstack([Z3, Z3, I3, I3]))
+    u = (np.zeros((m, n)), np.hstack([Z3, Z3, I3, I3]))
     e = (-y[0], -y[1] + np.hstack([Z3, I3, Z3, Z3]))
     A = np.zeros((n, n))
-    B = np.zeros((n, 12))
+    B = np.zeros((n, 4 * m))
     A[sr, sr] = Ar
-    B[sr, 0:3] = Br
+    B[sr, 0:m] = Br
     A[sp] += Bp @ xi[0]
     A[sp, sp] += Ap
     B[sp] += Bp @ xi[1]
@@ -155,13 +156,15 @@ def fit_scaling(w_rad_s: np.ndarray, mag: np.ndarray, order: int) -> StateSpace:
 
 
 def scaled_plant(G: StateSpace, Dsc: StateSpace, gamma: float, alpha: float) -> StateSpace:
-    """diag(D I3, I6, I3) G diag(gamma D^-1 I3, I6 / alpha, I3)."""
-    Dd = lti.append(Dsc, Dsc, Dsc)
-    Di = lti.append(*([discrete_inverse(Dsc)] * 3))   # the same algebra inverts a biproper ss
-    n6 = np.eye(6)
-    left = lti.append(Dd, lti.ss([], [], [], np.eye(9), G.dt))
+    """diag(D I3, I6, I3) G diag(gamma D^-1 I3, I6 / alpha, I3) (I1, I2, I1 for a single-axis
+    G)."""
+    m = G.D.shape[0] // 4
+    Dd = lti.append(*([Dsc] * m))
+    Di = lti.append(*([discrete_inverse(Dsc)] * m))   # the same algebra inverts a biproper ss
+    n6 = np.eye(2 * m)
+    left = lti.append(Dd, lti.ss([], [], [], np.eye(3 * m), G.dt))
     right = lti.append(lti.ss(Di.A, Di.B, gamma * Di.C, gamma * Di.D, Di.dt),
-                       lti.ss([], [], [], n6 / alpha, G.dt), lti.ss([], [], [], np.eye(3), G.dt))
+                       lti.ss([], [], [], n6 / alpha, G.dt), lti.ss([], [], [], np.eye(m), G.dt))
     return lti.series(left, lti.series(G, right))
 
 
@@ -171,13 +174,13 @@ def hinf_at(Gs: StateSpace, gamma: float = 1.0) -> StateSpace | None:
     from slycot import sb10fd  # optional heavy dependency: only the D-K iteration needs it
 
     A, B, C, D = Gs.A, Gs.B, Gs.C, Gs.D
-    n = A.shape[0]
+    n, m = A.shape[0], D.shape[0] // 4
     try:
-        Ak, Bk, Ck, Dk, _rc = sb10fd(n, B.shape[1], C.shape[0], 3, 3, gamma, A, B, C, D)
+        Ak, Bk, Ck, Dk, _rc = sb10fd(n, B.shape[1], C.shape[0], m, m, gamma, A, B, C, D)
     except Exception:  # slycot raises on infeasible gamma (info codes)
         return None
     K = lti.ss(Ak, Bk, Ck, Dk, Gs.dt)
-    cl = lower_lft(Gs, K)
+    cl = lower_lft(Gs, K, m, m)
     if not lti.is_stable(cl.A, cl.dt):
         return None
     return K
@@ -197,6 +200,7 @@ def dk_iteration(prob, Cs0: StateSpace, iterations: int = 3, d_order: int = 2,
     t0 = time.perf_counter()
     say = log or (lambda _m: None)
     G = generalized_plant(prob)
+    m = G.D.shape[0] // 4                          # channels (3, or 1 for one axis)
     f = np.logspace(np.log10(0.02), np.log10(0.45 / prob.dt), n_freq)
     ww = np.abs(prob.w_of(f))                      # warped frequency in w [rad/s]
     gam = prob.gamma
@@ -204,10 +208,10 @@ def dk_iteration(prob, Cs0: StateSpace, iterations: int = 3, d_order: int = 2,
     best = None
     hist = []
     for it in range(iterations + 1):
-        M = lti.frf(lower_lft(G, Cs), 1j * ww)
-        res = np.array([cr.skewed_mu(M[k], gam) for k in range(len(f))])
+        M = lti.frf(lower_lft(G, Cs, m, m), 1j * ww)
+        res = np.array([cr.skewed_mu(M[k], gam, m) for k in range(len(f))])
         bound = float(res[:, 0].max())
-        cl = lower_lft(G, Cs)
+        cl = lower_lft(G, Cs, m, m)
         stable = lti.is_stable(cl.A, cl.dt)
         if not stable:
             bound = float("inf")

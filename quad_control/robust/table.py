@@ -106,7 +106,9 @@ def rows_for(airframe: str, model=None, design=None, log=None, grid: str = "band
     if p is not None and p.is_file():
         C, data = dsg.load(p, prob)
         rows.append({"airframe": airframe, "controller": "C_RP",
-                     "minimised": f"{data.get('method')}: "
+                     "minimised": f"{data.get('method')}"
+                                  + (" per axis" if data.get("structure") == "per-axis" else "")
+                                  + ": "
                                   + ("J_WC" if data.get("method") == "skewmu" else "J (GMcF)"),
                      "order": C.nstates, "design": str(p),
                      "gamma_opt": float(data["synthesis"]["gamma_opt_loopshape"]),

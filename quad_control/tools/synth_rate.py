@@ -13,8 +13,13 @@ The first form designs C_RP on the model set ``--model`` (default
 another airframe, C_exp or sample time): ``loopshape`` = Glover-McFarlane on the shaped plant,
 ``skewmu`` = D-K iteration on the robust-control-relevant set with the uncertainty fixed at the
 identified gamma (progress per iteration on stderr), ``best`` = both, keeping the one with the
-lower J_WC(P_dyn). The controller is reduced (balanced truncation; ``--order`` fixes the
-shaped controller's states, 0 = no reduction), discretised at the rate-loop sample time and
+lower J_WC(P_dyn). On a model set fitted with ``quad fit-model --structure diagonal`` the design
+follows its structure: the method runs per axis on the single-axis problems and the controller
+is assembled block-diagonal by axis, with exact zeros between axes (states roll, pitch, yaw;
+``structure: per-axis`` and ``axis_states`` in the file;
+:func:`quad_control.robust.design.synthesize_per_axis`). The controller is reduced (balanced
+truncation; ``--order`` fixes the shaped controller's states, per axis for a per-axis design,
+0 = no reduction), discretised at the rate-loop sample time and
 written as a ``statespace`` rate-controller design (``rate_controller`` node: ``type:
 statespace``, ``statespace.design: FILE``) with its fingerprint (airframe, model file, dt) and
 its Table 1 figures (Table 1 of the stored designs ``config/rate/<airframe>_robust.yaml``
@@ -165,12 +170,16 @@ def run(args) -> int:
     _err(f"{args.airframe}: model set {prob.model_path} (gamma {prob.gamma:.4f}), dt "
          f"{prob.dt} s, C_exp {prob.rate_params['type']}")
     methods = ("loopshape", "skewmu") if args.method == "best" else (args.method,)
+    per_axis = prob.structure == "diagonal"
+    if per_axis:
+        _err("model set structure diagonal: designed per axis, assembled block-diagonal")
+    synth = dsg.synthesize_per_axis if per_axis else dsg.synthesize
     results = []
     for m in methods:
         _err(f"[{m}]")
         t0 = time.perf_counter()
-        syn = dsg.synthesize(prob, m, order=args.order, iterations=args.iterations,
-                             gamma_factor=args.gamma_factor, log=_err)
+        syn = synth(prob, m, order=args.order, iterations=args.iterations,
+                    gamma_factor=args.gamma_factor, log=_err)
         t_syn = time.perf_counter() - t0
         fig = dsg.evaluate(prob, syn.C)
         _err(f"[{m}] synthesis {t_syn:.1f} s: J(P^, C) {fig['J_model']:.4f}, J_WC(P_dyn) "
@@ -188,7 +197,8 @@ def run(args) -> int:
     path = dsg.save(args.out, prob, syn, fig, cexp)
     rows = [{"airframe": args.airframe, "controller": "C_exp",
              "minimised": table.cexp_label(prob), **cexp},
-            {"airframe": args.airframe, "controller": "C_RP", "minimised": syn.method,
+            {"airframe": args.airframe, "controller": "C_RP",
+             "minimised": syn.method + (" per axis" if per_axis else ""),
              "gamma_opt": syn.gamma_opt, **fig}]
     print(table.markdown(rows))
     for g in table.goals(rows):
