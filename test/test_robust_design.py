@@ -138,7 +138,7 @@ def test_design_refused_for_another_airframe_or_sample_time(tmp_path):
     pb = problem.load_problem("x500")
     pb2 = dataclasses.replace(pb, model_file_sha256="f" * 64)
     with pytest.raises(InputError, match=r"made for another model set; .*model_file_sha256: "
-                                         r"'0c2e43dc36c5\.\.\.' -> 'ffffffffffff\.\.\.'"):
+                                         r"'a43634b8af6e\.\.\.' -> 'ffffffffffff\.\.\.'"):
         dsg.load(path, pb2)
 
 
@@ -147,9 +147,10 @@ def test_synth_rate_cli_end_to_end_and_refusals(tmp_path, capsys):
     assert quad(["synth-rate", "--airframe", "x500", "--method", "loopshape", "--out",
                  str(out)]) == 0
     text = capsys.readouterr().out
-    assert "| x500 | C_RP | loopshape |" in text and out.is_file()
+    assert "| x500 | C_RP | loopshape per axis |" in text and out.is_file()
     _C, data = dsg.load(out, problem.load_problem("x500"))
     assert data["method"] == "loopshape" and data["fingerprint"]["dt_s"] == 0.004
+    assert data["structure"] == "per-axis"          # the x500 model set is diagonal
     assert data["table1"]["C_RP"]["stable_true"] is True
     bad = [
         (["--airframe", "x500", "--out", str(tmp_path / "a.txt")], "must end in .yaml"),
@@ -204,9 +205,10 @@ def test_x500_flies_the_stored_design_bumpless_from_hover():
     hov = tr.t < 1.0
     assert np.max(np.abs(tr.position[hov])) <= 1.5 * np.max(np.abs(ref.position[hov])) + 1e-4
     assert np.allclose(tr.position[-1], [0.3, -0.2, 0.2], atol=0.08)
-    # yaw: the design's yaw crossover is f_bw = 0.5 Hz (paper 001), the x500 PID's 1 Hz, so
-    # the robust yaw is slower: 2 s after the 10 deg step it is at about 7.3 deg (PID 10.0)
-    assert 6.0 < np.degrees(tr.yaw[-1]) < 11.0
+    # yaw: the design's yaw crossover is 1.23 Hz (weights at f_bw = 1.4 Hz), the x500 PID's
+    # 1 Hz: 2 s after the 10 deg step both are at 10.0 deg, both peaked at 11.1 deg
+    assert 9.5 < np.degrees(tr.yaw[-1]) < 10.5
+    assert np.degrees(tr.yaw).max() < np.degrees(ref.yaw).max() + 0.5
 
 
 def test_one_dk_iteration_lowers_the_worst_case(x500_problem):

@@ -8,7 +8,6 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from quad_control.ident.fit import tustin_w
 from quad_control.robust import criterion as cr
 from quad_control.robust import design as dsg
 from quad_control.robust import problem, table
@@ -61,7 +60,7 @@ def test_band_rows_are_the_old_figures(rows, af):
         assert r["grid_points"] == prob.band_grid().size == 336
     # the published table (README, tolerance: its 2 decimals)
     want = {"tiltquad": [(10.46, 10.48, 10.48, 10.46), (3.09, 3.09, 3.09, 3.09)],
-            "x500": [(21.28, 21.31, 21.43, 21.32), (2.37, 2.38, 2.38, 2.37)]}[af]
+            "x500": [(10.25, 10.41, 10.41, 10.25), (2.36, 2.41, 2.44, 2.37)]}[af]
     for r, w in zip(band, want, strict=True):
         got = (r["J_model"], r["J_WC_dyn"], r["J_WC_sta"], r["J_true"])
         assert got == pytest.approx(w, abs=0.005), (af, r["controller"])
@@ -72,8 +71,8 @@ def test_paper_grid_rows(rows):
     (grid points), and the grid-independent figures taken from the band rows."""
     want = {("tiltquad", "C_exp"): (7.009, 0.25, 7.026, 7.029),
             ("tiltquad", "C_RP"): (3.063, 0.25, 3.069, 3.070),
-            ("x500", "C_exp"): (21.281, 20.0, 21.311, 21.430),
-            ("x500", "C_RP"): (2.351, 0.25, 2.377, 2.377)}
+            ("x500", "C_exp"): (5.292, 0.25, 5.453, 5.453),
+            ("x500", "C_RP"): (2.364, 0.25, 2.409, 2.445)}
     for (af, ctrl), (j, fpk, jwd, jws) in want.items():
         p, b = row(rows, af, ctrl, "paper"), row(rows, af, ctrl, "band")
         assert p["J_model"] == pytest.approx(j, abs=0.005)
@@ -119,23 +118,34 @@ def test_tiltquad_cexp_sup_is_the_pitch_pi_low_frequency_limit(rows):
     assert p["f_peak_hz"] == 0.25 and 4.60 < p["J_model"] < b["J_model"]
 
 
-def test_x500_cexp_sup_is_the_yaw_pi_at_the_band_edge(rows):
-    """Above p2 (W2's pole, 4 f_bw = 2 Hz in yaw) |P^| is small and J -> sqrt(1 + |Cs|^2)
-    ~ kp |w| / (k p2), w the Tustin variable: growing with f to the edge of the grid. The x500
-    yaw PI gives 21.28 at 20 Hz (the formula within 3 %) and 26.70 at 25 Hz."""
+def test_x500_cexp_sup_is_the_yaw_pi_low_frequency_limit(rows):
+    """With the yaw weight at f_bw = 1.4 Hz (W1's integrator gain k z1 = 1.03 against the yaw
+    PI's ki = 0.1) the x500's sup of J(P^, C_exp) is, as on the tiltquad, a low-frequency edge
+    value: sqrt(1 + (k z1 / ki)^2) = 10.36 as f -> 0, 10.25 at 0.01 Hz (the finite-frequency
+    form within 0.2 %; the model set is diagonal, so the axes' J separate exactly). The
+    high-frequency rise of the PID (no roll-off, against W2's) stays below it on the band: 3.25
+    at 20 Hz, 4.07 at 25 Hz."""
     prob = problem.load_problem("x500")
-    b = row(rows, "x500", "C_exp", "band")
-    assert b["f_peak_hz"] == 20.0 and b["J_model"] == pytest.approx(21.28, abs=0.005)
+    k, z1 = prob.wts.k, prob.wts.z1
     kp = np.asarray(prob.rate_params["pid.kp"], float)
-    k, p2 = prob.wts.k, prob.wts.p2
-    for fe, want in ((20.0, 21.28), (25.0, 26.70)):
+    ki = np.asarray(prob.rate_params["pid.ki"], float)
+    limit = np.sqrt(1 + (k * z1 / ki) ** 2)
+    b = row(rows, "x500", "C_exp", "band")
+    assert b["f_peak_hz"] == 0.01 and b["J_model"] == pytest.approx(10.25, abs=0.005)
+    assert int(np.argmax(limit)) == 2 and limit[2] == pytest.approx(10.359, abs=0.001)
+    assert b["J_model"] < limit[2]
+    s = 2j * np.pi * 0.01
+    at = np.sqrt(1 + np.abs(k * (s + z1)) ** 2 / np.abs(ki + kp * s) ** 2)
+    assert b["J_model"] == pytest.approx(at[2], rel=2e-3)
+    for fe, want in ((20.0, 3.25), (25.0, 4.07)):
         j = cr.criterion(prob, prob.P_hat, prob.C_exp, [fe])["J"]
         assert j == pytest.approx(want, abs=0.005)
-        hf = np.sqrt(1 + (kp * abs(tustin_w(fe, prob.dt)) / (k * p2)) ** 2)
-        assert int(np.argmax(hf)) == 2 and j == pytest.approx(hf[2], rel=0.03)
-    f = np.logspace(0, np.log10(20.0), 200)
+    f = np.logspace(np.log10(5.0), np.log10(20.0), 100)
     per = cr.criterion(prob, prob.P_hat, prob.C_exp, f)["per_bin"]
-    assert np.all(np.diff(per[f >= 1.5]) > 0)            # rising from 1.5 Hz to the edge
+    assert np.all(np.diff(per[f >= 6.0]) > 0)            # rising from 6 Hz to the edge
+    # on (34) the sup is at its lowest line, 0.25 Hz, on the same low-frequency slope
+    p = row(rows, "x500", "C_exp", "paper")
+    assert p["f_peak_hz"] == 0.25 and p["J_model"] == pytest.approx(5.29, abs=0.005)
 
 
 def test_markdown_and_goals_name_the_grid(rows):
@@ -144,7 +154,8 @@ def test_markdown_and_goals_name_the_grid(rows):
     assert "| J(P^, C) | J at f [Hz] |" in text
     assert "| tiltquad | C_exp | none (PI) | 10.46 | 0.01 |" in text
     assert "| tiltquad | C_exp | none (PI) | 7.01 | 0.25 |" in text
-    assert "| x500 | C_exp | none (PID) | 21.28 | 20.00 |" in text
+    assert "| x500 | C_exp | none (PID) | 10.25 | 0.01 |" in text
+    assert "| x500 | C_RP | skewmu per axis: J_WC | 2.36 | 0.25 |" in text
     assert text.count("| band 0.01-20 Hz |") == 4 and text.count("| paper (34) 0.25-20 Hz |") == 4
     assert "| paper (tiltquad) | C_RP | J_WC | 3.04 | - |" in text
     g = table.goals(allr)
