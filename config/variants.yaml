@@ -99,3 +99,24 @@ px4_defaults:
       px4.yaw_weight: 0.4
       px4.rate_max: [220.0, 220.0, 200.0]
       yaw_rate_ff: true
+# Paper 001's robust rate controller C_RP in the chain: `statespace.design: robust` is
+# config/rate/<airframe>_robust.yaml (quad synth-rate), so one variant flies the x500's or the
+# tiltquad's C_RP; `aw_design: c_rp_<name>` is config/aw/<airframe>_c_rp_<name>.yaml, paper
+# 000's AW filter designed over that C_RP (quad synth-aw --variant c_rp; docs/chain.md).
+c_rp:
+  description: "paper 001's robust rate controller C_RP (config/rate/<airframe>_robust.yaml)
+    under paper 000's cascade"
+  params:
+    rate_controller: {type: statespace, statespace.design: robust}
+c_rp_aw_position:
+  description: "C_RP with paper 000's AW filter, position priority W = diag(1,1,1,0) (design
+    config/aw/<airframe>_c_rp_position.yaml)"
+  params:
+    rate_controller: {type: statespace, statespace.design: robust, aw_design: c_rp_position}
+    cascade_controller: {aw_design: c_rp_position}
+c_rp_aw_yaw:
+  description: "C_RP with paper 000's AW filter, yaw and altitude priority W = diag(0,0,1,1)
+    (design config/aw/<airframe>_c_rp_yaw.yaml)"
+  params:
+    rate_controller: {type: statespace, statespace.design: robust, aw_design: c_rp_yaw}
+    cascade_controller: {aw_design: c_rp_yaw}

@@ -2,6 +2,7 @@
 the fingerprint refusal and the runtime filter (17)-(18)."""
 
 import dataclasses
+import functools
 
 import numpy as np
 import pytest
@@ -16,7 +17,12 @@ from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import load_scenario
 from quad_sim.validation import InputError
 
-DESIGNS = ("position", "yaw", "equal")
+#: shipped design -> (scenario, variant) it was made for: over the rate PID and over C_RP
+SHIPPED = {"position": ("paper000_step", "baseline"), "yaw": ("paper000_step", "baseline"),
+           "equal": ("paper000_step", "baseline"),
+           "x500_c_rp_position": ("paper000_step", "c_rp"),
+           "x500_c_rp_yaw": ("paper000_step", "c_rp")}
+DESIGNS = tuple(SHIPPED)
 N_SIM = 3000  # 12 s at t_s = 4 ms
 #: decentralisation tolerance: the largest cross-subsystem gain over the own-channel gain
 OFFDIAG_TOL = 1e-3
@@ -27,42 +33,46 @@ def config():
     return build_config(load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml"))
 
 
-@pytest.fixture(scope="module")
-def model(config):
-    return linearize(config)
+@functools.cache
+def _made_for(name):
+    """(configuration, linear model) of the scenario and variant a shipped design is for."""
+    scenario, variant = SHIPPED[name]
+    cfg = build_config(load_scenario(CONFIG_DIR / "experiments" / f"{scenario}.yaml"), variant)
+    return cfg, linearize(cfg)
 
 
-def _design(name, config):
+def _design(name, config=None):
     path = AW_DIR / f"{name}.yaml"
     if not path.is_file():
         pytest.fail(f"shipped design {path} missing: run `quad synth-aw` (see aw/README.md)")
-    return load_design(path, config)
+    return load_design(path, _made_for(name)[0] if config is None else config)
 
 
-def _certificate(name, config, model):
+def _certificate(name):
     """A shipped design, its augmented system, and its Q and state scale (xi = S xi~)."""
-    d = _design(name, config)
-    aug = build_augmented(model, eps=float(d.get("eps", 0.002)))
+    d = _design(name)
+    aug = build_augmented(_made_for(name)[1], eps=float(d.get("eps", 0.002)))
     return d, aug, np.asarray(d["Q_scaled"], float), np.asarray(d["state_scale"], float)
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_ellipsoid_contains_vertices(name, config, model):
-    d, aug, Qs, S = _certificate(name, config, model)
+def test_ellipsoid_contains_vertices(name):
+    d, aug, Qs, S = _certificate(name)
     assert np.linalg.eigvalsh(0.5 * (Qs + Qs.T)).min() > 0
     verts = np.asarray(d["vertices"], float)
-    assert len(verts) == len(PAPER_VERTICES) and np.allclose(verts, PAPER_VERTICES)
+    if SHIPPED[name][0] == "paper000_step":
+        assert len(verts) == len(PAPER_VERTICES) and np.allclose(verts, PAPER_VERTICES)
     for r in verts:
         xi = aug.vertex_state(r) / S
         assert xi @ np.linalg.solve(Qs, xi) <= 1.0 + 1e-6
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_saturated_linear_loop_converges_and_l2_bound(name, config, model):
-    d, aug, Qs, S = _certificate(name, config, model)
+def test_saturated_linear_loop_converges_and_l2_bound(name):
+    d, aug, Qs, S = _certificate(name)
     Pinv = np.linalg.inv(Qs)
     W = np.asarray(d["weights"], float)
-    D_bar = d["D_aw"][:12]
+    D_bar = d["D_aw"][:-4]
     for r in np.asarray(d["vertices"], float):
         xi, ze, q = simulate(aug, aug.vertex_state(r), N_SIM, d["B_aw"], D_bar)
         assert np.abs(q).max() > 0  # the vertex step does saturate
@@ -76,10 +86,13 @@ def test_saturated_linear_loop_converges_and_l2_bound(name, config, model):
 
 
 @pytest.mark.parametrize("name", DESIGNS)
-def test_filter_is_decentralised(name, config, model):
-    d = _design(name, config)
-    assert offdiag_ratio(d["B_aw"], d["D_aw"][:12], build_augmented(model)) < OFFDIAG_TOL
-    assert np.all(d["D_aw"][12:] == 0)
+def test_filter_is_decentralised(name):
+    """Where the loop keeps the subsystems apart, so does the filter (the x500's C_RP is
+    block-diagonal by axis); where it couples them (the tiltquad) the check is vacuous."""
+    d = _design(name)
+    aug = build_augmented(_made_for(name)[1])
+    assert offdiag_ratio(d["B_aw"], d["D_aw"][:-4], aug) < OFFDIAG_TOL
+    assert np.all(d["D_aw"][-4:] == 0)
 
 
 def test_fingerprint_mismatch_is_refused(config):

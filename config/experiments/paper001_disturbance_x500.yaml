@@ -4,7 +4,6 @@
 # rotors give about hover with the other axes and the thrust unchanged, from its effectiveness:
 # roll = pitch = 4 x 3.645 N x 0.17395 m = 2.536 N m, yaw 0.2334 N m; tau_max / 3 = 0.845,
 # 0.845, 0.0778 N m). Sensor noise on, no gusts. C_exp (the rate PID) against C_RP.
-# Run from the repository root (the design path is relative):
 #   quad experiment config/experiments/paper001_disturbance_x500.yaml --out out/paper001_disturbance_x500
 # The report's attitude-error table (std [deg] per axis, whole run) is Table 3 for the x500.
 name: paper001_disturbance_x500
@@ -24,7 +23,4 @@ variants:
   c_exp:
     description: "C_exp: the x500's rate PID (config/rate_controller.yaml)"
     params: {}
-  c_rp:
-    description: "C_RP: robust rate controller of paper 001 (config/rate/x500_robust.yaml, quad synth-rate)"
-    params:
-      rate_controller: {type: statespace, statespace.design: config/rate/x500_robust.yaml}
+  c_rp: null  # built in (config/variants.yaml): config/rate/<airframe>_robust.yaml

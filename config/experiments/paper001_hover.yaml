@@ -26,10 +26,7 @@ variants:
   c_exp:
     description: "C_exp: PI rate controller tuned to paper 001's margins (config/rate/tiltquad_cexp.yaml)"
     params: {}
-  c_rp:
-    description: "C_RP: robust rate controller of paper 001 (config/rate/tiltquad_robust.yaml, quad synth-rate)"
-    params:
-      rate_controller: {type: statespace, statespace.design: config/rate/tiltquad_robust.yaml}
+  c_rp: null  # built in (config/variants.yaml): config/rate/<airframe>_robust.yaml
 params:
   mixer: {method: inverse, effectiveness: paper001_29}
   sensor_emulator: {imu.latency: 0.008}

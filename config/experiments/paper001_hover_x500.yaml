@@ -6,7 +6,7 @@
 # same correlation time, hold and seed) scaled to the x500, so that they give the same
 # accelerations: forces by the mass ratio 2.0 / 2.7, torques per axis by the inertia ratio
 # (0.0217 / 0.03045, 0.0217 / 0.05614, 0.040 / 0.0668). Sensor noise is the sensor emulator's
-# default. Run from the repository root (the design path is relative):
+# default.
 #   quad experiment config/experiments/paper001_hover_x500.yaml --out out/paper001_hover_x500
 # The report's attitude-error table (std [deg] per axis, whole run) is Table 2 for the x500.
 name: paper001_hover_x500
@@ -30,7 +30,4 @@ variants:
   c_exp:
     description: "C_exp: the x500's rate PID (config/rate_controller.yaml)"
     params: {}
-  c_rp:
-    description: "C_RP: robust rate controller of paper 001 (config/rate/x500_robust.yaml, quad synth-rate)"
-    params:
-      rate_controller: {type: statespace, statespace.design: config/rate/x500_robust.yaml}
+  c_rp: null  # built in (config/variants.yaml): config/rate/<airframe>_robust.yaml

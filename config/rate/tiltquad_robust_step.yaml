@@ -3,7 +3,6 @@
 # tiltquad_step.yaml) and with the robust rate controller C_RP (variant robust: the statespace
 # rate controller running config/rate/tiltquad_robust.yaml, made by
 # `quad synth-rate --airframe tiltquad --method best --out config/rate/tiltquad_robust.yaml`).
-# Run from the repository root (the design path is relative):
 #   quad experiment config/rate/tiltquad_robust_step.yaml --inprocess
 name: tiltquad_robust_step
 description: tiltquad, paper-000 step, C_exp vs the robust rate controller C_RP (paper 001)

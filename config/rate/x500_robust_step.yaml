@@ -2,7 +2,6 @@
 # (baseline) and with paper 001's robust rate controller C_RP (variant robust: the statespace
 # rate controller running config/rate/x500_robust.yaml, made by
 # `quad synth-rate --airframe x500 --method best --out config/rate/x500_robust.yaml`).
-# Run from the repository root (the design path is relative):
 #   quad experiment config/rate/x500_robust_step.yaml --inprocess
 name: x500_robust_step
 description: x500, paper-000 step, rate PID vs the robust rate controller C_RP (paper 001)

@@ -131,6 +131,22 @@ def experiment_metrics(t, position, yaw, position_sp, yaw_sp, saturated, t_step:
     return out
 
 
+#: a run whose roll or pitch exceeds this [deg] has lost the vehicle (it cannot hover there)
+LOST_TILT_DEG = 90.0
+
+
+def tilt_metrics(euler) -> dict:
+    """``max_tilt_deg`` (the largest |roll| or |pitch| of the run, from (n, 3) Euler angles
+    [rad]) and ``lost`` (above :data:`LOST_TILT_DEG`, or not finite)."""
+    e = np.asarray(euler, float)
+    if not e.size:
+        return {"max_tilt_deg": 0.0, "lost": False}
+    if not np.all(np.isfinite(e[:, :2])):
+        return {"max_tilt_deg": None, "lost": True}
+    tilt = float(np.degrees(np.max(np.abs(e[:, :2]))))
+    return {"max_tilt_deg": tilt, "lost": bool(tilt > LOST_TILT_DEG)}
+
+
 def trajectory_metrics(tr) -> dict:
     """:func:`experiment_metrics` of a :class:`~quad_control.analysis.trajectory.Trajectory`."""
     return experiment_metrics(tr.t, tr.position, tr.yaw, tr.position_sp, tr.yaw_sp, tr.saturated,

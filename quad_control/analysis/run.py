@@ -22,6 +22,7 @@ from quad_control.analysis.metrics import (
     attitude_errors,
     attitude_metrics,
     reference_metrics,
+    tilt_metrics,
     trajectory_metrics,
 )
 from quad_control.analysis.trajectory import Trajectory
@@ -68,6 +69,7 @@ def run_metrics(run: Run, hover_from: float = 1.0) -> dict:
     - ``reference``: paper 003's metrics (:func:`~quad_control.analysis.metrics.
       reference_metrics`, ``hover_from`` [s]) of a run that tracked a reference;
     - ``attitude_error``: RMS, std and peak per axis [deg] (when the run has attitude errors);
+    - ``max_tilt_deg`` and ``lost`` (:func:`~quad_control.analysis.metrics.tilt_metrics`);
     - ``messages`` (count per topic), ``warnings`` and ``recovery`` (what was damaged, refused
       or missing in a bag; see :func:`quad_control.analysis.bag.analyse_bag`).
     """
@@ -85,6 +87,7 @@ def run_metrics(run: Run, hover_from: float = 1.0) -> dict:
         m["reference"] = reference_metrics(tr, hover_from)
     if run.att_t.size:
         m["attitude_error"] = attitude_metrics(run.att_error)
+    m.update(tilt_metrics(tr.euler))
     m["messages"] = dict(run.counts)
     m["warnings"] = list(run.warnings)
     m["recovery"] = dict(run.recovery)

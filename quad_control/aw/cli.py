@@ -15,6 +15,7 @@ from quad_control.aw.linearize import linearize
 from quad_control.aw.synthesis import PAPER_VERTICES, SynthesisError, synthesize
 from quad_control.loop.configuration import build_config
 from quad_control.loop.scenario import load_scenario
+from quad_control.loop.variants import available_variants
 from quad_sim.validation import InputError
 
 NAMES = {(1.0, 1.0, 1.0, 0.0): "position", (0.0, 0.0, 1.0, 1.0): "yaw",
@@ -46,25 +47,47 @@ def _vertices(path: str | None):
     return v
 
 
+def _solver_opts(solver: str) -> dict | None:
+    """CVXOPT: stop at 60 iterations (its KKT system turns singular around 40, where the last
+    iterate is checked); needs ``pip install cvxopt``."""
+    if solver != "CVXOPT":
+        return None
+    try:
+        import cvxopt  # noqa: F401  (an optional solver: import only to say it is missing)
+    except ImportError:
+        raise InputError("--solver CVXOPT needs cvxopt: pip install cvxopt") from None
+    return {"max_iters": 60}
+
+
 def run(args) -> int:
     w = _weights(args.weights)
     verts = _vertices(args.vertices)
-    cfg = build_config(load_scenario(args.scenario))
-    print(f"[synth-aw] linearising {cfg.airframe.name} at ts = {cfg.cascade.ts * 1e3:g} ms",
-          flush=True)
-    aug = build_augmented(linearize(cfg), eps=args.eps)
+    sc = load_scenario(args.scenario)
+    if args.variant not in available_variants(sc):
+        raise InputError(f"--variant: {args.variant!r} unknown, allowed: "
+                         f"{available_variants(sc)}")
+    cfg = build_config(sc, args.variant)
+    model = linearize(cfg)
+    print(f"[synth-aw] linearising {cfg.airframe.name} ({args.variant}: rate controller "
+          f"{cfg.rate_type}, {model.n_r} states; mixer {cfg.mixer.effectiveness}, "
+          f"{model.n_a} actuators) at ts = {cfg.cascade.ts * 1e3:g} ms", flush=True)
+    aug = build_augmented(model, eps=args.eps)
     try:
         res = synthesize(aug, w, verts, structure=args.structure, form=args.form,
                          inject=args.inject, vertex_split=args.vertex_split,
+                         solver=args.solver, solver_opts=_solver_opts(args.solver),
                          progress=lambda m: print(f"[synth-aw] {m}", flush=True))
     except SynthesisError as exc:
         print(f"[synth-aw] INFEASIBLE / FAILED, nothing written: {exc}", file=sys.stderr)
         return 2
     out = args.out or AW_DIR / f"{NAMES.get(tuple(w.tolist()), 'custom')}.yaml"
     save_design(out, res, cfg, extra={"eps": args.eps, "inject": args.inject,
-                                      "vertex_split": args.vertex_split})
+                                      "vertex_split": args.vertex_split,
+                                      "made_with": {"scenario": str(args.scenario),
+                                                    "variant": args.variant}})
     print(f"[synth-aw] wrote {out} (gamma {res.gamma:.6g}, status {res.status}, solver time "
-          f"{res.solve_time:.1f} s, LMI max eigenvalue {res.check['lmi_max_eig']:.3g})")
+          f"{res.solve_time:.1f} s, LMI {res.check['lmi_size']} x {res.check['lmi_size']}, Q "
+          f"blocks {res.check['blocks']}, LMI max eigenvalue {res.check['lmi_max_eig']:.3g})")
     return 0
 
 
@@ -76,6 +99,9 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--out", default=None, help="output YAML (default config/aw/<name>.yaml)")
     p.add_argument("--scenario", default="config/experiments/paper000_step.yaml",
                    help="scenario whose configuration (airframe, params) is designed for")
+    p.add_argument("--variant", default="baseline",
+                   help="variant of that configuration (its rate controller, mixer; e.g. c_rp "
+                        "for paper 001's robust rate controller); its own aw_design is ignored")
     p.add_argument("--structure", default="block",
                    help="diagonal blocks of Q: block (one per subsystem, default), full, or "
                         "e.g. altitude/x2_roll+x1_pitch/yaw (see synthesis.q_blocks)")
@@ -86,6 +112,10 @@ def add_subcommands(subparsers) -> None:
     p.add_argument("--vertex-split", default="exact", choices=("exact", "equal"),
                    help="vertex condition with block-diagonal Q: exact (default) or a fixed "
                         "equal share per block (conservative)")
+    p.add_argument("--solver", default="CLARABEL", choices=("CLARABEL", "CVXOPT"),
+                   help="Clarabel (default) splits the LMI into cliques and is fast for blocks of "
+                        "up to ~30 states; CVXOPT (pip install cvxopt) is the one that finishes "
+                        "when the loop couples axes into a large block (the tiltquad)")
     p.add_argument("--form", default="delta", choices=("delta", "discrete"),
                    help="LMI (24) as printed ('discrete') or after the exact delta-operator "
                         "congruence ('delta', default; the printed form fails numerically)")

@@ -28,8 +28,10 @@ fewer, larger blocks when the rate controller couples axes); ``"full"``: Q full.
 
 from __future__ import annotations
 
+import contextlib
 import time
 from dataclasses import dataclass, field
+from unittest import mock
 
 import numpy as np
 
@@ -164,6 +166,20 @@ def synthesize(aug: Augmented, weights, vertices=PAPER_VERTICES, structure: str 
     raise SynthesisError("; ".join(errors))
 
 
+@contextlib.contextmanager
+def _stopped_is_inaccurate(solver: str):
+    """CVXOPT stops with status ``unknown`` when its KKT system turns singular (after about
+    40 iterations on these problems) and returns its last iterate: take it as an inaccurate
+    point, which the numpy check of the LMI then certifies or refuses."""
+    if solver != "CVXOPT":
+        yield
+        return
+    from cvxpy.reductions.solvers.conic_solvers.cvxopt_conif import CVXOPT
+    from cvxpy.settings import OPTIMAL_INACCURATE
+    with mock.patch.dict(CVXOPT.STATUS_MAP, {"unknown": OPTIMAL_INACCURATE}):
+        yield
+
+
 def q_blocks(structure: str, aug: Augmented) -> list[list[int]]:
     """State indices of each diagonal block of Q.
 
@@ -174,8 +190,9 @@ def q_blocks(structure: str, aug: Augmented) -> list[list[int]]:
     between blocks, each subsystem exactly once, e.g. ``"altitude/x2_roll+x1_pitch/yaw"`` (one
     full block for the two lateral subsystems). Subsystems that the controller couples must
     share a block."""
-    text = {"block": "/".join(SUBSYSTEMS), "full": "+".join(SUBSYSTEMS)}.get(structure,
-                                                                             structure)
+    if structure == "block":
+        return [idx for _, idx in components(aug)]
+    text = {"full": "+".join(SUBSYSTEMS)}.get(structure, structure)
     groups = [[p.strip() for p in g.split("+")] for g in str(text).split("/")]
     names = [p for g in groups for p in g]
     if sorted(names) != sorted(SUBSYSTEMS):
@@ -359,9 +376,12 @@ def _synthesize_once(aug, weights, vertices, structure, margin, gamma_scale, sca
     try:
         opts = dict(SOLVER_OPTS) if solver == "CLARABEL" else {}
         opts.update(solver_opts or {})
-        prob.solve(solver=solver, verbose=verbose, **opts)
+        with _stopped_is_inaccurate(solver):
+            prob.solve(solver=solver, verbose=verbose, **opts)
     except cp.error.SolverError as exc:
         raise SynthesisError(f"solver failed: {exc}") from None
+    except (KeyError, TypeError) as exc:  # CVXOPT stopped without an iterate to return
+        raise SynthesisError(f"solver {solver} returned no point: {exc}") from None
     dt = time.perf_counter() - t0
     status = str(prob.status)
     say(f"solver status {status} after {dt:.1f} s")

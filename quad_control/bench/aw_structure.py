@@ -21,7 +21,6 @@ from __future__ import annotations
 
 import argparse
 import time
-from unittest import mock
 
 from quad_control.aw.augmented import build_augmented
 from quad_control.aw.linearize import linearize
@@ -31,17 +30,13 @@ from quad_control.loop.scenario import load_scenario
 
 
 def run_case(aug, structure: str, iters: int) -> dict:
-    from cvxpy.reductions.solvers.conic_solvers.cvxopt_conif import CVXOPT
-    from cvxpy.settings import OPTIMAL_INACCURATE
-
     t0 = time.perf_counter()
-    with mock.patch.dict(CVXOPT.STATUS_MAP, {"unknown": OPTIMAL_INACCURATE}):
-        try:
-            res = synthesize(aug, [1, 1, 1, 0], structure=structure, solver="CVXOPT",
-                             gamma_scale=1.0, solver_opts={"max_iters": iters})
-        except (SynthesisError, KeyError, TypeError) as exc:  # no iterate came back
-            return {"structure": structure, "iters": iters, "gamma": None,
-                    "error": str(exc)[:120], "time_s": time.perf_counter() - t0}
+    try:  # synthesize takes CVXOPT's stopped iterate as inaccurate and checks it
+        res = synthesize(aug, [1, 1, 1, 0], structure=structure, solver="CVXOPT",
+                         gamma_scale=1.0, solver_opts={"max_iters": iters})
+    except SynthesisError as exc:  # no certified iterate came back
+        return {"structure": structure, "iters": iters, "gamma": None,
+                "error": str(exc)[:120], "time_s": time.perf_counter() - t0}
     return {"structure": structure, "iters": iters, "gamma": res.gamma,
             "lmi_max_eig": res.check["lmi_max_eig"], "time_s": time.perf_counter() - t0}
 

@@ -1,4 +1,4 @@
-"""``quad reproduce paper000|paper001|paper003 [--pipeline] [--only NAME ...] [--out DIR]``.
+"""``quad reproduce paper000|paper001|paper003|chain [--pipeline] [--only NAME ...] [--out DIR]``.
 
 Flies each paper's experiments (in process, or through the ROS nodes with ``--pipeline``: the
 same numbers in lockstep) with the one experiment runner (:func:`quad_control.tools.
@@ -14,7 +14,13 @@ experiment.fly`: every experiment's full report, bags with ``--pipeline``, in
   ``table3``);
 - ``paper003``: Table 2 (2 % settling times of the four steps, ``table2``), the hover test
   (``hover``, Figs. 9-10) and every controller of the package on paper 000's step
-  (``compare``).
+  (``compare``);
+- ``chain``: the whole chain, paper 000's AW filter over paper 001's robust rate controller:
+  the rate PID against C_RP and C_RP with the position- and yaw-priority AW on paper 000's
+  step on the x500 (``x500_step``), on twice that step on the tiltquad (``tiltquad_step``)
+  and under paper 001's torque pulses at tau_max (``x500_pulses``, ``tiltquad_pulses``),
+  with paper 000's metrics (cross-axis peak, overshoots, saturated share) and paper 001's
+  (attitude-error std per axis).
 
 ``--only`` selects tables or single experiments by name (repeatable; default: all of the
 paper's). Output per table: ``<table>.json`` with ``ours`` and ``paper``; per experiment
@@ -33,7 +39,7 @@ from pathlib import Path
 import numpy as np
 
 from quad_control.analysis.figures import FORMATS, plot_attitude_altitude, plot_step_comparison
-from quad_control.analysis.metrics import REF_AXES, step_metrics
+from quad_control.analysis.metrics import REF_AXES, step_metrics, tilt_metrics
 from quad_control.analysis.report import fmt_time, reference_rows
 from quad_control.config import CONFIG_DIR
 from quad_control.loop.scenario import Scenario, load_scenario
@@ -269,7 +275,6 @@ def compare_variants(airframe: str) -> dict[str, tuple[str, dict | None]]:
     return out
 
 
-LOST_TILT_DEG = 90.0
 COMPARE_AXES = (("x2", 1), ("x3", 2), ("yaw", None))
 
 
@@ -284,10 +289,8 @@ def compare_metrics(tr, sc: Scenario) -> tuple[dict, dict]:
     sig = {name: ((np.degrees(np.unwrap(yaw)), y_sp) if i is None
                   else (tr.position[:, i], p_sp[:, i])) for name, i in COMPARE_AXES}
     m: dict = {name: step_metrics(tr.t, y, ysp, sc.step_time) for name, (y, ysp) in sig.items()}
-    tilt = float(np.degrees(np.max(np.abs(tr.euler[:, :2])))) if tr.euler.size else 0.0
     m["saturation_fraction"] = float(np.mean(tr.saturated))
-    m["max_tilt_deg"] = tilt
-    m["lost"] = bool(tilt > LOST_TILT_DEG)
+    m.update(tilt_metrics(tr.euler))
     return m, sig
 
 
@@ -381,7 +384,64 @@ def paper003(args) -> int:
 
 
 # ----------------------------------------------------------------------------- CLI
-PAPERS = {"paper000": paper000, "paper001": paper001, "paper003": paper003}
+# ----------------------------------------------------------------------------- the chain
+#: experiment name -> (scenario, variants): PID, C_RP, C_RP + AW (position, yaw priority)
+CHAIN = {
+    "x500_step": ("paper000_step", ("baseline", "aw_position", "c_rp", "c_rp_aw_position",
+                                    "c_rp_aw_yaw")),
+    "tiltquad_step": ("tiltquad_step_saturating", ("baseline", "c_rp", "c_rp_aw_position",
+                                                   "c_rp_aw_yaw")),
+    "x500_pulses": ("paper001_disturbance_x500_saturating", ("c_exp", "c_rp",
+                                                             "c_rp_aw_position",
+                                                             "c_rp_aw_yaw")),
+    "tiltquad_pulses": ("paper001_disturbance_saturating", ("c_exp", "c_rp",
+                                                           "c_rp_aw_position", "c_rp_aw_yaw")),
+}
+
+
+def chain_row(r: dict) -> dict:
+    """The chain table's figures of one run's metrics (``metrics.json``'s variant entry)."""
+    att = r.get("attitude_error") or {}
+    return {"x1_peak_m": r["x1_peak_abs_m"], "x2_overshoot_pct": r["x2_overshoot_pct"],
+            "x3_overshoot_pct": r["x3_overshoot_pct"],
+            "yaw_overshoot_pct": r["yaw_overshoot_pct"],
+            "saturation_fraction": r["saturation_fraction"],
+            "attitude_std_deg": [att[a]["std_deg"] if a in att else None
+                                 for a in ("roll", "pitch", "yaw")],
+            "max_tilt_deg": r.get("max_tilt_deg"),
+            "lost": bool(r.get("lost", False))}
+
+
+def chain(args) -> int:
+    out = _out_dir(args.out)
+    sel = _select(args.only, {name: (name,) for name in CHAIN})
+    ours: dict = {}
+    for name in (e for es in sel.values() for e in es):
+        scenario, variants = CHAIN[name]
+        m = _fly(load_scenario(scenario), variants, out, args)
+        rows = {v: chain_row(r) for v, r in m["variants"].items()}
+        ours[name] = {"scenario": scenario, "results": rows}
+        _write(out / f"{name}.json", {"experiment": name, "scenario": scenario,
+                                      "results": _results(m)})
+        print(f"{name} ({scenario}): x1 peak [m] | overshoot x2 / x3 / yaw [%] | saturated "
+              "[%] | attitude-error std roll / pitch / yaw [deg]")
+        for v, r in rows.items():
+            std = " / ".join("-" if x is None else f"{x:.3f}" for x in r["attitude_std_deg"])
+            print(f"  {v:18s} {r['x1_peak_m']:7.3f} | {_pct(r['x2_overshoot_pct'])} / "
+                  f"{_pct(r['x3_overshoot_pct'])} / {_pct(r['yaw_overshoot_pct'])} | "
+                  f"{100 * r['saturation_fraction']:5.1f} | {std}"
+                  + ("  LOST" if r["lost"] else ""))
+        res = ours[name]["results"]
+        if "c_rp" in res and "c_rp_aw_position" in res:
+            a, b = res["c_rp"]["x1_peak_m"], res["c_rp_aw_position"]["x1_peak_m"]
+            print(f"  C_RP + position-priority AW: x1 peak {a:.3f} -> {b:.3f} m "
+                  f"({a / max(b, 1e-12):.1f}x lower)")
+    _write(out / "chain.json", {"ours": ours})
+    print(f"[quad reproduce] wrote {out / 'chain.json'}")
+    return 0
+
+
+PAPERS = {"paper000": paper000, "paper001": paper001, "paper003": paper003, "chain": chain}
 
 
 def run(args) -> int:
@@ -399,7 +459,8 @@ def add_subcommands(sub) -> None:
                        "beside ours", description=__doc__.split("\n")[0])
     p.add_argument("paper", choices=tuple(PAPERS),
                    help="paper000 (LMI anti-windup), paper001 (robust rate control), paper003 "
-                        "(attitude/altitude controllers)")
+                        "(attitude/altitude controllers), chain (paper 000's AW over paper "
+                        "001's C_RP)")
     p.add_argument("--pipeline", action="store_true",
                    help="fly through the ROS nodes in lockstep, bags in OUT/<experiment>/bags "
                         "(else in process: the same numbers)")
@@ -413,5 +474,5 @@ def add_subcommands(sub) -> None:
     p.set_defaults(func=run)
 
 
-__all__ = ["LABELS", "PAPER000", "PAPER001", "PAPER003_HOVER", "PAPER003_TABLE2",
+__all__ = ["CHAIN", "LABELS", "PAPER000", "PAPER001", "PAPER003_HOVER", "PAPER003_TABLE2",
            "add_subcommands", "compare_metrics", "compare_variants"]
