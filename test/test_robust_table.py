@@ -148,7 +148,7 @@ def test_x500_cexp_sup_is_the_yaw_pi_low_frequency_limit(rows):
     assert p["f_peak_hz"] == 0.25 and p["J_model"] == pytest.approx(5.29, abs=0.005)
 
 
-def test_markdown_and_goals_name_the_grid(rows):
+def test_markdown_and_summary_name_the_grid(rows):
     allr = [r for af in table.AIRFRAMES for r in rows[af]]
     text = table.markdown(allr)
     assert "| J(P^, C) | J at f [Hz] |" in text
@@ -158,13 +158,13 @@ def test_markdown_and_goals_name_the_grid(rows):
     assert "| x500 | C_RP | skewmu per axis: J_WC | 2.36 | 0.25 |" in text
     assert text.count("| band 0.01-20 Hz |") == 4 and text.count("| paper (34) 0.25-20 Hz |") == 4
     assert "| paper (tiltquad) | C_RP | J_WC | 3.04 | - |" in text
-    g = table.goals(allr)
+    g = table.summary(allr)
     assert len(g) == 4 and g[0].startswith("tiltquad: J(C_RP) / J(C_exp) = 0.295")
     assert g[1].startswith("tiltquad [J, J_WC on the grid paper (34)]: J(C_RP) / J(C_exp) = 0.437")
     # rows without a grid key (as `quad synth-rate` builds them) are band rows
     bare = [{k: v for k, v in r.items() if k not in GRID_KEYS} for r in rows["x500"][:2]]
     assert "| band |" in table.markdown(bare, paper=False)
-    assert table.goals(bare) == table.goals(rows["x500"][:2])
+    assert table.summary(bare) == table.summary(rows["x500"][:2])
 
 
 def test_unknown_grid_is_refused():

@@ -313,6 +313,9 @@ def add_subcommands(sub) -> argparse.ArgumentParser:
                         "references, roll_range_true in a hover)")
     v.add_argument("--per-rotor", action="store_true",
                    help="draw T_max per rotor instead of one factor for all rotors")
+    v.add_argument("--rate-perturbations", action="store_true",
+                   help="also paper 001's perturbations (gyro delay, structural-mode "
+                        "frequency, rotor lags; ranges of --study rate's options)")
     r = p.add_argument_group("--study rate")
     r.add_argument("--design", default=None, metavar="FILE",
                    help="state-space rate controller design (e.g. config/rate/"

@@ -201,7 +201,7 @@ def paper001(args) -> int:
               "true plant; on the identification band (0.01-20 Hz) and on the paper's grid "
               "(34) (0.25-20 Hz)")
         print(table.markdown(rows))
-        for g in table.goals(rows):
+        for g in table.summary(rows):
             print(g)
         _write(out / "table1.json", {"ours": _clean(rows), "paper": table.PAPER})
         result["table1"] = rows
@@ -432,7 +432,7 @@ def chain(args) -> int:
                   f"{100 * r['saturation_fraction']:5.1f} | {std}"
                   + ("  LOST" if r["lost"] else ""))
         res = ours[name]["results"]
-        if "c_rp" in res and "c_rp_aw_position" in res:
+        if name.endswith("_step") and "c_rp" in res and "c_rp_aw_position" in res:
             a, b = res["c_rp"]["x1_peak_m"], res["c_rp_aw_position"]["x1_peak_m"]
             print(f"  C_RP + position-priority AW: x1 peak {a:.3f} -> {b:.3f} m "
                   f"({a / max(b, 1e-12):.1f}x lower)")

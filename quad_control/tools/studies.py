@@ -12,7 +12,9 @@ controllers keeping the nominal airframe (a real vehicle does not announce its t
 - ``variants`` (the default): two variants of any scenario (setpoints or references, any
   stack: paper 000's AW against the baseline, AIBC against AIBC without adaptation, ...) on
   vehicles with mass +-15 %, each principal inertia +-20 %, T_max +-10 % (one factor, or one per
-  rotor), each run with its own sensor-noise seed; the share of runs in which the variant
+  rotor), with ``--rate-perturbations`` also paper 001's (gyro delay, structural-mode
+  frequency, rotor time constants, as the ``rate`` study draws them; inertia once), each run
+  with its own sensor-noise seed; the share of runs in which the variant
   lowers the comparison metric (``--metric``: by default the x1 peak for position setpoints,
   the settling time of the first stepped axis for references, the roll range in a hover) and
   the distribution of baseline / variant;
@@ -119,23 +121,34 @@ class VariantsStudy:
         for v in (args.baseline, args.variant):  # built in or defined by the scenario
             check_variant(v, scenario)
         metric = args.metric or default_metric(scenario)
-        return {"scenario": str(args.scenario), "scenario_sha256": _sha(args.scenario),
-                "variants": [args.baseline, args.variant], "seed": int(args.seed),
-                "per_rotor": bool(args.per_rotor), "metric": metric}
+        out = {"scenario": str(args.scenario), "scenario_sha256": _sha(args.scenario),
+               "variants": [args.baseline, args.variant], "seed": int(args.seed),
+               "per_rotor": bool(args.per_rotor), "metric": metric}
+        if getattr(args, "rate_perturbations", False):  # (absent: the runs as before)
+            out["rate_ranges"] = {**{k: float(getattr(args, k)) for k in DEFAULT_RANGES},
+                                  "inertia": 0.0}
+        return out
 
     def run_one(self, s: dict, index: int) -> dict:
         rng = np.random.default_rng([s["seed"], index])
         sc = load_scenario(s["scenario"])
         sc = dataclasses.replace(sc, seed=int(rng.integers(0, 2**31 - 1)))
         out: dict = {"index": index, "noise_seed": sc.seed}
-        plant = None
+        plant, over = None, None
         for v in s["variants"]:
             cfg = build_config(sc, v)
             if plant is None:
                 plant, out["perturbation"] = perturbed_airframe(cfg.airframe, rng,
                                                                 per_rotor=s["per_rotor"])
+                if "rate_ranges" in s:  # paper 001's on top (inertia drawn once, above)
+                    plant, draw = perturbed_plant(plant, rng, s["rate_ranges"])
+                    out["perturbation"].update({k: x for k, x in draw.items()
+                                                if k != "inertia_factor"})
+                    over = {"sensor_emulator": {"imu.latency": round(
+                        _latency(sc) * draw["gyro_delay_factor"], 3)}}
             try:
-                out[v] = run_values(inprocess_run(run_inprocess(sc, v, plant_airframe=plant)))
+                out[v] = run_values(inprocess_run(run_inprocess(sc, v, over,
+                                                                plant_airframe=plant)))
             except InputError as exc:  # a diverging run trips a range check (e.g. the mixer)
                 out[v] = {"diverged": True, "error": str(exc)}
         return out
@@ -179,8 +192,12 @@ class VariantsStudy:
                 base: [_num(x) for x in np.percentile(pb, [0, 10, 25, 50, 75, 90, 100])],
                 var: [_num(x) for x in np.percentile(pa, [0, 10, 25, 50, 75, 90, 100])]},
             "perturbation": "mass +-15 %, inertia +-20 % (per axis), T_max +-10 % ("
-                            + ("per rotor" if s["per_rotor"] else "one factor")
-                            + "), uniform; plant only",
+                            + ("per rotor" if s["per_rotor"] else "one factor") + ")"
+                            + ("" if "rate_ranges" not in s else
+                               ", gyro delay +-{gyro_delay:.0%}, mode frequency "
+                               "+-{mode_hz:.0%}, rotor lags +-{rotor_tau:.0%}".format(
+                                   **s["rate_ranges"]))
+                            + ", uniform; plant only",
         }
 
     def lines(self, summary: dict, s: dict) -> list[str]:

@@ -201,7 +201,7 @@ def run(args) -> int:
              "minimised": syn.method + (" per axis" if per_axis else ""),
              "gamma_opt": syn.gamma_opt, **fig}]
     print(table.markdown(rows))
-    for g in table.goals(rows):
+    for g in table.summary(rows):
         print(g)
     print(f"wrote {path} ({syn.method}, {syn.order} states, dt {prob.dt} s)")
     return 0
