@@ -33,6 +33,15 @@ axis, ``gamma`` per axis [1/s^3 per (rad|m)], ``eta_m`` [kg s^2 / m^2 per s]; or
 ``triple_pole`` [1/s] per axis (> 0 overrides c1, c2, lambda with :func:`triple_pole_gains`).
 
 State ``[chi1 (4), chi2 (4), m^]`` (axes roll, pitch, yaw, altitude).
+
+``anti_windup: true`` (beyond paper 003; off by default): conditional integration and frozen
+adaptation on the mixer's excess q_X (:class:`~quad_control.attitude_altitude.base.
+SaturationConditioning`). How each memory moves U_i: dU/dchi1 = I c2 lambda (U1: m^ c2 lambda /
+(cos phi cos theta)), dU/dchi2 = I gamma (through A^ = -gamma chi2; U1: m^ gamma / (cos phi
+cos theta)) and dU1/dm^ = v / (cos phi cos theta); each step (chi1 += e1 dt, chi2 += e2 dt,
+m^ += eta_m e2 v dt) is skipped while q_i times its effect on U_i is > 0: the axis was
+saturated last tick and the step would ask for more of what the rotors did not deliver (A^
+and m^ then hold their last values; the projection of m^ on ``mass_bounds`` still applies).
 """
 
 from __future__ import annotations
@@ -44,6 +53,8 @@ import numpy as np
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
+    SaturationConditioning,
+    anti_windup_param,
     register,
     tilt_factor,
     wrap_angle,
@@ -73,6 +84,7 @@ PARAMS = (
           lo=0.0, hi=1000.0, length=4, lo_open=True),
     Param("adaptation", "bool", None, "-",
           "false: A^ = 0 and m^ = m (integral backstepping only)"),
+    anti_windup_param("chi1, chi2 (so A^) and m^"),
 )
 
 
@@ -117,15 +129,17 @@ def lyapunov(chi1: float, e1: float, e2: float, lam: float, a_tilde: float = 0.0
 
 
 @register("aibc", params=PARAMS)
-class AIBC:
+class AIBC(SaturationConditioning):
     """Paper 003's adaptive integral backstepping controller (see the module docstring)."""
 
     name = "aibc"
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "aibc",
                  **_context) -> None:
-        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True,
+                        require_all=False)
         self.ts = float(ts)
+        self._init_saturation(p["anti_windup"])
         self.c1, self.c2, self.lam = p["c1"].copy(), p["c2"].copy(), p["lambda"].copy()
         for i, pole in enumerate(p["triple_pole"]):
             if pole > 0:
@@ -169,6 +183,7 @@ class AIBC:
         self._m_hat = self.mass
         self.e1[:] = 0.0
         self.e2[:] = 0.0
+        self.excess[:] = 0.0
 
     def update(self, ref: AttAltReference, est: AttAltEstimate, dt: float) -> np.ndarray:
         rates = est.euler_rates
@@ -178,9 +193,16 @@ class AIBC:
         e1[2] = wrap_angle(float(ref.euler[2]) - float(est.euler[2]))
         e1[3] = float(ref.z) - float(est.z)
         c1, c2, lam = self.c1, self.c2, self.lam
-        self._chi1 = np.clip(self._chi1 + e1 * dt, -self.limit, self.limit)
+        aw = self.anti_windup
+        step = e1 * dt
+        if aw:  # dU/dchi1 = I c2 lambda
+            step[self.held(c2 * lam * e1)] = 0.0
+        self._chi1 = np.clip(self._chi1 + step, -self.limit, self.limit)
         e2 = c1 * e1 + lam * self._chi1 - ydot
-        self._chi2 = np.clip(self._chi2 + e2 * dt, -self.limit, self.limit)
+        step = e2 * dt
+        if aw:  # dU/dchi2 = I gamma
+            step[self.held(self.gamma * e2)] = 0.0
+        self._chi2 = np.clip(self._chi2 + step, -self.limit, self.limit)
         self.e1, self.e2 = e1, e2
         a_hat = -self.gamma * self._chi2
         acc = (1.0 - c1 ** 2 + lam) * e1 + (c1 + c2) * e2 - c1 * lam * self._chi1 - a_hat
@@ -191,7 +213,9 @@ class AIBC:
         torque = self.inertia * (acc[:3] - gyro)
         v = self.gravity + acc[3]
         if self.eta_m > 0:
-            m = self._m_hat + self.eta_m * e2[3] * v * dt
-            self._m_hat = min(max(m, self.mass_range[0]), self.mass_range[1])
+            dm = self.eta_m * e2[3] * v * dt
+            if not (aw and self.held(np.array([0.0, 0.0, 0.0, dm * v]))[3]):  # dU1/dm^ ~ v
+                m = self._m_hat + dm
+                self._m_hat = min(max(m, self.mass_range[0]), self.mass_range[1])
         u1 = self._m_hat * v / tilt_factor(est.euler)
         return np.array([u1, torque[0], torque[1], torque[2]])

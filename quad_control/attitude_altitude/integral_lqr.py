@@ -15,6 +15,12 @@ discretisation of the integrator state), e_dot = -y_dot (steps: y_d_dot = 0) fro
 rate. ``discrete: true`` uses the discrete-time LQR of the ZOH model at ``ts`` instead (DARE).
 
 State ``[chi_roll, chi_pitch, chi_yaw, chi_z]``, each clamped to +-``integral_limit``.
+
+``anti_windup: true`` (beyond paper 003; off by default): conditional integration on the mixer's
+excess q_X (:class:`~quad_control.attitude_altitude.base.SaturationConditioning`). A step
+chi += e dt changes u by -K_chi e dt (-K_chi > 0: the integral gain), so it is skipped while
+-q_i K_chi,i e_i > 0: the axis was saturated last tick and the step would ask for more of what
+the rotors did not deliver.
 """
 
 from __future__ import annotations
@@ -25,6 +31,8 @@ from scipy.linalg import expm, solve_continuous_are, solve_discrete_are
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
+    SaturationConditioning,
+    anti_windup_param,
     register,
     tilt_factor,
     wrap_angle,
@@ -46,6 +54,7 @@ PARAMS = (
           hi=1000.0, length=4, lo_open=True),
     Param("discrete", "bool", None, "-",
           "true: discrete LQR (DARE) of the ZOH model at ts; false: the" " CARE gains of (14)"),
+    anti_windup_param(),
 )
 
 A3 = np.array([[0.0, 1.0, 0.0], [0.0, 0.0, 1.0], [0.0, 0.0, 0.0]])
@@ -78,15 +87,17 @@ def lqr_gain(b: float, q: np.ndarray, r: np.ndarray, ts: float | None = None) ->
 
 
 @register("integral_lqr", params=PARAMS)
-class IntegralLQR:
+class IntegralLQR(SaturationConditioning):
     """Paper 003's integral LQR (see the module docstring). ``gains`` (4, 3): K per axis."""
 
     name = "integral_lqr"
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "integral_lqr",
                  **_context) -> None:
-        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True,
+                        require_all=False)
         self.ts = float(ts)
+        self._init_saturation(p["anti_windup"])
         self.mass = float(airframe.mass)
         self.gravity = float(airframe.gravity)
         inertia = np.diag(airframe.inertia)
@@ -105,13 +116,17 @@ class IntegralLQR:
 
     def reset(self) -> None:
         self._chi[:] = 0.0
+        self.excess[:] = 0.0
 
     def update(self, ref: AttAltReference, est: AttAltEstimate, dt: float) -> np.ndarray:
         e = np.empty(4)
         e[0:2] = np.asarray(ref.euler[:2], float) - est.euler[:2]
         e[2] = wrap_angle(float(ref.euler[2]) - float(est.euler[2]))
         e[3] = float(ref.z) - float(est.z)
-        self._chi = np.clip(self._chi + e * dt, -self.limit, self.limit)
+        step = e * dt
+        if self.anti_windup:
+            step[self.held(-self.gains[:, 0] * e)] = 0.0
+        self._chi = np.clip(self._chi + step, -self.limit, self.limit)
         edot = np.empty(4)
         edot[0:3] = -est.euler_rates
         edot[3] = -float(est.z_dot)

@@ -13,6 +13,12 @@ integrator carries the weight either way at steady state).
 State ``[int e_roll, int e_pitch, int e_yaw, int e_z]`` [rad s, rad s, rad s, m s], each
 clamped to +-``integral_limit``.
 
+``anti_windup: true`` (beyond paper 003; off by default): conditional integration on the mixer's
+excess q_X (:class:`~quad_control.attitude_altitude.base.SaturationConditioning`). The
+integrator of axis i changes U_i by Ki_i e_i dt (U1 by that / (cos phi cos theta) > 0), so its
+step is skipped while q_i Ki_i e_i > 0: the axis was saturated last tick and the step would ask
+for more of what the rotors did not deliver.
+
 Gains: Kp [N m/rad | N/m], Ki [N m/(rad s) | N/(m s)], Kd [N m s/rad | N s/m]. Table 1 prints
 them for the paper's X-Pro; the Tyreus-Luyben rules (:func:`tlc_gains`) Kp = Ku / 2.2,
 Ti = 2.2 Pu, Td = Pu / 6.3 reproduce it with Ku = 22.0 / 12.0 / 20.0 and Pu = 0.79 / 0.71 /
@@ -26,6 +32,8 @@ import numpy as np
 from quad_control.attitude_altitude.base import (
     AttAltEstimate,
     AttAltReference,
+    SaturationConditioning,
+    anti_windup_param,
     register,
     tilt_factor,
     wrap_angle,
@@ -42,6 +50,7 @@ PARAMS = (
     Param("integral_limit", "float_array", None, "rad s | m s", "clamp of each integrator", lo=0.0,
           hi=1000.0, length=4, lo_open=True),
     Param("gravity_feedforward", "bool", None, "-", "U1 = (m g + u_z) / (cos phi cos theta)"),
+    anti_windup_param(),
 )
 
 
@@ -53,16 +62,18 @@ def tlc_gains(ku: float, pu: float) -> tuple[float, float, float]:
 
 
 @register("tlc_pid", params=PARAMS)
-class TlcPID:
+class TlcPID(SaturationConditioning):
     """Paper 003's PID loops (see the module docstring)."""
 
     name = "tlc_pid"
 
     def __init__(self, params: dict, ts: float, airframe, section: str = "tlc_pid",
                  **_context) -> None:
-        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True)
+        p = check_table(f"attitude_altitude.{section}", params, PARAMS, arrays=True,
+                        require_all=False)
         self.ts = float(ts)
         self.kp, self.ki, self.kd = p["kp"], p["ki"], p["kd"]
+        self._init_saturation(p["anti_windup"])
         self.limit = p["integral_limit"]
         self.feedforward = bool(p["gravity_feedforward"])
         self.mass = float(airframe.mass)
@@ -75,6 +86,7 @@ class TlcPID:
 
     def reset(self) -> None:
         self._integ[:] = 0.0
+        self.excess[:] = 0.0
 
     def errors(self, ref: AttAltReference, est: AttAltEstimate) -> np.ndarray:
         """(e_roll, e_pitch, e_yaw [rad], e_z [m]); the yaw error wrapped to [-pi, pi)."""
@@ -86,7 +98,10 @@ class TlcPID:
 
     def update(self, ref: AttAltReference, est: AttAltEstimate, dt: float) -> np.ndarray:
         e = self.errors(ref, est)
-        self._integ = np.clip(self._integ + e * dt, -self.limit, self.limit)
+        step = e * dt
+        if self.anti_windup:
+            step[self.held(self.ki * e)] = 0.0
+        self._integ = np.clip(self._integ + step, -self.limit, self.limit)
         rate = np.empty(4)
         rate[0:3] = est.euler_rates
         rate[3] = float(est.z_dot)

@@ -1,0 +1,124 @@
+"""The saturation-safe option of paper 003's controllers (``anti_windup``, beyond the paper):
+conditional integration on the mixer's q_X, AIBC's adaptation frozen; off by default and then
+bit for bit the paper's law."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+
+from quad_control.attitude_altitude import (
+    AttAltEstimate,
+    AttAltReference,
+    load_gains,
+    make_attitude_altitude_controller,
+)
+from quad_control.attitude_altitude.base import SATURATION_TOL
+from quad_control.config import load_airframe
+
+TS = 0.004
+CONTROLLERS = ("aibc", "tlc_pid", "integral_lqr")
+
+
+@pytest.fixture(scope="module")
+def xpro():
+    return load_airframe("xpro")
+
+
+def _make(name: str, af, anti_windup: bool | None):
+    g = dict(load_gains(af.name)[name])
+    if anti_windup is not None:
+        g["anti_windup"] = anti_windup
+    return make_attitude_altitude_controller(name, g, TS, airframe=af)
+
+
+def _step_inputs(af, n: int = 200, seed: int = 3):
+    """A sequence of references, estimates and q_X (U order) that saturates every axis both
+    ways: a deterministic stand-in for a flight."""
+    rng = np.random.default_rng(seed)
+    out = []
+    for k in range(n):
+        ref = AttAltReference(np.radians([10.0, -8.0, 20.0]) * math.cos(0.05 * k), 1.0)
+        est = AttAltEstimate(rng.normal(0.0, 0.05, 3), rng.normal(0.0, 0.3, 3),
+                             float(rng.normal(0.2, 0.1)), float(rng.normal(0.0, 0.2)))
+        q = rng.normal(0.0, 1.0, 4) * (rng.random(4) < 0.5)
+        out.append((ref, est, q))
+    return out
+
+
+def _fly(ctrl, inputs, feed: bool = True):
+    us, states = [], []
+    for ref, est, q in inputs:
+        us.append(ctrl.update(ref, est, TS))
+        states.append(ctrl.state)
+        if feed:
+            ctrl.saturation(q)
+    return np.array(us), np.array(states)
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_option_off_is_the_papers_law_bit_for_bit(name, xpro):
+    """Off (the default, or false), q_X changes nothing: the same U and states, bit for bit,
+    as a controller never told about saturation; on, but with nothing saturated (q_X = 0),
+    also the same."""
+    inputs = _step_inputs(xpro)
+    ref_u, ref_x = _fly(_make(name, xpro, None), inputs, feed=False)
+    for aw, feed in ((None, True), (False, True)):
+        u, x = _fly(_make(name, xpro, aw), inputs, feed)
+        assert np.array_equal(u, ref_u) and np.array_equal(x, ref_x), (aw, feed)
+    quiet = [(r, e, np.zeros(4)) for r, e, _ in inputs]
+    u, x = _fly(_make(name, xpro, True), quiet)
+    assert np.array_equal(u, ref_u) and np.array_equal(x, ref_x)
+    assert not _make(name, xpro, None).anti_windup
+
+
+def _integrators(ctrl) -> np.ndarray:
+    """The integrators (axes roll, pitch, yaw, altitude) the option holds: chi1 for AIBC."""
+    return ctrl.state[:4]
+
+
+@pytest.mark.parametrize("name", CONTROLLERS)
+def test_integrator_does_not_grow_into_the_saturation(name, xpro):
+    """A constant positive error on every axis (each integrator raises its U_i): an axis whose
+    q_X says more was asked than delivered (q_i > 0) keeps its integrator; one saturated the
+    other way (q_i < 0: the step moves U_i back towards what was delivered) and one not
+    saturated (|q_i| below the tolerance) integrate as without the option."""
+    ref = AttAltReference(np.radians([5.0, 5.0, 5.0]), 0.5)
+    est = AttAltEstimate(np.zeros(3), np.zeros(3), 0.0, 0.0)
+    on, off = _make(name, xpro, True), _make(name, xpro, False)
+    q_u = np.array([3.0, 0.2, -0.2, 0.5 * SATURATION_TOL])  # U1 > 0, U2 > 0, U3 < 0, U4 ~ 0
+    for _ in range(50):
+        on.saturation(q_u)
+        on.update(ref, est, TS)
+        off.update(ref, est, TS)
+    held, free = _integrators(on), _integrators(off)
+    assert held[0] == 0.0 and held[3] == 0.0  # roll (U2) and altitude (U1): held
+    assert held[1] == free[1] > 0.0 and held[2] == free[2] > 0.0  # pitch, yaw: integrate
+    # the error reverses: the held integrators unwind at once
+    back = AttAltReference(np.radians([-5.0, 5.0, 5.0]), -0.5)
+    on.update(back, est, TS)
+    assert _integrators(on)[0] < 0.0 and _integrators(on)[3] < 0.0
+
+
+def test_aibc_adaptation_frozen_while_saturated(xpro):
+    """AIBC: A^ = -gamma chi2 and m^ do not move while the axis is saturated in the
+    direction their step would push U_i; they adapt again once q_X clears."""
+    ref = AttAltReference(np.radians([5.0, 0.0, 0.0]), 0.5)
+    est = AttAltEstimate(np.zeros(3), np.zeros(3), 0.0, 0.0)
+    on, off = _make("aibc", xpro, True), _make("aibc", xpro, False)
+    for _ in range(50):
+        on.saturation(np.array([2.0, 0.1, 0.0, 0.0]))
+        on.update(ref, est, TS)
+        off.update(ref, est, TS)
+    # (A^ < 0 raises U: U = I (... - A^))
+    assert on.a_hat[0] == 0.0 and on.a_hat[3] == 0.0 and on.mass_estimate == xpro.mass
+    assert off.a_hat[0] < 0.0 and off.a_hat[3] < 0.0 and off.mass_estimate > xpro.mass
+    # the pitch axis (not saturated, zero error): as without the option
+    assert on.a_hat[1] == off.a_hat[1]
+    on.saturation(np.zeros(4))
+    on.update(ref, est, TS)
+    assert on.a_hat[0] < 0.0 and on.a_hat[3] < 0.0 and on.mass_estimate > xpro.mass
+    on.reset()
+    assert np.array_equal(on.excess, np.zeros(4)) and on.mass_estimate == xpro.mass
