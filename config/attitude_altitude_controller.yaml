@@ -5,7 +5,9 @@
 # /imu/data + /mocap/pose (paired in order, one per control tick) and the reference
 # /setpoint/attitude (PoseStamped: orientation = attitude, position.z = altitude) ->
 # /control/wrench_demand (force.z = U1 [N], torque = U2..U4 [N m]) to the mixer. The gains are
-# the section `controller` of config/attitude_altitude/<gains>.yaml.
+# the section `controller` of config/attitude_altitude/<gains>.yaml; the options of each
+# controller (beyond paper 003) are the groups aibc, integral_lqr, tlc_pid below: with
+# anti_windup on, the node also reads /mixer/saturation (q_X).
 attitude_altitude_controller:
   ros__parameters:
     # lockstep: pair the tick inputs in order (deterministic); latest: run on the newest sample,
@@ -68,3 +70,21 @@ attitude_altitude_controller:
     # [rad/s] velocity D filter bandwidth (N ts <= 1) (position_loop only); 3 entries; each in
     # [0, 10000]; read-only
     n_vel: [50.0, 50.0, 50.0]
+    # aibc (gains sections aibc and aibc_<suffix>): options
+    aibc:
+      # true: the mixer's q_X (/mixer/saturation) stops chi1, chi2 (so A^) and m^ from growing in
+      # the direction an axis is saturated in (conditional integration, beyond paper 003); false:
+      # paper 003's law; read-only
+      anti_windup: false
+    # integral_lqr (gains sections integral_lqr and integral_lqr_<suffix>): options
+    integral_lqr:
+      # true: the mixer's q_X (/mixer/saturation) stops the integrators from growing in the
+      # direction an axis is saturated in (conditional integration, beyond paper 003); false: paper
+      # 003's law; read-only
+      anti_windup: false
+    # tlc_pid (gains sections tlc_pid and tlc_pid_<suffix>): options
+    tlc_pid:
+      # true: the mixer's q_X (/mixer/saturation) stops the integrators from growing in the
+      # direction an axis is saturated in (conditional integration, beyond paper 003); false: paper
+      # 003's law; read-only
+      anti_windup: false

@@ -81,6 +81,27 @@ integral_lqr:
   stack: attitude_altitude
   params:
     attitude_altitude_controller: {controller: integral_lqr}
+# Beyond paper 003: the same controllers with their anti_windup option (the mixer's q_X stops
+# the integrators, and AIBC's adaptive estimates, from growing into a saturation;
+# docs/paper003.md, "A saturation-safe option"). Off in the variants above.
+aibc_safe:
+  description: "AIBC with anti_windup: chi1, chi2 (A^) and m^ held while a step would grow into
+    the saturation q_X reports"
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: aibc, aibc.anti_windup: true}
+tlc_pid_safe:
+  description: "PID (Table 1) with anti_windup: each integrator held while its step would grow
+    into the saturation q_X reports"
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: tlc_pid, tlc_pid.anti_windup: true}
+integral_lqr_safe:
+  description: "integral LQR with anti_windup: each integrator held while its step would grow
+    into the saturation q_X reports"
+  stack: attitude_altitude
+  params:
+    attitude_altitude_controller: {controller: integral_lqr, integral_lqr.anti_windup: true}
 # PX4's shipped defaults, as far as the package expresses them (docs/px4_comparison.md, "The
 # px4_defaults variant"), to compare a run with a PX4 log as PX4 flies.
 px4_defaults:

@@ -31,6 +31,8 @@ from pathlib import Path
 
 import yaml
 
+from quad_control.attitude_altitude.base import node_groups as attalt_groups
+from quad_control.attitude_altitude.base import node_parameters as attalt_parameters
 from quad_control.cascade.attitude import ATTITUDE_LAWS
 from quad_control.config import CONFIG_DIR
 from quad_control.mixer import EFFECTIVENESSES, METHODS
@@ -491,7 +493,9 @@ Paper 003's attitude and altitude controllers (quad_control/attitude_altitude/RE
 /imu/data + /mocap/pose (paired in order, one per control tick) and the reference
 /setpoint/attitude (PoseStamped: orientation = attitude, position.z = altitude) ->
 /control/wrench_demand (force.z = U1 [N], torque = U2..U4 [N m]) to the mixer. The gains are
-the section `controller` of config/attitude_altitude/<gains>.yaml.""", (
+the section `controller` of config/attitude_altitude/<gains>.yaml; the options of each
+controller (beyond paper 003) are the groups aibc, integral_lqr, tlc_pid below: with
+anti_windup on, the node also reads /mixer/saturation (q_X).""", (
     _sync(),
     _rt_priority(),
     Param("airframe", "str", "xpro", description="airframe name (config/airframes) or path",
@@ -523,8 +527,10 @@ the section `controller` of config/attitude_altitude/<gains>.yaml.""", (
                           + " (position_loop only)")
       for p in CASCADE_CONTROLLER.params
       if p.name in ("setpoints", "kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel")),
+    *(dataclasses.replace(p, read_only=True) for p in attalt_parameters()),
 ), groups={"estimator": "State estimator (quad_control/estimation): mo-cap + IMU fusion, as "
-                        "in the cascade_controller (read-only here)."})
+                        "in the cascade_controller (read-only here).",
+           **attalt_groups()})
 
 #: node name -> schema, in the order of the nodes
 SCHEMAS: dict[str, NodeSchema] = {s.node: s for s in (

@@ -5,6 +5,7 @@ to the in-process loop bit for bit, per controller; the bag gives the in-process
 from __future__ import annotations
 
 import json
+import time
 
 import numpy as np
 import pytest
@@ -15,6 +16,8 @@ from quad_control.cli import main
 from quad_control.config import load_airframe
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.scenario import scenario_from_dict
+from quad_control.nodes import convert
+from quad_control.ros import RosGraph
 from quad_control.ros.pipeline import PipelineError, bag_topics, graph_of, run_pipeline
 from quad_control.topics import ATTALT_REFERENCE, graph_nodes
 
@@ -146,3 +149,57 @@ def test_position_loop_in_the_node_equals_the_inprocess_loop(tmp_path):
     assert np.array_equal(back.demand, tr.demand), np.max(np.abs(back.demand - tr.demand))
     assert np.array_equal(back.thrust_cmd, tr.thrust_cmd)
     assert tr.position[-1, 0] > 0.05 and tr.position[-1, 1] < -0.05  # it flies the setpoint
+
+
+def _saturating_step(duration_s: float = 1.6):
+    """Paper 000's step on the x500 cut short, PX4's mixer: the rotors saturate from 1 s on."""
+    return scenario_from_dict({
+        "name": "p003_safe", "duration_s": duration_s, "airframe": "x500", "setpoints": [
+            {"t_s": 0.0}, {"t_s": 1.0, "position_m": [0.0, 4.0, 2.0], "yaw_deg": 30.0}],
+        "params": {"mixer": {"method": "sequential_desaturation",
+                             "sequential_desaturation.airmode": 0}}}, "test")
+
+
+def test_safe_variant_through_the_pipeline_equals_the_inprocess_loop(tmp_path):
+    """``aibc_safe`` (``aibc.anti_windup``: the node reads /mixer/saturation and, in lockstep,
+    waits for each tick's q_X before the next): bit for bit the in-process loop on a
+    saturating step; the option acted there (the run differs from ``aibc``'s)."""
+    sc = _saturating_step()
+    tr = run_inprocess(sc, "aibc_safe")
+    assert tr.saturated[tr.t > 1.0].mean() > 0.5
+    assert not np.array_equal(run_inprocess(sc, "aibc").demand, tr.demand)
+    run = run_pipeline(sc, "aibc_safe", timeout_s=120.0, progress=False, bag=tmp_path / "bag")
+    back = _back(run.bag, "x500")
+    np.testing.assert_array_equal(back.t, [round(t * 1e9) / 1e9 for t in tr.t])
+    assert np.array_equal(back.demand, tr.demand), np.max(np.abs(back.demand - tr.demand))
+    assert np.array_equal(back.thrust_cmd, tr.thrust_cmd)
+    assert np.array_equal(back.position, tr.position)
+
+
+def test_q_x_is_read_only_with_the_option_and_checked():
+    """Without ``anti_windup`` the node does not subscribe to /mixer/saturation (the paper's
+    law, lockstep without the credit); with it, a q_X that is not finite, beyond the airframe's
+    wrench bound or in another frame is refused, logged naming the field and the bound."""
+    base = {"airframe": "x500", "controller": "aibc"}
+    with RosGraph() as g:
+        g.start("attitude_altitude_controller", params=base)
+        g.wait_for_subscriber("/setpoint/attitude")  # (subscribed after the tick inputs)
+        readers_off = g.node.count_subscribers("/mixer/saturation")
+    with RosGraph() as g:
+        on = g.start("attitude_altitude_controller",
+                     params={**base, "aibc.anti_windup": True})
+        g.wait_for_subscriber("/mixer/saturation")
+        nan = convert.wrench_msg(0.0, [0.0, 0.0, float("nan"), 0.0, 0.0, 0.0])
+        big = convert.wrench_msg(0.004, [0.0, 0.0, 0.0, 0.0, 0.0, 1e6])
+        world = convert.wrench_msg(0.008, [0.0] * 6)
+        world.header.frame_id = "world"
+        for m in (nan, big, world):
+            g.publish("/mixer/saturation", m)
+        deadline = time.monotonic() + 20.0
+        while time.monotonic() < deadline and "frame_id" not in on.log_text():
+            time.sleep(0.2)
+        log = on.log_text()
+    assert readers_off == 0
+    assert "/mixer/saturation.wrench.force.z = nan: not finite" in log, log[-2000:]
+    assert "/mixer/saturation.wrench.torque.z = 1e+06: outside" in log, log[-2000:]
+    assert "/mixer/saturation.header.frame_id = 'world'" in log, log[-2000:]

@@ -1,6 +1,6 @@
-"""The saturation-safe option of paper 003's controllers (``anti_windup``, beyond the paper):
-conditional integration on the mixer's q_X, AIBC's adaptation frozen; off by default and then
-bit for bit the paper's law."""
+"""The saturation-safe option of paper 003's controllers (``<controller>.anti_windup``, beyond
+the paper): conditional integration on the mixer's q_X, AIBC's adaptation frozen; off by
+default and then bit for bit the paper's law; the option through the node's parameters."""
 
 from __future__ import annotations
 
@@ -9,14 +9,18 @@ import math
 import numpy as np
 import pytest
 
+from quad_control import schema
 from quad_control.attitude_altitude import (
     AttAltEstimate,
     AttAltReference,
+    controller_from_gains,
     load_gains,
     make_attitude_altitude_controller,
 )
-from quad_control.attitude_altitude.base import SATURATION_TOL
+from quad_control.attitude_altitude.base import SATURATION_TOL, node_options, node_parameters
 from quad_control.config import load_airframe
+from quad_control.loop import node_rules
+from quad_sim.validation import InputError
 
 TS = 0.004
 CONTROLLERS = ("aibc", "tlc_pid", "integral_lqr")
@@ -122,3 +126,41 @@ def test_aibc_adaptation_frozen_while_saturated(xpro):
     assert on.a_hat[0] < 0.0 and on.a_hat[3] < 0.0 and on.mass_estimate > xpro.mass
     on.reset()
     assert np.array_equal(on.excess, np.zeros(4)) and on.mass_estimate == xpro.mass
+
+
+def test_the_option_is_a_node_parameter_not_a_gain(xpro):
+    """``<controller>.anti_windup`` is a parameter of the attitude_altitude_controller (from
+    each controller's table, off by default, in the generated config); a gains section that
+    sets it is refused naming the node parameter; the node builds the controller with it."""
+    names = {p.name for p in node_parameters()}
+    assert {f"{c}.anti_windup" for c in CONTROLLERS} <= names
+    s = schema.schema_of("attitude_altitude_controller")
+    assert all(s.param(f"{c}.anti_windup").default is False for c in CONTROLLERS)
+    assert "anti_windup: false" in schema.to_yaml("attitude_altitude_controller")
+    with pytest.raises(InputError, match=r"aibc\.anti_windup: 1 is not a boolean"):
+        schema.check("attitude_altitude_controller", {"aibc.anti_windup": 1})
+    gains = load_gains("xpro")
+    bad = {"aibc_fixed": {**gains["aibc_fixed"], "anti_windup": True}}
+    with pytest.raises(InputError, match=r"aibc_fixed\.anti_windup: an option.*"
+                                         r"attitude_altitude_controller\.aibc\.anti_windup"):
+        controller_from_gains("aibc_fixed", xpro, TS, bad)
+    # aibc.anti_windup reaches every gains section of AIBC, not the other controllers
+    p = schema.check("attitude_altitude_controller", {"aibc.anti_windup": True})
+    assert node_options("aibc_fixed", p) == {"anti_windup": True}
+    assert node_options("tlc_pid", p) == {"anti_windup": False}
+    for section, on in (("aibc", True), ("aibc_fixed", True), ("tlc_pid", False)):
+        stage = node_rules.attitude_altitude_stage({**p, "controller": section})
+        assert stage.controller.anti_windup is on and stage.needs_saturation is on, section
+
+
+def test_stage_hands_q_x_over_in_u_order(xpro):
+    """The stage gives the controller q_X[2:6] = (U1, U2, U3, U4) when its option is on and
+    nothing otherwise; the controller keeps it in axis order (roll, pitch, yaw, altitude)."""
+    p = schema.check("attitude_altitude_controller", {"airframe": "xpro", "controller": "aibc",
+                                                      "aibc.anti_windup": True})
+    stage = node_rules.attitude_altitude_stage(p)
+    stage.on_saturation(np.array([9.0, 9.0, 1.0, 2.0, 3.0, 4.0]))
+    assert stage.controller.excess.tolist() == [2.0, 3.0, 4.0, 1.0]
+    off = node_rules.attitude_altitude_stage({**p, "aibc.anti_windup": False})
+    off.on_saturation(np.array([9.0, 9.0, 1.0, 2.0, 3.0, 4.0]))
+    assert not off.needs_saturation and off.controller.excess.tolist() == [0.0] * 4

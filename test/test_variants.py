@@ -36,6 +36,8 @@ def _sc(**extra):
 PX4 = ("px4_mixer", "px4_airmode1", "px4_airmode2", "px4_attitude", "px4_full", "px4_defaults")
 #: paper 003's controllers, variants of the attitude_altitude stack
 PAPER003 = ("aibc", "aibc_fixed", "tlc_pid", "tlc_pid_retuned", "integral_lqr")
+#: the same controllers with their anti_windup option (beyond paper 003), after them
+SAFE = ("aibc_safe", "tlc_pid_safe", "integral_lqr_safe")
 
 
 def test_builtin_variants_come_from_config_with_their_old_overrides():
@@ -44,9 +46,15 @@ def test_builtin_variants_come_from_config_with_their_old_overrides():
     # comparison variants come after them
     assert {n: v.params for n, v in variants.VARIANTS.items() if n in BUILTIN} == BUILTIN
     assert list(variants.VARIANTS)[:len(BUILTIN)] == list(BUILTIN)
-    assert set(variants.available_variants()) == set(BUILTIN) | set(PX4) | set(PAPER003)
-    assert {n for n, v in variants.VARIANTS.items() if v.stack == "attitude_altitude"} \
-        == set(PAPER003)
+    assert set(variants.available_variants()) == set(BUILTIN) | set(PX4) | set(PAPER003) \
+        | set(SAFE)
+    assert [n for n, v in variants.VARIANTS.items() if v.stack == "attitude_altitude"] \
+        == [*PAPER003, *SAFE]
+    for n in SAFE:  # the paper's variant plus the option, nothing else
+        c = n.removesuffix("_safe")
+        assert variants.VARIANTS[n].params == {"attitude_altitude_controller": {
+            **variants.VARIANTS[c].params["attitude_altitude_controller"],
+            f"{c}.anti_windup": True}}
     assert all(variants.VARIANTS[n].stack == "cascade_rate" for n in (*BUILTIN, *PX4))
     assert all(variants.variant_description(n) for n in BUILTIN)
     assert variants.load_variants() == variants.VARIANTS
@@ -57,8 +65,9 @@ def test_scenario_defines_a_variant():
                        "soft": {"description": "softer velocity loop",
                                 "params": {"cascade_controller": {"kp_vel": [3.0, 3.0, 6.0]}}}})
     assert sc.variants == ("baseline", "soft")
-    assert variants.available_variants(sc) == sorted([*BUILTIN, *PX4, *PAPER003, "soft"])
-    assert variants.available_variants() == sorted([*BUILTIN, *PX4, *PAPER003])  # not global
+    assert variants.available_variants(sc) == sorted([*BUILTIN, *PX4, *PAPER003, *SAFE,
+                                                         "soft"])
+    assert variants.available_variants() == sorted([*BUILTIN, *PX4, *PAPER003, *SAFE])  # not global
     p = node_parameters(sc, "soft")
     assert p["cascade_controller"]["kp_vel"] == [3.0, 3.0, 6.0]
     assert node_parameters(sc)["cascade_controller"]["kp_vel"] == \

@@ -19,6 +19,7 @@ from collections.abc import Callable
 
 from quad_control import schema
 from quad_control.attitude_altitude import controller_from_gains, load_gains
+from quad_control.attitude_altitude.base import node_options
 from quad_control.attitude_altitude.position_outer import PositionOuterLoop
 from quad_control.aw.design_io import filter_for_node
 from quad_control.cascade import Cascade, CascadeParams
@@ -137,13 +138,15 @@ def mixer(params: dict):
 
 
 def attitude_altitude_controller(params: dict):
-    """The airframe, its gains file and the controller section build; the reference schedule
-    is whole; with ``position_loop`` the references are empty and the position loop builds;
-    the estimator parameters parse. Returns ``(controller, EstimatorParams, outer | None)``."""
+    """The airframe, its gains file and the controller section build (with the controller's
+    options ``<controller>.<option>``); the reference schedule is whole; with ``position_loop``
+    the references are empty and the position loop builds; the estimator parameters parse.
+    Returns ``(controller, EstimatorParams, outer | None)``."""
     af = load_airframe(params["airframe"])
     gains = load_gains(str(params["gains"] or params["airframe"]))
     ts = 1.0 / float(params["rate_hz"])
-    ctrl = controller_from_gains(str(params["controller"]), af, ts, gains)
+    name = str(params["controller"])
+    ctrl = controller_from_gains(name, af, ts, gains, node_options(name, params))
     AttitudeSchedule.from_flat(params["references"])
     outer = None
     if params["position_loop"]:

@@ -642,7 +642,9 @@ class AttitudeAltitudeStage:
     """Estimator + attitude/altitude controller: ``on_tick(imu, mocap) -> Demand``.
 
     Before the first reference takes effect the vehicle holds level attitude, its current
-    heading and altitude (the reference of the first tick)."""
+    heading and altitude (the reference of the first tick). A controller built with
+    ``anti_windup`` (:attr:`needs_saturation`) gets the mixer's q_X of every tick through
+    :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep)."""
 
     def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
                  references: AttitudeSchedule | None = None, outer=None) -> None:
@@ -694,3 +696,14 @@ class AttitudeAltitudeStage:
                 raise InputError(f"attitude/altitude controller: U {u.tolist()} not finite "
                                  "after a reset")
         return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))
+
+    @property
+    def needs_saturation(self) -> bool:
+        """Whether the controller reads q_X (its ``anti_windup`` is on)."""
+        return bool(getattr(self.controller, "anti_windup", False))
+
+    def on_saturation(self, q_x: np.ndarray) -> None:
+        """q_X (6,) of the tick just computed: (U1, U2, U3, U4) = q_X[2:6] to the controller
+        when it reads it (else nothing)."""
+        if self.needs_saturation:
+            self.controller.saturation(np.asarray(q_x, float)[2:6])

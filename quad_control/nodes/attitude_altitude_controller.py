@@ -18,6 +18,12 @@ The reference the controller tracks goes out on ``/control/attitude_altitude_ref
 and on every tick where it changes, stamped with that tick, after the demand: a bag of it is
 what ``quad analyze`` computes settling times and hover ranges against.
 
+A controller whose gains section has ``anti_windup: true`` also reads the mixer's q_X
+(``/mixer/saturation``, checked against the airframe's wrench bounds like every input: a refused
+message changes nothing and is logged) and, in lockstep, waits for the q_X of each tick before
+the next one, as the in-process loop hands it over (:class:`quad_control.nodes.controller.
+ControllerNode`'s saturation credit).
+
 The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
 simulator with ``start_graph: attitude_altitude``: it starts on this graph).
 
@@ -59,7 +65,9 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         self._msg = WrenchStamped()
         self.ref_pub = self.publisher_for(topics.ATTALT_REFERENCE)
         self._sent: tuple[np.ndarray, float] | None = None  # the last reference published
-        self.setup_ticks({"imu": IMU_DATA, "mocap": MOCAP_POSE})
+        # q_X only for a controller with anti_windup (in lockstep a credit per tick)
+        self.setup_ticks({"imu": IMU_DATA, "mocap": MOCAP_POSE},
+                         saturation=self.stage.needs_saturation)
         schedule_subscription(self, PoseStamped, SETPOINT_ATTITUDE, self._on_reference)
         if self.stage.outer is not None:
             schedule_subscription(self, PoseStamped, SETPOINT_POSE,

@@ -49,7 +49,8 @@ class AttitudeAltitudeControl:
         return d
 
     def on_saturation(self, q_x: np.ndarray) -> None:
-        """Paper 003's controllers take no saturation feedback."""
+        """q_X to the controller when its ``anti_windup`` is on (paper 003's laws take none)."""
+        self.stage.on_saturation(q_x)
 
     def setpoint_at(self, t: float):
         outer = self.stage.outer
