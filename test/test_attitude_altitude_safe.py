@@ -1,6 +1,7 @@
 """The saturation-safe option of paper 003's controllers (``<controller>.anti_windup``, beyond
 the paper): conditional integration on the mixer's q_X, AIBC's adaptation frozen; off by
-default and then bit for bit the paper's law; the option through the node's parameters."""
+default and then bit for bit the paper's law; the option through the node's parameters; and
+paper 000's step on the x500, which AIBC loses without it and every controller flies with it."""
 
 from __future__ import annotations
 
@@ -20,6 +21,10 @@ from quad_control.attitude_altitude import (
 from quad_control.attitude_altitude.base import SATURATION_TOL, node_options, node_parameters
 from quad_control.config import load_airframe
 from quad_control.loop import node_rules
+from quad_control.loop.closed_loop import run_inprocess
+from quad_control.loop.configuration import node_parameters as run_parameters
+from quad_control.loop.scenario import load_scenario
+from quad_control.tools.reproduce import _with_variants, compare_metrics, safe_variants
 from quad_sim.validation import InputError
 
 TS = 0.004
@@ -164,3 +169,31 @@ def test_stage_hands_q_x_over_in_u_order(xpro):
     off = node_rules.attitude_altitude_stage({**p, "aibc.anti_windup": False})
     off.on_saturation(np.array([9.0, 9.0, 1.0, 2.0, 3.0, 4.0]))
     assert not off.needs_saturation and off.controller.excess.tolist() == [0.0] * 4
+
+
+def test_safe_variants_keep_the_vehicle_on_paper000s_step():
+    """Paper 000's step on the x500 (8 s, the rotors saturate), the rows of ``quad reproduce
+    paper003 --only compare_safe`` with PX4's mixer: AIBC is lost without the option, every
+    controller keeps the vehicle with it (tilt under 30 deg, settled in x2, saturated less of
+    the time); with the inverse mixer AIBC and the integral LQR keep it too. The shipped
+    variants ``<controller>_safe`` turn the option on, ``<controller>`` not."""
+    sc = load_scenario("paper000_step")
+    rows = safe_variants()
+    sc = _with_variants(sc, {v: d for v, d in rows.values() if d is not None})
+    res = {}
+    for label, (v, _) in rows.items():
+        if "inverse" in label and "tlc_pid" in label:
+            continue  # (the PID of Table 1 with plain clipping: docs/paper003.md)
+        res[label], _ = compare_metrics(run_inprocess(sc, v), sc)
+    assert res["position loop + aibc, PX4 mixer"]["lost"]
+    for c in CONTROLLERS:
+        without, with_ = (res[f"position loop + {c}, PX4 mixer"],
+                          res[f"position loop + {c}, anti_windup, PX4 mixer"])
+        assert not with_["lost"] and with_["max_tilt_deg"] < 30.0, c
+        assert with_["x2"]["settling_time_s"] is not None and with_["x2"]["settling_time_s"] < 5.5
+        assert 0.05 < with_["saturation_fraction"] < without["saturation_fraction"], c
+    for c in ("aibc", "integral_lqr"):
+        assert not res[f"position loop + {c}, anti_windup, inverse mixer"]["lost"], c
+    params = run_parameters(sc, "aibc_safe")["attitude_altitude_controller"]
+    assert params["controller"] == "aibc" and params["aibc.anti_windup"] is True
+    assert run_parameters(sc, "aibc")["attitude_altitude_controller"]["aibc.anti_windup"] is False

@@ -13,8 +13,10 @@ experiment.fly`: every experiment's full report, bags with ``--pipeline``, in
   C_exp and C_RP in hover and under torque pulses, tiltquad and x500: ``table2``,
   ``table3``);
 - ``paper003``: Table 2 (2 % settling times of the four steps, ``table2``), the hover test
-  (``hover``, Figs. 9-10) and every controller of the package on paper 000's step
-  (``compare``).
+  (``hover``, Figs. 9-10), every controller of the package on paper 000's step
+  (``compare``) and, beyond the paper, paper 003's controllers on that step without and with
+  their ``anti_windup`` option, with PX4's and the inverse mixer (``compare_safe``: the
+  ``compare`` table, ``compare_safe.json``, the runs in ``OUT/compare_safe/``).
 
 ``--only`` selects tables or single experiments by name (repeatable; default: all of the
 paper's). Output per table: ``<table>.json`` with ``ours`` and ``paper``; per experiment
@@ -102,11 +104,12 @@ def _select(only: list[str] | None, tables: dict[str, tuple[str, ...]]) -> dict[
     return out
 
 
-def _fly(sc: Scenario, variants, out: Path, args) -> dict:
-    """Fly ``variants`` of ``sc`` into ``out/<scenario>``; the metrics (``metrics.json``)."""
+def _fly(sc: Scenario, variants, out: Path, args, folder: str | None = None) -> dict:
+    """Fly ``variants`` of ``sc`` into ``out/<folder>`` (default ``out/<scenario>``); the
+    metrics (``metrics.json``)."""
     print(f"[quad reproduce] {sc.name}: {', '.join(variants)}"
           f" ({'ROS pipeline' if args.pipeline else 'in process'})", flush=True)
-    metrics, runs = fly(sc, list(variants), out / sc.name, pipeline=args.pipeline,
+    metrics, runs = fly(sc, list(variants), out / (folder or sc.name), pipeline=args.pipeline,
                         fmt=args.format, tables=False)
     metrics["_runs"] = runs
     return metrics
@@ -245,13 +248,16 @@ def _clean(o):
 
 
 # ----------------------------------------------------------------------------- paper 003
+#: PX4's sequential desaturation, MC_AIRMODE 0 (the mixer of the comparison's PX4 rows)
+PX4_MIXER = {"mixer": {"method": "sequential_desaturation", "sequential_desaturation.airmode": 0}}
+
+
 #: the runs of ``compare``: label -> (variant, its definition or None for a built-in one)
 def compare_variants(airframe: str) -> dict[str, tuple[str, dict | None]]:
     """Every controller of the package on a position step: the cascade with the rate PID
     (saturated inverse, then PX4's mixer), with C_RP (PX4's mixer; when the airframe has a
     design ``config/rate/<airframe>_robust.yaml``), and paper 003's controllers under paper
     000's position loop (tilt references within 45 deg, PX4's mixer)."""
-    px4 = {"mixer": {"method": "sequential_desaturation", "sequential_desaturation.airmode": 0}}
     out: dict[str, tuple[str, dict | None]] = {
         "cascade + rate PID": ("baseline", None),
         "cascade + rate PID, PX4 mixer": ("px4_mixer", None)}
@@ -259,13 +265,37 @@ def compare_variants(airframe: str) -> dict[str, tuple[str, dict | None]]:
     if robust.is_file():
         out["cascade + C_RP, PX4 mixer"] = ("compare_c_rp", {
             "description": "cascade + C_RP (config/rate/<airframe>_robust.yaml), PX4's mixer",
-            "params": {**px4, "rate_controller": {"type": "statespace",
-                                                  "statespace.design": str(robust)}}})
+            "params": {**PX4_MIXER, "rate_controller": {"type": "statespace",
+                                                        "statespace.design": str(robust)}}})
     for c in PAPER003:
-        out[f"position loop + {c}, PX4 mixer"] = (f"compare_{c}", {
-            "description": f"paper 000's position loop above {c}, PX4's mixer",
-            "stack": "attitude_altitude",
-            "params": {**px4, "attitude_altitude_controller": {"controller": c}}})
+        out[f"position loop + {c}, PX4 mixer"] = _px4_row(c)
+    return out
+
+
+def _px4_row(c: str, anti_windup: bool = False) -> tuple[str, dict]:
+    """The variant of paper-003 controller ``c`` under the position loop with PX4's mixer."""
+    aa = {"controller": c, **({f"{c}.anti_windup": True} if anti_windup else {})}
+    return (f"compare_{c}" + ("_safe" if anti_windup else ""), {
+        "description": f"paper 000's position loop above {c}"
+                       + (" with anti_windup" if anti_windup else "") + ", PX4's mixer",
+        "stack": "attitude_altitude",
+        "params": {**PX4_MIXER, "attitude_altitude_controller": aa}})
+
+
+def safe_variants() -> dict[str, tuple[str, dict | None]]:
+    """Paper 003's controllers under paper 000's position loop without and with their
+    ``anti_windup`` option (``<controller>.anti_windup``): with PX4's mixer (MC_AIRMODE 0; the
+    rows without the option are those of :func:`compare_variants`), then with the inverse
+    mixer (the variants ``<controller>`` and ``<controller>_safe`` as shipped)."""
+    out: dict[str, tuple[str, dict | None]] = {}
+    for c in PAPER003:
+        out[f"position loop + {c}, PX4 mixer"] = _px4_row(c)
+    for c in PAPER003:
+        out[f"position loop + {c}, anti_windup, PX4 mixer"] = _px4_row(c, anti_windup=True)
+    for c in PAPER003:
+        out[f"position loop + {c}, inverse mixer"] = (c, None)
+    for c in PAPER003:
+        out[f"position loop + {c}, anti_windup, inverse mixer"] = (f"{c}_safe", None)
     return out
 
 
@@ -318,7 +348,8 @@ def print_compare(runs: dict) -> None:
 def paper003(args) -> int:
     out = _out_dir(args.out)
     sel = _select(args.only, {"table2": tuple(TABLE2_FILES.values()),
-                              "hover": ("paper003_hover",), "compare": ("paper000_step",)})
+                              "hover": ("paper003_hover",), "compare": ("paper000_step",),
+                              "compare_safe": ("paper000_step",)})
     for t, names in sel.items():
         if t == "table2":
             table: dict = {c: {} for c in PAPER003}
@@ -360,24 +391,44 @@ def paper003(args) -> int:
                     + (f" (measured +-{r['roll']['range_measured']:.2f} / "
                        f"{r['pitch']['range_measured']:.2f})" if "range_measured" in r["roll"]
                        else "") + f" (paper +-{PAPER003_HOVER.get(c, '-')})")
-        else:  # compare
+        elif t == "compare":
             sc = load_scenario(names[0])
-            rows = compare_variants(sc.airframe)
-            sc = _with_variants(sc, {v: d for v, d in rows.values() if d is not None})
-            m = _fly(sc, [v for v, _ in rows.values()], out, args)
-            by_variant = {r.label: r.trajectory for r in m["_runs"]}
-            runs, sigs = {}, {}
-            for label, (v, _) in rows.items():
-                runs[label], sig = compare_metrics(by_variant[v], sc)
-                sigs[label] = (by_variant[v].t, sig)
-            _write(out / "compare.json", runs)
-            plot_step_comparison(sigs, out / "compare.png",
-                                 f"{sc.name}: every controller of the package",
-                                 lost=[lb for lb, r in runs.items() if r["lost"]],
-                                 units={"yaw": "deg"}, fmt=args.format)
-            print_compare(runs)
+            _compare(sc, compare_variants(sc.airframe), out, args, "compare",
+                     f"{sc.name}: every controller of the package")
+        else:  # compare_safe
+            sc = load_scenario(names[0])
+            rows = safe_variants()
+            print(f"{sc.name} ({sc.airframe}): paper 003's controllers under the position loop, "
+                  "without and with anti_windup")
+            _compare(sc, rows, out, args, "compare_safe",
+                     f"{sc.name}: paper 003's controllers without (solid) and with (dashed) "
+                     "anti_windup, PX4's mixer", plotted=[lb for lb in rows if "PX4" in lb])
     print(f"[quad reproduce] wrote {out}")
     return 0
+
+
+def _compare(sc: Scenario, rows: dict[str, tuple[str, dict | None]], out: Path, args,
+             name: str, title: str, plotted: list[str] | None = None) -> dict:
+    """Fly the runs ``rows`` (label -> (variant, its definition or None)) of the position step
+    ``sc`` (the experiment's report in ``out/<scenario>`` for ``compare``, else in
+    ``out/<name>``), write ``<name>.json`` (:func:`compare_metrics` per label) and
+    ``<name>.png`` (the runs ``plotted``, default all), print the table
+    (:func:`print_compare`)."""
+    sc = _with_variants(sc, {v: d for v, d in rows.values() if d is not None})
+    m = _fly(sc, list(dict.fromkeys(v for v, _ in rows.values())), out, args,
+             None if name == "compare" else name)
+    by_variant = {r.label: r.trajectory for r in m["_runs"]}
+    runs, sigs = {}, {}
+    for label, (v, _) in rows.items():
+        runs[label], sig = compare_metrics(by_variant[v], sc)
+        sigs[label] = (by_variant[v].t, sig)
+    _write(out / f"{name}.json", runs)
+    shown = {lb: sigs[lb] for lb in (plotted if plotted is not None else sigs)}
+    plot_step_comparison(shown, out / f"{name}.png", title,
+                         lost=[lb for lb in shown if runs[lb]["lost"]],
+                         units={"yaw": "deg"}, fmt=args.format)
+    print_compare(runs)
+    return runs
 
 
 # ----------------------------------------------------------------------------- CLI
@@ -404,7 +455,8 @@ def add_subcommands(sub) -> None:
                    help="fly through the ROS nodes in lockstep, bags in OUT/<experiment>/bags "
                         "(else in process: the same numbers)")
     p.add_argument("--only", action="append", metavar="NAME",
-                   help="a table (paper000_step, table1, table2, hover, compare, ...) or one of "
+                   help="a table (paper000_step, table1, table2, hover, compare, "
+                        "compare_safe, ...) or one of "
                         "the paper's experiments (repeatable; default: all)")
     p.add_argument("--out", default=None,
                    help="output folder (default out/<paper>)")
@@ -413,5 +465,5 @@ def add_subcommands(sub) -> None:
     p.set_defaults(func=run)
 
 
-__all__ = ["LABELS", "PAPER000", "PAPER001", "PAPER003_HOVER", "PAPER003_TABLE2",
-           "add_subcommands", "compare_metrics", "compare_variants"]
+__all__ = ["LABELS", "PAPER000", "PAPER001", "PAPER003_HOVER", "PAPER003_TABLE2", "PX4_MIXER",
+           "add_subcommands", "compare_metrics", "compare_variants", "safe_variants"]
