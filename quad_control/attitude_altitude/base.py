@@ -239,8 +239,8 @@ class SaturationConditioning:
     held when its excess is beyond :data:`SATURATION_TOL` and the step would move the axis'
     input U_i the same way as the excess (q_i = U_i demanded - U_i delivered > 0: more was
     asked than delivered, so a step that raises U_i only winds up). A step that moves U_i
-    back towards what is delivered is always taken. Without ``anti_windup`` nothing is
-    stored and nothing is held (the controller computes what it computed before)."""
+    back towards what is delivered is always taken. Without ``anti_windup`` the controller
+    asks nothing (the stage does not even hand q_X over) and computes the paper's law."""
 
     anti_windup = False
 

@@ -18,11 +18,12 @@ The reference the controller tracks goes out on ``/control/attitude_altitude_ref
 and on every tick where it changes, stamped with that tick, after the demand: a bag of it is
 what ``quad analyze`` computes settling times and hover ranges against.
 
-A controller whose gains section has ``anti_windup: true`` also reads the mixer's q_X
-(``/mixer/saturation``, checked against the airframe's wrench bounds like every input: a refused
-message changes nothing and is logged) and, in lockstep, waits for the q_X of each tick before
-the next one, as the in-process loop hands it over (:class:`quad_control.nodes.controller.
-ControllerNode`'s saturation credit).
+With its controller's ``anti_windup`` option on (the parameter ``<controller>.anti_windup``,
+e.g. ``aibc.anti_windup: true``) the node also reads the mixer's q_X (``/mixer/saturation``,
+checked against the airframe's wrench bounds like every input: a refused message changes
+nothing and is logged) and, in lockstep, waits for the q_X of each tick before the next one,
+as the in-process loop hands it over (:class:`quad_control.nodes.controller.ControllerNode`'s
+saturation credit). With the option off it does not subscribe to it.
 
 The paper-003 graph is dynamics_sim, sensor_emulator, attitude_altitude_controller, mixer (the
 simulator with ``start_graph: attitude_altitude``: it starts on this graph).
