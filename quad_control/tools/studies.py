@@ -84,11 +84,13 @@ def perturbed_airframe(af, rng: np.random.Generator, mass=0.15, inertia=0.20, th
 def run_values(run) -> dict:
     """The flat metrics of one run the ``variants`` study keeps: the position metrics of
     :data:`POSITION_METRICS` (position setpoints), or per axis of the reference the settling
-    time (None: not settled), overshoot, or the hover range and std (``<axis>_...``)."""
+    time (None: not settled), overshoot, or the hover range and std (``<axis>_...``); and
+    whether the run lost the vehicle (``max_tilt_deg``, ``lost``)."""
     m = run_metrics(run)
+    tilt = {k: m[k] for k in ("max_tilt_deg", "lost")}
     if "reference" not in m:
-        return {k: m[k] for k in POSITION_METRICS}
-    out = {"saturation_fraction": m["saturation_fraction"]}
+        return {**{k: m[k] for k in POSITION_METRICS}, **tilt}
+    out = {"saturation_fraction": m["saturation_fraction"], **tilt}
     for axis, r in m["reference"].items():
         if isinstance(r, dict):
             out.update({f"{axis}_{k}": v for k, v in r.items() if k != "step"})
@@ -177,6 +179,9 @@ class VariantsStudy:
             "metric": metric,
             "diverged": {base: int(np.sum([bool(r[base].get("diverged")) for r in runs])),
                          var: int(np.sum([bool(r[var].get("diverged")) for r in runs]))},
+            # diverged (a range check stopped it) or tilted beyond 90 deg
+            "lost": {v: int(np.sum([bool(r[v].get("diverged") or r[v].get("lost"))
+                                    for r in runs])) for v in (base, var)},
             "share_variant_lower": float(np.mean(pa < pb)),
             "share_variant_not_higher": float(np.mean(pa <= pb)),
             "gain_baseline_over_variant": {
@@ -203,7 +208,8 @@ class VariantsStudy:
     def lines(self, summary: dict, s: dict) -> list[str]:
         base, var = s["variants"]
         g = summary["gain_baseline_over_variant"]
-        return [f"diverged runs: {summary['diverged']}",
+        return [f"diverged runs: {summary['diverged']}; lost (diverged or tilted beyond 90 deg): "
+                f"{summary.get('lost')}",
                 f"{var} lowers {summary['metric']} in "
                 f"{100 * summary['share_variant_lower']:.1f} % of {summary['runs']} runs "
                 f"(not higher in {100 * summary['share_variant_not_higher']:.1f} %); gain "
