@@ -148,6 +148,74 @@ def test_recorder_sigint_counts_raw_qos(tmp_path: Path, storage: str) -> None:
         assert qc[0].durability.name == "VOLATILE"
 
 
+def _flood(g, topic: str, n: int, recorders: int = 1, before=None) -> list[bytes]:
+    """Publish ``n`` pre-serialized PoseStamped on ``topic`` as fast as this process can, once
+    ``recorders`` subscriptions have matched, and return only when every subscriber has
+    acknowledged every message: they are all in the recorders' DDS readers then, taken or
+    not. The writer keeps all ``n`` (reliable, transient local, keep-last ``n``), so it never
+    overwrites one that was not acknowledged. ``before()``, if given, is called after the first
+    message, before the others. Returns the bytes as a subscriber receives them.
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = g.publisher(topic, type(_pose(0)), qos)
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() < recorders:  # the DDS matched count
+        assert time.monotonic() < deadline, f"{topic}: no {recorders} matched subscription(s)"
+        time.sleep(0.01)
+    raws = [serialize_message(_pose(i)) for i in range(n)]
+    pub.publish(raws[0])
+    if before is not None:
+        before()
+    for raw in raws[1:]:
+        pub.publish(raw)
+    assert pub.wait_for_all_acked(Duration(seconds=120)), f"{topic}: not acknowledged"
+    return [_pad4(r) for r in raws]
+
+
+#: messages per flood: more than a recorder takes in the time the acknowledgements need, and
+#: no more than its keep-last queue_depth (10 000) holds
+FLOOD = 10_000
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("take_period_s", [0.0, 1.0], ids=["callback", "polled"])
+def test_recorder_sigint_right_after_a_flood_records_every_message(
+        tmp_path: Path, take_period_s: float) -> None:
+    """A flood on a recorded topic, SIGINT as soon as the recorder's reader has acknowledged
+    the last message (what the bag player waits for before it exits), three times: every
+    message is in the bag, in order, whether the recorder had taken it yet or not. Before the
+    fix a recorder with ``take_period_s: 0`` (the default) dropped what its subscription still
+    held (the README's replay example: 18 137 of 28 015), and a SIGINT that came while a
+    message was being written dropped it and left a bag that reads only up to that message
+    (KeyboardInterrupt in the middle of an MCAP record). Polled every 1 s, the first take may
+    come only after SIGINT, when the graph can no longer be asked for the offered QoS: it is
+    stored all the same."""
+    from quad_control.ros.graph import RosGraph
+
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        for k in range(3):
+            bag, topic = tmp_path / f"rec{k}", f"/flood/r{k}"
+            rec = g.start("bag_recorder", params={
+                "output": str(bag), "topics": [topic], "take_period_s": take_period_s})
+            sent = _flood(g, topic, FLOOD)
+            code = rec.stop(signal.SIGINT, timeout=60)
+            log = rec.log_text()
+            assert code == 0, log
+            assert f"closed, {FLOOD} messages" in log, (k, log[-2000:])
+            assert "error" not in log, log[-2000:]
+            with open_bag(bag) as b:
+                assert [bytes(r) for *_, r in b.messages()] == sent, k
+                assert b.warnings == []
+                (qos,) = b.topics[topic].offered_qos_profiles
+                assert qos.durability.name == "TRANSIENT_LOCAL"
+
+
 @pytest.mark.integration
 def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> None:
     """SIGKILL: everything received before the last timer flush (flush_period_s = 0.2 s) is

@@ -18,15 +18,25 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
   ``rosgraph_msgs/Clock``; else the ``/clock`` value last received; before any ``/clock``
   message, the wall clock. A stamped message never gets wall time, so a lockstep run records
   the same messages with the same timestamps on every run.
-- **Shutdown**: SIGINT/SIGTERM finalize the bag (MCAP summary/footer, ``metadata.yaml``) in
-  :meth:`BagRecorderNode.destroy_node` and the node exits 0. The node logs the per-topic
-  counts; they are also the counts in ``metadata.yaml``.
-- **Polling** (``take_period_s`` > 0, the default): the subscriptions wake no executor per
+- **Polling** (``take_period_s`` > 0; default 0): the subscriptions wake no executor per
   message (:class:`quad_control.nodes.executor.PolledGroup`); a wall-clock timer takes every
   queued message every ``take_period_s`` s (each subscription's keep-last ``queue_depth``
   must hold what arrives in one period). A recorder beside a 500 Hz chain then costs one
-  wake-up per period instead of one per message (about 7 000 a second). 0: a callback per
-  message as it arrives.
+  wake-up per period instead of one per message (about 7 000 a second). 0 (the default): a
+  callback per message as it arrives.
+- **Shutdown** (SIGINT, SIGTERM, or the node destroyed): the recorder takes every message
+  already delivered to its subscriptions, in both modes above (what the DDS readers hold:
+  each subscription is emptied, at most ``queue_depth`` messages each, /clock first), writes
+  it, then finalizes the bag (MCAP summary/footer, ``metadata.yaml``) in
+  :meth:`BagRecorderNode.destroy_node` and exits 0. SIGINT does not raise KeyboardInterrupt
+  in this node (:attr:`~quad_control.nodes.common.QuadNode.KEYBOARD_INTERRUPT`): it stops the
+  node between two callbacks, as SIGTERM does, so no message is taken and then dropped and no
+  record is half written; a second SIGINT/SIGTERM during the final take changes nothing.
+  It prints ``bag <path> closed, N messages (<topic>: n, ...)`` (the counts in
+  ``metadata.yaml``).
+  What a publisher had not yet delivered when the stop came (in flight, not acknowledged) is
+  not waited for: stop the recorder after the publishers' acknowledgement (the bag player's
+  exit) or once ``recorded:<topic>`` on ``/quad/status`` equals the publishers' counts.
 - **SIGKILL**: a wall-clock timer flushes every ``flush_period_s`` s (BagWriter.flush: the
   pending MCAP chunk is closed and written to the OS, sqlite3 commits). After a SIGKILL every
   message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
@@ -126,6 +136,8 @@ class BagRecorderNode(QuadNode):
     """Record topics to a bag; see the module docstring."""
 
     NODE_NAME = "bag_recorder"  # parameters: quad_control.schema.BAG_RECORDER
+    #: SIGINT stops the node between two callbacks (as SIGTERM does), never inside a write
+    KEYBOARD_INTERRUPT = False
 
     def __init__(self) -> None:
         super().__init__()
@@ -142,6 +154,9 @@ class BagRecorderNode(QuadNode):
         self.subscribed: dict[str, str] = {}   # topic -> type
         self.added: set[str] = set()
         self.counts: dict[str, int] = {}
+        #: per subscribed topic: the offered QoS profiles last seen in the graph (stored with
+        #: the topic if its first message comes when the graph can no longer be asked)
+        self._offered: dict[str, list[Any]] = {}
         self._stamped: dict[str, bool] = {}
         self._warned: set[str] = set()
         self._subs: list[Any] = []
@@ -189,6 +204,7 @@ class BagRecorderNode(QuadNode):
             return
         for topic, types in self.get_topic_names_and_types():
             if topic in self.subscribed:
+                self._watch(topic)
                 continue
             if self.wanted and topic not in self.wanted:
                 continue
@@ -212,6 +228,7 @@ class BagRecorderNode(QuadNode):
                                               "ROS 2 Jazzy type store")
                 continue
             qos = matching_qos([i.qos_profile for i in infos], self.depth)
+            self._offered[topic] = [i.qos_profile for i in infos]
             self.subscribed[topic] = msgtype
             self._stamped[topic] = stamp_offset(msgtype, self.writer.typestore.fielddefs)
             self._subs.append(self.create_subscription(cls, topic, self._callback(topic), qos,
@@ -219,6 +236,14 @@ class BagRecorderNode(QuadNode):
             self.get_logger().info(f"subscribed {topic} ({msgtype}, "
                                    f"{qos.reliability.name.lower()}, "
                                    f"{qos.durability.name.lower()})")
+
+    def _watch(self, topic: str) -> None:
+        """Discovery of a subscribed topic: until its first message, the offered QoS to store
+        with it."""
+        if topic not in self.added:
+            infos = self.get_publishers_info_by_topic(topic)
+            if infos:
+                self._offered[topic] = [i.qos_profile for i in infos]
 
     def _callback(self, topic: str) -> Callable[[bytes], None]:
         def cb(raw: bytes) -> None:
@@ -248,13 +273,21 @@ class BagRecorderNode(QuadNode):
         if self.writer is None:
             return
         if topic not in self.added:
-            infos = self.get_publishers_info_by_topic(topic)
-            self.writer.add_topic(topic, self.subscribed[topic],
-                                  [i.qos_profile for i in infos] or None)
+            self.writer.add_topic(topic, self.subscribed[topic], self._offered_qos(topic))
             self.added.add(topic)
             self.counts[topic] = 0
         self.writer.write(topic, self._log_time(topic, raw), raw)
         self.counts[topic] += 1
+
+    def _offered_qos(self, topic: str) -> list[Any] | None:
+        """The publishers' offered profiles now, else (the context is shut down: the final
+        take) the ones last seen by discovery."""
+        try:
+            infos = self.get_publishers_info_by_topic(topic)
+        except Exception:  # the graph cannot be asked any more
+            infos = []
+        profiles = [i.qos_profile for i in infos] or self._offered.get(topic, [])
+        return profiles or None
 
     def _drain(self) -> None:
         """Polling: every message queued since the last call (/clock first: its value is the
@@ -262,24 +295,41 @@ class BagRecorderNode(QuadNode):
         if self.writer is not None and self._group is not None:
             drain([self._clock_sub, *self._subs])
 
+    def _take_remaining(self) -> list[str]:
+        """Shutdown, both modes: take what every subscription holds (/clock first), at most
+        ``queue_depth`` each: a keep-last queue holds no more at the stop, so that bound takes
+        all of it and ends even while publishers go on. Returns what went wrong (one line per
+        subscription; the queue the cause names was not emptied)."""
+        errors = []
+        for s in [self._clock_sub, *self._subs]:
+            try:
+                drain([s], limit=self.depth)
+            except Exception as exc:
+                errors.append(f"{s.topic_name}: the messages still queued at shutdown were not "
+                              f"all recorded: {type(exc).__name__}: {exc}")
+        return errors
+
     def _flush(self) -> None:
         if self.writer is not None:
             self.writer.flush()
 
     def close(self) -> None:
-        """Finalize the bag (idempotent) and log the per-topic counts."""
-        if self.writer is not None:
-            try:
-                self._drain()  # what arrived since the last period
-            except Exception:  # (a context already shut down: nothing more to take)
-                pass
-        writer, self.writer = self.writer, None
-        if writer is None:
+        """Take what the subscriptions still hold, finalize the bag (idempotent), print the
+        per-topic counts (see the module docstring, Shutdown). Printed, not logged: after
+        SIGINT/SIGTERM the context, hence the ROS logger, may be down."""
+        if self.writer is None:
             return
-        writer.close()
+        errors = self._take_remaining()
+        writer, self.writer = self.writer, None
+        try:
+            writer.close()
+        except Exception as exc:
+            errors.append(f"{type(exc).__name__}: {exc}")
         counts = ", ".join(f"{t}: {n}" for t, n in sorted(self.counts.items())) or "none"
         print(f"[bag_recorder] bag {self.path} closed, {sum(self.counts.values())} messages "
               f"({counts})", flush=True)
+        for e in errors:
+            print(f"[bag_recorder] error: bag {self.path}: {e}", flush=True)
 
     def destroy_node(self) -> None:
         """Close the bag, then destroy the node (run_node calls this on SIGINT/SIGTERM)."""

@@ -28,6 +28,7 @@ import importlib
 import math
 import os
 import re
+import signal
 import sys
 import time
 from collections.abc import Callable
@@ -189,6 +190,12 @@ class QuadNode(Node):
     """
 
     NODE_NAME = "quad_node"
+    #: SIGINT also raises KeyboardInterrupt wherever the main thread is (Python's default, on
+    #: top of rclpy shutting the context down). False (the recorder): :func:`run_node` makes
+    #: the Python-level SIGINT handler a no-op, so SIGINT stops the node the way SIGTERM does
+    #: (the executor raises ExternalShutdownException between two callbacks) and never
+    #: interrupts a callback halfway (a message taken but not written, a half-written record).
+    KEYBOARD_INTERRUPT = True
 
     def __init__(self) -> None:
         #: opt-in callback timing (QUAD_CALLBACK_TIMING=1), printed by destroy_node
@@ -574,6 +581,17 @@ def float_lists(node_name: str, argv: list[str]) -> list[str]:
     return out
 
 
+#: SIGINTs seen by :func:`_no_keyboard_interrupt` (one before rclpy.init is acted on after it)
+_SIGINTS: list[int] = []
+
+
+def _no_keyboard_interrupt(signum, frame) -> None:
+    """Python-level SIGINT handler of a node with ``KEYBOARD_INTERRUPT = False``: only note it;
+    rclpy's own handler, which runs first, has shut the context down (see
+    :attr:`QuadNode.KEYBOARD_INTERRUPT`)."""
+    _SIGINTS.append(signum)
+
+
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Start, spin until SIGINT/SIGTERM, stop cleanly. Returns the exit code: 2, with one
     line naming the cause and no traceback, for a command line, params file, parameter value
@@ -586,11 +604,16 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
         print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
         return 2
     args = float_lists(name, sys.argv if args is None else list(args))
+    if not getattr(factory, "KEYBOARD_INTERRUPT", True):
+        # before rclpy.init: rclpy's SIGINT handler chains to the one installed here
+        signal.signal(signal.SIGINT, _no_keyboard_interrupt)
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl refuses the command line or the environment (no node yet)
         print(f"[{name}] error: {_arguments_error(exc)}", file=sys.stderr, flush=True)
         return 2
+    if _SIGINTS:  # a SIGINT before rclpy's handler was there: stop as it would have
+        rclpy.try_shutdown()
     node = None
     code = 0
     try:
