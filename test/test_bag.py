@@ -306,6 +306,38 @@ def test_writer_refusals_and_qos(tmp_path: Path) -> None:
     assert qos.lifespan == DURATION_INFINITE and tuple(qos.liveliness_lease_duration) == (1, 5e8)
 
 
+@pytest.mark.parametrize("storage", ["mcap", "sqlite3"])
+def test_custom_data_and_the_recorders_losses(tmp_path: Path, storage: str,
+                                              capsys: pytest.CaptureFixture) -> None:
+    """custom_data goes into metadata.yaml and comes back as ``bag.custom_data``; the
+    ``lost:<topic>`` entries the recorder stores there give a warning (so `quad bag info`
+    says so), the other entries none."""
+    path = tmp_path / "lossy"
+    raw = bytes(TS.serialize_cdr(TS.types["std_msgs/msg/String"]("hi"), "std_msgs/msg/String"))
+    with BagWriter(path, storage=storage) as bag:
+        bag.add_topic("/s", "std_msgs/msg/String")
+        bag.write("/s", 5, raw)
+        bag.set_custom_data("lost:/s", "3")
+        bag.set_custom_data("missed_before_first:/s", "2")
+        for key, value in (("lost:/s", 3), ("", "1"), (None, "1")):
+            with pytest.raises(InputError, match="custom_data"):
+                bag.set_custom_data(key, value)
+    with open_bag(path) as b:
+        assert b.custom_data == {"lost:/s": "3", "missed_before_first:/s": "2"}
+        assert b.mode == "folder" and b.message_count == 1
+        assert b.warnings == ["the recorder lost messages before they reached the bag "
+                              "(metadata.yaml custom_data): /s: 3"]
+    assert main(["bag", "info", str(path)]) == 0
+    assert "/s: 3" in capsys.readouterr().out
+    clean = tmp_path / "clean"
+    with BagWriter(clean, storage=storage) as bag:
+        bag.add_topic("/s", "std_msgs/msg/String")
+        bag.write("/s", 5, raw)
+        bag.set_custom_data("note", "anything")
+    with open_bag(clean) as b:
+        assert b.custom_data == {"note": "anything"} and b.warnings == []
+
+
 def test_cli_info_text_json_and_errors(tmp_path: Path, capsys: pytest.CaptureFixture) -> None:
     path = tmp_path / "out"
     _write_sample(path, "mcap", n=6)

@@ -508,6 +508,9 @@ class BagReader:
             ``damaged`` (damaged chunks/records with their offsets) and ``not_recovered``
             (messages per topic that the file should hold but that are lost).
         metadata_message_count: Count promised by ``metadata.yaml`` (``None`` without one).
+        custom_data: ``custom_data`` of ``metadata.yaml`` (``{}`` without). The recorder
+            stores there ``lost:<topic>``, the messages that reached the graph but not the
+            bag (a warning names them), and ``missed_before_first:<topic>``.
     """
 
     def __init__(self, path: str | Path, *, recover: bool = True) -> None:
@@ -518,6 +521,7 @@ class BagReader:
         self.recovered_messages = 0
         self.metadata_version: int | None = None
         self.metadata_message_count: int | None = None
+        self.custom_data: dict[str, str] = {}
         self.storage_id = ""
         self.mode = "storage"
         self.recovery: list[dict[str, Any]] = []
@@ -570,8 +574,15 @@ class BagReader:
             self.storage_id = str(info["storage_identifier"])
             self.metadata_message_count = int(info.get("message_count", 0))
             rel = [Path(str(x)).name for x in info.get("relative_file_paths", [])]
+            self.custom_data = {str(k): str(v) for k, v in (info.get("custom_data") or {}).items()}
         except Exception as exc:
             raise InputError(f"bag {folder}: unreadable metadata.yaml: {exc}") from None
+        lost = {k.removeprefix("lost:"): v for k, v in self.custom_data.items()
+                if k.startswith("lost:")}
+        if lost:
+            self.warnings.append(
+                "the recorder lost messages before they reached the bag (metadata.yaml "
+                "custom_data): " + ", ".join(f"{t}: {n}" for t, n in sorted(lost.items())))
         files = [folder / name for name in rel]
         if missing := [str(f) for f in files if not f.exists()]:
             raise InputError(f"bag {folder}: storage file(s) listed in metadata missing: {missing}")

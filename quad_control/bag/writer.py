@@ -381,6 +381,15 @@ class BagWriter:
                 time.monotonic() - self._last_flush >= self.flush_interval:
             self.flush()
 
+    def set_custom_data(self, key: str, value: str) -> None:
+        """Store ``key: value`` (both strings) in ``metadata.yaml``'s ``custom_data`` (rosbag2's
+        free-form map of the bag; written by :meth:`close`)."""
+        self._check_open()
+        if not isinstance(key, str) or not key or not isinstance(value, str):
+            raise InputError(f"custom_data: {key!r}: {value!r}: key and value must be strings "
+                             "(a non-empty key)")
+        self._writer.set_custom_data(key, value)
+
     def flush(self) -> None:
         """Make everything written so far survive a SIGKILL of this process.
 
