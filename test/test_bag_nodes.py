@@ -20,7 +20,7 @@ from conftest import short_scenario as _short_scenario
 
 from quad_control.bag import open_bag
 from quad_control.nodes.bag_player import parse_remap
-from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
+from quad_control.nodes.bag_recorder import SequenceCheck, cdr_stamp_ns, stamp_offset
 from quad_sim.validation import InputError
 
 FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
@@ -45,6 +45,30 @@ def test_stamp_from_cdr_and_header_detection() -> None:
     assert not stamp_offset("std_msgs/msg/String", ts.fielddefs)
     assert not stamp_offset("rcl_interfaces/msg/Log", ts.fielddefs)
     assert cdr_stamp_ns(bytes(ts.serialize_cdr(String(data=""), "std_msgs/msg/String"))) is None
+
+
+def test_sequence_check_counts_skipped_numbers() -> None:
+    """Publication sequence numbers: a skipped number is a lost message; the first one's
+    predecessors are missed (not told apart); numbers going back, none at all, or a second
+    publisher end the check (rclpy gives no publisher id)."""
+    c = SequenceCheck()
+    assert [c.add(n) for n in (1, 2, 3, 5, 9, 10)] == [0, 0, 0, 1, 3, 0]
+    assert (c.lost, c.missed_before_first, c.unchecked) == (4, 0, "")
+    c = SequenceCheck()
+    c.add(41)
+    assert (c.lost, c.missed_before_first) == (0, 40)
+    c.add(42)
+    c.add(7)                              # a second writer, or the first one restarted
+    assert "several publishers" in c.unchecked
+    assert c.add(99) == 0 and c.lost == 0
+    for missing in (None, 0, -1, True):   # rmw without sequence numbers
+        c = SequenceCheck()
+        c.add(missing)
+        assert "no publication sequence numbers" in c.unchecked
+    c = SequenceCheck()
+    c.add(1)
+    c.publishers(2)
+    assert "2 publishers" in c.unchecked and c.add(5) == 0 and c.lost == 0
 
 
 def test_parse_remap() -> None:
@@ -208,12 +232,57 @@ def test_recorder_sigint_right_after_a_flood_records_every_message(
             log = rec.log_text()
             assert code == 0, log
             assert f"closed, {FLOOD} messages" in log, (k, log[-2000:])
-            assert "error" not in log, log[-2000:]
+            assert "LOST" not in log and "error" not in log, log[-2000:]
             with open_bag(bag) as b:
                 assert [bytes(r) for *_, r in b.messages()] == sent, k
-                assert b.warnings == []
+                assert b.custom_data == {} and b.warnings == []
                 (qos,) = b.topics[topic].offered_qos_profiles
                 assert qos.durability.name == "TRANSIENT_LOCAL"
+
+
+@pytest.mark.integration
+def test_recorder_reports_what_its_full_queue_dropped(tmp_path: Path) -> None:
+    """A queue too short for a flood (queue_depth 50, taken once a second): what the
+    subscription's keep-last queue dropped is not silent. The first message is recorded before
+    the flood (the recorder's ``recorded:`` count on /quad/status says so), so every message
+    after it is either in the bag or counted lost (a skipped sequence number): together exactly
+    the messages published. The close line, metadata.yaml's custom_data and the reader's
+    warning give the same number, and the last message is always recorded."""
+    import yaml
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, parse_status
+    from quad_control.ros.graph import RosGraph
+
+    n, topic, bag = 3000, "/flood/short", tmp_path / "short"
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
+        rec = g.start("bag_recorder", params={
+            "output": str(bag), "topics": [topic], "queue_depth": 50, "take_period_s": 1.0})
+
+        def first_recorded(msgs: list) -> bool:
+            return any(parse_status(m).recorded.get(topic, 0) >= 1 for m in msgs)
+
+        sent = _flood(g, topic, n, before=lambda: status.wait_for(until=first_recorded,
+                                                                   timeout=60))
+        assert rec.stop(signal.SIGINT, timeout=60) == 0, rec.log_text()
+        log = rec.log_text()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = meta["custom_data"] or {}
+    lost = int(custom.get(f"lost:{topic}", 0))
+    with open_bag(bag) as b:
+        got = [bytes(r) for *_, r in b.messages()]
+        warnings = b.warnings
+    print(f"\n{n} published: {len(got)} recorded, {lost} reported lost")
+    assert f"missed_before_first:{topic}" not in custom
+    assert len(got) + lost == n, log
+    assert got[0] == sent[0] and got[-1] == sent[-1]
+    assert f"closed, {len(got)} messages" in log
+    if lost:
+        assert f"LOST {lost} messages before the bag ({topic}: {lost})" in log
+        assert any(f"{topic}: {lost}" in w for w in warnings), warnings
+    else:
+        assert "LOST" not in log and not warnings
 
 
 @pytest.mark.integration

@@ -33,10 +33,23 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
   node between two callbacks, as SIGTERM does, so no message is taken and then dropped and no
   record is half written; a second SIGINT/SIGTERM during the final take changes nothing.
   It prints ``bag <path> closed, N messages (<topic>: n, ...)`` (the counts in
-  ``metadata.yaml``).
+  ``metadata.yaml``), then the losses, if any (below).
   What a publisher had not yet delivered when the stop came (in flight, not acknowledged) is
   not waited for: stop the recorder after the publishers' acknowledgement (the bag player's
   exit) or once ``recorded:<topic>`` on ``/quad/status`` equals the publishers' counts.
+- **Losses are counted, never silent**: rmw numbers each publisher's messages (the
+  publication sequence number of every taken message; Fast DDS counts 1, 2, ... per writer).
+  A number skipped between two messages of a topic is a message that reached the graph but not
+  the bag (the subscription's keep-last ``queue_depth`` overflowed, a publisher's history
+  overwrote it, best effort dropped it): counted as ``lost:<topic>`` on ``/quad/status``,
+  logged at ERROR (within a second, with the total), summed up at close
+  (``error: LOST N messages before the bag (<topic>: n, ...)``) and stored in
+  ``metadata.yaml``'s ``custom_data`` (``lost:<topic>``; :func:`quad_control.bag.open_bag`
+  warns about them). Before the first message of a publisher nothing can be told apart
+  (published before the recorder subscribed, or dropped): its number minus one is printed at
+  close and stored as ``missed_before_first:<topic>``. rclpy gives no
+  publisher id, so a topic with more than one publisher (seen in the graph, or numbers going
+  back) is not checked: a WARNING and ``unchecked:<topic>`` say so.
 - **SIGKILL**: a wall-clock timer flushes every ``flush_period_s`` s (BagWriter.flush: the
   pending MCAP chunk is closed and written to the OS, sqlite3 commits). After a SIGKILL every
   message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
@@ -45,12 +58,13 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
 The recorder publishes nothing but its log, parameter events and ``/quad/status``
 (:mod:`quad_control.nodes.status`), which carries ``recorded:<topic>``: the messages written
 per subscribed topic so far (what the experiment runner compares with the publishers' counts
-before it stops the recorder).
+before it stops the recorder), and ``lost:<topic>`` (above).
 """
 
 from __future__ import annotations
 
 import importlib
+import math
 import struct
 import time
 from collections.abc import Callable
@@ -120,6 +134,50 @@ def import_msg_type(msgtype: str) -> Any:
                          f"{msgtype.rsplit('/', 1)[0].replace('/', '.')})") from None
 
 
+class SequenceCheck:
+    """Messages of one topic that reached the graph but not the recorder, from the publication
+    sequence numbers rmw gives every taken message (``MessageInfo``; Fast DDS numbers each
+    writer's messages 1, 2, ...).
+
+    ``lost``: numbers skipped between two taken messages. ``missed_before_first``: the first
+    taken message's number minus one (published before the subscription existed, or dropped:
+    not told apart). ``unchecked``: why the topic is no longer checked ('' while it is): no
+    sequence numbers, several publishers, or numbers going back. rclpy gives no publisher
+    id, so the numbers of two publishers of one topic cannot be told apart.
+    """
+
+    def __init__(self) -> None:
+        self.last: int | None = None
+        self.lost = 0
+        self.missed_before_first = 0
+        self.unchecked = ""
+
+    def add(self, seq: Any) -> int:
+        """Account for one taken message of sequence number ``seq``; the number of messages
+        lost just before it."""
+        if self.unchecked:
+            return 0
+        if isinstance(seq, bool) or not isinstance(seq, int) or seq <= 0:
+            self.unchecked = "the middleware gives no publication sequence numbers"
+            return 0
+        last, self.last = self.last, seq
+        if last is None:
+            self.missed_before_first = seq - 1
+            return 0
+        if seq <= last:
+            self.unchecked = (f"publication sequence number {seq} after {last}: several "
+                              "publishers, or one restarted")
+            return 0
+        self.lost += seq - last - 1
+        return seq - last - 1
+
+    def publishers(self, n: int) -> None:
+        """The graph shows ``n`` publishers of the topic: more than one ends the check."""
+        if n > 1 and not self.unchecked:
+            self.unchecked = (f"{n} publishers (rclpy gives no publisher id to tell their "
+                              "sequence numbers apart)")
+
+
 def matching_qos(profiles: list[Any], depth: int) -> QoSProfile:
     """Subscription QoS compatible with every offered profile (see the module docstring)."""
     reliable = bool(profiles) and all(
@@ -154,9 +212,15 @@ class BagRecorderNode(QuadNode):
         self.subscribed: dict[str, str] = {}   # topic -> type
         self.added: set[str] = set()
         self.counts: dict[str, int] = {}
+        #: per recorded topic: messages lost before the bag (see SequenceCheck)
+        self.checks: dict[str, SequenceCheck] = {}
         #: per subscribed topic: the offered QoS profiles last seen in the graph (stored with
         #: the topic if its first message comes when the graph can no longer be asked)
         self._offered: dict[str, list[Any]] = {}
+        self._lost_logged = 0
+        self._lost_logged_at = -math.inf
+        self._warned_unchecked: set[str] = set()
+        self._closing = False  # the final take: close() prints what the log would say
         self._stamped: dict[str, bool] = {}
         self._warned: set[str] = set()
         self._subs: list[Any] = []
@@ -170,6 +234,7 @@ class BagRecorderNode(QuadNode):
         if self._record_clock:
             self.subscribed[CLOCK] = "rosgraph_msgs/msg/Clock"
             self._stamped[CLOCK] = True
+            self.checks[CLOCK] = SequenceCheck()
         clock_qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=self.depth,
                                reliability=CLOCK_QOS.reliability,
                                durability=CLOCK_QOS.durability)
@@ -179,13 +244,16 @@ class BagRecorderNode(QuadNode):
             self.create_timer(self._take_period, self._drain)
         self.create_timer(float(p["discovery_period_s"]), self._discover)
         self.create_timer(float(p["flush_period_s"]), self._flush)
+        self.create_timer(1.0, self._log_lost)
         self.get_logger().info(
             f"recording {'all topics' if not self.wanted else ', '.join(self.wanted)} to "
             f"{self.path} ({p['storage']})")
         self._discover()
         # /quad/status: recorded:<topic> = messages written per subscribed topic
-        self.status.add_source(lambda: {f"{RECORDED}{t}": self.counts.get(t, 0)
-                                        for t in self.subscribed})
+        # and lost:<topic> = messages lost before the bag (SequenceCheck)
+        self.status.add_source(lambda: {
+            **{f"{RECORDED}{t}": self.counts.get(t, 0) for t in self.subscribed},
+            **{f"lost:{t}": c.lost for t, c in self.checks.items()}})
         self.status.update(state="running")
 
     # ------------------------------------------------------------------ parameters
@@ -230,6 +298,7 @@ class BagRecorderNode(QuadNode):
             qos = matching_qos([i.qos_profile for i in infos], self.depth)
             self._offered[topic] = [i.qos_profile for i in infos]
             self.subscribed[topic] = msgtype
+            self.checks[topic] = SequenceCheck()
             self._stamped[topic] = stamp_offset(msgtype, self.writer.typestore.fielddefs)
             self._subs.append(self.create_subscription(cls, topic, self._callback(topic), qos,
                                                        raw=True, callback_group=self._group))
@@ -238,26 +307,30 @@ class BagRecorderNode(QuadNode):
                                    f"{qos.durability.name.lower()})")
 
     def _watch(self, topic: str) -> None:
-        """Discovery of a subscribed topic: until its first message, the offered QoS to store
-        with it."""
+        """Discovery of a subscribed topic: its publisher count (more than one ends its
+        SequenceCheck) and, until its first message, the offered QoS to store with it."""
+        check = self.checks.get(topic)
+        if check is not None and not check.unchecked:
+            check.publishers(self.count_publishers(topic))
+            self._warn_unchecked(topic)
         if topic not in self.added:
             infos = self.get_publishers_info_by_topic(topic)
             if infos:
                 self._offered[topic] = [i.qos_profile for i in infos]
 
-    def _callback(self, topic: str) -> Callable[[bytes], None]:
-        def cb(raw: bytes) -> None:
-            self._record(topic, raw)
+    def _callback(self, topic: str) -> Callable[[bytes, dict], None]:
+        def cb(raw: bytes, info: dict) -> None:
+            self._record(topic, raw, info)
 
         return cb
 
     # ------------------------------------------------------------------ recording
-    def _on_clock(self, raw: bytes) -> None:
+    def _on_clock(self, raw: bytes, info: dict) -> None:
         ns = cdr_stamp_ns(raw)
         if ns is not None:
             self.clock_ns = ns
         if self._record_clock:
-            self._record(CLOCK, raw)
+            self._record(CLOCK, raw, info)
 
     def _log_time(self, topic: str, raw: bytes) -> int:
         """Bag timestamp [ns]: header stamp, else last /clock, else wall clock."""
@@ -269,7 +342,7 @@ class BagRecorderNode(QuadNode):
             return self.clock_ns
         return time.time_ns()
 
-    def _record(self, topic: str, raw: bytes) -> None:
+    def _record(self, topic: str, raw: bytes, info: dict | None = None) -> None:
         if self.writer is None:
             return
         if topic not in self.added:
@@ -278,6 +351,12 @@ class BagRecorderNode(QuadNode):
             self.counts[topic] = 0
         self.writer.write(topic, self._log_time(topic, raw), raw)
         self.counts[topic] += 1
+        check = self.checks[topic]
+        if check.add(info.get("publication_sequence_number") if info else None):
+            if not self._closing and time.monotonic() - self._lost_logged_at >= 1.0:
+                self._log_lost()  # else the 1 s timer logs the rest, or close() all of it
+        elif check.unchecked and not self._closing:
+            self._warn_unchecked(topic)
 
     def _offered_qos(self, topic: str) -> list[Any] | None:
         """The publishers' offered profiles now, else (the context is shut down: the final
@@ -288,6 +367,29 @@ class BagRecorderNode(QuadNode):
             infos = []
         profiles = [i.qos_profile for i in infos] or self._offered.get(topic, [])
         return profiles or None
+
+    def lost(self) -> dict[str, int]:
+        """Messages lost before the bag, per topic with a loss."""
+        return {t: c.lost for t, c in sorted(self.checks.items()) if c.lost}
+
+    def _log_lost(self) -> None:
+        """An ERROR line with the losses since the last one (at most one a second)."""
+        total = sum(self.lost().values())
+        if total <= self._lost_logged:
+            return
+        new, self._lost_logged = total - self._lost_logged, total
+        self._lost_logged_at = time.monotonic()
+        per = ", ".join(f"{t}: {n}" for t, n in self.lost().items())
+        self.get_logger().error(
+            f"{new} messages lost before the bag ({total} in all: {per}): publication "
+            "sequence numbers skipped; a full subscription queue (queue_depth "
+            f"{self.depth}), a publisher's history overwriting them, or best effort")
+
+    def _warn_unchecked(self, topic: str) -> None:
+        check = self.checks[topic]
+        if check.unchecked and topic not in self._warned_unchecked:
+            self._warned_unchecked.add(topic)
+            self.get_logger().warning(f"{topic}: losses no longer counted: {check.unchecked}")
 
     def _drain(self) -> None:
         """Polling: every message queued since the last call (/clock first: its value is the
@@ -315,12 +417,21 @@ class BagRecorderNode(QuadNode):
 
     def close(self) -> None:
         """Take what the subscriptions still hold, finalize the bag (idempotent), print the
-        per-topic counts (see the module docstring, Shutdown). Printed, not logged: after
-        SIGINT/SIGTERM the context, hence the ROS logger, may be down."""
+        per-topic counts and every loss (see the module docstring, Shutdown). Printed, not
+        logged: after SIGINT/SIGTERM the context, hence the ROS logger, may be down."""
         if self.writer is None:
             return
+        self._closing = True
         errors = self._take_remaining()
         writer, self.writer = self.writer, None
+        lost = self.lost()
+        missed = {t: c.missed_before_first for t, c in sorted(self.checks.items())
+                  if c.missed_before_first and t in self.added}
+        unchecked = {t: c.unchecked for t, c in sorted(self.checks.items()) if c.unchecked}
+        for prefix, values in (("lost:", lost), ("missed_before_first:", missed),
+                               ("unchecked:", unchecked)):
+            for t, v in values.items():
+                writer.set_custom_data(prefix + t, str(v))
         try:
             writer.close()
         except Exception as exc:
@@ -328,6 +439,17 @@ class BagRecorderNode(QuadNode):
         counts = ", ".join(f"{t}: {n}" for t, n in sorted(self.counts.items())) or "none"
         print(f"[bag_recorder] bag {self.path} closed, {sum(self.counts.values())} messages "
               f"({counts})", flush=True)
+        if missed:
+            print("[bag_recorder] published before the first message recorded (before the "
+                  "subscription, or dropped): "
+                  + ", ".join(f"{t}: {n}" for t, n in missed.items()), flush=True)
+        if lost:
+            print(f"[bag_recorder] error: LOST {sum(lost.values())} messages before the bag ("
+                  + ", ".join(f"{t}: {n}" for t, n in lost.items())
+                  + f"): publication sequence numbers skipped; raise queue_depth ({self.depth})"
+                  " or make the publishers keep what is not acknowledged", flush=True)
+        for t, why in unchecked.items():
+            print(f"[bag_recorder] {t}: losses not counted: {why}", flush=True)
         for e in errors:
             print(f"[bag_recorder] error: bag {self.path}: {e}", flush=True)
 
