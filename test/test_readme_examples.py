@@ -23,6 +23,7 @@ tests of ``quad_control.ros`` cover it).
 
 from __future__ import annotations
 
+import fcntl
 import os
 import re
 import shlex
@@ -203,8 +204,26 @@ def test_readme_python_block_with_nodes(block, tmp_path):
 
 @pytest.mark.parametrize("block", [_param(b) for b in SHELL if b.marks.get("run")])
 def test_readme_sh_block_runs(block, tmp_path):
+    """An integration block's nodes run on a ROS domain of their own (claimed as RosGraph
+    claims one, localhost only): nodes a block starts itself (a recorder, a player) would
+    otherwise share domain 0 with whatever else runs on the machine, a parallel run of the
+    same block included. (Shared once claimed: other graphs' automatic claims still skip it.)"""
+    from quad_control.ros.graph import claim_domain
+
     (tmp_path / ".venv").symlink_to(ROOT / ".venv")
     shutil.copytree(ROOT / "config", tmp_path / "config")
-    proc = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block.code], cwd=tmp_path,
-                          env=_env(), capture_output=True, text=True, timeout=240)
+    claim = claim_domain() if block.integration else None
+    if claim and not claim.user_set:  # shared from now on: a `quad experiment` in the block
+        fcntl.flock(claim.fileno(), fcntl.LOCK_SH | fcntl.LOCK_NB)  # joins it without a warning
+    env = _env({"ROS_DOMAIN_ID": str(claim.domain_id),
+                "ROS_AUTOMATIC_DISCOVERY_RANGE": "LOCALHOST"} if claim else None)
+    if claim:
+        env.pop("ROS_LOCALHOST_ONLY", None)
+        env.pop("ROS_STATIC_PEERS", None)
+    try:
+        proc = subprocess.run(["bash", "-e", "-o", "pipefail", "-c", block.code], cwd=tmp_path,
+                              env=env, capture_output=True, text=True, timeout=240)
+    finally:
+        if claim:
+            claim.release()
     _check(block, proc)
