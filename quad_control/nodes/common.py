@@ -606,7 +606,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     args = float_lists(name, sys.argv if args is None else list(args))
     if not getattr(factory, "KEYBOARD_INTERRUPT", True):
         # before rclpy.init: rclpy's SIGINT handler chains to the one installed here
-        signal.signal(signal.SIGINT, _no_keyboard_interrupt)
+        try:
+            signal.signal(signal.SIGINT, _no_keyboard_interrupt)
+        except ValueError:  # not the main thread: Python delivers no signal here anyway
+            pass
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl refuses the command line or the environment (no node yet)
