@@ -20,7 +20,7 @@ from conftest import short_scenario as _short_scenario
 
 from quad_control.bag import open_bag
 from quad_control.nodes.bag_player import parse_remap
-from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
+from quad_control.nodes.bag_recorder import SequenceCheck, cdr_stamp_ns, stamp_offset
 from quad_sim.validation import InputError
 
 FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
@@ -45,6 +45,30 @@ def test_stamp_from_cdr_and_header_detection() -> None:
     assert not stamp_offset("std_msgs/msg/String", ts.fielddefs)
     assert not stamp_offset("rcl_interfaces/msg/Log", ts.fielddefs)
     assert cdr_stamp_ns(bytes(ts.serialize_cdr(String(data=""), "std_msgs/msg/String"))) is None
+
+
+def test_sequence_check_counts_skipped_numbers() -> None:
+    """Publication sequence numbers: a skipped number is a lost message; the first one's
+    predecessors are missed (not told apart); numbers going back, none at all, or a second
+    publisher end the check (rclpy gives no publisher id)."""
+    c = SequenceCheck()
+    assert [c.add(n) for n in (1, 2, 3, 5, 9, 10)] == [0, 0, 0, 1, 3, 0]
+    assert (c.lost, c.missed_before_first, c.unchecked) == (4, 0, "")
+    c = SequenceCheck()
+    c.add(41)
+    assert (c.lost, c.missed_before_first) == (0, 40)
+    c.add(42)
+    c.add(7)                              # a second writer, or the first one restarted
+    assert "several publishers" in c.unchecked
+    assert c.add(99) == 0 and c.lost == 0
+    for missing in (None, 0, -1, True):   # rmw without sequence numbers
+        c = SequenceCheck()
+        c.add(missing)
+        assert "no publication sequence numbers" in c.unchecked
+    c = SequenceCheck()
+    c.add(1)
+    c.publishers(2)
+    assert "2 publishers" in c.unchecked and c.add(5) == 0 and c.lost == 0
 
 
 def test_parse_remap() -> None:
@@ -146,6 +170,119 @@ def test_recorder_sigint_counts_raw_qos(tmp_path: Path, storage: str) -> None:
         assert qp[0].durability.name == "TRANSIENT_LOCAL"
         assert qc[0].reliability.name == "BEST_EFFORT"
         assert qc[0].durability.name == "VOLATILE"
+
+
+def _flood(g, topic: str, n: int, recorders: int = 1, before=None) -> list[bytes]:
+    """Publish ``n`` pre-serialized PoseStamped on ``topic`` as fast as this process can, once
+    ``recorders`` subscriptions have matched, and return only when every subscriber has
+    acknowledged every message: they are all in the recorders' DDS readers then, taken or
+    not. The writer keeps all ``n`` (reliable, transient local, keep-last ``n``), so it never
+    overwrites one that was not acknowledged. ``before()``, if given, is called after the first
+    message, before the others. Returns the bytes as a subscriber receives them.
+    """
+    from rclpy.duration import Duration
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+    from rclpy.serialization import serialize_message
+
+    qos = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=n,
+                     reliability=ReliabilityPolicy.RELIABLE,
+                     durability=DurabilityPolicy.TRANSIENT_LOCAL)
+    pub = g.publisher(topic, type(_pose(0)), qos)
+    deadline = time.monotonic() + 30
+    while pub.get_subscription_count() < recorders:  # the DDS matched count
+        assert time.monotonic() < deadline, f"{topic}: no {recorders} matched subscription(s)"
+        time.sleep(0.01)
+    raws = [serialize_message(_pose(i)) for i in range(n)]
+    pub.publish(raws[0])
+    if before is not None:
+        before()
+    for raw in raws[1:]:
+        pub.publish(raw)
+    assert pub.wait_for_all_acked(Duration(seconds=120)), f"{topic}: not acknowledged"
+    return [_pad4(r) for r in raws]
+
+
+#: messages per flood: more than a recorder takes in the time the acknowledgements need, and
+#: no more than its keep-last queue_depth (10 000) holds
+FLOOD = 10_000
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("take_period_s", [0.0, 1.0], ids=["callback", "polled"])
+def test_recorder_sigint_right_after_a_flood_records_every_message(
+        tmp_path: Path, take_period_s: float) -> None:
+    """A flood on a recorded topic, SIGINT as soon as the recorder's reader has acknowledged
+    the last message (what the bag player waits for before it exits), three times: every
+    message is in the bag, in order, whether the recorder had taken it yet or not. Before the
+    fix a recorder with ``take_period_s: 0`` (the default) dropped what its subscription still
+    held (the README's replay example: 18 137 of 28 015), and a SIGINT that came while a
+    message was being written dropped it and left a bag that reads only up to that message
+    (KeyboardInterrupt in the middle of an MCAP record). Polled every 1 s, the first take may
+    come only after SIGINT, when the graph can no longer be asked for the offered QoS: it is
+    stored all the same."""
+    from quad_control.ros.graph import RosGraph
+
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        for k in range(3):
+            bag, topic = tmp_path / f"rec{k}", f"/flood/r{k}"
+            rec = g.start("bag_recorder", params={
+                "output": str(bag), "topics": [topic], "take_period_s": take_period_s})
+            sent = _flood(g, topic, FLOOD)
+            code = rec.stop(signal.SIGINT, timeout=60)
+            log = rec.log_text()
+            assert code == 0, log
+            assert f"closed, {FLOOD} messages" in log, (k, log[-2000:])
+            assert "LOST" not in log and "error" not in log, log[-2000:]
+            with open_bag(bag) as b:
+                assert [bytes(r) for *_, r in b.messages()] == sent, k
+                assert b.custom_data == {} and b.warnings == []
+                (qos,) = b.topics[topic].offered_qos_profiles
+                assert qos.durability.name == "TRANSIENT_LOCAL"
+
+
+@pytest.mark.integration
+def test_recorder_reports_what_its_full_queue_dropped(tmp_path: Path) -> None:
+    """A queue too short for a flood (queue_depth 50, taken once a second): what the
+    subscription's keep-last queue dropped is not silent. The first message is recorded before
+    the flood (the recorder's ``recorded:`` count on /quad/status says so), so every message
+    after it is either in the bag or counted lost (a skipped sequence number): together exactly
+    the messages published. The close line, metadata.yaml's custom_data and the reader's
+    warning give the same number, and the last message is always recorded."""
+    import yaml
+    from diagnostic_msgs.msg import DiagnosticStatus
+
+    from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, parse_status
+    from quad_control.ros.graph import RosGraph
+
+    n, topic, bag = 3000, "/flood/short", tmp_path / "short"
+    with RosGraph(log_dir=tmp_path / "logs") as g:
+        status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
+        rec = g.start("bag_recorder", params={
+            "output": str(bag), "topics": [topic], "queue_depth": 50, "take_period_s": 1.0})
+
+        def first_recorded(msgs: list) -> bool:
+            return any(parse_status(m).recorded.get(topic, 0) >= 1 for m in msgs)
+
+        sent = _flood(g, topic, n, before=lambda: status.wait_for(until=first_recorded,
+                                                                   timeout=60))
+        assert rec.stop(signal.SIGINT, timeout=60) == 0, rec.log_text()
+        log = rec.log_text()
+    meta = yaml.safe_load((bag / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    custom = meta["custom_data"] or {}
+    lost = int(custom.get(f"lost:{topic}", 0))
+    with open_bag(bag) as b:
+        got = [bytes(r) for *_, r in b.messages()]
+        warnings = b.warnings
+    print(f"\n{n} published: {len(got)} recorded, {lost} reported lost")
+    assert f"missed_before_first:{topic}" not in custom
+    assert len(got) + lost == n, log
+    assert got[0] == sent[0] and got[-1] == sent[-1]
+    assert f"closed, {len(got)} messages" in log
+    if lost:
+        assert f"LOST {lost} messages before the bag ({topic}: {lost})" in log
+        assert any(f"{topic}: {lost}" in w for w in warnings), warnings
+    else:
+        assert "LOST" not in log and not warnings
 
 
 @pytest.mark.integration
