@@ -122,7 +122,8 @@ def test_state_space_rate_controller_from_a_design_file(tmp_path):
     design = save_design(tmp_path / "pid_as_ss.yaml", pid.linear_model(), airframe="x500")
     af = Airframe.from_dict(yaml.safe_load(airframe_path("x500").read_text()), "x500")
     ss = make_rate_controller("statespace", {"design": str(design)}, TS, airframe=af)
-    assert isinstance(ss, RateController) and not isinstance(ss, SupportsInjection)
+    # any linear rate controller takes the AW filter's injection (docs/aw_derivation.md, sec. 5)
+    assert isinstance(ss, RateController) and isinstance(ss, SupportsInjection)
     ref = make_rate_controller("pid", _pid_params(), TS)
     rng = np.random.default_rng(2)
     for _ in range(100):
@@ -140,10 +141,29 @@ def test_state_space_rate_controller_from_a_design_file(tmp_path):
     with pytest.raises(InputError,
                        match=r"made for another airframe; .*airframe: 'x500' -> 'x500_tilt'"):
         make_rate_controller("statespace", {"design": str(design)}, TS, airframe=tilt_airframe())
-    with pytest.raises(InputError, match="anti-windup"):
-        make_rate_controller("statespace", {"design": str(design)}, TS, needs_injection=True)
+    make_rate_controller("statespace", {"design": str(design)}, TS, needs_injection=True)
     with pytest.raises(InputError, match="no such file"):
         make_rate_controller("statespace", {"design": str(tmp_path / "none.yaml")}, TS)
+
+
+def test_an_aw_design_refuses_a_rate_controller_without_injection(monkeypatch):
+    """A plug-in that satisfies RateController but has no ``inject`` is refused when the
+    configuration has an AW design, naming the parameter and what is missing."""
+    from quad_control.rate import base
+
+    class NoInjection:
+        name, ts, state = "plain", TS, np.zeros(0)
+
+        def update(self, sp, w, dt):
+            return np.zeros(3)
+
+        def reset(self):
+            pass
+
+    monkeypatch.setattr(base.RATE_CONTROLLERS, "make", lambda name, **kw: NoInjection())
+    assert make_rate_controller("plain", {}, TS).update(None, None, TS).shape == (3,)
+    with pytest.raises(InputError, match=r"rate_controller\.type: 'plain' takes no anti-windup"):
+        make_rate_controller("plain", {}, TS, needs_injection=True)
 
 
 def test_missing_parameter_section_is_an_input_error():

@@ -119,14 +119,14 @@ def test_c_rp_lowers_the_pitch_error_of_the_disturbance_test():
         "disturbances": [{"t_start_s": 0.5, "t_end_s": 1.0,
                           "torque_nm": [0.0, float(pitch[0].torque[1]), 0.0]}],
         "variants": {"c_exp": {"params": {}},
-                     "c_rp": {"params": {"rate_controller": {
+                     "c_rp_file": {"params": {"rate_controller": {
                          "type": "statespace", "statespace.design": str(DESIGN)}}}},
         "params": full.params})
     std = {}
-    for v in ("c_exp", "c_rp"):
+    for v in ("c_exp", "c_rp_file"):
         tr = run_inprocess(sc, v)
         _, att = attitude_errors(tr, tr.stamp)
         std[v] = attitude_metrics(att)["pitch"]["std_deg"]
     assert math.isfinite(std["c_exp"]) and std["c_exp"] > 1.0
-    assert std["c_rp"] < 0.8 * std["c_exp"], std
+    assert std["c_rp_file"] < 0.8 * std["c_exp"], std
     assert dataclasses.is_dataclass(sc)
