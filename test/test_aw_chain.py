@@ -219,3 +219,16 @@ def test_nodes_refuse_an_aw_design_made_for_another_controller_airframe_or_rate(
         assert not res[0].successful and "rate_design" in res[0].reason, res[0].reason
         res = g.set_parameters("rate_controller", {"statespace.design": "x500_robust"})
         assert res[0].successful, res[0].reason
+
+
+def test_the_chain_reproduction_names_a_design_that_is_not_shipped():
+    """`quad reproduce chain` flies what it can and names the AW design a variant lacks."""
+    from quad_control.tools.reproduce import missing_aw_designs
+
+    sc = load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml")
+    assert missing_aw_designs(sc, ("baseline", "c_rp", "c_rp_aw_position", "aw_yaw")) == {}
+    sc = scenario_from_dict({"duration_s": 1.0, "airframe": "x500", "setpoints": [{"t_s": 0.0}],
+                             "variants": {
+        "aw_missing": {"params": {"cascade_controller": {"aw_design": "no_such_design"},
+                                  "rate_controller": {"aw_design": "no_such_design"}}}}})
+    assert missing_aw_designs(sc, ("baseline", "aw_missing")) == {"aw_missing": "no_such_design"}

@@ -450,6 +450,25 @@ CHAIN = {
 }
 
 
+def missing_aw_designs(sc: Scenario, variants) -> dict[str, str]:
+    """variant -> the AW design name it needs and that is not shipped for ``sc``'s airframe
+    (``quad synth-aw`` makes it, docs/chain.md); the other variants are absent."""
+    from quad_control.aw.design_io import resolve
+    from quad_control.loop.variants import VARIANTS
+
+    defs = {**VARIANTS, **(sc.variant_defs or {})}
+    missing = {}
+    for v in variants:
+        names = {str(p["aw_design"]) for p in defs[v].params.values()
+                 if p.get("aw_design") not in (None, "")}
+        for name in sorted(names):
+            try:
+                resolve(name, sc.airframe)
+            except InputError:
+                missing[v] = name
+    return missing
+
+
 def chain_row(r: dict) -> dict:
     """The chain table's figures of one run's metrics (``metrics.json``'s variant entry)."""
     att = r.get("attitude_error") or {}
@@ -469,9 +488,17 @@ def chain(args) -> int:
     ours: dict = {}
     for name in (e for es in sel.values() for e in es):
         scenario, variants = CHAIN[name]
-        m = _fly(load_scenario(scenario), variants, out, args)
+        sc = load_scenario(scenario)
+        missing = missing_aw_designs(sc, variants)
+        for v, d in missing.items():
+            print(f"[quad reproduce] {name}: {v} not flown: no AW design '{d}' for the "
+                  f"{sc.airframe} (config/aw/{sc.airframe}_{d}.yaml; quad synth-aw makes it, "
+                  "docs/chain.md)", file=sys.stderr)
+        variants = tuple(v for v in variants if v not in missing)
+        m = _fly(sc, variants, out, args)
         rows = {v: chain_row(r) for v, r in m["variants"].items()}
-        ours[name] = {"scenario": scenario, "results": rows}
+        ours[name] = {"scenario": scenario, "results": rows,
+                      "not_flown": {v: f"no AW design {d!r}" for v, d in missing.items()}}
         _write(out / f"{name}.json", {"experiment": name, "scenario": scenario,
                                       "results": _results(m)})
         print(f"{name} ({scenario}): x1 peak [m] | overshoot x2 / x3 / yaw [%] | saturated "
