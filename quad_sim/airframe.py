@@ -63,7 +63,7 @@ _TILT_OPTIONAL = ("mode_hz", "mode_damping")
 _PLANT_KEYS = ("seed", "axis_misalignment_deg", "position_error_m", "sigma_error_rel",
                "cg_offset_m")
 _AIRFRAME_KEYS = ("name", "description", "mass_kg", "inertia_kg_m2", "gravity_m_s2", "rotors",
-                  "controlled_axes", "plant_errors")
+                  "controlled_axes", "plant_errors", "landing_gear_m")
 #: rotor motor models: ``thrust`` (first-order lag on the thrust) or ``speed`` (first-order lag
 #: on the rotor speed w, thrust k_f w^2)
 MOTOR_LAGS = ("thrust", "speed")
@@ -194,6 +194,9 @@ class Airframe:
     #: how the simulated vehicle differs from this nominal one (None: not at all); the dynamics
     #: fly :meth:`plant_model`, everything else uses the nominal airframe
     plant_errors: PlantErrors | None = None
+    #: landing-gear points (n, 3) [m], body FLU from the CG (``landing_gear_m``; None: derived
+    #: from the rotor geometry, :attr:`feet`)
+    landing_gear: np.ndarray | None = None
     wrench_matrix: np.ndarray = field(init=False, repr=False)
     effectiveness: np.ndarray = field(init=False, repr=False)
 
@@ -363,6 +366,16 @@ class Airframe:
         """X^-1 (or the pseudo-inverse for more than four rotors)."""
         return np.linalg.pinv(self.effectiveness)
 
+    @property
+    def feet(self) -> np.ndarray:
+        """Landing-gear points (n, 3) [m], body FLU: the file's ``landing_gear_m``, else one
+        foot under each rotor (:func:`quad_sim.ground.default_feet`)."""
+        if self.landing_gear is not None:
+            return np.asarray(self.landing_gear, float)
+        from quad_sim.ground import default_feet
+
+        return default_feet([r.position for r in self.rotors])
+
     def plant_model(self) -> Airframe:
         """The simulated vehicle: this airframe with :attr:`plant_errors` applied (itself when
         there are none). :class:`~quad_sim.dynamics.QuadrotorDynamics` flies it."""
@@ -370,7 +383,8 @@ class Airframe:
             return self
         return Airframe(name=self.name, mass=self.mass, inertia=self.inertia,
                         rotors=self.plant_errors.apply(self.rotors), gravity=self.gravity,
-                        controlled_axes=self.controlled_axes)
+                        controlled_axes=self.controlled_axes,
+                        landing_gear=self.feet - np.asarray(self.plant_errors.cg_offset_m))
 
     # ----------------------------------------------------------------- validation
     def _check(self) -> None:
@@ -465,8 +479,20 @@ class Airframe:
             raise InputError(f"{source}: controlled_axes: {axes!r}, allowed a list of {AXES}")
         plant = (_plant_from_dict(f"{source}: plant_errors", data["plant_errors"])
                  if data.get("plant_errors") is not None else None)
+        gear = None
+        if data.get("landing_gear_m") is not None:
+            raw = data["landing_gear_m"]
+            if not isinstance(raw, list) or len(raw) < 3:
+                raise InputError(f"{source}: landing_gear_m: expected a list of >= 3 foot "
+                                 "positions [x, y, z] [m] (body FLU)")
+            gear = np.array([check_vector(f"{source}: landing_gear_m[{i}]", f, 3, -100.0, 100.0)
+                             for i, f in enumerate(raw)])
+            if float(gear[:, 2].max()) >= 0.0:
+                raise InputError(f"{source}: landing_gear_m: z = {gear[:, 2].max():g} m, "
+                                 "allowed < 0 (the feet are below the CG)")
         return cls(name=name, mass=mass, inertia=J, rotors=tuple(rotors), gravity=gravity,
-                   controlled_axes=tuple(AXES.index(a) for a in axes), plant_errors=plant)
+                   controlled_axes=tuple(AXES.index(a) for a in axes), plant_errors=plant,
+                   landing_gear=gear)
 
     def with_changes(self, *, mass_scale: float = 1.0, inertia_scale: float = 1.0,
                      thrust_max_scale: float = 1.0) -> Airframe:
@@ -476,7 +502,8 @@ class Airframe:
         rotors = tuple(replace(r, thrust_max=r.thrust_max * thrust_max_scale) for r in self.rotors)
         return Airframe(name=self.name, mass=self.mass * mass_scale,
                         inertia=self.inertia * inertia_scale, rotors=rotors, gravity=self.gravity,
-                        controlled_axes=self.controlled_axes, plant_errors=self.plant_errors)
+                        controlled_axes=self.controlled_axes, plant_errors=self.plant_errors,
+                        landing_gear=self.landing_gear)
 
 
 def _tilt_from_dict(f: str, td) -> TiltServo:

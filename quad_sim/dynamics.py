@@ -35,6 +35,11 @@ Plant realism (each off unless the airframe file asks for it; the x500 uses none
   :meth:`Airframe.plant_model`, the nominal airframe with seeded rotor misalignments, position
   and sigma errors and a CG offset, while the controllers and the mixer use the nominal one.
 
+Ground (optional, :mod:`quad_sim.ground`): with ``ground`` given, the contact wrench of the
+landing-gear feet (force world, torque body) enters every RK4 stage of the steps in which a
+foot can touch, and the accelerometer's specific force includes it (a vehicle at rest on the
+ground measures +g up). Without a ground nothing of this runs.
+
 Integration: classic RK4 at a fixed step (1 ms by default) with the quaternion renormalised
 after each step. The hot path uses plain floats (3-vectors in numpy cost more than they save).
 """
@@ -47,6 +52,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from quad_sim.airframe import Airframe
+from quad_sim.ground import GroundContact, GroundParams
 from quad_sim.validation import InputError, check_range, check_vector
 
 
@@ -87,10 +93,13 @@ class QuadrotorDynamics:
         Initial state; default hover at the origin.
     motor_thrusts : array, optional
         Initial rotor thrusts [N]; default the hover thrusts.
+    ground : GroundParams, optional
+        A ground plane (:mod:`quad_sim.ground`) touched at ``airframe.feet``; default none.
     """
 
     def __init__(self, airframe: Airframe, dt: float = 1e-3, state: State | None = None,
-                 motor_thrusts: np.ndarray | None = None) -> None:
+                 motor_thrusts: np.ndarray | None = None,
+                 ground: GroundParams | None = None) -> None:
         self.airframe = airframe
         self.dt = check_range("dynamics.dt", dt, 0.0, 0.05, lo_open=True)
         self.time = 0.0
@@ -126,6 +135,10 @@ class QuadrotorDynamics:
         self._Bcols = [tuple(row[i] for row in self._B) for i in range(airframe.n_rotors)]
         self._lag_exp: dict[float, list[tuple[float, float]]] = {}  # h -> [(e_up, e_down)]
         self._wrench_memo: tuple = (None, ())  # (thrust list, its body wrench), one step back
+        #: the ground contact (None: no ground); :attr:`GroundContact.events` its events
+        self.ground = None if ground is None else GroundContact(
+            ground, self.plant.feet, airframe.mass, airframe.gravity, airframe.inertia, self.dt)
+        self._contact: GroundContact | None = None  # set during a step in which a foot may touch
 
     # ----------------------------------------------------------------- inputs
     def set_motor_commands(self, thrusts) -> None:
@@ -202,6 +215,10 @@ class QuadrotorDynamics:
         # external force rotated into body axes
         R = _rot(self._s[6:10])
         fe = self._fe
+        g = self.ground
+        if g is not None and g.near(self._s[2]):  # and the contact force
+            c = g.wrench(self._s)
+            fe = [fe[0] + c[0], fe[1] + c[1], fe[2] + c[2]]
         feb = [R[0][k] * fe[0] + R[1][k] * fe[1] + R[2][k] * fe[2] for k in range(3)]
         return np.array([(f[k] + feb[k]) / m for k in range(3)])
 
@@ -209,8 +226,20 @@ class QuadrotorDynamics:
     def step(self, n: int = 1) -> None:
         """Advance ``n`` steps of ``dt`` with the held commands and disturbance."""
         fixed = not (self._servos or self._modes or self._any_speed_lag)
+        g = self.ground
         for _ in range(n):
-            if fixed:
+            if g is not None:
+                before = self._s
+                self._contact = g if g.near(before[2]) else None
+                if self._contact is not None:
+                    self._rk4()
+                elif fixed:
+                    self._rk4_fixed()
+                else:
+                    self._rk4()
+                self._contact = None
+                g.after_step(self.time, self._s, before)
+            elif fixed:
                 self._rk4_fixed()
             else:
                 self._rk4()
@@ -466,6 +495,14 @@ class QuadrotorDynamics:
         rx = tbx + te[0] - (wy * Jwz - wz * Jwy)
         ry = tby + te[1] - (wz * Jwx - wx * Jwz)
         rz = tbz + te[2] - (wx * Jwy - wy * Jwx)
+        if self._contact is not None:  # the feet on the ground: force world, torque body
+            cfx, cfy, cfz, ctx, cty, ctz = self._contact.wrench(s)
+            ax += cfx / m
+            ay += cfy / m
+            az += cfz / m
+            rx += ctx
+            ry += cty
+            rz += ctz
         Ji = self._Jinv
         return [
             s[3], s[4], s[5],
