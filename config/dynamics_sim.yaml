@@ -52,3 +52,27 @@ dynamics_sim:
     # [s] realtime: simulated time a motor command is held without a newer valid one; then the
     # rotors are commanded to 0 (an ESC's signal-loss behaviour); 0 = hold for ever; range [0, 60]
     command_timeout_s: 0.5
+    # Ground contact (quad_sim/ground.py, docs/ground.md): the scenario's ground key sets these.
+    ground:
+      # a ground plane (scenario key ground; quad_sim/ground.py, docs/ground.md); false: none, the
+      # vehicle falls without limit; read-only
+      enabled: false
+      # [m] ground height, world z; range [-1000, 1000]; read-only
+      height_m: 0.0
+      # start at rest on the ground, disarmed, motors off (false: in the air at initial_position,
+      # armed); read-only
+      start_landed: true
+      # [m] compression of the feet under the weight at rest (sets the contact stiffness); range
+      # [0.0001, 0.1]; read-only
+      static_deflection_m: 0.002
+      # [-] damping ratio of the vertical contact mode (1: critical); range [0.05, 5]; read-only
+      damping_ratio: 1.0
+      # [-] Coulomb friction coefficient of the feet; range [0, 5]; read-only
+      friction: 0.8
+      # [m/s] touchdown speed (down) above which a touchdown is a crash; range (0, 100]; read-only
+      crash_speed_m_s: 2.0
+      # [deg] tilt on the ground above which a contact is a crash (PX4 FD_FAIL_R/P); range (0, 180];
+      # read-only
+      crash_tilt_deg: 60.0
+      # end the run (state done) at a crash; read-only
+      stop_at_crash: false

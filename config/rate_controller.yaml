@@ -54,6 +54,11 @@ rate_controller:
       # [-] IMU lost: collective thrust demand as a fraction of hover, zero torque (0 = motors off,
       # PX4's flight termination); range [0, 1]
       imu_lost_thrust_fraction: 0.0
+    ground:
+      # with a ground (scenario key ground): a thrust setpoint of exactly 0 is motors off (disarmed
+      # or landed): a zero demand, the rate controller not updated (its integrators held, as PX4
+      # while landed); read-only
+      enabled: false
     # Identification multisine, paper 001 (33)-(34) (quad_control/ident/README.md).
     excitation:
       # add the multisine of quad_control/ident to the rate reference and publish it on

@@ -177,6 +177,20 @@ def _aw_design() -> Param:
                              "cascade_controller and the rate_controller must name the same one")
 
 
+def _ground_common() -> tuple[Param, ...]:
+    """``ground.enabled``, ``ground.height_m``, ``ground.start_landed`` (scenario ``ground``)."""
+    return (
+        Param("ground.enabled", "bool", False, read_only=True,
+              description="a ground plane (scenario key ground; quad_sim/ground.py, "
+                          "docs/ground.md); false: none, the vehicle falls without limit"),
+        Param("ground.height_m", "float", 0.0, "m", "ground height, world z", True,
+              -1000.0, 1000.0),
+        Param("ground.start_landed", "bool", True, read_only=True,
+              description="start at rest on the ground, disarmed, motors off (false: in the "
+                          "air at initial_position, armed)"),
+    )
+
+
 DYNAMICS_SIM = NodeSchema("dynamics_sim", """\
 Dynamics simulator (quad_sim/dynamics.py). mode: lockstep (advance a control tick only when the
 motor command for it has arrived: deterministic) or realtime (paced by the wall clock,
@@ -221,7 +235,24 @@ Units: rates [Hz]; position [m]; yaw [deg]; duration [s] (0: run until stopped).
           "realtime: simulated time a motor command is held without a newer valid one; then "
           "the rotors are commanded to 0 (an ESC's signal-loss behaviour); 0 = hold for ever",
           False, 0.0, 60.0),
-))
+    *_ground_common(),
+    Param("ground.static_deflection_m", "float", 0.002, "m",
+          "compression of the feet under the weight at rest (sets the contact stiffness)",
+          True, 1e-4, 0.1),
+    Param("ground.damping_ratio", "float", 1.0, "-",
+          "damping ratio of the vertical contact mode (1: critical)", True, 0.05, 5.0),
+    Param("ground.friction", "float", 0.8, "-", "Coulomb friction coefficient of the feet",
+          True, 0.0, 5.0),
+    Param("ground.crash_speed_m_s", "float", 2.0, "m/s",
+          "touchdown speed (down) above which a touchdown is a crash", True, 0.0, 100.0,
+          lo_open=True),
+    Param("ground.crash_tilt_deg", "float", 60.0, "deg",
+          "tilt on the ground above which a contact is a crash (PX4 FD_FAIL_R/P)", True,
+          0.0, 180.0, lo_open=True),
+    Param("ground.stop_at_crash", "bool", False, read_only=True,
+          description="end the run (state done) at a crash"),
+), groups={"ground": "Ground contact (quad_sim/ground.py, docs/ground.md): the scenario's "
+                     "ground key sets these."})
 
 SENSOR_EMULATOR = NodeSchema("sensor_emulator", """\
 Mo-cap and IMU emulation (quad_sim/sensors.py). The IMU rate is the control tick: it must
@@ -332,7 +363,36 @@ the rotors of the x500 airframe.""", (
           "mo-cap-lost failsafe acts: level attitude, descend; 0 = off", False, 0.0, 60.0),
     Param("failsafe.descend_speed", "float", 0.5, "m/s",
           "vertical speed of the mo-cap-lost descent (down)", False, 0.0, 5.0),
+    *_ground_common(),
+    Param("arming.events", "float_array", [], "s, -",
+          "scripted arming and landing, [t [s], code] per entry: code 1 arm, 0 disarm, "
+          "2 land (the scenario's events fill it); the service ~/arm (std_srvs/SetBool) and "
+          "~/land (std_srvs/Trigger) do the same at run time", True, 0.0, 1e6),
+    Param("land.trigger_time_s", "float", 1.0, "s",
+          "time through the land detector's three stages (PX4 LNDMC_TRIG_TIME)", False,
+          0.1, 10.0),
+    Param("land.z_vel_max", "float", 0.25, "m/s",
+          "vertical speed below which the vehicle does not move (PX4 LNDMC_Z_VEL_MAX)", False,
+          0.01, 5.0),
+    Param("land.xy_vel_max", "float", 1.5, "m/s",
+          "horizontal speed allowed when landed (PX4 LNDMC_XY_VEL_MAX)", False, 0.01, 10.0),
+    Param("land.rot_max_deg_s", "float", 20.0, "deg/s",
+          "body rate allowed when maybe landed (PX4 LNDMC_ROT_MAX)", False, 0.1, 360.0),
+    Param("land.low_thrust_fraction", "float", 0.3, "-",
+          "ground contact: thrust at most this fraction of hover", False, 0.0, 1.0),
+    Param("land.minimal_thrust_fraction", "float", 0.1, "-",
+          "maybe landed: thrust at most this fraction of hover", False, 0.0, 1.0),
+    Param("land.land_speed", "float", 0.7, "m/s",
+          "descent speed of a landing (PX4 MPC_LAND_SPEED)", False, 0.05, 5.0),
+    Param("land.disarm_after_s", "float", 2.0, "s",
+          "disarm this long after landed (PX4 COM_DISARM_LAND); < 0: never", False,
+          -1.0, 600.0),
 ), groups={**ATTITUDE_LAWS.groups(),
+           "ground": "Ground (scenario key ground): arming and take-off from the ground "
+                     "(quad_control/land).",
+           "arming": "Scripted arming and landing (scenario key events).",
+           "land": "Land detector and landing (quad_control/land, after PX4's "
+                   "MulticopterLandDetector).",
            "estimator": "State estimator (quad_control/estimation): mo-cap + IMU fusion "
                         "feeding the cascade.",
            "failsafe": "Mo-cap lost (quad_control/failsafe): README, Reliability."})
@@ -366,6 +426,10 @@ statespace: a MIMO discrete state-space controller from a design file (quad_cont
     Param("failsafe.imu_lost_thrust_fraction", "float", 0.0, "-",
           "IMU lost: collective thrust demand as a fraction of hover, zero torque "
           "(0 = motors off, PX4's flight termination)", False, 0.0, 1.0),
+    Param("ground.enabled", "bool", False, read_only=True,
+          description="with a ground (scenario key ground): a thrust setpoint of exactly 0 is "
+                      "motors off (disarmed or landed): a zero demand, the rate controller "
+                      "not updated (its integrators held, as PX4 while landed)"),
     Param("excitation.enabled", "bool", False,
           description="add the multisine of quad_control/ident to the rate reference and "
                       "publish it on /ident/excitation", read_only=True),

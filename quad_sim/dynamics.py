@@ -139,6 +139,9 @@ class QuadrotorDynamics:
         self.ground = None if ground is None else GroundContact(
             ground, self.plant.feet, airframe.mass, airframe.gravity, airframe.inertia, self.dt)
         self._contact: GroundContact | None = None  # set during a step in which a foot may touch
+        if self.ground is not None:  # a vehicle that starts on its feet has not touched down
+            self.ground.after_step(0.0, self._s, self._s)
+            self.ground.events.clear()
 
     # ----------------------------------------------------------------- inputs
     def set_motor_commands(self, thrusts) -> None:

@@ -45,7 +45,10 @@ class Trajectory:
     - ``imu_gyro``, ``imu_accel`` (n, 3): that IMU sample [rad/s, m/s^2] (what the controller
       saw); ``rate_sp`` (n, 3) [rad/s] and ``rate_sp_stamp`` (n,): the rate loop's setpoint
       (the cascade's, held between cascade ticks) and its stamp; ``excitation`` (n, 3)
-      [rad/s]: the identification multisine added to it (paper 001; NaN when off).
+      [rad/s]: the identification multisine added to it (paper 001; NaN when off);
+    - with a ground (docs/ground.md): ``land_stage`` (n,) text ``"<detector stage>/<flight
+      phase>"`` per tick (None without a land detector), ``contact_events`` (the plant's
+      :class:`~quad_sim.ground.ContactEvent` list) and ``ground_height`` [m].
     """
 
     variant: str
@@ -76,6 +79,9 @@ class Trajectory:
     rate_sp: np.ndarray | None = None
     rate_sp_stamp: np.ndarray | None = None
     excitation: np.ndarray | None = None
+    land_stage: np.ndarray | None = None
+    contact_events: tuple | None = None
+    ground_height: float | None = None
     _cache: dict = field(default_factory=dict, repr=False, compare=False)
 
     def __post_init__(self) -> None:

@@ -73,8 +73,14 @@ class ClosedLoop:
         c = self.config
         af = c.airframe
         sensors, control, mixer, wrench = self.build_stages()
+        ds = c.node_params["dynamics_sim"]
+        ground = node_rules.ground_params(ds)
         plant = PlantStage(c.plant_airframe or af, self.dt, self.n_tick, self.truth_every(),
-                           State.hover(scenario.initial_position, scenario.initial_yaw), wrench)
+                           State.hover(scenario.initial_position, scenario.initial_yaw), wrench,
+                           ground, bool(ds.get("ground.start_landed", False)))
+        plant.stop_at_crash = ground is not None and bool(ds["ground.stop_at_crash"])
+        flight = getattr(getattr(control, "cascade", None), "flight", None)
+        stages: list[str] = []  # per tick: the land detector's stage and the flight phase
         n_rotors = af.n_rotors
         keys = ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx", "sat", "att",
                 "new", "ref", "ep", "eq", "st", "gy", "ac", "rs", "rst", "ex")
@@ -135,7 +141,9 @@ class ClosedLoop:
             lrs(control.rate_sp)
             lrst(control.rate_sp_stamp)
             lex(control.excitation)
-            if plant.time >= scenario.duration - 1e-9:
+            if flight is not None:
+                stages.append(f"{flight.detector.stage}/{flight.phase}")
+            if plant.time >= scenario.duration - 1e-9 or plant.crashed:
                 break
             plant.advance_tick(on_truth)
         q = np.array(log["q"])
@@ -178,6 +186,9 @@ class ClosedLoop:
             rate_sp_stamp=(np.array(log["rst"], float) if log["rst"][0] is not None
                            else None),
             excitation=_rows(log["ex"], n),
+            land_stage=np.array(stages) if flight is not None else None,
+            contact_events=tuple(plant.dyn.ground.events) if ground is not None else None,
+            ground_height=ground.height_m if ground is not None else None,
         )
 
 

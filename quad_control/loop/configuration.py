@@ -50,6 +50,9 @@ SCENARIO_FIXED = {
     ("dynamics_sim", "initial_yaw_deg"): "initial.yaw_deg",
     ("dynamics_sim", "disturbances"): "disturbances",
     ("dynamics_sim", "start_graph"): "the variant's stack",
+    **{("dynamics_sim", f"ground.{k}"): "ground" for k in (
+        "enabled", "height_m", "start_landed", "static_deflection_m", "damping_ratio",
+        "friction", "crash_speed_m_s", "crash_tilt_deg", "stop_at_crash")},
     **{(n, "sync"): "dynamics_sim.mode" for n in SYNC_NODES},
 }
 
@@ -138,6 +141,12 @@ def node_parameters(scenario: Scenario, variant: str = "baseline",
     ds["initial_yaw_deg"] = math.degrees(scenario.initial_yaw)
     ds["disturbances"] = disturbances_to_flat(scenario)
     ds["start_graph"] = stack.name
+    g = scenario.ground
+    ds["ground.enabled"] = g is not None
+    if g is not None:
+        ds.update({f"ground.{k}": v for k, v in g.params.items()})
+        ds["ground.start_landed"] = g.start_landed
+        ds["ground.stop_at_crash"] = g.stop_at_crash
     stack.fix(node_params, scenario, tick)
     # realtime simulator: the chain samples and holds instead of pairing in order
     sync = "latest" if ds.get("mode") == "realtime" else "lockstep"

@@ -15,6 +15,7 @@ the value and the bound.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 from quad_control import schema
@@ -27,10 +28,12 @@ from quad_control.config import load_airframe
 from quad_control.estimation import EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.ident.multisine import Excitation
+from quad_control.land import FlightManager, LandParams, parse_events
 from quad_control.loop.stages import (
     AttitudeAltitudeStage,
     AttitudeSchedule,
     CascadeStage,
+    PlantStage,
     RateStage,
     SensorStage,
     SetpointSchedule,
@@ -38,8 +41,10 @@ from quad_control.loop.stages import (
 )
 from quad_control.mixer import MixerSpec, make_mixer
 from quad_control.rate import make_rate_controller
+from quad_sim.dynamics import State
+from quad_sim.ground import GroundParams
 from quad_sim.sensors import ImuParams, MocapParams
-from quad_sim.validation import InputError, check_divides, check_range
+from quad_sim.validation import InputError, check_divides, check_range, check_vector
 
 
 # ----------------------------------------------------------------------------- parsers
@@ -90,8 +95,12 @@ def dynamics_sim(params: dict) -> dict:
     check_divides("control_rate_hz", ctrl, phys, "physics_rate_hz")
     truth = check_range("truth_rate_hz", params["truth_rate_hz"], 1.0, phys)
     check_divides("truth_rate_hz", truth, phys, "physics_rate_hz")
-    load_airframe(params["airframe"])
+    af = load_airframe(params["airframe"])
     WrenchSchedule.from_flat(params["disturbances"])
+    g = ground_params(params)
+    if g is not None:  # the contact must be stable at the physics step
+        from quad_sim.ground import GroundContact
+        GroundContact(g, af.feet, af.mass, af.gravity, af.inertia, 1.0 / phys)
     return params
 
 
@@ -110,9 +119,25 @@ def cascade_controller(params: dict):
     af = load_airframe(params["airframe"])
     cp = CascadeParams.from_params(params)
     SetpointSchedule.from_flat(params["setpoints"])
+    parse_events(params.get("arming.events", []))
     if str(params.get("aw_design", "") or ""):  # the gains must fit the design
         filter_for_node(params["aw_design"], "cascade_controller", params)
     return cp, estimator_params(params, af.gravity)
+
+
+def flight_manager(params: dict, cp: CascadeParams | None = None) -> FlightManager | None:
+    """The ``cascade_controller``'s arming / land-detector logic (None without
+    ``ground.enabled``): hover thrust m g, the resting CG height = ground height minus the
+    lowest foot of the airframe minus the static deflection of the plant's default ground."""
+    if not params.get("ground.enabled", False):
+        return None
+    af = load_airframe(params["airframe"])
+    cp = cp or CascadeParams.from_params(params)
+    rest = (float(params["ground.height_m"]) - float(af.feet[:, 2].min())
+            - GroundParams().static_deflection_m)
+    return FlightManager(LandParams.from_params(params), af.mass * af.gravity, rest,
+                         float(cp.gains.kp_pos[2]), bool(params["ground.start_landed"]),
+                         parse_events(params.get("arming.events", [])))
 
 
 def rate_controller(params: dict):
@@ -172,13 +197,41 @@ def cascade_stage(params: dict) -> CascadeStage:
     return CascadeStage(Cascade(cp, load_airframe(params["airframe"])), est, every,
                         aw_filter(params, "cascade_controller"),
                         SetpointSchedule.from_flat(params["setpoints"]),
-                        MocapFailsafe.from_params(params))
+                        MocapFailsafe.from_params(params), flight_manager(params, cp))
 
 
 def rate_stage(params: dict) -> RateStage:
     """The ``rate_controller``'s stage from its (checked) parameters."""
     return RateStage(rate_controller(params), aw_filter(params, "rate_controller"),
-                     Excitation.from_params(params))
+                     Excitation.from_params(params),
+                     idle_at_zero_thrust=bool(params.get("ground.enabled", False)))
+
+
+def ground_params(params: dict) -> GroundParams | None:
+    """The ``dynamics_sim``'s ground (None without ``ground.enabled``)."""
+    if not params.get("ground.enabled", False):
+        return None
+    return GroundParams(**{k: float(params[f"ground.{k}"]) for k in (
+        "height_m", "static_deflection_m", "damping_ratio", "friction", "crash_speed_m_s",
+        "crash_tilt_deg")})
+
+
+def plant_stage(params: dict, airframe=None, disturbances=None) -> PlantStage:
+    """The ``dynamics_sim``'s :class:`PlantStage` from its (checked) parameters (the in-process
+    loop passes the plant's airframe, which ``quad montecarlo`` may perturb)."""
+    af = airframe if airframe is not None else load_airframe(params["airframe"])
+    phys = float(params["physics_rate_hz"])
+    n_tick = round(phys / float(params["control_rate_hz"]))
+    n_truth = round(phys / float(params["truth_rate_hz"]))
+    pos = check_vector("initial_position", params["initial_position"], 3, -1000, 1000)
+    wrench = (disturbances if disturbances is not None
+              else WrenchSchedule.from_flat(params["disturbances"]))
+    g = ground_params(params)
+    plant = PlantStage(af, 1.0 / phys, n_tick, n_truth,
+                       State.hover(pos, math.radians(float(params["initial_yaw_deg"]))), wrench,
+                       g, bool(params.get("ground.start_landed", False)))
+    plant.stop_at_crash = g is not None and bool(params["ground.stop_at_crash"])
+    return plant
 
 
 def attitude_altitude_stage(params: dict) -> AttitudeAltitudeStage:

@@ -34,6 +34,17 @@ validated; unknown keys are refused)::
                                     #    {cascade_controller: {aw_design: my.yaml}, ...}}}
     params: {}                      # optional per-node parameter overrides, e.g.
                                     #   {rate_controller: {pid.kp: [..]}}
+    ground:                         # optional ground plane (docs/ground.md); default none
+      height_m: 0.0                 # world z of the ground
+      start: landed                 # landed (at rest at initial x, y, disarmed) or air
+      stop_at_crash: false          # end the run at a crash
+      static_deflection_m: 0.002    # contact: compression at rest, damping ratio, friction,
+      damping_ratio: 1.0            #   crash thresholds (quad_sim/ground.py)
+      friction: 0.8
+      crash_speed_m_s: 2.0
+      crash_tilt_deg: 60.0
+    events:                         # scripted arming and landing (with a ground)
+      - {t_s: 0.5, action: arm}     # arm, disarm, land
 """
 
 from __future__ import annotations
@@ -52,7 +63,7 @@ from quad_sim.validation import InputError, check_keys, check_range, check_vecto
 
 _KEYS = ("name", "description", "duration_s", "physics_rate_hz", "airframe", "seed", "initial",
          "setpoints", "references", "sensors", "hover_from_s", "disturbances", "gusts",
-         "variants", "params")
+         "variants", "params", "ground", "events")
 _SP_KEYS = ("t_s", "position_m", "yaw_deg")
 _REF_KEYS = ("t_s", "attitude_deg", "altitude_m")
 #: ``sensors``: the shipped sensor models, or ideal ones (no noise, dropouts or bias walk)
@@ -60,6 +71,22 @@ SENSORS = ("shipped", "ideal")
 _TILT_REF_LIMIT = 60.0  # [deg] roll and pitch references beyond this are refused
 _DIST_KEYS = ("t_start_s", "t_end_s", "force_n", "torque_nm")
 _POS_LIMIT = 1000.0  # [m] setpoints beyond this are refused
+#: the ``ground`` key: defaults (quad_sim.ground.GroundParams) and the start choices
+_GROUND_DEFAULTS = {"height_m": 0.0, "static_deflection_m": 0.002, "damping_ratio": 1.0,
+                    "friction": 0.8, "crash_speed_m_s": 2.0, "crash_tilt_deg": 60.0}
+GROUND_STARTS = ("landed", "air")
+#: the ``events`` actions and their codes (quad_control.land.ACTIONS)
+EVENT_ACTIONS = {"disarm": 0, "arm": 1, "land": 2}
+
+
+@dataclass(frozen=True)
+class Ground:
+    """The scenario's ground: the contact parameters (``quad_sim.ground.GroundParams``
+    fields), whether the run starts landed and whether it stops at a crash."""
+
+    params: dict
+    start_landed: bool = True
+    stop_at_crash: bool = False
 
 
 @dataclass(frozen=True)
@@ -110,6 +137,10 @@ class Scenario:
     sensors: str = "shipped"
     #: [s] analysis: start of the hover window (a run without a reference step)
     hover_from: float = 1.0
+    #: the ground plane (None: none, the vehicle falls without limit)
+    ground: Ground | None = None
+    #: scripted arming and landing: ((t [s], action), ...), actions of EVENT_ACTIONS
+    events: tuple[tuple[float, str], ...] = ()
 
     @property
     def command(self) -> str:
@@ -202,7 +233,11 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
                          "single sensor parameters under params: sensor_emulator:)")
     hover_from = check_range(f"{source}: hover_from_s",
                              data.get("hover_from_s", min(1.0, duration / 2)), 0.0, duration)
+    ground = _ground(data.get("ground"), f"{source}: ground")
+    events = _events(data.get("events"), duration, ground, f"{source}: events")
     return Scenario(
+        ground=ground,
+        events=events,
         name=str(data.get("name", Path(source).stem)),
         description=str(data.get("description", "")),
         duration=duration,
@@ -222,6 +257,60 @@ def scenario_from_dict(data: dict, source: str = "scenario") -> Scenario:
         params=params,
         source=source,
     )
+
+
+def _ground(raw, f: str) -> Ground | None:
+    """The ``ground`` key (None or absent: no ground); bounds as GroundParams checks them."""
+    if raw is None:
+        return None
+    if not isinstance(raw, dict):
+        raise InputError(f"{f}: expected a mapping (height_m, start, stop_at_crash, ...)")
+    check_keys(f, raw.keys(), (*_GROUND_DEFAULTS, "start", "stop_at_crash"))
+    params = {}
+    for k, d in _GROUND_DEFAULTS.items():
+        v = raw.get(k, d)
+        if isinstance(v, bool) or not isinstance(v, (int, float)):
+            raise InputError(f"{f}.{k}: {v!r}, allowed: a number")
+        params[k] = float(v)
+    from quad_sim.ground import GroundParams
+
+    try:
+        GroundParams(**params)
+    except InputError as exc:
+        raise InputError(f"{f}: {exc}") from None
+    start = raw.get("start", "landed")
+    if start not in GROUND_STARTS:
+        raise InputError(f"{f}.start: {start!r}, allowed {', '.join(GROUND_STARTS)}")
+    stop = raw.get("stop_at_crash", False)
+    if not isinstance(stop, bool):
+        raise InputError(f"{f}.stop_at_crash: {stop!r}, allowed true or false")
+    return Ground(params, start == "landed", stop)
+
+
+def _events(raw, duration: float, ground: Ground | None, f: str
+            ) -> tuple[tuple[float, str], ...]:
+    """The ``events`` list: {t_s, action} with the actions of EVENT_ACTIONS, sorted; only
+    with a ground (there is nothing to arm or land on otherwise)."""
+    if raw is None or raw == []:
+        return ()
+    if ground is None:
+        raise InputError(f"{f}: events need a ground (add the ground key)")
+    if not isinstance(raw, list):
+        raise InputError(f"{f}: expected a list of {{t_s, action}}")
+    out: list[tuple[float, str]] = []
+    for i, e in enumerate(raw):
+        g = f"{f}[{i}]"
+        if not isinstance(e, dict):
+            raise InputError(f"{g}: expected a mapping {{t_s, action}}")
+        check_keys(g, e.keys(), ("t_s", "action"))
+        t = check_range(f"{g}.t_s", e.get("t_s", 0.0), 0.0, duration)
+        a = e.get("action")
+        if a not in EVENT_ACTIONS:
+            raise InputError(f"{g}.action: {a!r}, allowed {', '.join(EVENT_ACTIONS)}")
+        if out and t < out[-1][0]:
+            raise InputError(f"{g}.t_s: {t}, allowed >= {out[-1][0]} (sorted)")
+        out.append((t, str(a)))
+    return tuple(out)
 
 
 def _setpoints(raw, duration: float, source: str) -> list[Setpoint]:

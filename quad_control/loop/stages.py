@@ -39,8 +39,10 @@ from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.interfaces import YC_AXES, AntiWindup, RateController
+from quad_control.land import FlightManager
 from quad_sim.airframe import Airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
+from quad_sim.ground import GroundParams
 from quad_sim.rotation import euler_from_quat, quat_from_euler, quat_from_yaw, yaw_from_quat
 from quad_sim.sensors import (
     ImuMeasurement,
@@ -240,6 +242,13 @@ def references_to_flat(scenario) -> list[float]:
     return out
 
 
+def events_to_flat(scenario) -> list[float]:
+    """The ``arming.events`` parameter of a scenario's events: [t [s], code] per entry
+    (codes: quad_control.land.ACTIONS; 1 arm, 0 disarm, 2 land)."""
+    codes = {"disarm": 0.0, "arm": 1.0, "land": 2.0}
+    return [x for t, a in getattr(scenario, "events", ()) for x in (float(t), codes[a])]
+
+
 def disturbances_to_flat(scenario) -> list[float]:
     """A scenario's disturbance windows as the simulator's ``disturbances`` parameter:
     [t [s], fx, fy, fz [N] world, tx, ty, tz [N m] body] per change point."""
@@ -310,8 +319,21 @@ class PlantStage:
     """
 
     def __init__(self, airframe: Airframe, physics_dt: float, n_tick: int, n_truth: int,
-                 initial: State, disturbances: WrenchSchedule | None = None) -> None:
-        self.dyn = QuadrotorDynamics(airframe, physics_dt, initial)
+                 initial: State, disturbances: WrenchSchedule | None = None,
+                 ground: GroundParams | None = None, start_landed: bool = False) -> None:
+        motors = None
+        if ground is not None and start_landed:  # at rest on the feet, motors off
+            plant = airframe.plant_model()
+            rest = ground.height_m - float(plant.feet[:, 2].min()) - ground.static_deflection_m
+            initial = State(np.array([initial.position[0], initial.position[1], rest]),
+                            np.zeros(3), initial.quaternion, np.zeros(3))
+            motors = np.zeros(airframe.n_rotors)
+        self.dyn = QuadrotorDynamics(airframe, physics_dt, initial, motor_thrusts=motors,
+                                     ground=ground)
+        #: the ground's events already handed out by :meth:`new_events`
+        self._events_seen = 0
+        #: stop at a crash (``ground.stop_at_crash``): :attr:`crashed` ends the run
+        self.stop_at_crash = False
         self.n_tick = n_tick
         self.n_truth = n_truth
         self.disturbances = disturbances if disturbances is not None else WrenchSchedule()
@@ -334,6 +356,21 @@ class PlantStage:
             return None
         return TruthSample(self.dyn.time, self.dyn.state, tick, truth,
                            self.dyn.linear_acceleration_body() if tick else None)
+
+    def new_events(self) -> list:
+        """The ground's :class:`~quad_sim.ground.ContactEvent` since the last call."""
+        g = self.dyn.ground
+        if g is None or len(g.events) == self._events_seen:
+            return []
+        out = g.events[self._events_seen:]
+        self._events_seen = len(g.events)
+        return out
+
+    @property
+    def crashed(self) -> bool:
+        """A crash happened and ``stop_at_crash`` is set (the run ends)."""
+        g = self.dyn.ground
+        return self.stop_at_crash and g is not None and g.crashed
 
     def apply(self, controls: np.ndarray) -> None:
         """The command of this tick (rotor thrusts [N], then servo angles [rad]), held."""
@@ -435,8 +472,11 @@ class CascadeStage:
     def __init__(self, cascade: Cascade, estimator: EstimatorParams, every: int = 1,
                  aw: AntiWindup | None = None,
                  setpoints: SetpointSchedule | None = None,
-                 failsafe: MocapFailsafe | None = None) -> None:
+                 failsafe: MocapFailsafe | None = None,
+                 flight: FlightManager | None = None) -> None:
         self.cascade = cascade
+        #: arming, take-off, landing and the land detector (None: no ground, always flying)
+        self.flight = flight
         #: the mo-cap-lost failsafe (None: never); :attr:`failsafe_active` while it acts
         self.failsafe = failsafe
         self.failsafe_active = False
@@ -477,7 +517,9 @@ class CascadeStage:
         if lost != self.failsafe_active:
             self.failsafe_active = lost
             self._hold = None  # position control resumes where the vehicle is now
-        if self.updated and lost:
+        if self.updated and self.flight is not None:
+            self._flight_tick(imu, est, lost)
+        elif self.updated and lost:
             assert fs is not None
             yaw = yaw_from_quat(est.quaternion)
             self.setpoint = None
@@ -502,8 +544,46 @@ class CascadeStage:
                          np.zeros(3), self._raw[2] if np.isfinite(self._raw[2]).all()
                          else np.array([0.0, 0.0, 0.0, 1.0]))
         thrust = self._raw[0] + (float(self.aw.output()[0]) if self.aw is not None else 0.0)
+        if self.flight is not None and self._motors_off:
+            thrust = 0.0  # motors off: exactly 0, whatever the AW correction
         self._cmd = CascadeCommand(imu.stamp, thrust, self._raw[1], self._raw[2])
         return self._cmd
+
+    _motors_off = False
+
+    def _flight_tick(self, imu: ImuSample, est, lost: bool) -> None:
+        """A cascade sample under the :class:`~quad_control.land.FlightManager`: motors off
+        (disarmed, idle, maybe landed: thrust 0, the loops not updated, so their integrators
+        hold), the setpoint, a landing descent, or the mo-cap-lost descent, with the ground
+        contact's thrust ramp."""
+        fm = self.flight
+        assert fm is not None
+        yaw = yaw_from_quat(est.quaternion)
+        sp = self.setpoints.at(imu.stamp)
+        if sp is None:  # no setpoint yet: hold where we are
+            if self._hold is None:
+                self._hold = (est.position.copy(), yaw)
+            sp = self._hold
+        d = fm.update(imu.stamp, est.position, est.velocity, yaw, imu.gyro, sp, lost)
+        if d.reset:
+            self.cascade.reset()
+        self._motors_off = d.motors_off
+        if d.motors_off:
+            self.setpoint = None if lost else sp
+            self._raw = (0.0, np.zeros(3), quat_from_yaw(yaw))
+            fm.commanded(0.0)
+            return
+        if lost:
+            self.setpoint = None
+            out = self.cascade.descend(est.velocity, est.quaternion,
+                                       self.failsafe.descend_speed, yaw)
+        else:
+            self.setpoint = d.setpoint
+            out = self.cascade.update(est.position, est.velocity, est.quaternion,
+                                      d.setpoint[0], d.setpoint[1])
+        thrust = out.thrust if d.thrust_cap is None else min(out.thrust, d.thrust_cap)
+        self._raw = (thrust, out.rate_sp, out.attitude_sp)
+        fm.commanded(thrust)
 
     def _reset(self, why: str) -> None:
         self.cascade.reset()
@@ -543,8 +623,11 @@ class RateStage:
     value of the last tick (what the node publishes on ``/ident/excitation``)."""
 
     def __init__(self, controller: RateController, aw: AntiWindup | None = None,
-                 excitation=None) -> None:
+                 excitation=None, idle_at_zero_thrust: bool = False) -> None:
         self.controller = controller
+        #: with a ground (``ground.enabled``): a thrust setpoint of exactly 0 means motors off
+        #: (disarmed or landed): a zero demand, the controller not updated (integrators held)
+        self.idle_at_zero_thrust = idle_at_zero_thrust
         self.aw = aw
         self.excitation = excitation
         self.excitation_value: np.ndarray | None = None
@@ -557,6 +640,8 @@ class RateStage:
     def on_tick(self, imu: ImuSample, cmd: CascadeCommand) -> Demand:
         dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
         self._last = imu.stamp
+        if self.idle_at_zero_thrust and cmd.thrust == 0.0:
+            return Demand(imu.stamp, np.zeros(6))
         tau = self._torque(cmd, imu, dt)
         if not (_finite(tau) and _finite(self.controller.state)):
             self._reset(f"torque {np.asarray(tau).tolist()} or controller state not finite")

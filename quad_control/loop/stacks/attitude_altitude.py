@@ -23,6 +23,7 @@ from quad_control.loop.stages import (
     setpoints_to_flat,
 )
 from quad_control.topics import STACK_NODES
+from quad_sim.validation import InputError
 
 
 class AttitudeAltitudeControl:
@@ -72,6 +73,11 @@ class AttitudeAltitudeStack:
     }
 
     def fix(self, params: dict[str, dict], scenario, tick_hz: float) -> None:
+        g = getattr(scenario, "ground", None)
+        if g is not None and g.start_landed:
+            raise InputError("ground.start: landed: the attitude_altitude stack has no arming "
+                             "or land detector (the cascade_rate stack has); use ground.start: "
+                             "air with it")
         aa = params["attitude_altitude_controller"]
         aa["rate_hz"] = float(tick_hz)
         if scenario.references:

@@ -20,6 +20,7 @@ from quad_control.loop.stages import (
     ImuSample,
     MocapSample,
     RateStage,
+    events_to_flat,
     setpoints_to_flat,
 )
 from quad_control.topics import STACK_NODES
@@ -76,6 +77,11 @@ class CascadeRateStack:
         ("cascade_controller", "imu_rate_hz"): "params.sensor_emulator.imu.rate_hz",
         ("rate_controller", "setpoint_rate_hz"): "params.cascade_controller.rate_hz",
         ("cascade_controller", "setpoints"): "setpoints",
+        ("cascade_controller", "ground.enabled"): "ground",
+        ("cascade_controller", "ground.height_m"): "ground",
+        ("cascade_controller", "ground.start_landed"): "ground",
+        ("cascade_controller", "arming.events"): "events",
+        ("rate_controller", "ground.enabled"): "ground",
     }
 
     def fix(self, params: dict[str, dict], scenario, tick_hz: float) -> None:
@@ -83,6 +89,11 @@ class CascadeRateStack:
         cas["imu_rate_hz"] = float(tick_hz)
         params["rate_controller"]["setpoint_rate_hz"] = float(cas["rate_hz"])
         cas["setpoints"] = setpoints_to_flat(scenario)
+        g = scenario.ground
+        cas["ground.enabled"] = params["rate_controller"]["ground.enabled"] = g is not None
+        cas["ground.height_m"] = g.params["height_m"] if g is not None else 0.0
+        cas["ground.start_landed"] = g.start_landed if g is not None else True
+        cas["arming.events"] = events_to_flat(scenario)
 
     def check(self, params: dict[str, dict]) -> None:
         """The IMU sample is the rate loop's tick; the cascade's rate divides it; an AW design
