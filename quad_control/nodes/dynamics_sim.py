@@ -14,7 +14,6 @@ runs too) around :class:`quad_sim.dynamics.QuadrotorDynamics`.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 
@@ -27,7 +26,7 @@ from quad_control import topics
 from quad_control.config import load_airframe
 from quad_control.failsafe import COMMAND_LOST
 from quad_control.loop import node_rules
-from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
+from quad_control.loop.stages import TruthSample, WrenchSchedule, to_ns
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import (
     LATEST_QOS,
@@ -46,8 +45,7 @@ from quad_control.topics import (
     SIM_ODOM,
     graph_nodes,
 )
-from quad_sim.dynamics import State
-from quad_sim.validation import InputError, check_vector
+from quad_sim.validation import InputError
 
 #: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
 AGES_KEPT = 100_000
@@ -67,12 +65,12 @@ class DynamicsSimNode(QuadNode):
         self.dt = 1.0 / float(p["physics_rate_hz"])
         self.n_tick = round(float(p["physics_rate_hz"]) / float(p["control_rate_hz"]))
         self.n_truth = round(float(p["physics_rate_hz"]) / float(p["truth_rate_hz"]))
-        pos = check_vector("initial_position", p["initial_position"], 3, -1000, 1000)
         self.wrench = WrenchSchedule.from_flat(p["disturbances"])
-        self.plant = PlantStage(self.airframe, self.dt, self.n_tick, self.n_truth,
-                                State.hover(pos, math.radians(float(p["initial_yaw_deg"]))),
-                                self.wrench)
+        # (the ground and the resting start: node_rules.plant_stage, as the in-process loop)
+        self.plant = node_rules.plant_stage(p, self.airframe, self.wrench)
         self.dyn = self.plant.dyn
+        if self.dyn.ground is not None:
+            self.status.update(contact="", crash="")
         self.lockstep = p["mode"] == "lockstep"
         #: (topic, publishers >=, subscribers >=) of the graph of the stack ``start_graph``
         #: (the recorded topics with ``extra_subscribers`` more: a recorder, test collectors;
@@ -289,7 +287,16 @@ class DynamicsSimNode(QuadNode):
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         now = time.monotonic()
         self.status.values["sim_time_s"] = self.dyn.time  # /quad/status (read on its timer)
-        if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
+        for ev in self.plant.new_events():
+            self._report_contact(ev)
+        if self.plant.crashed and not self.finished:  # ground.stop_at_crash
+            self.finished = True
+            self.get_logger().error(f"stopping at the crash (ground.stop_at_crash), t = "
+                                    f"{self.dyn.time:.3f} s")
+            self.status.update(state="done", real_time_factor=self.dyn.time / max(
+                now - self._wall_start, 1e-9))
+            self._report_realtime()
+        elif self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             wall = now - self._wall_start
             self.get_logger().info(
@@ -300,6 +307,18 @@ class DynamicsSimNode(QuadNode):
         elif now - self._wall_progress >= PROGRESS_PERIOD_S:
             self._wall_progress = now
             self.get_logger().info(f"progress: t = {self.dyn.time:.3f} s")
+
+    def _report_contact(self, ev) -> None:
+        """A ground event (:class:`quad_sim.ground.ContactEvent`): logged (a crash at ERROR)
+        and on ``/quad/status`` (``contact``, ``touchdown_speed_m_s``, ``crash``)."""
+        if ev.kind == "crash":
+            self.get_logger().error(f"ground: {ev.text()}")
+            self.status.update(crash=ev.text(), contact=ev.kind)
+            return
+        self.get_logger().info(f"ground: {ev.text()}")
+        if ev.kind == "touchdown":
+            self.status.values.update(touchdown_speed_m_s=ev.speed, touchdown_t_s=ev.t)
+        self.status.update(contact=ev.kind)
 
     def _report_realtime(self) -> None:
         """The share of ticks whose command was computed from that tick's sample and the

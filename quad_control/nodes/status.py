@@ -22,6 +22,15 @@ key                         value
 ``refused:<topic>``         messages on ``<topic>`` the node refused (a field failed its check:
                             :mod:`quad_control.nodes.inputs`); absent while none was
 ``failsafe``                the active failsafe ('' in normal operation; README, Reliability)
+``land_detector``           ``cascade_controller`` with a ground: ``flying``, ``ground_contact``,
+                            ``maybe_landed``, ``landed`` (:mod:`quad_control.land`)
+``flight_phase``, ``armed`` ``cascade_controller`` with a ground: ``disarmed``, ``idle``,
+                            ``takeoff``, ``flying``, ``landing``; ``true`` / ``false``
+``contact``                 ``dynamics_sim`` with a ground: the last contact event
+                            (``touchdown``, ``liftoff``, ``crash``), with
+                            ``touchdown_speed_m_s`` and ``touchdown_t_s`` of the last touchdown
+``crash``                   ``dynamics_sim``: the crash (time, speed, tilt, which bound), or ''
+                            (:mod:`quad_sim.ground`)
 ``received:<topic>``        schedule topics (``/setpoint/pose``, ``/sim/disturbance``): messages
                             received
 ``lost:<topic>``            schedule topics: messages the publisher's history overwrote before
@@ -63,7 +72,8 @@ PUBLISHED = "published:"
 RECORDED = "recorded:"
 REFUSED = "refused:"
 #: Keys whose change is reported at once (not only on the timer).
-_IMMEDIATE = ("state", "waiting_for", "failsafe")
+_IMMEDIATE = ("state", "waiting_for", "failsafe", "land_detector", "flight_phase", "armed",
+              "contact", "crash")
 
 
 class CountingPublisher(Publisher):
