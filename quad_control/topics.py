@@ -67,6 +67,8 @@ SETPOINT_POSE = "/setpoint/pose"
 SETPOINT_ATTITUDE = "/setpoint/attitude"
 SIM_DISTURBANCE = "/sim/disturbance"
 STATUS = "/quad/status"
+LAND_DETECTED = "/quad/land_detected"
+SIM_CONTACT = "/sim/contact"
 
 
 @dataclass(frozen=True)
@@ -144,13 +146,20 @@ TOPICS: tuple[Topic, ...] = (
     Topic(SIM_DISTURBANCE, "geometry_msgs/msg/WrenchStamped", "schedule", (),
           ("dynamics_sim",), recorded=False,
           description="disturbance wrench (schedule): force world [N], torque body [N m]"),
+    Topic(LAND_DETECTED, "diagnostic_msgs/msg/DiagnosticArray", "control", _CTRL,
+          description="with a ground: the land detector's stage (status[0].message), the "
+                      "flight phase and armed (values), on change (PX4's "
+                      "vehicle_land_detected)"),
+    Topic(SIM_CONTACT, "diagnostic_msgs/msg/DiagnosticArray", "control", ("dynamics_sim",),
+          description="with a ground: each touchdown, liftoff or crash (status[0].message), "
+                      "with speed_m_s, tilt_deg and the crash reason (values)"),
     Topic(STATUS, "diagnostic_msgs/msg/DiagnosticStatus", "status", (),
           recorded=False, description="every node's state and per-topic counts"),
 )
 
 BY_NAME: dict[str, Topic] = {t.name: t for t in TOPICS}
 #: Topics published only with an option (a bag holds them when a node published them).
-OPTIONAL_TOPICS = (IDENT_EXCITATION,)
+OPTIONAL_TOPICS = (IDENT_EXCITATION, LAND_DETECTED, SIM_CONTACT)
 
 
 def topic(name: str) -> Topic:

@@ -60,6 +60,15 @@ def test_lockstep_takeoff_hover_land_reproduces_inprocess(name, tmp_path):
                  "armed -> false"):
         assert text in log, (text, log[-3000:])
     assert "ground: touchdown at t =" in run.node_logs["dynamics_sim"]
+    # quad analyze from the bag alone: the same touchdown, time to landed, no crash
+    from quad_control.analysis.bag import analyse_bag
+    from quad_control.analysis.run import inprocess_run, run_metrics
+
+    gb = run_metrics(analyse_bag(run.bag, ref.thrust_max))["ground"]
+    gi = run_metrics(inprocess_run(ref))["ground"]
+    assert gb["touchdown_speed_m_s"] == gi["touchdown_speed_m_s"] and gb["crash"] is False
+    assert gb["time_to_landed_s"] == pytest.approx(gi["time_to_landed_s"], abs=0.02)
+    assert gb["final_stage"] == gi["final_stage"] == "landed/disarmed"
 
 
 def _in_air(duration: float, **params) -> dict:

@@ -98,7 +98,7 @@ def _changes(tr) -> list[tuple[float, str]]:
     return out
 
 
-def test_inprocess_takeoff_hover_land_disarm():
+def test_inprocess_takeoff_hover_land_disarm(tmp_path):
     """From rest on the ground to rest on the ground: disarmed (motors 0), armed at 0.5 s,
     take-off at the 1.5 m setpoint, hover, land command at 8 s: descent at 0.7 m/s, touchdown
     well below the crash speed, the detector's stages in order, disarmed 2 s after landed;
@@ -122,6 +122,16 @@ def test_inprocess_takeoff_hover_land_disarm():
     assert len(td) == 1 and 0.5 < td[0].speed < 0.9
     assert not any(e.kind == "crash" for e in tr.contact_events)
     assert np.abs(tr.position[-1, :2]).max() < 0.01 and abs(tr.velocity[-1]).max() < 1e-3
+    # the run metrics and the ground figure of quad experiment / quad analyze
+    from quad_control.analysis.figures import plot_ground
+    from quad_control.analysis.run import inprocess_run, run_metrics
+
+    g = run_metrics(inprocess_run(tr))["ground"]
+    assert g["touchdowns"] == 1 and g["touchdown_speed_m_s"] == td[0].speed
+    assert g["time_to_landed_s"] == pytest.approx(t_landed - td[0].t)
+    assert g["disarmed_t_s"] == pytest.approx(t_disarm) and g["crash"] is False
+    assert g["final_stage"] == f"{LANDED}/{DISARMED}"
+    assert plot_ground([("baseline", tr)], tmp_path / "ground.png").stat().st_size > 10_000
 
 
 def test_integrators_hold_on_the_ground():
@@ -164,6 +174,27 @@ def test_inprocess_mocap_lost_descends_lands_and_disarms():
     td = [e for e in tr.contact_events if e.kind == "touchdown"]
     assert td and td[0].speed < 0.8 and not any(e.kind == "crash" for e in tr.contact_events)
     assert tr.thrust_cmd[-1].tolist() == [0.0] * 4
+
+
+def test_stop_at_crash_ends_the_run_and_reports_the_crash():
+    """A vehicle released at 2 m with its motors off (disarmed, ground.start: air is armed, so
+    a disarm event at 0): the crash ends the run (stop_at_crash) and the metrics name it."""
+    from quad_control.analysis.run import inprocess_run, run_metrics
+
+    sc = scenario_from_dict({
+        "duration_s": 5.0, "initial": {"position_m": [0, 0, 2.0]}, "sensors": "ideal",
+        "ground": {"start": "air", "stop_at_crash": True},
+        "setpoints": [{"t_s": 0.0, "position_m": [0, 0, 2.0]}],
+        "params": {"rate_controller": {"failsafe.imu_lost_thrust_fraction": 0.0},
+                   "cascade_controller": {"kp_vel": [0.0, 0.0, 0.0],
+                                          "ki_vel": [0.0, 0.0, 0.0],
+                                          "kd_vel": [0.0, 0.0, 0.0]}},
+        "disturbances": [{"t_start_s": 0.0, "t_end_s": 5.0, "force_n": [0, 0, -40.0]}]})
+    tr = run_inprocess(sc)
+    g = run_metrics(inprocess_run(tr))["ground"]
+    assert g["crash"] and "crash_speed_m_s = 2" in g["crash_reason"]
+    assert tr.t[-1] < 2.0  # stopped at the crash, not at 5 s
+    assert tr.t[-1] - g["crash_t_s"] < 0.01
 
 
 def test_scenario_ground_and_events_refusals():

@@ -38,9 +38,11 @@ from quad_control.topics import (
     ATTALT_REFERENCE,
     ATTITUDE_SETPOINT,
     ESTIMATE_ODOM,
+    LAND_DETECTED,
     MIXER_SATURATION,
     MOTORS_COMMAND,
     POSITION_SETPOINT,
+    SIM_CONTACT,
     SIM_ODOM,
     WRENCH_DEMAND,
 )
@@ -54,7 +56,7 @@ REQUIRED = (SIM_ODOM, MOTORS_COMMAND)
 TRACKED = (ATTITUDE_SETPOINT, ATTALT_REFERENCE)
 #: Topics used when present (the first four: the cascade's records).
 OPTIONAL = (POSITION_SETPOINT, MIXER_SATURATION, WRENCH_DEMAND,
-            ESTIMATE_ODOM, *TRACKED)
+            ESTIMATE_ODOM, *TRACKED, LAND_DETECTED, SIM_CONTACT)
 #: The optional topics whose absence a run's warnings name (an attitude/altitude controller's
 #: bag has no position setpoint: not named there).
 _EXPECTED = (POSITION_SETPOINT, MIXER_SATURATION, WRENCH_DEMAND)

@@ -487,6 +487,50 @@ def plot_attitude_altitude(runs: Sequence[tuple[str, Any]], path: Path, title: s
     return _save(fig, path, fmt)
 
 
+#: the land detector's stages, bottom to top of the ground figure's stage panel
+LAND_STAGES = ("landed", "maybe_landed", "ground_contact", "flying")
+
+
+def plot_ground(runs: Sequence[tuple[str, Any]], path: Path, title: str = "", *,
+                caption: str = "", fmt: str = "png") -> Path:
+    """A flight with a ground (docs/ground.md): altitude [m] with its setpoint, collective
+    thrust demand [N] and the land detector's stage against time; the plant's touchdowns
+    (dots) and crashes (crosses) on the altitude, the disarmed ticks shaded in the stage
+    panel."""
+    check_format(fmt)
+    fig, ax = plt.subplots(3, 1, figsize=(7, 7.2), sharex=True, layout="constrained",
+                           gridspec_kw={"height_ratios": [2.2, 1.6, 1.2]})
+    for j, (label, tr) in enumerate(runs):
+        c, ls = _COLORS[j % len(_COLORS)], _STYLES[j % len(_STYLES)]
+        ax[0].plot(tr.t, tr.position[:, 2], color=c, ls=ls, lw=1.2, label=label)
+        if j == 0 and np.all(np.isfinite(tr.position_sp[:, 2])):
+            ax[0].plot(tr.t, tr.position_sp[:, 2], "k--", lw=0.8, label="setpoint z")
+        for e in tr.contact_events or ():
+            if e.kind in ("touchdown", "crash"):
+                z = float(np.interp(e.t, tr.t, tr.position[:, 2]))
+                ax[0].plot(e.t, z, "o" if e.kind == "touchdown" else "x", color=c, ms=6,
+                           label=f"{e.kind} {e.speed:.2f} m/s")
+        ax[1].plot(tr.t, tr.demand[:, 0], color=c, ls=ls, lw=1.0)
+        if tr.land_stage is not None:
+            st = [s.split("/")[0] for s in tr.land_stage]
+            ax[2].step(tr.t, [LAND_STAGES.index(s) if s in LAND_STAGES else np.nan
+                              for s in st], where="post", color=c, ls=ls, lw=1.2)
+            off = np.array([s.endswith("/disarmed") for s in tr.land_stage])
+            for a, b in flag_intervals(tr.t, off):
+                ax[2].axvspan(a, b, color=_SAT_COLOR, alpha=0.25, lw=0)
+    ax[0].set_ylabel("altitude z [m]")
+    ax[0].legend(fontsize=7.5)
+    ax[1].set_ylabel("thrust demand [N]")
+    ax[2].set_yticks(range(len(LAND_STAGES)), LAND_STAGES, fontsize=8)
+    ax[2].set_ylim(-0.5, len(LAND_STAGES) - 0.5)
+    ax[2].set_ylabel("land detector")
+    ax[2].set_xlabel("t [s]  (grey: disarmed)")
+    for a in ax:
+        a.grid(alpha=0.3)
+    _headline(fig, title, "altitude, thrust and land detector", caption)
+    return _save(fig, path, fmt)
+
+
 def plot_step_comparison(signals: Mapping[str, tuple[np.ndarray, Mapping[str, tuple]]],
                          path: Path, title: str = "", *, lost: Sequence[str] = (),
                          units: Mapping[str, str] | None = None, fmt: str = "png") -> Path:
@@ -533,7 +577,8 @@ def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "", *,
     :class:`quad_control.analysis.trajectory.Trajectory`): ``position_yaw.<fmt>`` (overlaid, the
     runs that flew position setpoints), ``attitude_altitude.<fmt>`` (the runs that tracked an
     attitude/altitude reference), ``thrusts_<label>.<fmt>`` each ('#' in a label becomes '_')
-    and ``rotor_thrusts.<fmt>`` (all runs, per rotor). Returns the paths.
+    and ``rotor_thrusts.<fmt>`` (all runs, per rotor), and ``ground.<fmt>``
+    (:func:`plot_ground`) of the runs with a ground. Returns the paths.
 
     ``scenario`` (a :class:`~quad_control.loop.scenario.Scenario`) gives the defaults of the
     title (:func:`scenario_title`), the caption (:func:`scenario_caption`), the disturbance
@@ -566,6 +611,12 @@ def plot_runs(out: Path, runs: list[tuple[str, object]], title: str = "", *,
                                             descriptions=descriptions,
                                             disturbances=disturbances, caption=caption or "",
                                             fmt=fmt))
+    grounded = [(label, tr) for label, tr in runs
+                if getattr(tr, "land_stage", None) is not None
+                or getattr(tr, "contact_events", None) is not None]
+    if grounded:
+        paths.append(plot_ground(grounded, out / "ground.png", title, caption=caption or "",
+                                 fmt=fmt))
     paths += [plot_thrusts(s, out / f"thrusts_{s.label.replace('#', '_')}.png", title,
                            rotor_names=names, **kw) for s in series]
     paths.append(plot_thrust_comparison(series, out / "rotor_thrusts.png", title,

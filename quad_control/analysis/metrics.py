@@ -153,6 +153,46 @@ def trajectory_metrics(tr) -> dict:
                               tr.step_time)
 
 
+def ground_metrics(tr) -> dict | None:
+    """A run with a ground (docs/ground.md; None without): from the plant's contact events
+    and the land detector's stages per tick (``tr.contact_events``, ``tr.land_stage``):
+
+    - ``touchdowns``; ``touchdown_speed_m_s`` and ``touchdown_t_s`` of the last touchdown (the
+      landing), ``max_touchdown_speed_m_s``;
+    - ``crash`` (bool), with ``crash_t_s``, ``crash_speed_m_s``, ``crash_tilt_deg``,
+      ``crash_reason`` of the first crash;
+    - with a land detector: ``landed_t_s`` (first tick landed after the last touchdown),
+      ``time_to_landed_s`` (from that touchdown), ``disarmed_t_s`` (first tick disarmed after
+      it) and ``final_stage`` (``<stage>/<flight phase>`` of the last tick).
+    """
+    ev = tr.contact_events
+    stages = tr.land_stage
+    if ev is None and stages is None:
+        return None
+    ev = tuple(ev or ())
+    td = [e for e in ev if e.kind == "touchdown"]
+    crash = [e for e in ev if e.kind == "crash"]
+    out: dict = {"touchdowns": len(td),
+                 "touchdown_speed_m_s": td[-1].speed if td else None,
+                 "touchdown_t_s": td[-1].t if td else None,
+                 "max_touchdown_speed_m_s": max(e.speed for e in td) if td else None,
+                 "crash": bool(crash)}
+    if crash:
+        c = crash[0]
+        out.update(crash_t_s=c.t, crash_speed_m_s=c.speed, crash_tilt_deg=c.tilt_deg,
+                   crash_reason=c.reason)
+    if stages is not None and len(stages):
+        t = np.asarray(tr.t, float)
+        after = t >= (td[-1].t if td else -np.inf)
+        landed = [i for i in np.flatnonzero(after) if str(stages[i]).startswith("landed/")]
+        disarmed = [i for i in np.flatnonzero(after) if str(stages[i]).endswith("/disarmed")]
+        out["landed_t_s"] = float(t[landed[0]]) if landed and td else None
+        out["time_to_landed_s"] = (float(t[landed[0]]) - td[-1].t) if landed and td else None
+        out["disarmed_t_s"] = float(t[disarmed[0]]) if disarmed and td else None
+        out["final_stage"] = str(stages[-1])
+    return out
+
+
 # --------------------------------------------------------------------------- any scenario
 #: Units of the per-segment values: positions in metres, yaw in degrees.
 UNITS = {"x1": "m", "x2": "m", "x3": "m", "yaw": "deg"}

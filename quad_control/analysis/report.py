@@ -369,6 +369,25 @@ def print_reference_table(metrics: dict, file: Any = None, hover_from: float | N
                   file=file)
 
 
+def print_ground_table(metrics: dict, file: Any = None) -> None:
+    """Per variant with a ground: the last touchdown (time, speed), the time from it to
+    landed, when it was disarmed, and any crash."""
+    file = file or sys.stdout
+    rows = []
+    for n, m in metrics["variants"].items():
+        g = m.get("ground")
+        if g is None:
+            continue
+        crash = (f"t = {g['crash_t_s']:.3f} s: {g['crash_reason']}" if g.get("crash")
+                 else "none")
+        rows.append([n, str(g["touchdowns"]), _num(g.get("touchdown_t_s"), 3),
+                     _num(g.get("touchdown_speed_m_s"), 2), _num(g.get("time_to_landed_s"), 3),
+                     _num(g.get("disarmed_t_s"), 3), crash])
+    table(["variant", "touchdowns", "touchdown [s]", "speed [m/s]", "to landed [s]",
+           "disarmed [s]", "crash"], rows, file,
+          title="ground (last touchdown; landed: the land detector's last stage)")
+
+
 def print_tables(metrics: dict, file: Any = None, **reference_kw: Any) -> None:
     """The headline table, the per-axis and attitude-error tables, paper 003's table of the
     runs that tracked a reference (``reference_kw``: see :func:`print_reference_table`) and
@@ -383,5 +402,8 @@ def print_tables(metrics: dict, file: Any = None, **reference_kw: Any) -> None:
         print(file=file)
     if any("reference" in m for m in metrics["variants"].values()):
         print_reference_table(metrics, file=file, **reference_kw)
+        print(file=file)
+    if any("ground" in m for m in metrics["variants"].values()):
+        print_ground_table(metrics, file=file)
         print(file=file)
     print_run_table(metrics, file=file)

@@ -21,6 +21,7 @@ from quad_control.analysis.metrics import (
     STEP_METRICS,
     attitude_errors,
     attitude_metrics,
+    ground_metrics,
     reference_metrics,
     tilt_metrics,
     trajectory_metrics,
@@ -70,6 +71,8 @@ def run_metrics(run: Run, hover_from: float = 1.0) -> dict:
       reference_metrics`, ``hover_from`` [s]) of a run that tracked a reference;
     - ``attitude_error``: RMS, std and peak per axis [deg] (when the run has attitude errors);
     - ``max_tilt_deg`` and ``lost`` (:func:`~quad_control.analysis.metrics.tilt_metrics`);
+    - ``ground``: touchdown speed, time to landed and any crash of a run with a ground
+      (:func:`~quad_control.analysis.metrics.ground_metrics`);
     - ``messages`` (count per topic), ``warnings`` and ``recovery`` (what was damaged, refused
       or missing in a bag; see :func:`quad_control.analysis.bag.analyse_bag`).
     """
@@ -88,6 +91,9 @@ def run_metrics(run: Run, hover_from: float = 1.0) -> dict:
     if run.att_t.size:
         m["attitude_error"] = attitude_metrics(run.att_error)
     m.update(tilt_metrics(tr.euler))
+    g = ground_metrics(tr)
+    if g is not None:
+        m["ground"] = g
     m["messages"] = dict(run.counts)
     m["warnings"] = list(run.warnings)
     m["recovery"] = dict(run.recovery)

@@ -17,9 +17,11 @@ from quad_control.topics import (
     ATTALT_REFERENCE,
     ATTITUDE_SETPOINT,
     ESTIMATE_ODOM,
+    LAND_DETECTED,
     MIXER_SATURATION,
     MOTORS_COMMAND,
     POSITION_SETPOINT,
+    SIM_CONTACT,
     SIM_ODOM,
     WRENCH_DEMAND,
 )
@@ -161,4 +163,46 @@ def trajectory_from_topics(topics: dict[str, list], thrust_max, variant: str = "
         reference=np.array(ref_rows, float).reshape(-1, 4) if refs else None,
         estimate_position=np.array(est_rows, float).reshape(-1, 7)[:, :3],
         estimate_quaternion=np.array(est_rows, float).reshape(-1, 7)[:, 3:],
+        land_stage=land_stages(topics.get(LAND_DETECTED, []), rows["t"]),
+        contact_events=contact_events(topics[SIM_CONTACT]) if SIM_CONTACT in topics else None,
     )
+
+
+def _values(status) -> dict[str, str]:
+    return {kv.key: kv.value for kv in status.values}
+
+
+def land_stages(msgs: list, t: list[float]) -> np.ndarray | None:
+    """Per tick (times ``t`` [s]) ``"<stage>/<flight phase>"`` of the latest
+    ``/quad/land_detected`` record stamped at or before it (the first one before the first
+    record); None without records."""
+    recs = sorted(((stamp_ns(m), m) for m in msgs if m.status), key=lambda x: x[0])
+    if not recs:
+        return None
+    out, k = [], 0
+    for tt in t:
+        ns = round(tt * 1e9)
+        while k + 1 < len(recs) and recs[k + 1][0] <= ns:
+            k += 1
+        st = recs[k][1].status[0]
+        out.append(f"{st.message}/{_values(st).get('flight_phase', '')}")
+    return np.array(out)
+
+
+def contact_events(msgs: list) -> tuple:
+    """The :class:`quad_sim.ground.ContactEvent` of the ``/sim/contact`` records, in time
+    order (a record whose numbers do not parse is skipped)."""
+    from quad_sim.ground import ContactEvent
+
+    out = []
+    for m in sorted(msgs, key=stamp_ns):
+        if not m.status:
+            continue
+        st = m.status[0]
+        v = _values(st)
+        try:
+            out.append(ContactEvent(stamp_ns(m) / 1e9, st.message, float(v["speed_m_s"]),
+                                    float(v["tilt_deg"]), v.get("reason", "")))
+        except (KeyError, ValueError):
+            continue
+    return tuple(out)

@@ -38,6 +38,7 @@ from quad_control.topics import (
     ATTITUDE_SETPOINT,
     ESTIMATE_ODOM,
     IMU_DATA,
+    LAND_DETECTED,
     MOCAP_POSE,
     POSITION_SETPOINT,
     RATE_SETPOINT,
@@ -77,6 +78,8 @@ class CascadeControllerNode(ControllerNode):
             fm = self.stage.flight
             self.status.update(land_detector=fm.detector.stage, flight_phase=fm.phase,
                                armed=str(fm.armed).lower())
+            self.pub_land = self.publisher_for(LAND_DETECTED)
+            self._land_sent: tuple | None = None
             self.create_service(SetBool, "~/arm", self._on_arm)
             self.create_service(Trigger, "~/land", self._on_land)
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
@@ -184,6 +187,11 @@ class CascadeControllerNode(ControllerNode):
         self._report_failsafe(was)
         if self.stage.flight is not None:
             self._report_flight()
+            fm = self.stage.flight
+            now = (fm.detector.stage, fm.phase, fm.armed)
+            if now != self._land_sent:  # the record: the first tick and every change
+                self._land_sent = now
+                self.pub_land.publish(convert.land_detected_msg(cmd.stamp, *now))
         if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
             # the rate loop's input first: it can start while the records are sent
             self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))

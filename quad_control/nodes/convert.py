@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import numpy as np
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from nav_msgs.msg import Odometry
 from sensor_msgs.msg import Imu, JointState
@@ -241,3 +242,29 @@ def motor_controls(m: JointState, n_rotors: int, n_servos: int = 0) -> np.ndarra
         raise InputError(f"/motors/command.effort: {len(m.effort)} entries, the airframe has "
                          f"{n_rotors} rotors")
     return np.array(u, dtype=float)
+
+
+def land_detected_msg(t: float, stage: str, phase: str, armed: bool) -> DiagnosticArray:
+    """``/quad/land_detected``: stamp t [s]; status[0] name ``land_detector``, message the
+    stage, values ``flight_phase`` and ``armed`` (``true`` / ``false``)."""
+    m = DiagnosticArray()
+    m.header.stamp = stamp(t)
+    m.status = [DiagnosticStatus(level=DiagnosticStatus.OK, name="land_detector",
+                                 message=stage,
+                                 values=[KeyValue(key="flight_phase", value=phase),
+                                         KeyValue(key="armed", value=str(armed).lower())])]
+    return m
+
+
+def contact_msg(ev) -> DiagnosticArray:
+    """``/sim/contact`` of a :class:`quad_sim.ground.ContactEvent`: stamp ev.t [s];
+    status[0] name ``contact``, message the kind (level ERROR for a crash), values
+    ``speed_m_s`` (down), ``tilt_deg`` and ``reason``."""
+    m = DiagnosticArray()
+    m.header.stamp = stamp(ev.t)
+    level = DiagnosticStatus.ERROR if ev.kind == "crash" else DiagnosticStatus.OK
+    m.status = [DiagnosticStatus(level=level, name="contact", message=ev.kind, values=[
+        KeyValue(key="speed_m_s", value=repr(float(ev.speed))),
+        KeyValue(key="tilt_deg", value=repr(float(ev.tilt_deg))),
+        KeyValue(key="reason", value=ev.reason)])]
+    return m

@@ -69,8 +69,10 @@ class DynamicsSimNode(QuadNode):
         # (the ground and the resting start: node_rules.plant_stage, as the in-process loop)
         self.plant = node_rules.plant_stage(p, self.airframe, self.wrench)
         self.dyn = self.plant.dyn
+        self.pub_contact = None
         if self.dyn.ground is not None:
             self.status.update(contact="", crash="")
+            self.pub_contact = self.publisher_for(topics.SIM_CONTACT)
         self.lockstep = p["mode"] == "lockstep"
         #: (topic, publishers >=, subscribers >=) of the graph of the stack ``start_graph``
         #: (the recorded topics with ``extra_subscribers`` more: a recorder, test collectors;
@@ -310,7 +312,9 @@ class DynamicsSimNode(QuadNode):
 
     def _report_contact(self, ev) -> None:
         """A ground event (:class:`quad_sim.ground.ContactEvent`): logged (a crash at ERROR)
-        and on ``/quad/status`` (``contact``, ``touchdown_speed_m_s``, ``crash``)."""
+        and on ``/quad/status`` (``contact``, ``touchdown_speed_m_s``, ``crash``), and a
+        ``/sim/contact`` record."""
+        self.pub_contact.publish(convert.contact_msg(ev))
         if ev.kind == "crash":
             self.get_logger().error(f"ground: {ev.text()}")
             self.status.update(crash=ev.text(), contact=ev.kind)
