@@ -15,6 +15,7 @@ from diagnostic_msgs.msg import DiagnosticStatus
 from nav_msgs.msg import Odometry
 
 from quad_control.analysis.bag import load_topics
+from quad_control.analysis.topics import rotor_efforts
 from quad_control.loop.closed_loop import run_inprocess
 from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import load_scenario, scenario_from_dict
@@ -27,13 +28,13 @@ pytestmark = pytest.mark.integration
 
 
 def _bag_arrays(bag) -> tuple[np.ndarray, np.ndarray]:
-    """True positions (/sim/odom) and motor commands of a run's bag, in stamp order."""
+    """True positions (/sim/odom) and rotor thrust commands of a run's bag, in stamp order."""
     topics, _, _ = load_topics(bag)
     odom = sorted(topics["/sim/odom"], key=lambda m: convert.seconds(m.header.stamp))
     motors = sorted(topics["/motors/command"], key=lambda m: convert.seconds(m.header.stamp))
     pos = np.array([[m.pose.pose.position.x, m.pose.pose.position.y, m.pose.pose.position.z]
                     for m in odom])
-    return pos, np.array([m.effort for m in motors])
+    return pos, np.array([rotor_efforts(m) for m in motors])
 
 
 @pytest.mark.parametrize("name", ["takeoff_hover_land", "takeoff_hover_land_tiltquad"])

@@ -1,4 +1,4 @@
-"""The code blocks of the READMEs, docs/howto.md and every folder README, checked by running them.
+"""The code blocks of the READMEs, docs/howto.md, docs/ground.md and every folder README, run.
 
 Every fenced ``python`` block of the READMEs below is ruff-checked (the project's rules) and
 executed in a subprocess whose working folder is a fresh temporary one (blocks reach the shipped
@@ -38,7 +38,7 @@ import pytest
 
 ROOT = Path(__file__).resolve().parent.parent
 #: the top README, the how-to page and every folder README (each one's examples run)
-READMES = ("README.md", "docs/howto.md",
+READMES = ("README.md", "docs/howto.md", "docs/ground.md",
            *sorted(str(p.relative_to(ROOT)) for p in ROOT.glob("quad_control/**/README.md")),
            "quad_sim/README.md", "config/README.md")
 _MARK = re.compile(r"^<!--\s*test:(.*?)-->\s*$")
