@@ -43,6 +43,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from quad_control.limits import QUAT_NORM_TOL
 from quad_sim.rotation import quat_conjugate, quat_exp, quat_log, quat_multiply, quat_to_rot
 from quad_sim.validation import InputError, check_finite, check_range, check_vector
 
@@ -200,8 +201,9 @@ class Estimator:
         pos = _vec("estimator.mocap_position", position, 3)
         q = _vec("estimator.mocap_quaternion", quaternion, 4)
         nq = _norm(q)
-        if abs(nq - 1.0) > 1e-3:
-            raise InputError(f"estimator.mocap_quaternion: norm {nq:.6g}, allowed: 1 +- 1e-3")
+        if abs(nq - 1.0) > QUAT_NORM_TOL:
+            raise InputError(f"estimator.mocap_quaternion: norm {nq:.6g}, allowed: 1 +- "
+                             f"{QUAT_NORM_TOL:g}")
         vel = None if velocity is None else _vec("estimator.mocap_velocity", velocity, 3)
         self._insert(self._snap(t), _MOCAP, (pos, q, vel))
 

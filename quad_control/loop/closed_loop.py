@@ -86,6 +86,7 @@ class ClosedLoop:
         ticks: deque = deque()  # (truth, /imu/data) of the ticks not yet controlled
 
         def on_truth(s: TruthSample) -> None:  # what the sensor emulator does with the truth
+            s = s.bounded()  # as dynamics_sim publishes it
             if s.tick:  # /sim/imu
                 ticks.append((s, sensors.imu_step(s.t, s.state.angular_velocity,
                                                   s.specific_force)))

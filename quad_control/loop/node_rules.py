@@ -27,10 +27,12 @@ from quad_control.config import load_airframe
 from quad_control.estimation import EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.ident.multisine import Excitation
+from quad_control.limits import wrench_bounds
 from quad_control.loop.stages import (
     AttitudeAltitudeStage,
     AttitudeSchedule,
     CascadeStage,
+    MixerStage,
     RateStage,
     SensorStage,
     SetpointSchedule,
@@ -132,9 +134,10 @@ def rate_controller(params: dict):
 
 def mixer(params: dict):
     """The airframe loads and the method x effectiveness builds for it (a combination the
-    method cannot do is refused, naming both). Returns ``(airframe, mixer)``."""
+    method cannot do is refused, naming both). Returns ``(airframe, mixer)``, the mixer in its
+    :class:`~quad_control.loop.stages.MixerStage` (q_X within the controllers' bounds)."""
     af = load_airframe(params["airframe"])
-    return af, make_mixer(MixerSpec.from_params(params), af)
+    return af, MixerStage(make_mixer(MixerSpec.from_params(params), af), wrench_bounds(af))
 
 
 def attitude_altitude_controller(params: dict):
@@ -169,23 +172,26 @@ def cascade_stage(params: dict) -> CascadeStage:
     """The ``cascade_controller``'s stage from its (checked) parameters."""
     cp, est = cascade_controller(params)
     every = round(float(params["imu_rate_hz"]) / cp.rate_hz)
-    return CascadeStage(Cascade(cp, load_airframe(params["airframe"])), est, every,
+    af = load_airframe(params["airframe"])
+    return CascadeStage(Cascade(cp, af), est, every,
                         aw_filter(params, "cascade_controller"),
                         SetpointSchedule.from_flat(params["setpoints"]),
-                        MocapFailsafe.from_params(params))
+                        MocapFailsafe.from_params(params), thrust_max=wrench_bounds(af)[0])
 
 
 def rate_stage(params: dict) -> RateStage:
     """The ``rate_controller``'s stage from its (checked) parameters."""
     return RateStage(rate_controller(params), aw_filter(params, "rate_controller"),
-                     Excitation.from_params(params))
+                     Excitation.from_params(params),
+                     bounds=wrench_bounds(load_airframe(params["airframe"])))
 
 
 def attitude_altitude_stage(params: dict) -> AttitudeAltitudeStage:
     """The ``attitude_altitude_controller``'s stage from its (checked) parameters."""
     ctrl, est, outer = attitude_altitude_controller(params)
     return AttitudeAltitudeStage(ctrl, est, AttitudeSchedule.from_flat(params["references"]),
-                                 outer=outer)
+                                 outer=outer,
+                                 bounds=wrench_bounds(load_airframe(params["airframe"])))
 
 
 #: node name -> its rules across fields

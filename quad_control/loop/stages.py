@@ -39,6 +39,7 @@ from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.interfaces import YC_AXES, AntiWindup, RateController
+from quad_control.limits import LIMITS, QUAT_NORM_TOL, clamp, clamp_vec, clamp_wrench
 from quad_sim.airframe import Airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
 from quad_sim.rotation import euler_from_quat, quat_from_euler, quat_from_yaw, yaw_from_quat
@@ -199,11 +200,13 @@ class SetpointSchedule(_Schedule):
         out-of-range values with the field and the bound, leaving the schedule unchanged.
         Returns False when it is superseded on arrival (stamp older than the setpoint in force
         at the newest tick; not stored)."""
-        p = check_vector("setpoint.position", position, 3, -1000.0, 1000.0)
+        pmax = LIMITS.position_max
+        p = check_vector("setpoint.position", position, 3, -pmax, pmax)
         q = check_vector("setpoint.orientation", quaternion, 4, -1.0, 1.0)
         n = float(np.linalg.norm(q))
-        if abs(n - 1.0) > 1e-3:
-            raise InputError(f"setpoint.orientation: quaternion norm {n:.6g}, allowed 1 +- 1e-3")
+        if abs(n - 1.0) > QUAT_NORM_TOL:
+            raise InputError(f"setpoint.orientation: quaternion norm {n:.6g}, allowed 1 +- "
+                             f"{QUAT_NORM_TOL:g}")
         return self._insert("setpoint", stamp, (p, yaw_from_quat(q)))
 
     def at(self, t: float) -> tuple[np.ndarray, float] | None:
@@ -298,6 +301,24 @@ class TruthSample:
     truth: bool
     specific_force: np.ndarray | None
 
+    def bounded(self) -> TruthSample:
+        """The truth as the simulator publishes it to the sensors (``/sim/odom``,
+        ``/sim/imu``): saturated to what the sensor emulator accepts (:data:`quad_control.
+        limits.LIMITS`' ``truth_*`` bounds: position per axis, the speed, the body rate per
+        axis, the specific force per axis); ``self`` when within them."""
+        s, lim = self.state, LIMITS
+        pos = clamp_vec(s.position, lim.truth_position_max)
+        w = clamp_vec(s.angular_velocity, lim.truth_gyro_max)
+        speed = math.sqrt(s.velocity.dot(s.velocity))
+        vel = (s.velocity if not speed > lim.truth_position_max
+               else s.velocity * (lim.truth_position_max / speed))
+        sf = (self.specific_force if self.specific_force is None
+              else clamp_vec(self.specific_force, lim.truth_accel_max))
+        if pos is s.position and w is s.angular_velocity and vel is s.velocity \
+                and sf is self.specific_force:
+            return self
+        return TruthSample(self.t, State(pos, vel, s.quaternion, w), self.tick, self.truth, sf)
+
 
 class PlantStage:
     """The simulator's stepping schedule: what ``dynamics_sim`` runs, and the in-process loop.
@@ -351,6 +372,28 @@ class PlantStage:
                 on_truth(s)
 
 
+# ----------------------------------------------------------------------------- mixer
+class MixerStage:
+    """The mixer node's core: one allocation per demand (any :class:`~quad_control.
+    interfaces.Mixer`), with q_X saturated to the wrench ``bounds`` (force [N], torque [N m])
+    that the controllers accept (:func:`quad_control.limits.wrench_bounds`); every other
+    attribute is the mixer's."""
+
+    def __init__(self, mixer, bounds: tuple[float, float]) -> None:
+        self.mixer = mixer
+        self.bounds = bounds
+
+    def allocate(self, demand: np.ndarray, actuator_state: np.ndarray | None = None):
+        a = self.mixer.allocate(demand, actuator_state)
+        q = clamp_wrench(a.q_x, *self.bounds)
+        if q is not a.q_x:
+            a.q_x = q
+        return a
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["mixer"], name)
+
+
 # ----------------------------------------------------------------------------- sensors
 class SensorStage:
     """Sensor models on the truth stream, as two independent streams: the IMU from the true
@@ -366,6 +409,10 @@ class SensorStage:
     it; without (``sync: latest``, realtime) only ticks up to the truth sample itself. Either
     way the n-th mo-cap message is that of the n-th tick, so pairing the n-th of each stream
     gives the same numbers.
+
+    The samples are saturated to what the controllers accept (:data:`quad_control.limits.
+    LIMITS`): gyro and accelerometer at their full scale, as a real IMU saturates, the mo-cap
+    position within the plausible volume.
     """
 
     def __init__(self, mocap: MocapParams, imu: ImuParams, physics_dt: float,
@@ -400,7 +447,9 @@ class SensorStage:
         if not tick:
             return None
         i = self._imu
-        return ImuSample(canonical_time(i.stamp), i.angular_velocity, i.linear_acceleration)
+        # saturated at the sensors' full scale, what the controllers accept
+        return ImuSample(canonical_time(i.stamp), clamp_vec(i.angular_velocity, LIMITS.gyro_max),
+                         clamp_vec(i.linear_acceleration, LIMITS.accel_max))
 
     def mocap_step(self, t: float, state: State) -> list[MocapSample]:
         """Truth sample at ``t`` [s] (position, attitude, velocity): sample the mo-cap if due;
@@ -420,7 +469,9 @@ class SensorStage:
             if got:
                 self._mocap = got[-1]
             s = self._mocap
-            out.append(MocapSample(canonical_time(s.stamp), s.position, s.quaternion))
+            # (within the plausible volume the controllers accept)
+            out.append(MocapSample(canonical_time(s.stamp),
+                                   clamp_vec(s.position, LIMITS.position_max), s.quaternion))
             self._mocap_tick += period
         return out
 
@@ -430,13 +481,19 @@ class CascadeStage:
     """Estimator + position/attitude cascade + the v_x,pos / v_y,T slice of an AW filter.
 
     ``every`` is the number of control ticks per cascade sample (imu rate / cascade rate).
+    ``thrust_max`` [N]: the rate loop's bound of T_c^d (the force bound of
+    :func:`quad_control.limits.wrench_bounds`); the command is saturated to T_c^d in
+    [0, thrust_max] and omega^d within +-``LIMITS.rate_sp_max``, what the rate loop accepts
+    (None: not saturated).
     """
 
     def __init__(self, cascade: Cascade, estimator: EstimatorParams, every: int = 1,
                  aw: AntiWindup | None = None,
                  setpoints: SetpointSchedule | None = None,
-                 failsafe: MocapFailsafe | None = None) -> None:
+                 failsafe: MocapFailsafe | None = None,
+                 thrust_max: float | None = None) -> None:
         self.cascade = cascade
+        self.thrust_max = thrust_max
         #: the mo-cap-lost failsafe (None: never); :attr:`failsafe_active` while it acts
         self.failsafe = failsafe
         self.failsafe_active = False
@@ -502,7 +559,11 @@ class CascadeStage:
                          np.zeros(3), self._raw[2] if np.isfinite(self._raw[2]).all()
                          else np.array([0.0, 0.0, 0.0, 1.0]))
         thrust = self._raw[0] + (float(self.aw.output()[0]) if self.aw is not None else 0.0)
-        self._cmd = CascadeCommand(imu.stamp, thrust, self._raw[1], self._raw[2])
+        rate_sp = self._raw[1]
+        if self.thrust_max is not None:  # what the rate loop accepts (one bound, shared)
+            thrust = clamp(thrust, 0.0, self.thrust_max)
+            rate_sp = clamp_vec(rate_sp, LIMITS.rate_sp_max)
+        self._cmd = CascadeCommand(imu.stamp, thrust, rate_sp, self._raw[2])
         return self._cmd
 
     def _reset(self, why: str) -> None:
@@ -540,11 +601,15 @@ class RateStage:
 
     ``excitation`` (:class:`quad_control.ident.multisine.Excitation`, None: off): its value
     at the IMU stamp is added to omega^d (paper 001's r2); :attr:`excitation_value` holds the
-    value of the last tick (what the node publishes on ``/ident/excitation``)."""
+    value of the last tick (what the node publishes on ``/ident/excitation``). ``bounds``
+    (force [N], torque [N m]): the mixer's bounds of a demand
+    (:func:`quad_control.limits.wrench_bounds`), to which the demand is saturated (None:
+    not saturated)."""
 
     def __init__(self, controller: RateController, aw: AntiWindup | None = None,
-                 excitation=None) -> None:
+                 excitation=None, bounds: tuple[float, float] | None = None) -> None:
         self.controller = controller
+        self.bounds = bounds
         self.aw = aw
         self.excitation = excitation
         self.excitation_value: np.ndarray | None = None
@@ -564,7 +629,8 @@ class RateStage:
             if not np.isfinite(tau).all():
                 raise InputError(f"rate controller: torque {np.asarray(tau).tolist()} not "
                                  "finite after a reset")
-        return Demand(imu.stamp, np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]]))
+        w = np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]])
+        return Demand(imu.stamp, w if self.bounds is None else clamp_wrench(w, *self.bounds))
 
     def _torque(self, cmd: CascadeCommand, imu: ImuSample, dt: float) -> np.ndarray:
         rate_sp = cmd.rate_sp
@@ -644,10 +710,14 @@ class AttitudeAltitudeStage:
     Before the first reference takes effect the vehicle holds level attitude, its current
     heading and altitude (the reference of the first tick). A controller built with
     ``anti_windup`` (:attr:`needs_saturation`) gets the mixer's q_X of every tick through
-    :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep)."""
+    :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep).
+    ``bounds`` (force [N], torque [N m]): the mixer's bounds of a demand, to which the demand
+    is saturated (None: not saturated)."""
 
     def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
-                 references: AttitudeSchedule | None = None, outer=None) -> None:
+                 references: AttitudeSchedule | None = None, outer=None,
+                 bounds: tuple[float, float] | None = None) -> None:
+        self.bounds = bounds
         #: optional position loop above the controller (an object with
         #: ``reference(t, position, velocity) -> AttAltReference | None``, e.g.
         #: :class:`quad_control.attitude_altitude.position_outer.PositionOuterLoop`); it
@@ -695,7 +765,8 @@ class AttitudeAltitudeStage:
             if not np.all(np.isfinite(u)):
                 raise InputError(f"attitude/altitude controller: U {u.tolist()} not finite "
                                  "after a reset")
-        return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))
+        w = np.array([0.0, 0.0, u[0], u[1], u[2], u[3]])
+        return Demand(imu.stamp, w if self.bounds is None else clamp_wrench(w, *self.bounds))
 
     @property
     def needs_saturation(self) -> bool:

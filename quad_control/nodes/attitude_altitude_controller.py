@@ -38,6 +38,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from quad_control import topics
+from quad_control.limits import QUAT_NORM_TOL
 from quad_control.loop import node_rules
 from quad_control.loop.stages import reference_pose
 from quad_control.nodes import convert, inputs
@@ -94,9 +95,9 @@ class AttitudeAltitudeControllerNode(ControllerNode):
                 raise InputError(f"reference.header.frame_id: {msg.header.frame_id!r}, "
                                  f"expected {convert.WORLD!r}")
             n = float(np.linalg.norm(q))
-            if not abs(n - 1.0) <= 1e-3:
+            if not abs(n - 1.0) <= QUAT_NORM_TOL:
                 raise InputError(f"reference.orientation: quaternion norm {n:.6g}, allowed "
-                                 "1 +- 1e-3")
+                                 f"1 +- {QUAT_NORM_TOL:g}")
             stored = self.stage.references.add(t, np.array(euler_from_quat(q / n)), p[2])
         except InputError as exc:
             self.refuse(SETPOINT_ATTITUDE, exc, "keeping the current reference")
@@ -108,7 +109,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
-        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last, self.lead_s)
 
     def on_tick_inputs(self, item: dict) -> None:
         resets = self.stage.resets

@@ -91,7 +91,7 @@ class CascadeControllerNode(ControllerNode):
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
-        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last, self.lead_s)
 
     def _report_failsafe(self, was: bool) -> None:
         st = self.stage

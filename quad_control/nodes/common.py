@@ -392,21 +392,18 @@ class QuadNode(Node):
     def checked(self, topic: str, check: Callable[[], object], gate=None,
                 stamp: Callable[[object], float] = lambda s: s.stamp,
                 consequence: str = "ignored"):
-        """Run ``check()`` (a :mod:`quad_control.nodes.inputs` check of one message, returning
-        its sample), then the stream's :class:`~quad_control.nodes.inputs.StampGate` on
-        ``stamp(sample)``; on :class:`InputError` :meth:`refuse` and return None (nothing
-        changed), else accept the stamp and return the sample."""
+        """:func:`quad_control.nodes.inputs.take`: run ``check()`` (a
+        :mod:`quad_control.nodes.inputs` check of one message, returning its sample), then the
+        stream's :class:`~quad_control.nodes.inputs.StampGate` on ``stamp(sample)``; on
+        :class:`InputError` :meth:`refuse` and return None (nothing changed), else return the
+        sample (a re-synchronised stream is logged, throttled)."""
         try:
-            sample = check()
-            if gate is not None:
-                gate.check(stamp(sample))
+            sample = inputs.take(check, gate, stamp)
         except InputError as exc:
             self.refuse(topic, exc, consequence)
             return None
-        if gate is not None:
-            if gate.resynced:
-                self.get_logger().warning(gate.resynced)
-            gate.accept(stamp(sample))
+        if gate is not None and gate.resynced:
+            self.warn_throttled("resync:" + gate.topic, gate.resynced)
         return sample
 
     def take_setpoint(self, schedule, msg) -> None:

@@ -47,7 +47,14 @@ class ControllerNode(QuadNode):
         between)."""
         names = list(streams)
         self.stream_topics = dict(streams)
-        self.gates = {s: inputs.StampGate(t) for s, t in self.stream_topics.items()}
+        rate = float(self.params.get("imu_rate_hz", self.params.get("rate_hz")))
+        #: how far [s] one message may move the node's clock (its first stream) ahead, and a
+        #: stamp lie ahead of that clock (:func:`quad_control.nodes.inputs.clock_lead`)
+        self.lead_s = inputs.clock_lead(1.0 / rate)
+        # the first stream is the node's clock; the others are anchored to it by their check
+        self.gates = {s: inputs.StampGate(t, lead_s=self.lead_s if i == 0 else
+                                          inputs.MAX_GAP_S)
+                      for i, (s, t) in enumerate(self.stream_topics.items())}
         self.sync = TickSync(names, credit=["q_x"] if saturation else None,
                              latest_on=names[0] if self.latest else None, every=every)
         qos = self.tick_qos()
@@ -101,7 +108,7 @@ class ControllerNode(QuadNode):
 
     # ------------------------------------------------------------------ saturation
     def subscribe_saturation(self) -> None:
-        self.gates["q_x"] = inputs.StampGate(SATURATION_TOPIC)
+        self.gates["q_x"] = inputs.StampGate(SATURATION_TOPIC, lead_s=self.lead_s)
         self.create_subscription(message_class(SATURATION_TOPIC), SATURATION_TOPIC,
                                  self._on_saturation, self.tick_qos())
 

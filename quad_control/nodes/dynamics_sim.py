@@ -87,7 +87,8 @@ class DynamicsSimNode(QuadNode):
         self.quality = RealtimeQuality()
         #: messages refilled on every tick (publish serializes at once: reuse is safe)
         self._imu_msg, self._motors_msg = Imu(), JointState()
-        self.gate = inputs.StampGate(MOTORS_COMMAND)
+        # (anchored: a command's stamp must lie in [t - 1 s, t] of the simulated time)
+        self.gate = inputs.StampGate(MOTORS_COMMAND, lead_s=inputs.MAX_GAP_S)
         self._cmd_time = 0.0  # simulated time of the newest valid command (or the start)
         self.command_lost = False
         self.started = False
@@ -333,7 +334,9 @@ class DynamicsSimNode(QuadNode):
 
     def _publish_truth(self, sample: TruthSample) -> None:
         """A tick's or truth instant's truth: /sim/imu at a control tick (first: it is all the
-        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
+        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant, within
+        what the sensor emulator accepts (:meth:`TruthSample.bounded`, as in process)."""
+        sample = sample.bounded()
         t, s = sample.t, sample.state
         if sample.tick:
             msg = convert.truth_imu(t, s, sample.specific_force, out=self._imu_msg)

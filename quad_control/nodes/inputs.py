@@ -15,19 +15,24 @@ What is checked (the README's reliability table lists the same):
 - array lengths (joint commands) against the airframe.
 
 :class:`StampGate` keeps a stream's stamps in order: a stamp must be newer than the last
-accepted one (or equal, for mo-cap, whose held samples repeat their stamp) and at most
-``max_gap_s`` after it. A stream whose time base really moved (a restarted simulator) is
-re-synchronised after :data:`RESYNC_SAMPLES` consecutive refused samples that advance from
-each other (strictly, at most ``max_gap_s`` apart); repeated copies of one bad stamp never do.
+accepted one (or equal, for mo-cap, whose held samples repeat their stamp) and one message may
+move the accepted clock ahead by at most its lead (:data:`~quad_control.limits.LEAD_S`, 0.1 s;
+streams anchored to the node's clock by their check: ``max_gap_s``). A larger step ahead, a
+gap of more than ``max_gap_s`` or a moved time base (a restarted simulator) is followed after
+:data:`RESYNC_SAMPLES` consecutive refused samples with distinct stamps that follow each other
+(held repeats neither count nor break the chain); repeated copies of one bad stamp never
+move it, and a real stream re-takes its gate the same way after a stray message.
+Every bound is :mod:`quad_control.limits`', shared with the producers, which saturate to it.
 """
 
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
 
 import numpy as np
 
+from quad_control.limits import LEAD_S, LIMITS, MAX_GAP_S, QUAT_NORM_TOL, Limits
+from quad_control.limits import wrench_bounds as wrench_bounds  # (re-exported)
 from quad_control.loop.stages import CascadeCommand, ImuSample, MocapSample, from_ns
 from quad_control.nodes.convert import motor_controls  # the one place for the joint layout
 from quad_control.topics import (
@@ -45,32 +50,8 @@ WORLD = "world"
 BODY = "base_link"
 
 
-@dataclass(frozen=True)
-class Limits:
-    """Plausible ranges of the measured quantities (SI units). A value outside is refused as
-    a sensor or transport fault, not clipped."""
-
-    #: body rate [rad/s]: 2000 deg/s, the full scale of a flight-controller gyro
-    gyro_max: float = 35.0
-    #: specific force [m/s^2]: 16 g, the full scale of a flight-controller accelerometer
-    accel_max: float = 16 * 9.81
-    #: position [m] in ``world`` (the bounds of ``dynamics_sim.initial_position``)
-    position_max: float = 1000.0
-    #: | |q| - 1 | of a unit quaternion
-    quat_norm_tol: float = 1e-2
-    #: body-rate setpoint [rad/s]
-    rate_sp_max: float = 35.0
-    #: a wrench (demand, q_X) bound as a multiple of the airframe's total thrust / torque
-    wrench_factor: float = 10.0
-    #: ground truth: body rate [rad/s], specific force [m/s^2], position [m] (a rigid body
-    #: can leave the sensor ranges; only absurd values are refused)
-    truth_gyro_max: float = 1000.0
-    truth_accel_max: float = 1e4
-    truth_position_max: float = 1e6
-
-
-LIMITS = Limits()
-#: Consecutive mutually consistent samples after which a stream's new time base is taken.
+#: Consecutive mutually consistent samples (distinct stamps) after which a stream's new time
+#: base, or a step ahead larger than its gate's lead, is taken.
 RESYNC_SAMPLES = 3
 
 
@@ -102,7 +83,7 @@ def check_vec3(topic: str, name: str, v, bound: float) -> np.ndarray:
     return out
 
 
-def check_quat(topic: str, name: str, q, tol: float = LIMITS.quat_norm_tol) -> np.ndarray:
+def check_quat(topic: str, name: str, q, tol: float = QUAT_NORM_TOL) -> np.ndarray:
     """(x, y, z, w), finite with a norm within ``tol`` of 1."""
     out = np.array([q.x, q.y, q.z, q.w], dtype=float)
     if not np.all(np.isfinite(out)):
@@ -147,15 +128,22 @@ def check_schedule_header(name: str, header, why: str) -> None:
         raise InputError(f"{name}.header.stamp.nanosec: {header.stamp.nanosec}, allowed < 1e9")
 
 
-def check_estimator_input(stream: str, msg, imu_clock: float | None):
+def clock_lead(period_s: float) -> float:
+    """The lead [s] of a node's clock stream whose samples come every ``period_s`` [s]:
+    :data:`~quad_control.limits.LEAD_S`, or two periods of a slower stream."""
+    return max(LEAD_S, 2.0 * float(period_s))
+
+
+def check_estimator_input(stream: str, msg, imu_clock: float | None, ahead_s: float = LEAD_S):
     """The checked sample of an estimator input (``stream`` ``imu``: :func:`check_imu`, else
-    :func:`check_mocap`); a mo-cap stamp may not lie more than 1 s ahead of ``imu_clock``, the
-    newest accepted IMU stamp [s] (the node's clock; None before the first)."""
+    :func:`check_mocap`); a mo-cap stamp may not lie more than ``ahead_s`` [s] (the node's
+    :func:`clock_lead`) ahead of ``imu_clock``, the newest accepted IMU stamp [s] (the node's
+    clock; None before the first)."""
     if stream == "imu":
         return check_imu(msg)
     s = check_mocap(msg)
-    if imu_clock is not None and s.stamp - imu_clock > 1.0:
-        raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than 1 s "
+    if imu_clock is not None and s.stamp - imu_clock > ahead_s:
+        raise InputError(f"/mocap/pose.header.stamp = {s.stamp:.6f} s: more than {ahead_s:g} s "
                          f"ahead of the node's clock t = {imu_clock:.6f} s (newest /imu/data)")
     return s
 
@@ -224,14 +212,6 @@ def check_wrench(m, topic: str, force_max: float, torque_max: float) -> tuple[fl
     return t, np.concatenate([f, tau])
 
 
-def wrench_bounds(airframe, lim: Limits = LIMITS) -> tuple[float, float]:
-    """(force [N], torque [N m]) bounds of a demand or q_X: ``wrench_factor`` x the total
-    thrust and x the total thrust at the longest arm."""
-    total = float(np.sum(airframe.thrust_max))
-    arm = max(float(np.linalg.norm(np.asarray(r.position)[:2])) for r in airframe.rotors)
-    return lim.wrench_factor * total, lim.wrench_factor * total * max(arm, 0.1)
-
-
 def check_controls(m, airframe, topic: str = MOTORS_COMMAND) -> tuple[float, np.ndarray]:
     """(stamp, u) of an actuator command: rotor thrusts [N] (``effort``), then servo angles
     [rad] (``position``), lengths from the airframe, every entry finite and within
@@ -259,48 +239,89 @@ class StampGate:
     together with the rest of its message. A stamp may repeat the last one (the default: held
     samples of a latency or a dropout repeat their stamp, and every control-path message
     carries the stamp of its sensor sample); ``strict``: it must be newer.
+
+    One message moves the accepted clock ahead by at most ``lead_s`` [s] (default
+    :data:`~quad_control.limits.LEAD_S`; a stream whose check anchors it to the node's clock,
+    such as the mo-cap, passes ``max_gap_s``). A stamp further ahead, or older than the last
+    accepted one, is refused; it is taken only when :data:`RESYNC_SAMPLES` consecutive refused
+    samples with distinct stamps follow each other (each at most ``lead_s`` after the
+    previous; repeats of a stamp neither count nor break the chain on a non-strict gate).
+    So one message cannot move the clock far ahead and lock out the real stream, a real
+    stream that continues consistently re-takes the gate after a message that did get
+    through, and a stream whose time base really moved (a restarted simulator, a gap
+    longer than ``max_gap_s``, a stretch of skipped samples) is followed after
+    :data:`RESYNC_SAMPLES` samples, held samples included.
     """
 
-    def __init__(self, topic: str, max_gap_s: float = 1.0, strict: bool = False) -> None:
+    def __init__(self, topic: str, max_gap_s: float = MAX_GAP_S, strict: bool = False,
+                 lead_s: float | None = None) -> None:
         self.topic = topic
         self.max_gap_s = float(max_gap_s)
+        self.lead_s = min(float(LEAD_S if lead_s is None else lead_s), self.max_gap_s)
         self.strict = strict
         self.last: float | None = None
-        self._candidates: list[float] = []
+        #: the chain of refused samples that follow each other: (first, newest stamp [s],
+        #: distinct stamps), or None
+        self._chain: tuple[float, float, int] | None = None
         #: set by :meth:`check` when the stream was re-synchronised (for the node to log)
         self.resynced: str | None = None
 
-    def _fits(self, t: float, last: float, strict: bool | None = None) -> bool:
-        strict = self.strict if strict is None else strict
-        newer = t > last if strict else t >= last
-        return newer and t - last <= self.max_gap_s
+    def _follows(self, t: float, last: float) -> bool:
+        newer = t > last if self.strict else t >= last
+        return newer and t - last <= self.lead_s
 
     def check(self, t: float) -> None:
         self.resynced = None
-        if self.last is None or self._fits(t, self.last):
+        if self.last is None or self._follows(t, self.last):
             return
-        c = self._candidates  # a new time base: samples that advance (strictly) from each other
-        if c and self._fits(t, c[-1], True) and len(c) + 1 >= RESYNC_SAMPLES:
-            self.resynced = (f"{self.topic}: time base moved from t = {self.last:.6f} s to "
-                             f"t = {c[0]:.6f} s ({RESYNC_SAMPLES} consistent samples): "
-                             "following it")
-            return
-        if not (c and self._fits(t, c[-1], True)):
-            c.clear()
-        c.append(t)
-        how = (("not newer than" if self.strict else "older than") if t <= self.last
-               else f"more than {self.max_gap_s:g} s after")
+        c = self._chain
+        if c is not None and self._follows(t, c[1]):
+            n = c[2] + (t != c[1])
+            if n >= RESYNC_SAMPLES:
+                self.resynced = (f"{self.topic}: time base moved from t = {self.last:.6f} s to "
+                                 f"t = {c[0]:.6f} s ({RESYNC_SAMPLES} consistent samples): "
+                                 "following it")
+                return
+            self._chain = (c[0], t, n)
+        else:
+            self._chain = (t, t, 1)
+        if t <= self.last:
+            how = "not newer than" if self.strict and t == self.last else "older than"
+        elif t - self.last > self.max_gap_s:
+            how = f"more than {self.max_gap_s:g} s after"
+        else:
+            how = f"more than {self.lead_s:g} s (one message's lead) after"
         raise InputError(f"{self.topic}.header.stamp = {t:.6f} s: {how} the last accepted "
                          f"{self.last:.6f} s")
 
     def accept(self, t: float) -> None:
         self.last = t
-        self._candidates.clear()
+        self._chain = None
 
 
-def check_near(topic: str, t: float, clock: float | None, tol: float) -> None:
-    """A stamp within ``tol`` [s] of the node's clock (the newest accepted stamp of the stream
-    that drives it; no check before the first)."""
-    if clock is not None and abs(t - clock) > tol:
-        raise InputError(f"{topic}.header.stamp = {t:.6f} s: more than {tol:g} s from the "
-                         f"node's clock t = {clock:.6f} s")
+def take(check, gate: StampGate | None = None, stamp=lambda s: s.stamp):
+    """The sample ``check()`` returns (a check of one message), after ``gate`` took its stamp
+    ``stamp(sample)``: what every node does with a message before its core sees it. Raises
+    InputError (nothing changed) when the check or the gate refuses it; ``gate.resynced``
+    then says whether the gate followed a moved stream."""
+    sample = check()
+    if gate is not None:
+        t = stamp(sample)
+        gate.check(t)
+        gate.accept(t)
+    return sample
+
+
+def check_near(topic: str, t: float, clock: float | None, ahead_s: float = LEAD_S,
+               behind_s: float = MAX_GAP_S) -> None:
+    """A stamp at most ``ahead_s`` [s] ahead of the node's clock and at most ``behind_s``
+    behind it (the clock: the newest accepted stamp of the stream that drives the node; no
+    check before the first)."""
+    if clock is None:
+        return
+    if t - clock > ahead_s:
+        raise InputError(f"{topic}.header.stamp = {t:.6f} s: more than {ahead_s:g} s ahead of "
+                         f"the node's clock t = {clock:.6f} s")
+    if clock - t > behind_s:
+        raise InputError(f"{topic}.header.stamp = {t:.6f} s: more than {behind_s:g} s behind "
+                         f"the node's clock t = {clock:.6f} s")

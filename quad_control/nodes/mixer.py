@@ -45,7 +45,7 @@ class MixerNode(QuadNode):
     def _on_demand(self, msg: WrenchStamped) -> None:
         self.progressed()
         topic = WRENCH_DEMAND
-        fmax, tmax = inputs.wrench_bounds(self._airframe)
+        fmax, tmax = self.mixer.bounds
         d = self.checked(topic, lambda: inputs.check_wrench(msg, topic, fmax, tmax), self.gate,
                          stamp=lambda s: s[0], consequence="motors keep the previous command")
         if d is None:

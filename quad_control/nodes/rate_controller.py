@@ -61,7 +61,7 @@ class RateControllerNode(ControllerNode):
         #: /clock (a paused or finished simulation stales nothing)
         self.imu_watch = Watchdog(float(self.params["failsafe.imu_timeout_s"])
                                   if self.latest else 0.0)
-        self._clock_gate = inputs.StampGate(CLOCK)
+        self._clock_gate = inputs.StampGate(CLOCK)  # (lead: LEAD_S)
         self.failsafe = ""
         self._fs_count = 0
         self.pub = self.publisher_for(WRENCH_DEMAND)
@@ -101,7 +101,8 @@ class RateControllerNode(ControllerNode):
     # ------------------------------------------------------------------ inputs
     def check_input(self, stream: str, msg):
         """The checked sample of a tick input (:mod:`quad_control.nodes.inputs`): fields, frame,
-        stamp order, and for the setpoints a stamp within 1 s of the newest IMU sample."""
+        stamp order, and for the setpoints a stamp at most the clock's lead ahead of the newest
+        IMU sample and at most 1 s behind it."""
         clock = self.gates["imu"].last
         if stream == "imu":
             return inputs.check_imu(msg)
@@ -111,7 +112,7 @@ class RateControllerNode(ControllerNode):
             out = inputs.check_thrust_setpoint(msg, self._force_max)
         else:
             out = inputs.check_rate_setpoint(msg)
-        inputs.check_near(self.gates[stream].topic, out[0], clock, 1.0)
+        inputs.check_near(self.gates[stream].topic, out[0], clock, self.lead_s)
         return out
 
     def accepted(self, stream: str, sample) -> None:

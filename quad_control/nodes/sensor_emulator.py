@@ -37,7 +37,10 @@ class SensorEmulatorNode(QuadNode):
         self.create_subscription(Imu, SIM_IMU, self._on_imu, qos)
         self.create_subscription(Odometry, SIM_ODOM, self._on_odom, qos)
         self._seen = {SIM_IMU: False, SIM_ODOM: False}
-        self.gates = {t: inputs.StampGate(t) for t in self._seen}
+        # (the truth rate, at least the mo-cap's, is not a parameter here)
+        leads = {SIM_IMU: inputs.clock_lead(1.0 / float(self.params["imu.rate_hz"])),
+                 SIM_ODOM: inputs.clock_lead(1.0 / float(self.params["mocap.rate_hz"]))}
+        self.gates = {t: inputs.StampGate(t, lead_s=leads[t]) for t in self._seen}
         self.waiting_log(lambda: [self.topic_state(t) for t, seen in self._seen.items()
                                   if not seen])
 
