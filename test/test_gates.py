@@ -245,3 +245,69 @@ def test_the_same_tolerance_for_setpoints_and_odometry():
     with pytest.raises(InputError, match=r"norm"):
         inputs.check_odometry(m)
     assert math.isclose(inputs.LIMITS.quat_norm_tol, 1e-3)
+
+
+def test_repeated_log_lines_are_throttled_with_the_number_not_logged():
+    """One line per kind per period of wall time; the next one says how many were not
+    logged; another kind is logged at once."""
+    from quad_control.nodes.throttle import LogThrottle
+
+    now = [0.0]
+    th = LogThrottle(1.0, clock=lambda: now[0])
+    assert th.admit("tick refused") == 0
+    assert all(th.admit("tick refused") is None for _ in range(500))
+    assert th.admit("reset") == 0
+    now[0] = 1.0
+    assert th.admit("tick refused") == 500
+
+
+@pytest.fixture()
+def rclpy_ctx():
+    import rclpy
+
+    from quad_control.ros.graph import free_domain_id
+
+    rclpy.init(domain_id=free_domain_id(),
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    yield
+    rclpy.try_shutdown()
+
+
+class _Log:
+    def __init__(self) -> None:
+        self.lines: list[tuple[str, str]] = []
+
+    def __getattr__(self, level):
+        return lambda text: self.lines.append((level, text))
+
+
+@pytest.mark.parametrize("node", ["rate_controller", "cascade_controller"])
+def test_tick_refused_is_logged_throttled(rclpy_ctx, node):
+    """A stage that refuses every tick (a fault the checks did not catch): 200 ticks give
+    one "tick refused" line, not 200, and nothing else changes."""
+    import importlib
+
+    mod = importlib.import_module(f"quad_control.nodes.{node}")
+    cls = next(c for c in vars(mod).values()
+               if isinstance(c, type) and getattr(c, "NODE_NAME", "") == node)
+    n = cls()
+    log = _Log()
+    n.get_logger = lambda: log
+
+    def refuse(*_a):
+        raise InputError("estimator.mocap_quaternion: norm 1.005, allowed: 1 +- 0.001")
+
+    n.stage.on_tick = refuse
+    try:
+        for k in range(200):
+            t = k * TS
+            n.push("imu", convert.imu_msg(ImuSample(t, np.zeros(3), np.array([0, 0, 9.81]))))
+            if node == "cascade_controller":
+                n.push("mocap", convert.pose_msg(t, [0.0, 0.0, 0.0], Q1))
+            else:
+                n.push("sp", convert.rates_setpoint_msg(CascadeCommand(t, 19.6, np.zeros(3),
+                                                                       Q1)))
+    finally:
+        n.destroy_node()
+    refused = [t for _, t in log.lines if "tick refused" in t]
+    assert len(refused) == 1, log.lines[:5]

@@ -335,7 +335,9 @@ def test_flood_of_10000_setpoints_arrives_whole_with_schedule_qos():
     cascade (before: 1 305-1 562 of 10 000, silently, with keep-last 1000)."""
     received, lost, took, log = _flood(SCHEDULE_QOS)
     assert (received, lost) == (N_FLOOD, 0), (received, lost, took)
-    assert log.count("setpoint from t=") == N_FLOOD
+    # taken, and logged throttled (one line per second, saying how many more)
+    assert 1 <= log.count("setpoint from t=") < N_FLOOD / 10, log.count("setpoint from t=")
+    assert "more since the last line" in log
     assert "lost before delivery" not in log
 
 
@@ -348,6 +350,6 @@ def test_flood_from_a_keep_last_publisher_reports_what_was_lost():
                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     received, lost, took, log = _flood(qos)
     assert received + lost == N_FLOOD, (received, lost, took)
-    assert log.count("setpoint from t=") == received
+    assert 1 <= log.count("setpoint from t=") < N_FLOOD / 10  # throttled
     if lost:  # measured: about 6 200 received, 3 800 lost
         assert "messages lost before delivery" in log and f"({lost} in all" in log, log[-2000:]

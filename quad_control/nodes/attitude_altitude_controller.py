@@ -116,7 +116,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         try:
             demand = self.stage.on_tick(item["imu"], item["mocap"])
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
         self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))

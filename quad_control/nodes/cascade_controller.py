@@ -99,14 +99,14 @@ class CascadeControllerNode(ControllerNode):
             return
         fs = st.failsafe
         if st.failsafe_active:
-            self.get_logger().warning(
+            self.warn_throttled("mocap lost",
                 f"/mocap/pose lost: newest sample {st.mocap_age:.3f} s old at t = "
                 f"{st.estimate.stamp:.3f} s (limit "
                 f"failsafe.mocap_timeout_s = {fs.mocap_timeout_s:g} s): failsafe {MOCAP_LOST}, "
                 f"level attitude, descending at {fs.descend_speed:g} m/s on the IMU")
             self.status.update(failsafe=MOCAP_LOST)  # (after the log line: tests read both)
         else:
-            self.get_logger().warning("/mocap/pose back: position control resumes")
+            self.warn_throttled("mocap back", "/mocap/pose back: position control resumes")
             self.status.update(failsafe="")
 
     def on_tick_inputs(self, item: dict) -> None:
@@ -119,7 +119,7 @@ class CascadeControllerNode(ControllerNode):
         try:
             cmd = self.stage.on_tick(imu, mocap)
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
         self._report_failsafe(was)

@@ -27,7 +27,6 @@ from __future__ import annotations
 import importlib
 import math
 import os
-import re
 import signal
 import sys
 import time
@@ -50,6 +49,7 @@ from quad_control.config import default_params
 from quad_control.nodes import convert, inputs, timing
 from quad_control.nodes.executor import LeanExecutor
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
+from quad_control.nodes.throttle import LogThrottle, kind_of
 from quad_control.topics import SETPOINT_POSE
 from quad_control.yaml_load import load_yaml_file
 from quad_sim.validation import InputError
@@ -145,8 +145,17 @@ def qos_of(topic_name: str) -> QoSProfile:
 
 #: Wall time [s] between two log lines about one kind of refused message on one topic.
 REFUSAL_LOG_PERIOD_S = 1.0
-#: numbers in a refusal reason (masked to group repeated faults of one kind)
-_NUMBERS = re.compile(r"[-+]?(\d+\.?\d*(e[-+]?\d+)?|nan|inf)")
+#: Characters of a log line or error message at most (a longer one is cut, saying so): a
+#: refused 10 MB value must not become a 10 MB line.
+MAX_LINE_CHARS = 2000
+
+
+def short(text: object, limit: int = MAX_LINE_CHARS) -> str:
+    """``str(text)`` cut to ``limit`` characters (saying how many were cut)."""
+    s = str(text)
+    if len(s) <= limit:
+        return s
+    return f"{s[:limit]}... [{len(s) - limit} more characters cut]"
 
 #: int64 bounds of an :class:`IntegerRange` without a lower / upper bound
 _INT64 = (-(2**63), 2**63 - 1)
@@ -204,7 +213,8 @@ class QuadNode(Node):
         self.status = NodeStatus(self)  # /quad/status: state and per-topic counts
         #: refused messages per topic (``refused:<topic>`` on /quad/status), see :meth:`refuse`
         self.refused: dict[str, int] = {}
-        self._refusal_log: dict[str, tuple[float, int]] = {}
+        #: every line the node may repeat goes through it (:mod:`quad_control.nodes.throttle`)
+        self.throttle = LogThrottle(REFUSAL_LOG_PERIOD_S)
         self.status.add_source(lambda: {f"refused:{t}": n for t, n in self.refused.items()})
         self.schema = schema.schema_of(self.NODE_NAME)
         # checked before declaring (raises InputError: main() reports and exits 2), so that a
@@ -310,8 +320,8 @@ class QuadNode(Node):
         for p in changes:
             why = self._refused_by_rclpy(p)
             if why:
-                self.get_logger().error(f"refused parameter change {p.name} = {_show(p.value)}: "
-                                        f"{why}; keeping the old value")
+                self.error_throttled(f"param:{p.name}", f"refused parameter change {p.name} = "
+                                     f"{_show(p.value)}: {why}; keeping the old value")
         return changes
 
     def _refused_by_rclpy(self, p) -> str:
@@ -362,13 +372,13 @@ class QuadNode(Node):
             validated = self.validate(candidate)
         except (InputError, KeyError, TypeError, ValueError) as exc:
             names = ", ".join(f"{p.name} = {_show(p.value)}" for p in changes)
-            self.get_logger().error(f"refused parameter change {names}: {exc}; keeping the old "
-                                    "value")
-            return SetParametersResult(successful=False, reason=str(exc))
+            self.error_throttled("param:" + ",".join(p.name for p in changes),
+                                 f"refused parameter change {names}: {exc}; keeping the old value")
+            return SetParametersResult(successful=False, reason=short(exc))
         self.params = candidate
         self.apply(candidate, validated)
-        self.get_logger().info("parameters changed: " +
-                               ", ".join(f"{p.name} = {_show(p.value)}" for p in changes))
+        self.log_throttled("info", "param changed", "parameters changed: " +
+                           ", ".join(f"{p.name} = {_show(p.value)}" for p in changes))
         return SetParametersResult(successful=True)
 
     def refuse(self, topic: str, reason: object, consequence: str = "ignored") -> None:
@@ -378,16 +388,12 @@ class QuadNode(Node):
         with its numbers masked), with the number of such refusals since the previous line.
         The caller has changed no state."""
         self.refused[topic] = self.refused.get(topic, 0) + 1
-        now = time.monotonic()
-        key = topic + _NUMBERS.sub("#", str(reason))  # one line per kind of fault
-        last, quiet = self._refusal_log.get(key, (-math.inf, 0))
-        if now - last < REFUSAL_LOG_PERIOD_S:
-            self._refusal_log[key] = (last, quiet + 1)
+        quiet = self.throttle.admit(topic + kind_of(str(reason)))  # one line per kind of fault
+        if quiet is None:
             return
         more = f" ({quiet} more like it since the last line)" if quiet else ""
-        self.get_logger().error(f"{topic} refused: {reason}; {consequence}{more} "
+        self.get_logger().error(f"{topic} refused: {short(reason)}; {consequence}{more} "
                                 f"[{self.refused[topic]} refused on {topic} in all]")
-        self._refusal_log[key] = (now, 0)
 
     def checked(self, topic: str, check: Callable[[], object], gate=None,
                 stamp: Callable[[object], float] = lambda s: s.stamp,
@@ -427,19 +433,25 @@ class QuadNode(Node):
                 f"effect (tick t={schedule.now:.3f} s): superseded, not flown"))
             return
         pos = [round(float(x), 3) for x in p]
-        self.get_logger().info(f"setpoint from t={t:.3f} s: position {pos} m")
+        self.log_throttled("info", "setpoint", f"setpoint from t={t:.3f} s: position {pos} m")
 
-    def warn_throttled(self, key: str, text: str, period: float = REFUSAL_LOG_PERIOD_S) -> None:
-        """A WARN line at most once per ``period`` s of wall time per ``key`` (with the number
-        of repeats not logged in between)."""
-        now = time.monotonic()
-        last, quiet = self._refusal_log.get("warn:" + key, (-math.inf, 0))
-        if now - last < period:
-            self._refusal_log["warn:" + key] = (last, quiet + 1)
+    def log_throttled(self, level: str, key: str, text: str) -> None:
+        """A line at ``level`` (``info``, ``warning``, ``error``) at most once per
+        :data:`REFUSAL_LOG_PERIOD_S` s of wall time per ``key`` (with the number of repeats not
+        logged in between); long values in ``text`` are cut (:func:`short`)."""
+        quiet = self.throttle.admit(f"{level}:{key}")
+        if quiet is None:
             return
         more = f" ({quiet} more since the last line)" if quiet else ""
-        self.get_logger().warning(text + more)
-        self._refusal_log["warn:" + key] = (now, 0)
+        getattr(self.get_logger(), level)(short(text) + more)
+
+    def warn_throttled(self, key: str, text: str) -> None:
+        """:meth:`log_throttled` at WARN."""
+        self.log_throttled("warning", key, text)
+
+    def error_throttled(self, key: str, text: str) -> None:
+        """:meth:`log_throttled` at ERROR."""
+        self.log_throttled("error", key, text)
 
     def waiting_log(self, what: Callable[[], list[str]], period: float = 2.0) -> None:
         """Every ``period`` s of wall time with no progress, say what the node waits for (log

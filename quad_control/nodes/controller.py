@@ -127,10 +127,10 @@ class ControllerNode(QuadNode):
 
     # ------------------------------------------------------------------ resets
     def log_reset(self, before: int) -> None:
-        """Log the stage's reset since ``before`` resets (none: nothing)."""
+        """Log the stage's reset since ``before`` resets (none: nothing; throttled)."""
         if self.stage.resets != before:
-            self.get_logger().error(f"controller states reset: {self.stage.reset_reason} "
-                                    f"({self.stage.resets} resets in all)")
+            self.error_throttled("reset", f"controller states reset: {self.stage.reset_reason} "
+                                 f"({self.stage.resets} resets in all)")
 
 
 __all__ = ["SATURATION_TOPIC", "ControllerNode"]

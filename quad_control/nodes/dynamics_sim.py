@@ -201,7 +201,8 @@ class DynamicsSimNode(QuadNode):
         if self.command_lost:
             self.command_lost = False
             self.status.update(failsafe="")
-            self.get_logger().warning(f"/motors/command back at t = {self.dyn.time:.3f} s")
+            self.warn_throttled("command back",
+                                f"/motors/command back at t = {self.dyn.time:.3f} s")
         self._cmd_time = self.dyn.time
         if self.lockstep:
             self.commands.append(clipped)
@@ -226,7 +227,7 @@ class DynamicsSimNode(QuadNode):
         hold = np.array(self.dyn.actuator_state, dtype=float)
         hold[:af.n_rotors] = 0.0
         self.plant.apply(hold)
-        self.get_logger().error(
+        self.error_throttled("command lost",
             f"/motors/command lost: the newest valid command is {age:.3f} s old at t = "
             f"{self.dyn.time:.3f} s (limit command_timeout_s = {limit:g} s): failsafe "
             f"{COMMAND_LOST}, rotors commanded to 0")
@@ -254,9 +255,9 @@ class DynamicsSimNode(QuadNode):
                 f"/sim/disturbance: change point stamped t={t:.3f} s arrived after a newer one "
                 f"took effect (t={self.wrench.now:.3f} s): superseded, not applied"))
             return
-        self.get_logger().info(f"disturbance from t={t:.3f} s: force "
-                               f"{[w.force.x, w.force.y, w.force.z]} N, torque "
-                               f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
+        self.log_throttled("info", "disturbance", f"disturbance from t={t:.3f} s: force "
+                           f"{[w.force.x, w.force.y, w.force.z]} N, torque "
+                           f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
 
     # ------------------------------------------------------------------ stepping
     def _advance(self) -> None:

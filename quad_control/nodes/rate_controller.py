@@ -119,8 +119,8 @@ class RateControllerNode(ControllerNode):
         if stream == "imu":
             self.imu_watch.feed(sample.stamp)
             if self.failsafe:
-                self.get_logger().warning(f"/imu/data back at t = {sample.stamp:.3f} s: "
-                                          "rate control resumes")
+                self.warn_throttled("imu back", f"/imu/data back at t = {sample.stamp:.3f} s: "
+                                    "rate control resumes")
                 self._set_failsafe("")
 
     # ------------------------------------------------------------------ failsafe
@@ -138,7 +138,7 @@ class RateControllerNode(ControllerNode):
             return
         frac = float(self.params["failsafe.imu_lost_thrust_fraction"])
         if not self.failsafe:
-            self.get_logger().error(
+            self.error_throttled("imu lost",
                 f"/imu/data lost: newest valid sample {self.imu_watch.age(now):.3f} s old at "
                 f"t = {now:.3f} s (limit failsafe.imu_timeout_s = {self.imu_watch.timeout:g} "
                 f"s): failsafe {IMU_LOST}, zero torque, thrust {frac:g} x hover")
@@ -185,7 +185,7 @@ class RateControllerNode(ControllerNode):
         try:
             d = self.stage.on_tick(imu, cmd)
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
         if self.exc_pub is not None:  # before the demand: recorded when the tick is
