@@ -150,7 +150,7 @@ class CascadeControllerNode(ControllerNode):
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
-        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last, self.lead_s)
 
     def _report_failsafe(self, was: bool) -> None:
         st = self.stage
@@ -158,14 +158,14 @@ class CascadeControllerNode(ControllerNode):
             return
         fs = st.failsafe
         if st.failsafe_active:
-            self.get_logger().warning(
+            self.warn_throttled("mocap lost",
                 f"/mocap/pose lost: newest sample {st.mocap_age:.3f} s old at t = "
                 f"{st.estimate.stamp:.3f} s (limit "
                 f"failsafe.mocap_timeout_s = {fs.mocap_timeout_s:g} s): failsafe {MOCAP_LOST}, "
                 f"level attitude, descending at {fs.descend_speed:g} m/s on the IMU")
             self.status.update(failsafe=MOCAP_LOST)  # (after the log line: tests read both)
         else:
-            self.get_logger().warning("/mocap/pose back: position control resumes")
+            self.warn_throttled("mocap back", "/mocap/pose back: position control resumes")
             self.status.update(failsafe="")
 
     def on_tick_inputs(self, item: dict) -> None:
@@ -181,7 +181,7 @@ class CascadeControllerNode(ControllerNode):
         try:
             cmd = self.stage.on_tick(imu, mocap)
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
         self._report_failsafe(was)

@@ -87,7 +87,8 @@ class DynamicsSimNode(QuadNode):
         self.quality = RealtimeQuality()
         #: messages refilled on every tick (publish serializes at once: reuse is safe)
         self._imu_msg, self._motors_msg = Imu(), JointState()
-        self.gate = inputs.StampGate(MOTORS_COMMAND)
+        # (anchored: a command's stamp must lie in [t - 1 s, t] of the simulated time)
+        self.gate = inputs.StampGate(MOTORS_COMMAND, lead_s=inputs.MAX_GAP_S)
         self._cmd_time = 0.0  # simulated time of the newest valid command (or the start)
         self.command_lost = False
         self.started = False
@@ -200,7 +201,8 @@ class DynamicsSimNode(QuadNode):
         if self.command_lost:
             self.command_lost = False
             self.status.update(failsafe="")
-            self.get_logger().warning(f"/motors/command back at t = {self.dyn.time:.3f} s")
+            self.warn_throttled("command back",
+                                f"/motors/command back at t = {self.dyn.time:.3f} s")
         self._cmd_time = self.dyn.time
         if self.lockstep:
             self.commands.append(clipped)
@@ -225,7 +227,7 @@ class DynamicsSimNode(QuadNode):
         hold = np.array(self.dyn.actuator_state, dtype=float)
         hold[:af.n_rotors] = 0.0
         self.plant.apply(hold)
-        self.get_logger().error(
+        self.error_throttled("command lost",
             f"/motors/command lost: the newest valid command is {age:.3f} s old at t = "
             f"{self.dyn.time:.3f} s (limit command_timeout_s = {limit:g} s): failsafe "
             f"{COMMAND_LOST}, rotors commanded to 0")
@@ -253,9 +255,9 @@ class DynamicsSimNode(QuadNode):
                 f"/sim/disturbance: change point stamped t={t:.3f} s arrived after a newer one "
                 f"took effect (t={self.wrench.now:.3f} s): superseded, not applied"))
             return
-        self.get_logger().info(f"disturbance from t={t:.3f} s: force "
-                               f"{[w.force.x, w.force.y, w.force.z]} N, torque "
-                               f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
+        self.log_throttled("info", "disturbance", f"disturbance from t={t:.3f} s: force "
+                           f"{[w.force.x, w.force.y, w.force.z]} N, torque "
+                           f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
 
     # ------------------------------------------------------------------ stepping
     def _advance(self) -> None:
@@ -356,7 +358,9 @@ class DynamicsSimNode(QuadNode):
 
     def _publish_truth(self, sample: TruthSample) -> None:
         """A tick's or truth instant's truth: /sim/imu at a control tick (first: it is all the
-        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
+        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant, within
+        what the sensor emulator accepts (:meth:`TruthSample.bounded`, as in process)."""
+        sample = sample.bounded()
         t, s = sample.t, sample.state
         if sample.tick:
             msg = convert.truth_imu(t, s, sample.specific_force, out=self._imu_msg)
