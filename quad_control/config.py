@@ -10,6 +10,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
+from quad_control.limits import MAX_FILE_BYTES, MAX_STRING_CHARS
 from quad_control.yaml_load import load_yaml_file
 from quad_sim import airframe as _airframe
 from quad_sim.validation import InputError
@@ -68,8 +69,23 @@ def airframe_path(name_or_path: str | Path) -> Path:
 
 
 def load_airframe(name_or_path: str | Path) -> _airframe.Airframe:
-    """Load a shipped airframe by name (``"x500"``) or any airframe file by path."""
-    return _airframe.load_airframe(airframe_path(name_or_path))
+    """Load a shipped airframe by name (``"x500"``) or any airframe file by path. InputError
+    (one line) for a name longer than :data:`~quad_control.limits.MAX_STRING_CHARS`, a file
+    that cannot be read or is larger than :data:`~quad_control.limits.MAX_FILE_BYTES`."""
+    text = str(name_or_path)
+    if len(text) > MAX_STRING_CHARS:
+        raise InputError(f"airframe: a name of {len(text)} characters ({text[:60]!r}...), "
+                         f"allowed at most {MAX_STRING_CHARS} (quad_control.limits."
+                         "MAX_STRING_CHARS)")
+    p = airframe_path(name_or_path)
+    try:
+        size = p.stat().st_size if p.is_file() else 0
+    except OSError as exc:
+        raise InputError(f"airframe {text!r}: cannot be read ({exc.strerror or exc})") from None
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"airframe file {p}: {size} bytes, allowed at most {MAX_FILE_BYTES} "
+                         "(quad_control.limits.MAX_FILE_BYTES)")
+    return _airframe.load_airframe(p)
 
 
 def default_params(node_name: str) -> dict:

@@ -25,6 +25,16 @@ MAX_GAP_S = 1.0
 #: following samples confirm it (:class:`quad_control.nodes.inputs.StampGate`).
 LEAD_S = 0.1
 
+# Sizes of what users write (parameter files, scenario and variant files, parameter values):
+# larger inputs are refused at once, naming the file or key and the limit.
+#: a YAML file read by :func:`quad_control.yaml_load.load_yaml_file` [bytes] (256 KiB: a few
+#: thousand setpoints; the pure-Python YAML parser takes seconds per MiB)
+MAX_FILE_BYTES = 256 * 1024
+#: characters of a string parameter (PATH_MAX: names and paths)
+MAX_STRING_CHARS = 4096
+#: entries of an array parameter (20 000 setpoints of 5 numbers)
+MAX_ARRAY_ENTRIES = 100_000
+
 
 @dataclass(frozen=True)
 class Limits:
@@ -85,5 +95,6 @@ def clamp_wrench(w: np.ndarray, force_max: float, torque_max: float) -> np.ndarr
                            clamp_vec(np.asarray(vals[3:]), torque_max)])
 
 
-__all__ = ["LEAD_S", "LIMITS", "MAX_GAP_S", "QUAT_NORM_TOL", "Limits", "clamp", "clamp_vec",
-           "clamp_wrench", "wrench_bounds"]
+__all__ = ["LEAD_S", "LIMITS", "MAX_ARRAY_ENTRIES", "MAX_FILE_BYTES", "MAX_GAP_S",
+           "MAX_STRING_CHARS", "QUAT_NORM_TOL", "Limits", "clamp", "clamp_vec", "clamp_wrench",
+           "wrench_bounds"]

@@ -21,7 +21,20 @@ from dataclasses import dataclass, field
 
 import numpy as np
 
+from quad_control.limits import MAX_ARRAY_ENTRIES, MAX_STRING_CHARS
 from quad_sim.validation import InputError, check_range, check_vector
+
+#: characters of a value echoed in a refusal at most
+SHOWN_CHARS = 200
+
+
+def _r(value) -> str:
+    """``repr(value)``, cut to :data:`SHOWN_CHARS` characters (a refused 10 MB value must
+    not become a 10 MB message)."""
+    if isinstance(value, list | tuple) and len(value) > SHOWN_CHARS:
+        value = list(value[:SHOWN_CHARS])
+    text = repr(value)
+    return text if len(text) <= SHOWN_CHARS else f"{text[:SHOWN_CHARS]}... ({len(text)} characters)"
 
 TYPES = ("bool", "int", "float", "str", "float_array", "str_array")
 #: Placeholder for the space inside a range: a comment is not wrapped there.
@@ -104,13 +117,16 @@ class Param:
         ``node.name``, the value and the bound."""
         f = f"{node}.{self.name}" if node else self.name
         t = self.type
+        if isinstance(value, str) and len(value) > MAX_STRING_CHARS:
+            raise InputError(f"{f}: a string of {len(value)} characters ({_r(value)}), allowed "
+                             f"at most {MAX_STRING_CHARS} (quad_control.limits.MAX_STRING_CHARS)")
         if t == "bool":
             if isinstance(value, bool | np.bool_):
                 return bool(value)
-            raise InputError(f"{f}: {value!r} is not a boolean (allowed: true, false)")
+            raise InputError(f"{f}: {_r(value)} is not a boolean (allowed: true, false)")
         if t == "int":
             if isinstance(value, bool) or not isinstance(value, numbers.Integral):
-                raise InputError(f"{f}: {value!r} is not an integer (allowed: an integer in "
+                raise InputError(f"{f}: {_r(value)} is not an integer (allowed: an integer in "
                                  f"{self.range_text() or '(-inf, inf)'})")
             v = int(value)
             lo = -math.inf if self.lo is None else self.lo
@@ -121,38 +137,41 @@ class Param:
         if t == "float":
             if not _is_number(value):
                 allowed = "a real number" + (f" in {self.range_text()}" if self.bounded else "")
-                raise InputError(f"{f}: {value!r} is not a number (allowed: {allowed})")
+                raise InputError(f"{f}: {_r(value)} is not a number (allowed: {allowed})")
             return check_range(f, value, -math.inf if self.lo is None else self.lo,
                                math.inf if self.hi is None else self.hi,
                                lo_open=self.lo_open, hi_open=self.hi_open)
         if t == "str":
             if not isinstance(value, str):
-                raise InputError(f"{f}: {value!r} is not a string")
+                raise InputError(f"{f}: {_r(value)} is not a string")
             if self.choices and value not in self.choices:
-                raise InputError(f"{f}: {value!r}, allowed: {', '.join(self.choices)}")
+                raise InputError(f"{f}: {_r(value)}, allowed: {', '.join(self.choices)}")
             return value
         entries = self._entries(f, value)
+        if len(entries) > MAX_ARRAY_ENTRIES:
+            raise InputError(f"{f}: {len(entries)} entries, allowed at most {MAX_ARRAY_ENTRIES} "
+                             "(quad_control.limits.MAX_ARRAY_ENTRIES)")
         if self.length is not None and len(entries) != self.length:
             raise InputError(f"{f}: expected {self.length} entries, got {len(entries)} "
-                             f"({entries!r})")
+                             f"({_r(entries)})")
         if t == "str_array":
             bad = [e for e in entries if not isinstance(e, str)]
             if bad:
-                raise InputError(f"{f}: {bad[0]!r} is not a string (allowed: a list of strings)")
+                raise InputError(f"{f}: {_r(bad[0])} is not a string (allowed: a list of strings)")
             if self.choices:
                 for i, e in enumerate(entries):
                     if e not in self.choices:
-                        raise InputError(f"{f}[{i}]: {e!r}, allowed: {', '.join(self.choices)}")
+                        raise InputError(f"{f}[{i}]: {_r(e)}, allowed: {', '.join(self.choices)}")
             return [str(e) for e in entries]
         bad = [e for e in entries if not _is_number(e)]
         if bad:
-            raise InputError(f"{f}: {bad[0]!r} is not a number (allowed: a list of numbers)")
+            raise InputError(f"{f}: {_r(bad[0])} is not a number (allowed: a list of numbers)")
         arr = check_vector(f, entries, self.length,
                            -math.inf if self.lo is None else self.lo,
                            math.inf if self.hi is None else self.hi)
         if (self.lo_open and self.lo is not None and np.any(arr <= self.lo)) or \
                 (self.hi_open and self.hi is not None and np.any(arr >= self.hi)):
-            raise InputError(f"{f}: {arr.tolist()}, allowed each in {self.range_text()}")
+            raise InputError(f"{f}: {_r(arr.tolist())}, allowed each in {self.range_text()}")
         return [float(x) for x in arr]
 
     def _entries(self, f: str, value) -> list:
@@ -162,11 +181,11 @@ class Param:
         if isinstance(value, str):
             if self.type == "str_array":  # a single topic typed on the command line
                 return [value] if value else []
-            raise InputError(f"{f}: {value!r} is not a list")
+            raise InputError(f"{f}: {_r(value)} is not a list")
         try:
             return list(value)
         except TypeError:
-            raise InputError(f"{f}: {value!r} is not a list") from None
+            raise InputError(f"{f}: {_r(value)} is not a list") from None
 
 
 @dataclass(frozen=True)
@@ -212,10 +231,11 @@ class NodeSchema:
 
 def unknown_message(node: str, name: str, allowed) -> str:
     """``node: unknown parameter 'name'`` with the close matches (or the allowed names)."""
-    close = difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
+    close = (difflib.get_close_matches(name, list(allowed), n=3, cutoff=0.6)
+             if len(name) <= SHOWN_CHARS else [])
     hint = (f"did you mean {', '.join(close)}?" if close
             else f"allowed: {', '.join(sorted(allowed))}")
-    return f"{node}: unknown parameter {name!r}; {hint}"
+    return f"{node}: unknown parameter {_r(name)}; {hint}"
 
 
 def check_table(where: str, values: dict, table: tuple[Param, ...], *,

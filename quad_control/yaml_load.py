@@ -12,6 +12,7 @@ from pathlib import Path
 
 import yaml
 
+from quad_control.limits import MAX_FILE_BYTES
 from quad_sim.validation import InputError
 
 _MERGE_TAG = "tag:yaml.org,2002:merge"
@@ -51,6 +52,8 @@ def loads(text: str, source: str = "<string>"):
         return yaml.load(text, Loader=UniqueKeyLoader)
     except DuplicateKeyError as exc:
         raise InputError(f"{source}: {exc.problem}") from None
+    except RecursionError:
+        raise InputError(f"{source}: nested too deeply") from None
     except yaml.YAMLError as exc:
         mark = getattr(exc, "problem_mark", None)
         where = f" at line {mark.line + 1}, column {mark.column + 1}" if mark is not None else ""
@@ -60,14 +63,27 @@ def loads(text: str, source: str = "<string>"):
 
 def load_yaml_file(path: str | Path, what: str = "file"):
     """The content of a YAML file (UniqueKeyLoader). InputError ``"<what> <path>: ..."`` for a
-    missing or unreadable file, a file that is not UTF-8 text (a binary file), a syntax error
+    missing or unreadable file, one larger than :data:`~quad_control.limits.MAX_FILE_BYTES`
+    (refused before it is read), a file that is not UTF-8 text (a binary file), a syntax error
     or a duplicate key (with the line)."""
     p = Path(path)
-    source = f"{what} {p}"
-    if not p.exists():
+    shown = str(p) if len(str(p)) <= 300 else f"{str(p)[:300]}... ({len(str(p))} characters)"
+    source = f"{what} {shown}"
+    try:
+        exists = p.exists()
+    except OSError as exc:
+        raise InputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+    if not exists:
         raise InputError(f"{source}: no such file")
-    if not p.is_file():
-        raise InputError(f"{source}: not a file")
+    try:
+        if not p.is_file():
+            raise InputError(f"{source}: not a file")
+        size = p.stat().st_size
+    except OSError as exc:  # a name too long, a path through a file ...
+        raise InputError(f"{source}: cannot be read ({exc.strerror or exc})") from None
+    if size > MAX_FILE_BYTES:
+        raise InputError(f"{source}: {size} bytes, allowed at most {MAX_FILE_BYTES} "
+                         "(quad_control.limits.MAX_FILE_BYTES)")
     try:
         data = p.read_bytes()
     except OSError as exc:

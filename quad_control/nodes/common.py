@@ -46,7 +46,7 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from quad_control import schema, topics
 from quad_control.config import default_params
-from quad_control.nodes import convert, inputs, timing
+from quad_control.nodes import _startup_sigint, convert, inputs, timing
 from quad_control.nodes.executor import LeanExecutor
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.nodes.throttle import LogThrottle, kind_of
@@ -603,14 +603,38 @@ def _no_keyboard_interrupt(signum, frame) -> None:
 
 def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     """Start, spin until SIGINT/SIGTERM, stop cleanly. Returns the exit code: 2, with one
-    line naming the cause and no traceback, for a command line, params file, parameter value
-    or environment the node refuses."""
+    line naming the cause (cut to :data:`MAX_LINE_CHARS`) and no traceback, for a command
+    line, params file, parameter value or environment the node refuses; 0 on SIGINT at any
+    time, start-up included (no KeyboardInterrupt traceback)."""
     name = getattr(factory, "NODE_NAME", "node")
+    try:
+        _restore_sigint()
+        return _run_node(factory, name, args)
+    except KeyboardInterrupt:
+        rclpy.try_shutdown()
+        return 0
+
+
+def _restore_sigint() -> None:
+    """Python's own SIGINT handler again (KeyboardInterrupt), in place of the one
+    :mod:`quad_control.nodes` installs for the imports of a node executable."""
+    try:
+        if signal.getsignal(signal.SIGINT) is _startup_sigint:
+            signal.signal(signal.SIGINT, signal.default_int_handler)
+    except ValueError:  # not the main thread
+        pass
+
+
+def _error(name: str, text: object) -> None:
+    print(f"[{name}] error: {short(text)}", file=sys.stderr, flush=True)
+
+
+def _run_node(factory: Callable[[], Node], name: str, args: list[str] | None) -> int:
     try:
         for f in params_files(sys.argv[1:] if args is None else list(args)):
             check_params_file(name, f)
     except InputError as exc:
-        print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
+        _error(name, exc)
         return 2
     args = float_lists(name, sys.argv if args is None else list(args))
     if not getattr(factory, "KEYBOARD_INTERRUPT", True):
@@ -622,7 +646,7 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     try:
         rclpy.init(args=args)
     except Exception as exc:  # rcl refuses the command line or the environment (no node yet)
-        print(f"[{name}] error: {_arguments_error(exc)}", file=sys.stderr, flush=True)
+        _error(name, _arguments_error(exc))
         return 2
     if _SIGINTS:  # a SIGINT before rclpy's handler was there: stop as it would have
         rclpy.try_shutdown()
@@ -636,11 +660,10 @@ def run_node(factory: Callable[[], Node], args: list[str] | None = None) -> int:
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     except InputError as exc:
-        print(f"[{name}] error: {exc}", file=sys.stderr, flush=True)
+        _error(name, exc)
         code = 2
     except rclpy.exceptions.ParameterException as exc:  # rclpy's own (use_sim_time, ...)
-        print(f"[{name}] error: parameter refused by rclpy: {exc}", file=sys.stderr,
-              flush=True)
+        _error(name, f"parameter refused by rclpy: {exc}")
         code = 2
     except Exception:
         # a callback that was running when SIGINT/SIGTERM shut the context down fails to
