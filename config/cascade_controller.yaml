@@ -103,20 +103,23 @@ cascade_controller:
       events: []
     # Land detector and landing (quad_control/land, after PX4's MulticopterLandDetector).
     land:
-      # [s] time through the land detector's three stages (PX4 LNDMC_TRIG_TIME); range [0.1, 10]
+      # [s] time through the land detector's three stages (PX4 LNDMC_TRIG_TIME); range [0.1, 10];
+      # read-only
       trigger_time_s: 1.0
       # [m/s] vertical speed below which the vehicle does not move (PX4 LNDMC_Z_VEL_MAX); range
-      # [0.01, 5]
+      # [0.01, 5]; read-only
       z_vel_max: 0.25
-      # [m/s] horizontal speed allowed when landed (PX4 LNDMC_XY_VEL_MAX); range [0.01, 10]
+      # [m/s] horizontal speed allowed when landed (PX4 LNDMC_XY_VEL_MAX); range [0.01, 10];
+      # read-only
       xy_vel_max: 1.5
-      # [deg/s] body rate allowed when maybe landed (PX4 LNDMC_ROT_MAX); range [0.1, 360]
+      # [deg/s] body rate allowed when maybe landed (PX4 LNDMC_ROT_MAX); range [0.1, 360]; read-only
       rot_max_deg_s: 20.0
-      # [-] ground contact: thrust at most this fraction of hover; range [0, 1]
+      # [-] ground contact: thrust at most this fraction of hover; range [0, 1]; read-only
       low_thrust_fraction: 0.3
-      # [-] maybe landed: thrust at most this fraction of hover; range [0, 1]
+      # [-] maybe landed: thrust at most this fraction of hover; range [0, 1]; read-only
       minimal_thrust_fraction: 0.1
-      # [m/s] descent speed of a landing (PX4 MPC_LAND_SPEED); range [0.05, 5]
+      # [m/s] descent speed of a landing (PX4 MPC_LAND_SPEED); range [0.05, 5]; read-only
       land_speed: 0.7
-      # [s] disarm this long after landed (PX4 COM_DISARM_LAND); < 0: never; range [-1, 600]
+      # [s] disarm this long after landed (PX4 COM_DISARM_LAND); < 0: never; range [-1, 600];
+      # read-only
       disarm_after_s: 2.0

@@ -369,23 +369,23 @@ the rotors of the x500 airframe.""", (
           "2 land (the scenario's events fill it); the service ~/arm (std_srvs/SetBool) and "
           "~/land (std_srvs/Trigger) do the same at run time", True, 0.0, 1e6),
     Param("land.trigger_time_s", "float", 1.0, "s",
-          "time through the land detector's three stages (PX4 LNDMC_TRIG_TIME)", False,
+          "time through the land detector's three stages (PX4 LNDMC_TRIG_TIME)", True,
           0.1, 10.0),
     Param("land.z_vel_max", "float", 0.25, "m/s",
-          "vertical speed below which the vehicle does not move (PX4 LNDMC_Z_VEL_MAX)", False,
+          "vertical speed below which the vehicle does not move (PX4 LNDMC_Z_VEL_MAX)", True,
           0.01, 5.0),
     Param("land.xy_vel_max", "float", 1.5, "m/s",
-          "horizontal speed allowed when landed (PX4 LNDMC_XY_VEL_MAX)", False, 0.01, 10.0),
+          "horizontal speed allowed when landed (PX4 LNDMC_XY_VEL_MAX)", True, 0.01, 10.0),
     Param("land.rot_max_deg_s", "float", 20.0, "deg/s",
-          "body rate allowed when maybe landed (PX4 LNDMC_ROT_MAX)", False, 0.1, 360.0),
+          "body rate allowed when maybe landed (PX4 LNDMC_ROT_MAX)", True, 0.1, 360.0),
     Param("land.low_thrust_fraction", "float", 0.3, "-",
-          "ground contact: thrust at most this fraction of hover", False, 0.0, 1.0),
+          "ground contact: thrust at most this fraction of hover", True, 0.0, 1.0),
     Param("land.minimal_thrust_fraction", "float", 0.1, "-",
-          "maybe landed: thrust at most this fraction of hover", False, 0.0, 1.0),
+          "maybe landed: thrust at most this fraction of hover", True, 0.0, 1.0),
     Param("land.land_speed", "float", 0.7, "m/s",
-          "descent speed of a landing (PX4 MPC_LAND_SPEED)", False, 0.05, 5.0),
+          "descent speed of a landing (PX4 MPC_LAND_SPEED)", True, 0.05, 5.0),
     Param("land.disarm_after_s", "float", 2.0, "s",
-          "disarm this long after landed (PX4 COM_DISARM_LAND); < 0: never", False,
+          "disarm this long after landed (PX4 COM_DISARM_LAND); < 0: never", True,
           -1.0, 600.0),
 ), groups={**ATTITUDE_LAWS.groups(),
            "ground": "Ground (scenario key ground): arming and take-off from the ground "
@@ -592,9 +592,13 @@ anti_windup on, the node also reads /mixer/saturation (q_X).""", (
       for p in CASCADE_CONTROLLER.params
       if p.name in ("setpoints", "kp_pos", "kp_vel", "ki_vel", "kd_vel", "n_vel")),
     *(dataclasses.replace(p, read_only=True) for p in attalt_parameters()),
+    *(p for p in CASCADE_CONTROLLER.params
+      if p.name.startswith(("ground.", "arming.", "land."))),
 ), groups={"estimator": "State estimator (quad_control/estimation): mo-cap + IMU fusion, as "
                         "in the cascade_controller (read-only here).",
-           **attalt_groups()})
+           **attalt_groups(),
+           **{k: v for k, v in CASCADE_CONTROLLER.groups.items()
+              if k in ("ground", "arming", "land")}})
 
 #: node name -> schema, in the order of the nodes
 SCHEMAS: dict[str, NodeSchema] = {s.node: s for s in (

@@ -146,7 +146,8 @@ TOPICS: tuple[Topic, ...] = (
     Topic(SIM_DISTURBANCE, "geometry_msgs/msg/WrenchStamped", "schedule", (),
           ("dynamics_sim",), recorded=False,
           description="disturbance wrench (schedule): force world [N], torque body [N m]"),
-    Topic(LAND_DETECTED, "diagnostic_msgs/msg/DiagnosticArray", "control", _CTRL,
+    Topic(LAND_DETECTED, "diagnostic_msgs/msg/DiagnosticArray", "control",
+          ("cascade_controller", "attitude_altitude_controller"),
           description="with a ground: the land detector's stage (status[0].message), the "
                       "flight phase and armed (values), on change (PX4's "
                       "vehicle_land_detected)"),

@@ -37,25 +37,29 @@ def _bag_arrays(bag) -> tuple[np.ndarray, np.ndarray]:
     return pos, np.array([rotor_efforts(m) for m in motors])
 
 
-@pytest.mark.parametrize("name", ["takeoff_hover_land", "takeoff_hover_land_tiltquad"])
-def test_lockstep_takeoff_hover_land_reproduces_inprocess(name, tmp_path):
-    """Rest to rest through the nodes: every true position and every motor command equal the
-    in-process loop's bit for bit; the cascade reports landed and disarmed, the simulator the
-    touchdown and its speed, the logs every stage change."""
+@pytest.mark.parametrize("name, variant", [
+    ("takeoff_hover_land", "baseline"), ("takeoff_hover_land_tiltquad", "baseline"),
+    ("takeoff_hover_land", "integral_lqr")])
+def test_lockstep_takeoff_hover_land_reproduces_inprocess(name, variant, tmp_path):
+    """Rest to rest through the nodes (the cascade_rate stack on both vehicles, paper 003's
+    integral LQR on the x500): every true position and every motor command equal the
+    in-process loop's bit for bit; the controller reports landed and disarmed, the simulator
+    the touchdown and its speed, the logs every stage change."""
     sc = load_scenario(name)
-    run = run_pipeline(sc, progress=False, bag=tmp_path / "bag")
-    ref = run_inprocess(sc)
+    run = run_pipeline(sc, variant, progress=False, bag=tmp_path / "bag")
+    ref = run_inprocess(sc, variant)
+    node = "cascade_controller" if variant == "baseline" else "attitude_altitude_controller"
     pos, motors = _bag_arrays(run.bag)
     np.testing.assert_array_equal(pos, ref.position)
     np.testing.assert_array_equal(motors, ref.thrust_cmd)
-    cas = run.status["cascade_controller"].values
+    cas = run.status[node].values
     assert (cas["land_detector"], cas["flight_phase"], cas["armed"]) == \
         ("landed", "disarmed", "false")
     sim = run.status["dynamics_sim"].values
     td = [e for e in ref.contact_events if e.kind == "touchdown"][-1]
     assert sim["contact"] == "touchdown" and float(sim["touchdown_speed_m_s"]) == td.speed
     assert sim["crash"] == ""
-    log = run.node_logs["cascade_controller"]
+    log = run.node_logs[node]
     for text in ("armed -> true", "flight_phase -> takeoff", "land_detector -> ground_contact",
                  "land_detector -> maybe_landed", "land_detector -> landed",
                  "armed -> false"):

@@ -211,5 +211,24 @@ def test_scenario_ground_and_events_refusals():
     with pytest.raises(InputError, match="set by the scenario"):
         node_parameters(scenario_from_dict(_takeoff_land(
             params={"dynamics_sim": {"ground.height_m": 1.0}})))
-    with pytest.raises(InputError, match="attitude_altitude stack has no arming"):
-        node_parameters(scenario_from_dict(_takeoff_land()), "aibc")
+    refs = _takeoff_land(references=[{"t_s": 0.0, "altitude_m": 1.0}])
+    del refs["setpoints"]
+    with pytest.raises(InputError, match="lands on position setpoints"):
+        node_parameters(scenario_from_dict(refs), "aibc")
+
+
+def test_paper003_controller_takes_off_and_lands():
+    """The attitude_altitude stack (paper 003's integral LQR under the position loop) flies the
+    same scenario through the same FlightManager: disarmed, take-off, landing on the land
+    command, landed and disarmed, no crash."""
+    sc = scenario_from_dict(_takeoff_land(
+        duration_s=7.0, events=[{"t_s": 0.2, "action": "arm"}, {"t_s": 3.0, "action": "land"}],
+        setpoints=[{"t_s": 0.0}, {"t_s": 0.3, "position_m": [0.0, 0.0, 0.6]}]))
+    tr = run_inprocess(sc, "integral_lqr")
+    stages = [s for _, s in _changes(tr)]
+    assert stages[0] == f"{LANDED}/{DISARMED}" and f"{FLYING}/{FLYING}" in stages
+    assert f"{LANDED}/{IDLE}" in stages[stages.index(f"{FLYING}/{FLYING}"):]
+    assert stages[-1] == f"{LANDED}/{DISARMED}"
+    assert tr.position[:, 2].max() > 0.5
+    assert not any(e.kind == "crash" for e in tr.contact_events)
+    assert tr.thrust_cmd[-1].tolist() == [0.0] * 4

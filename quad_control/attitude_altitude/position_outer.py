@@ -50,8 +50,10 @@ class PositionOuterLoop:
         return cls(gains, mass, gravity, ts, setpoints,
                    math.radians(float(params["tilt_max_deg"])))
 
-    def reference(self, t: float, position, velocity) -> AttAltReference | None:
-        sp = self.setpoints.at(t)
+    def reference(self, t: float, position, velocity, setpoint=None) -> AttAltReference | None:
+        """The reference of the setpoint in force at ``t`` [s] (``setpoint``: this (position
+        [m], yaw [rad]) instead, e.g. a landing's)."""
+        sp = self.setpoints.at(t) if setpoint is None else setpoint
         if sp is None:
             return None
         p_sp, yaw_sp = sp

@@ -79,7 +79,7 @@ class ClosedLoop:
                            State.hover(scenario.initial_position, scenario.initial_yaw), wrench,
                            ground, bool(ds.get("ground.start_landed", False)))
         plant.stop_at_crash = ground is not None and bool(ds["ground.stop_at_crash"])
-        flight = getattr(getattr(control, "cascade", None), "flight", None)
+        flight = getattr(control, "flight", None)  # the stack's FlightManager (a ground)
         stages: list[str] = []  # per tick: the land detector's stage and the flight phase
         n_rotors = af.n_rotors
         keys = ("t", "p", "v", "q", "w", "psp", "ysp", "yc", "cmd", "act", "qx", "sat", "att",

@@ -125,18 +125,19 @@ def cascade_controller(params: dict):
     return cp, estimator_params(params, af.gravity)
 
 
-def flight_manager(params: dict, cp: CascadeParams | None = None) -> FlightManager | None:
-    """The ``cascade_controller``'s arming / land-detector logic (None without
-    ``ground.enabled``): hover thrust m g, the resting CG height = ground height minus the
-    lowest foot of the airframe minus the static deflection of the plant's default ground."""
+def flight_manager(params: dict) -> FlightManager | None:
+    """The arming / land-detector logic of the ``cascade_controller`` or the
+    ``attitude_altitude_controller`` (None without ``ground.enabled``): hover thrust m g, the
+    resting CG height = ground height minus the lowest foot of the airframe minus the static
+    deflection of the plant's default ground, the position loop's z gain ``kp_pos[2]``."""
     if not params.get("ground.enabled", False):
         return None
     af = load_airframe(params["airframe"])
-    cp = cp or CascadeParams.from_params(params)
     rest = (float(params["ground.height_m"]) - float(af.feet[:, 2].min())
             - GroundParams().static_deflection_m)
+    kp_z = float(check_vector("kp_pos", params["kp_pos"], 3, 0.0, 1e4)[2])
     return FlightManager(LandParams.from_params(params), af.mass * af.gravity, rest,
-                         float(cp.gains.kp_pos[2]), bool(params["ground.start_landed"]),
+                         kp_z, bool(params["ground.start_landed"]),
                          parse_events(params.get("arming.events", [])))
 
 
@@ -197,7 +198,7 @@ def cascade_stage(params: dict) -> CascadeStage:
     return CascadeStage(Cascade(cp, load_airframe(params["airframe"])), est, every,
                         aw_filter(params, "cascade_controller"),
                         SetpointSchedule.from_flat(params["setpoints"]),
-                        MocapFailsafe.from_params(params), flight_manager(params, cp))
+                        MocapFailsafe.from_params(params), flight_manager(params))
 
 
 def rate_stage(params: dict) -> RateStage:
@@ -238,7 +239,7 @@ def attitude_altitude_stage(params: dict) -> AttitudeAltitudeStage:
     """The ``attitude_altitude_controller``'s stage from its (checked) parameters."""
     ctrl, est, outer = attitude_altitude_controller(params)
     return AttitudeAltitudeStage(ctrl, est, AttitudeSchedule.from_flat(params["references"]),
-                                 outer=outer)
+                                 outer=outer, flight=flight_manager(params))
 
 
 #: node name -> its rules across fields

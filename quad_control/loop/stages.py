@@ -732,7 +732,10 @@ class AttitudeAltitudeStage:
     :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep)."""
 
     def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
-                 references: AttitudeSchedule | None = None, outer=None) -> None:
+                 references: AttitudeSchedule | None = None, outer=None,
+                 flight: FlightManager | None = None) -> None:
+        #: arming, take-off, landing (None: no ground); needs the position loop ``outer``
+        self.flight = flight
         #: optional position loop above the controller (an object with
         #: ``reference(t, position, velocity) -> AttAltReference | None``, e.g.
         #: :class:`quad_control.attitude_altitude.position_outer.PositionOuterLoop`); it
@@ -759,6 +762,8 @@ class AttitudeAltitudeStage:
             self._last_imu = imu.stamp
         est = estimate_from(self.estimator.estimate, imu.gyro)
         self.estimate = est
+        if self.flight is not None and self.outer is not None:
+            return self._flight_tick(imu, est)
         if self.outer is not None:
             e = self.estimator.estimate
             ref = self.outer.reference(imu.stamp, e.position, e.velocity)
@@ -781,6 +786,44 @@ class AttitudeAltitudeStage:
                 raise InputError(f"attitude/altitude controller: U {u.tolist()} not finite "
                                  "after a reset")
         return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))
+
+    def _flight_tick(self, imu: ImuSample, est: AttAltEstimate) -> Demand:
+        """A tick under the :class:`~quad_control.land.FlightManager` (as
+        :meth:`CascadeStage._flight_tick`): motors off (a zero demand, the controller and the
+        position loop not updated: their integrators hold), the setpoint, or a landing
+        descent, U1 capped by the ground contact's ramp."""
+        fm = self.flight
+        e = self.estimator.estimate
+        yaw = float(est.euler[2])
+        sp = self.outer.setpoints.at(imu.stamp)
+        if sp is None:
+            if self._hold_sp is None:
+                self._hold_sp = (e.position.copy(), yaw)
+            sp = self._hold_sp
+        d = fm.update(imu.stamp, e.position, e.velocity, yaw, imu.gyro, sp)
+        dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
+        self._last = imu.stamp
+        if d.reset:
+            self.controller.reset()
+            self.outer.position.reset()
+        if d.motors_off:
+            self.reference = AttAltReference(np.array([0.0, 0.0, yaw]), est.z)
+            fm.commanded(0.0)
+            return Demand(imu.stamp, np.zeros(6))
+        ref = self.outer.reference(imu.stamp, e.position, e.velocity, d.setpoint)
+        self.reference = ref
+        u = np.array(self.controller.update(ref, est, dt), float)
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(self.controller.state))):
+            self.controller.reset()
+            self.resets += 1
+            self.reset_reason = f"U {u.tolist()} or controller state not finite"
+            u = np.array(self.controller.update(ref, est, dt), float)
+        if d.thrust_cap is not None:
+            u[0] = min(u[0], d.thrust_cap)
+        fm.commanded(float(u[0]))
+        return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))
+
+    _hold_sp: tuple | None = None
 
     @property
     def needs_saturation(self) -> bool:

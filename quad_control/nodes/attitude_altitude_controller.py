@@ -73,6 +73,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         if self.stage.outer is not None:
             schedule_subscription(self, PoseStamped, SETPOINT_POSE,
                                   lambda m: self.take_setpoint(self.stage.outer.setpoints, m))
+        self.setup_flight(self.stage.flight if self.stage.outer is not None else None)
 
     def validate(self, params: dict):
         """The airframe, its gains file and the controller section build; the estimator
@@ -112,12 +113,14 @@ class AttitudeAltitudeControllerNode(ControllerNode):
 
     def on_tick_inputs(self, item: dict) -> None:
         resets = self.stage.resets
+        self.flight_requests(item["imu"].stamp)
         try:
             demand = self.stage.on_tick(item["imu"], item["mocap"])
         except InputError as exc:
             self.get_logger().error(f"tick refused: {exc}")
             return
         self.log_reset(resets)
+        self.flight_report(demand.stamp)
         self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
         ref = self.stage.reference
         if self._sent is None or not (ref.z == self._sent[1]

@@ -26,7 +26,6 @@ from __future__ import annotations
 
 from geometry_msgs.msg import PoseStamped, TwistStamped
 from nav_msgs.msg import Odometry
-from std_srvs.srv import SetBool, Trigger
 
 from quad_control.failsafe import MOCAP_LOST, MocapFailsafe
 from quad_control.loop import node_rules
@@ -38,7 +37,6 @@ from quad_control.topics import (
     ATTITUDE_SETPOINT,
     ESTIMATE_ODOM,
     IMU_DATA,
-    LAND_DETECTED,
     MOCAP_POSE,
     POSITION_SETPOINT,
     RATE_SETPOINT,
@@ -72,16 +70,7 @@ class CascadeControllerNode(ControllerNode):
                          saturation=self.stage.aw is not None)
         schedule_subscription(self, PoseStamped, SETPOINT_POSE, self._on_setpoint)
         self._truth: State | None = None
-        self._flight_seen = 0  # FlightManager events already logged
-        self._requests: list[str] = []  # service requests, applied at the next cascade sample
-        if self.stage.flight is not None:
-            fm = self.stage.flight
-            self.status.update(land_detector=fm.detector.stage, flight_phase=fm.phase,
-                               armed=str(fm.armed).lower())
-            self.pub_land = self.publisher_for(LAND_DETECTED)
-            self._land_sent: tuple | None = None
-            self.create_service(SetBool, "~/arm", self._on_arm)
-            self.create_service(Trigger, "~/land", self._on_land)
+        self.setup_flight(self.stage.flight)
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
             self.create_subscription(Odometry, SIM_ODOM, self._on_truth, self.tick_qos())
 
@@ -107,46 +96,6 @@ class CascadeControllerNode(ControllerNode):
         if self.ground_truth and self.checked(
                 SIM_ODOM, lambda: inputs.check_odometry(msg), stamp=lambda t: t) is not None:
             self._truth = convert.state_from_odometry(msg)
-
-    def _on_arm(self, request, response):
-        """``~/arm`` (SetBool): the request is taken; the arming decision is the flight
-        manager's at the next cascade sample (logged and on /quad/status)."""
-        self._requests.append("arm" if request.data else "disarm")
-        response.success = True
-        response.message = (f"{self._requests[-1]} requested: applied at the next cascade "
-                            "sample (see armed on /quad/status)")
-        return response
-
-    def _on_land(self, request, response):
-        """``~/land`` (Trigger): land where the vehicle is, at the next cascade sample."""
-        self._requests.append("land")
-        response.success = True
-        response.message = "land requested: applied at the next cascade sample"
-        return response
-
-    def _flight_requests(self, t: float) -> None:
-        fm = self.stage.flight
-        for r in self._requests:
-            ok, msg = getattr(fm, r)(t)
-            if ok:  # (a refusal is a flight-manager event, logged by _report_flight)
-                self.get_logger().info(f"~/{'land' if r == 'land' else 'arm'}: {msg}")
-        self._requests.clear()
-
-    def _report_flight(self) -> None:
-        """The flight manager's new events: logged, and the state on /quad/status."""
-        fm = self.stage.flight
-        new = fm.events[self._flight_seen:]
-        if not new:
-            return
-        self._flight_seen = len(fm.events)
-        for ev in new:
-            if ev.what == "refused":
-                self.warn_throttled(f"refused {ev.value}", f"{ev.value} refused at t = "
-                                    f"{ev.t:.3f} s: {ev.why}")
-            else:
-                self.get_logger().info(ev.text())
-        self.status.update(land_detector=fm.detector.stage, flight_phase=fm.phase,
-                           armed=str(fm.armed).lower())
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
@@ -175,9 +124,8 @@ class CascadeControllerNode(ControllerNode):
             imu = ImuSample(imu.stamp, s.angular_velocity, imu.accel)
             mocap = MocapSample(imu.stamp, s.position, s.quaternion)
         resets, was = self.stage.resets, self.stage.failsafe_active
-        if self._requests and self.stage.flight is not None and \
-                self.stage._ticks % self.stage.every == 0:
-            self._flight_requests(imu.stamp)
+        if self.stage._ticks % self.stage.every == 0:  # a cascade sample
+            self.flight_requests(imu.stamp)
         try:
             cmd = self.stage.on_tick(imu, mocap)
         except InputError as exc:
@@ -185,13 +133,7 @@ class CascadeControllerNode(ControllerNode):
             return
         self.log_reset(resets)
         self._report_failsafe(was)
-        if self.stage.flight is not None:
-            self._report_flight()
-            fm = self.stage.flight
-            now = (fm.detector.stage, fm.phase, fm.armed)
-            if now != self._land_sent:  # the record: the first tick and every change
-                self._land_sent = now
-                self.pub_land.publish(convert.land_detected_msg(cmd.stamp, *now))
+        self.flight_report(cmd.stamp)
         if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
             # the rate loop's input first: it can start while the records are sent
             self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))

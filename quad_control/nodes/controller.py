@@ -14,6 +14,12 @@
   controller) and, in lockstep, waits for it before the next tick (a credit).
 - **Resets**: a stage that reset non-finite states says so (``resets``, ``reset_reason``);
   :meth:`ControllerNode.log_reset` logs it once per reset.
+- **Arming** (with a ground, :meth:`ControllerNode.setup_flight`): the services ``~/arm``
+  (``std_srvs/srv/SetBool``) and ``~/land`` (``std_srvs/srv/Trigger``) of the node that owns
+  the :class:`~quad_control.land.FlightManager`, requests applied at the next controller
+  sample (:meth:`ControllerNode.flight_requests`); every stage, phase and arming change and
+  every refusal logged, on ``/quad/status`` (``land_detector``, ``flight_phase``, ``armed``)
+  and recorded on ``/quad/land_detected`` (:meth:`ControllerNode.flight_report`).
 - **Waiting**: what the node waits for (``waiting_for`` on ``/quad/status``) names the topics
   of the streams still missing.
 """
@@ -22,11 +28,13 @@ from __future__ import annotations
 
 from collections.abc import Callable
 
+from std_srvs.srv import SetBool, Trigger
+
 from quad_control.config import load_airframe
-from quad_control.nodes import inputs
+from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import QuadNode, message_class
 from quad_control.nodes.sync import TickSync
-from quad_control.topics import MIXER_SATURATION
+from quad_control.topics import LAND_DETECTED, MIXER_SATURATION
 
 #: the mixer's saturation excess q_X
 SATURATION_TOPIC = MIXER_SATURATION
@@ -119,6 +127,73 @@ class ControllerNode(QuadNode):
         self.run_ticks()
 
     # ------------------------------------------------------------------ resets
+    # ------------------------------------------------------------------ arming (ground)
+    flight = None
+
+    def setup_flight(self, flight) -> None:
+        """With a :class:`~quad_control.land.FlightManager` (None: nothing): the services,
+        the ``/quad/land_detected`` publisher and the first report."""
+        self.flight = flight
+        if flight is None:
+            return
+        self._flight_seen = 0  # events already logged
+        self._requests: list[str] = []  # service requests, applied at the next sample
+        self._land_sent: tuple | None = None
+        self.pub_land = self.publisher_for(LAND_DETECTED)
+        self.status.update(land_detector=flight.detector.stage, flight_phase=flight.phase,
+                           armed=str(flight.armed).lower())
+        self.create_service(SetBool, "~/arm", self._on_arm)
+        self.create_service(Trigger, "~/land", self._on_land)
+
+    def _on_arm(self, request, response):
+        """``~/arm`` (SetBool: true arms, false disarms): taken; the decision is the flight
+        manager's at the next controller sample (logged, ``armed`` on /quad/status)."""
+        self._requests.append("arm" if request.data else "disarm")
+        response.success = True
+        response.message = (f"{self._requests[-1]} requested: applied at the next controller "
+                            "sample (see armed on /quad/status)")
+        return response
+
+    def _on_land(self, request, response):
+        """``~/land`` (Trigger): land where the vehicle is, at the next controller sample."""
+        self._requests.append("land")
+        response.success = True
+        response.message = "land requested: applied at the next controller sample"
+        return response
+
+    def flight_requests(self, t: float) -> None:
+        """Before a controller sample at ``t`` [s]: the service requests since the last one."""
+        if self.flight is None or not self._requests:
+            return
+        for r in self._requests:
+            ok, msg = getattr(self.flight, r)(t)
+            if ok:  # (a refusal is a flight-manager event, logged by flight_report)
+                self.get_logger().info(f"~/{'land' if r == 'land' else 'arm'}: {msg}")
+        self._requests.clear()
+
+    def flight_report(self, stamp: float) -> None:
+        """After a tick stamped ``stamp`` [s]: the flight manager's new events logged, the
+        state on /quad/status, and a ``/quad/land_detected`` record on the first tick and at
+        every change."""
+        fm = self.flight
+        if fm is None:
+            return
+        new = fm.events[self._flight_seen:]
+        if new:
+            self._flight_seen = len(fm.events)
+            for ev in new:
+                if ev.what == "refused":
+                    self.warn_throttled(f"refused {ev.value}", f"{ev.value} refused at t = "
+                                        f"{ev.t:.3f} s: {ev.why}")
+                else:
+                    self.get_logger().info(ev.text())
+            self.status.update(land_detector=fm.detector.stage, flight_phase=fm.phase,
+                               armed=str(fm.armed).lower())
+        now = (fm.detector.stage, fm.phase, fm.armed)
+        if now != self._land_sent:
+            self._land_sent = now
+            self.pub_land.publish(convert.land_detected_msg(stamp, *now))
+
     def log_reset(self, before: int) -> None:
         """Log the stage's reset since ``before`` resets (none: nothing)."""
         if self.stage.resets != before:

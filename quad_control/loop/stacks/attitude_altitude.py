@@ -19,6 +19,7 @@ from quad_control.loop.stages import (
     Demand,
     ImuSample,
     MocapSample,
+    events_to_flat,
     references_to_flat,
     setpoints_to_flat,
 )
@@ -37,6 +38,12 @@ class AttitudeAltitudeControl:
 
     def __init__(self, stage: AttitudeAltitudeStage) -> None:
         self.stage = stage
+
+    @property
+    def flight(self):
+        """The stage's :class:`~quad_control.land.FlightManager` (None without a ground or
+        without the position loop)."""
+        return self.stage.flight if self.stage.outer is not None else None
         self.reference: np.ndarray | None = None
 
     @property
@@ -70,16 +77,22 @@ class AttitudeAltitudeStack:
         ("attitude_altitude_controller", "references"): "references",
         ("attitude_altitude_controller", "setpoints"): "setpoints",
         ("attitude_altitude_controller", "position_loop"): "setpoints (present or not)",
+        **{("attitude_altitude_controller", k): "ground" for k in (
+            "ground.enabled", "ground.height_m", "ground.start_landed")},
+        ("attitude_altitude_controller", "arming.events"): "events",
     }
 
     def fix(self, params: dict[str, dict], scenario, tick_hz: float) -> None:
         g = getattr(scenario, "ground", None)
-        if g is not None and g.start_landed:
-            raise InputError("ground.start: landed: the attitude_altitude stack has no arming "
-                             "or land detector (the cascade_rate stack has); use ground.start: "
-                             "air with it")
+        if g is not None and scenario.references:
+            raise InputError("ground: the attitude_altitude stack takes off and lands on "
+                             "position setpoints (its position loop), not on references")
         aa = params["attitude_altitude_controller"]
         aa["rate_hz"] = float(tick_hz)
+        aa["ground.enabled"] = g is not None
+        aa["ground.height_m"] = g.params["height_m"] if g is not None else 0.0
+        aa["ground.start_landed"] = g.start_landed if g is not None else True
+        aa["arming.events"] = events_to_flat(scenario)
         if scenario.references:
             aa.update(references=references_to_flat(scenario), setpoints=[],
                       position_loop=False)

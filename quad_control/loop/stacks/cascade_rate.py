@@ -46,6 +46,11 @@ class CascadeRateControl:
         return self.cascade.estimate
 
     @property
+    def flight(self):
+        """The cascade's :class:`~quad_control.land.FlightManager` (None without a ground)."""
+        return self.cascade.flight
+
+    @property
     def excitation(self) -> np.ndarray | None:
         """The identification multisine the rate loop added this tick (None: off)."""
         return self.rate.excitation_value
