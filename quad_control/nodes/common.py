@@ -19,7 +19,10 @@ Every node:
   (``use_sim_time``) or an environment (``ROS_DOMAIN_ID``) that rcl / rclpy refuse;
 - exits with code 0 and no traceback on SIGINT/SIGTERM;
 - reports its state and per-topic publish counts on ``/quad/status``
-  (:mod:`quad_control.nodes.status`): every publisher it creates counts its messages.
+  (:mod:`quad_control.nodes.status`): every publisher it creates counts its messages;
+- takes each chain topic only from its one writer (:mod:`quad_control.nodes.writers`): every
+  subscription of a topic the table names publishers for is guarded, the rest counted as
+  ``foreign:<topic>``.
 """
 
 from __future__ import annotations
@@ -47,8 +50,8 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 
 from quad_control import schema, topics
 from quad_control.config import default_params
-from quad_control.nodes import convert, inputs, timing
-from quad_control.nodes.executor import LeanExecutor
+from quad_control.nodes import convert, inputs, timing, writers
+from quad_control.nodes.executor import LeanExecutor, attribute_writers
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.topics import SETPOINT_POSE
 from quad_control.yaml_load import load_yaml_file
@@ -206,6 +209,11 @@ class QuadNode(Node):
         self.refused: dict[str, int] = {}
         self._refusal_log: dict[str, tuple[float, int]] = {}
         self.status.add_source(lambda: {f"refused:{t}": n for t, n in self.refused.items()})
+        #: the writer check of the chain topics (foreign:<topic> on /quad/status)
+        self.writers = writers.WriterGuard(self.graph_writers, self.get_logger().warning,
+                                           node=self.NODE_NAME)
+        self.status.add_source(self.writers.counts)
+        self._writers_timer = None
         self.schema = schema.schema_of(self.NODE_NAME)
         # checked before declaring (raises InputError: main() reports and exits 2), so that a
         # bad value is refused with the schema's message, not rclpy's range exception
@@ -270,10 +278,28 @@ class QuadNode(Node):
         """QoS of the tick inputs: :data:`TICK_QOS` (lockstep) or :data:`LATEST_QOS`."""
         return LATEST_QOS if self.latest else TICK_QOS
 
+    #: Wall time [s] between two looks at the graph of the guarded topics
+    WRITERS_POLL_S = 0.25
+
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """rclpy's, and for a chain topic (:func:`~quad_control.nodes.writers.
+        expected_writers`) the callback is called only for the topic's one writer (the
+        messages are taken with their writer's GID)."""
         if getattr(self, "_cb_timer", None) is not None:
             callback = self._cb_timer.wrap(topic, callback)
-        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+        guard = getattr(self, "writers", None)
+        if guard is None or writers.expected_writers(topic) is None:
+            return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+        sub = super().create_subscription(msg_type, topic, guard.wrap(topic, callback),
+                                          qos_profile, **kwargs)
+        if self._writers_timer is None:
+            self._writers_timer = self.create_timer(self.WRITERS_POLL_S, guard.poll)
+        return attribute_writers(sub)
+
+    def graph_writers(self, topic: str) -> list[writers.Endpoint]:
+        """The publishers of ``topic`` the graph shows (node, namespace, GID)."""
+        return [writers.Endpoint(i.node_name, i.node_namespace, bytes(i.endpoint_gid))
+                for i in self.get_publishers_info_by_topic(topic)]
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A :class:`~quad_control.nodes.status.CountingPublisher`, its count reported on

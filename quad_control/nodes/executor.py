@@ -19,6 +19,17 @@ of the node) and wraps each callback in a task; profiled in the lockstep pipelin
 
 Coroutine callbacks are not supported on the fast path (none of our nodes has one).
 
+**Who wrote a message** (:func:`take_with_writer`): rclpy's ``take_message`` gives a callback
+with message info only ``source_timestamp``, ``received_timestamp``,
+``publication_sequence_number`` and ``reception_sequence_number``, not the publisher GID that
+rmw's message info holds (rclpy 7.1.6). A subscription marked with :func:`attribute_writers`
+is taken with ``rcl_take_serialized_message`` through ``ctypes`` instead (the same
+``librcl.so`` rclpy loaded), and deserialized with :func:`rclpy.serialization.
+deserialize_message`: its info then also holds ``publisher_gid`` (the 16 bytes of the
+writer's GID, equal to the ``endpoint_gid`` of the graph's ``TopicEndpointInfo``). The
+:class:`LeanExecutor` and :func:`drain` do this; the stock executor (``QUAD_EXECUTOR=stock``)
+does not, and the writer checks of :mod:`quad_control.nodes.writers` then see no GID.
+
 **Polled subscriptions** (:class:`PolledGroup`, :func:`drain`): a subscription in a
 ``PolledGroup`` is in no executor's wait set (the stock executor's ``can_execute`` is False
 for it too): a message arriving on it wakes nobody; the node takes what has queued up from a
@@ -28,11 +39,137 @@ control tick then cost no executor wake-up each, only one drain per period.
 
 from __future__ import annotations
 
+import ctypes
+
 from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
 from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
+from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
+
+
+# ------------------------------------------------------------------ takes with the writer's GID
+class _Allocator(ctypes.Structure):  # rcutils_allocator_t
+    _fields_ = [("allocate", ctypes.c_void_p), ("deallocate", ctypes.c_void_p),
+                ("reallocate", ctypes.c_void_p), ("zero_allocate", ctypes.c_void_p),
+                ("state", ctypes.c_void_p)]
+
+
+class _Uint8Array(ctypes.Structure):  # rcutils_uint8_array_t = rmw_serialized_message_t
+    _fields_ = [("buffer", ctypes.POINTER(ctypes.c_uint8)), ("buffer_length", ctypes.c_size_t),
+                ("buffer_capacity", ctypes.c_size_t), ("allocator", _Allocator)]
+
+
+#: RMW_GID_STORAGE_SIZE of Jazzy's rmw
+GID_SIZE = 16
+
+
+class _Gid(ctypes.Structure):  # rmw_gid_t
+    _fields_ = [("implementation_identifier", ctypes.c_char_p),
+                ("data", ctypes.c_uint8 * GID_SIZE)]
+
+
+class _MessageInfo(ctypes.Structure):  # rmw_message_info_t
+    _fields_ = [("source_timestamp", ctypes.c_int64), ("received_timestamp", ctypes.c_int64),
+                ("publication_sequence_number", ctypes.c_uint64),
+                ("reception_sequence_number", ctypes.c_uint64), ("publisher_gid", _Gid),
+                ("from_intra_process", ctypes.c_bool)]
+
+
+_RCL_RET_OK = 0
+_RCL_RET_SUBSCRIPTION_TAKE_FAILED = 401
+_SEQ_UNSUPPORTED = 2**64 - 1
+_libs: dict[str, ctypes.CDLL] = {}
+
+
+def _loaded(name: str) -> ctypes.CDLL:
+    """The copy of ``lib<name>.so`` this process has loaded already (rclpy's), by its path."""
+    if name not in _libs:
+        path = None
+        with open("/proc/self/maps") as f:
+            for line in f:
+                if line.rstrip().endswith(f"/lib{name}.so"):
+                    path = line.split()[-1]
+                    break
+        lib = ctypes.CDLL(path or f"lib{name}.so")
+        if name == "rcl":
+            lib.rcl_take_serialized_message.argtypes = [
+                ctypes.c_void_p, ctypes.POINTER(_Uint8Array), ctypes.POINTER(_MessageInfo),
+                ctypes.c_void_p]
+            lib.rcl_take_serialized_message.restype = ctypes.c_int
+            lib.rcl_publisher_get_rmw_handle.argtypes = [ctypes.c_void_p]
+            lib.rcl_publisher_get_rmw_handle.restype = ctypes.c_void_p
+            # the rmw implementation rcl is linked with (found through rcl's dependencies)
+            lib.rmw_get_gid_for_publisher.argtypes = [ctypes.c_void_p, ctypes.POINTER(_Gid)]
+        elif name == "rcutils":
+            lib.rcutils_get_default_allocator.restype = _Allocator
+            lib.rcutils_uint8_array_init.argtypes = [ctypes.POINTER(_Uint8Array),
+                                                     ctypes.c_size_t,
+                                                     ctypes.POINTER(_Allocator)]
+        _libs[name] = lib
+    return _libs[name]
+
+
+class WriterTake:
+    """``take()`` of one subscription: ``(message, info)`` with ``info["publisher_gid"]``
+    (bytes), or None when nothing is queued (see the module docstring)."""
+
+    def __init__(self, sub: Subscription) -> None:
+        self._rcl = _loaded("rcl")
+        rcutils = _loaded("rcutils")
+        self.sub = sub
+        self._buf = _Uint8Array()
+        alloc = rcutils.rcutils_get_default_allocator()
+        if rcutils.rcutils_uint8_array_init(ctypes.byref(self._buf), 256, ctypes.byref(alloc)):
+            raise MemoryError("rcutils_uint8_array_init failed")
+        self._info = _MessageInfo()
+
+    def __call__(self):
+        s = self.sub
+        rc = self._rcl.rcl_take_serialized_message(s.handle.pointer, ctypes.byref(self._buf),
+                                                   ctypes.byref(self._info), None)
+        if rc == _RCL_RET_SUBSCRIPTION_TAKE_FAILED:
+            return None
+        if rc != _RCL_RET_OK:
+            raise RuntimeError(f"rcl_take_serialized_message on {s.topic_name} returned {rc}")
+        data = ctypes.string_at(self._buf.buffer, self._buf.buffer_length)
+        i = self._info
+        rseq = i.reception_sequence_number
+        info = {"source_timestamp": i.source_timestamp,
+                "received_timestamp": i.received_timestamp,
+                "publication_sequence_number": i.publication_sequence_number,
+                "reception_sequence_number": None if rseq == _SEQ_UNSUPPORTED else rseq,
+                "publisher_gid": bytes(i.publisher_gid.data)}
+        return (data if s.raw else deserialize_message(data, s.msg_type)), info
+
+
+def attribute_writers(sub: Subscription) -> Subscription:
+    """Take ``sub``'s messages with their writer's GID from now on (see the module
+    docstring); returns ``sub``."""
+    sub.writer_take = WriterTake(sub)
+    return sub
+
+
+def take_with_writer(sub: Subscription):
+    """One message of ``sub`` as ``(message, info)`` (None if none is queued): with
+    ``info["publisher_gid"]`` if :func:`attribute_writers` marked it."""
+    take = getattr(sub, "writer_take", None)
+    if take is not None:
+        return take()
+    return sub.handle.take_message(sub.msg_type, sub.raw)
+
+
+def publisher_gid(pub) -> bytes:
+    """The 16 bytes of an rclpy publisher's GID (what the graph shows as its
+    ``endpoint_gid`` and a subscriber's message info as ``publisher_gid``)."""
+    rcl = rmw = _loaded("rcl")
+    gid = _Gid()
+    with pub.handle:
+        handle = rcl.rcl_publisher_get_rmw_handle(pub.handle.pointer)
+        if not handle or rmw.rmw_get_gid_for_publisher(handle, ctypes.byref(gid)):
+            raise RuntimeError(f"no GID for the publisher of {pub.topic_name}")
+    return bytes(gid.data)
 
 
 class PolledGroup(CallbackGroup):
@@ -53,7 +190,7 @@ def drain(subscriptions, limit: int = 100_000) -> int:
         try:
             with s.handle:
                 for _ in range(limit):
-                    info = s.handle.take_message(s.msg_type, s.raw)
+                    info = take_with_writer(s)
                     if info is None:
                         break
                     n += 1
@@ -173,7 +310,7 @@ class LeanExecutor(SingleThreadedExecutor):
                 message_only = Subscription.CallbackType.MessageOnly
                 for s in subs:
                     if s.handle.pointer in ready:
-                        info = s.handle.take_message(s.msg_type, s.raw)
+                        info = take_with_writer(s)
                         if info is None:
                             continue
                         if s._callback_type is message_only:

@@ -3,7 +3,8 @@
 Every :class:`~quad_control.nodes.common.QuadNode` publishes a ``diagnostic_msgs/msg/
 DiagnosticStatus`` on :data:`STATUS_TOPIC` every :data:`STATUS_PERIOD_S` s of wall time and at
 once when its ``state``, ``waiting_for`` or ``failsafe`` changes. ``name`` is the node name,
-``message`` its state, ``level`` OK; ``values`` (KeyValue, all strings) hold:
+``hardware_id`` its process id, ``message`` its state, ``level`` OK; ``values`` (KeyValue, all
+strings) hold:
 
 ==========================  ===================================================================
 key                         value
@@ -21,6 +22,12 @@ key                         value
 ``recorded:<topic>``        ``bag_recorder``: messages written to the bag on ``<topic>``
 ``refused:<topic>``         messages on ``<topic>`` the node refused (a field failed its check:
                             :mod:`quad_control.nodes.inputs`); absent while none was
+``foreign:<topic>``         messages on ``<topic>`` refused because another publisher than the
+                            topic's one writer sent them (:mod:`quad_control.nodes.writers`);
+                            absent while none was
+``writer:<topic>``          the GID of the node's publisher of ``<topic>`` (dotted hex, as the
+                            graph's ``endpoint_gid``): what the runner tells its nodes'
+                            publishers from foreign ones by
 ``failsafe``                the active failsafe ('' in normal operation; README, Reliability)
 ``received:<topic>``        schedule topics (``/setpoint/pose``, ``/sim/disturbance``): messages
                             received
@@ -40,6 +47,7 @@ latest reports of every node (what the experiment runner waits on).
 
 from __future__ import annotations
 
+import os
 import time
 from collections.abc import Callable
 from dataclasses import dataclass, field
@@ -50,6 +58,8 @@ from rclpy.node import Node
 from rclpy.publisher import Publisher
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
+from quad_control.nodes.executor import publisher_gid
+from quad_control.nodes.writers import gid_text
 from quad_control.topics import STATUS
 
 STATUS_TOPIC = STATUS
@@ -62,6 +72,8 @@ STATES = ("starting", "waiting", "running", "done")
 PUBLISHED = "published:"
 RECORDED = "recorded:"
 REFUSED = "refused:"
+FOREIGN = "foreign:"
+WRITER = "writer:"
 #: Keys whose change is reported at once (not only on the timer).
 _IMMEDIATE = ("state", "waiting_for", "failsafe")
 
@@ -115,6 +127,7 @@ class NodeStatus:
 
     def count(self, pub: CountingPublisher) -> CountingPublisher:
         self.publishers.append(pub)
+        self.values[WRITER + pub.topic] = gid_text(publisher_gid(pub))
         return pub
 
     def add_source(self, fn: Callable[[], dict]) -> None:
@@ -146,7 +159,7 @@ class NodeStatus:
             vals.update(fn())
         self._sent = tuple(str(self.values.get(k, "")) for k in _IMMEDIATE)
         msg = DiagnosticStatus(level=DiagnosticStatus.OK, name=self._name,
-                               message=str(vals["state"]),
+                               message=str(vals["state"]), hardware_id=str(os.getpid()),
                                values=[KeyValue(key=k, value=_text(v)) for k, v in vals.items()])
         self._pub.publish(msg)
 
@@ -161,7 +174,12 @@ class NodeReport:
     published: dict[str, int] = field(default_factory=dict)
     recorded: dict[str, int] = field(default_factory=dict)
     refused: dict[str, int] = field(default_factory=dict)
+    foreign: dict[str, int] = field(default_factory=dict)
+    #: the GIDs of the node's publishers per topic (dotted hex)
+    writers: dict[str, str] = field(default_factory=dict)
     values: dict[str, str] = field(default_factory=dict)  # every other key, as sent
+    #: the process id (``hardware_id``; '' if not sent)
+    pid: str = ""
 
     @property
     def sim_time_s(self) -> float | None:
@@ -181,7 +199,7 @@ class NodeReport:
 def parse_status(msg) -> NodeReport:
     """A :class:`NodeReport` from a ``DiagnosticStatus`` (unknown keys kept in ``values``;
     a count that is not an integer raises ValueError)."""
-    r = NodeReport(name=msg.name, state=msg.message)
+    r = NodeReport(name=msg.name, state=msg.message, pid=msg.hardware_id)
     for kv in msg.values:
         if kv.key.startswith(PUBLISHED):
             r.published[kv.key[len(PUBLISHED):]] = int(kv.value)
@@ -189,6 +207,10 @@ def parse_status(msg) -> NodeReport:
             r.recorded[kv.key[len(RECORDED):]] = int(kv.value)
         elif kv.key.startswith(REFUSED):
             r.refused[kv.key[len(REFUSED):]] = int(kv.value)
+        elif kv.key.startswith(FOREIGN):
+            r.foreign[kv.key[len(FOREIGN):]] = int(kv.value)
+        elif kv.key.startswith(WRITER):
+            r.writers[kv.key[len(WRITER):]] = kv.value
         elif kv.key == "state":
             r.state = kv.value
         else:

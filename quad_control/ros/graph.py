@@ -29,6 +29,7 @@ import yaml
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
 
+from quad_control.nodes import writers
 from quad_control.nodes.common import CONTROL_QOS, make_executor
 from quad_sim.validation import InputError
 
@@ -270,6 +271,7 @@ class RosGraph:
         self.log_dir.mkdir(parents=True, exist_ok=True)
         self.processes: list[NodeProcess] = []
         self._node = None
+        self._writer_nodes: dict = {}
         self._context = None
         self._executor = None
         self._thread = None
@@ -290,6 +292,9 @@ class RosGraph:
         codes = {p.name: p.stop() for p in self.processes}
         if self._executor is not None:
             self._executor.shutdown(timeout_sec=1.0)
+        for n in self._writer_nodes.values():
+            n.destroy_node()
+        self._writer_nodes.clear()
         if self._node is not None:
             self._node.destroy_node()
         if self._context is not None:
@@ -375,8 +380,23 @@ class RosGraph:
         self._node.create_subscription(msg_type, topic, sub._on, qos or CONTROL_QOS)
         return sub
 
-    def publisher(self, topic: str, msg_type, qos=None):
-        return self._node.create_publisher(msg_type, topic, qos or CONTROL_QOS)
+    def publisher(self, topic: str, msg_type, qos=None, *, foreign: bool = False):
+        """A publisher of ``topic`` in this process. On a chain topic it stands in for the
+        topic's writer: it belongs to a node of this process named as the table's (first)
+        publisher of the topic, so a node under test takes its messages
+        (:mod:`quad_control.nodes.writers`; a node that already takes the topic from
+        another writer refuses them as foreign). ``foreign``: on the test process's own
+        node instead (a foreign writer of a chain topic)."""
+        names = writers.expected_writers(topic)
+        node = self._node if foreign or names is None else self._writer_node(names[0])
+        return node.create_publisher(msg_type, topic, qos or CONTROL_QOS)
+
+    def _writer_node(self, name: str):
+        """The node of this process named ``name`` (created once; never spun: it only
+        publishes)."""
+        if name not in self._writer_nodes:
+            self._writer_nodes[name] = rclpy.create_node(name, context=self._context)
+        return self._writer_nodes[name]
 
     def publish(self, topic: str, msg, qos=None) -> None:
         if not hasattr(self, "_pubs"):

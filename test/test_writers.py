@@ -1,0 +1,229 @@
+"""One writer per chain topic (:mod:`quad_control.nodes.writers`): the pure guard, the GID a
+message is taken with, and real node processes with a foreign or a duplicated publisher."""
+
+from __future__ import annotations
+
+import pytest
+
+from quad_control.nodes.writers import (
+    PENDING_S,
+    UNKNOWN_NODE,
+    Endpoint,
+    WriterGuard,
+    expected_writers,
+)
+
+IMU = "/imu/data"
+SENSOR = Endpoint("sensor_emulator", "/", bytes([1] * 15 + [3]))
+STRAY = Endpoint("quad_test_1", "/", bytes([2] * 15 + [3]))
+TWIN = Endpoint("sensor_emulator", "/", bytes([3] * 15 + [3]))
+
+
+class _Graph:
+    """A fake graph, log and clock for the guard."""
+
+    def __init__(self, *endpoints: Endpoint) -> None:
+        self.endpoints = list(endpoints)
+        self.lines: list[str] = []
+        self.t = 0.0
+        self.asked = 0
+
+    def of(self, topic: str) -> list[Endpoint]:
+        self.asked += 1
+        return list(self.endpoints)
+
+    def guard(self) -> WriterGuard:
+        return WriterGuard(self.of, self.lines.append, clock=lambda: self.t)
+
+
+def _info(e: Endpoint, seq: int = 1) -> dict:
+    return {"publication_sequence_number": seq, "publisher_gid": e.gid}
+
+
+def test_expected_writers_come_from_the_table_and_schedules_stay_open():
+    assert expected_writers(IMU) == ("sensor_emulator", "bag_player")
+    assert expected_writers("/motors/command") == ("mixer", "bag_player")
+    assert "rate_controller" in expected_writers("/control/wrench_demand")
+    for open_topic in ("/setpoint/pose", "/sim/disturbance", "/quad/status", "/not/in/table"):
+        assert expected_writers(open_topic) is None
+
+
+def test_open_topic_callback_is_not_wrapped():
+    g = _Graph()
+    guard = g.guard()
+
+    def cb(msg):
+        return None
+
+    assert guard.wrap("/setpoint/pose", cb) is cb
+    assert guard.topics == {}
+
+
+def test_only_the_first_expected_writer_is_taken_and_the_rest_counted():
+    g = _Graph(SENSOR, STRAY)
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)  # a message-only callback
+    cb("a1", _info(SENSOR, 1))
+    cb("s1", _info(STRAY, 1))
+    cb("a2", _info(SENSOR, 2))
+    for k in range(5):
+        cb(f"s{k + 2}", _info(STRAY, k + 2))
+    assert got == ["a1", "a2"]
+    assert guard.counts() == {"foreign:/imu/data": 6}
+    assert guard.topics[IMU].by_writer == {STRAY.label: 6}
+    # one log line (per second per foreign writer), naming it and why
+    assert len(g.lines) == 1, g.lines
+    assert "quad_test_1" in g.lines[0] and "not a publisher of /imu/data" in g.lines[0]
+    g.t += 1.5
+    cb("s9", _info(STRAY, 9))
+    assert len(g.lines) == 2 and "(5 more since the last line)" in g.lines[1]
+
+
+def test_a_callback_with_message_info_gets_it():
+    g = _Graph(SENSOR)
+    got = []
+    cb = g.guard().wrap(IMU, lambda m, i: got.append((m, i["publication_sequence_number"])))
+    cb("a1", _info(SENSOR, 1))
+    assert got == [("a1", 1)]
+
+
+def test_a_duplicated_node_is_foreign_while_the_first_is_in_the_graph():
+    g = _Graph(SENSOR, TWIN)
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    cb("a1", _info(SENSOR))
+    cb("t1", _info(TWIN))
+    assert got == ["a1"] and guard.counts() == {"foreign:/imu/data": 1}
+    assert "a second sensor_emulator" in g.lines[0]
+    # the writer leaves the graph (a restarted node): the twin takes over
+    g.endpoints = [TWIN]
+    guard.poll()
+    cb("t2", _info(TWIN, 2))
+    assert got == ["a1", "t2"] and guard.writer_of(IMU) == TWIN
+    assert "left the graph" in g.lines[-1]
+
+
+def test_an_unnamed_writer_is_held_until_the_graph_names_it():
+    g = _Graph(Endpoint(UNKNOWN_NODE, "/", SENSOR.gid))
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    cb("a1", _info(SENSOR, 1))
+    cb("a2", _info(SENSOR, 2))
+    assert got == [] and guard.counts() == {}
+    g.endpoints = [SENSOR]  # discovery caught up
+    guard.poll()
+    assert got == ["a1", "a2"]
+    cb("a3", _info(SENSOR, 3))
+    assert got == ["a1", "a2", "a3"]
+
+
+def test_a_writer_the_graph_never_names_is_refused_after_the_pending_time():
+    g = _Graph()
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    cb("x1", _info(STRAY))
+    guard.poll()
+    assert got == [] and not guard.counts()
+    g.t += PENDING_S + 0.1
+    guard.poll()
+    assert got == [] and guard.counts() == {"foreign:/imu/data": 1}
+    assert "did not name its node" in g.lines[-1]
+
+
+def test_a_pending_writer_does_not_hold_back_the_accepted_one():
+    g = _Graph(SENSOR)
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    cb("a1", _info(SENSOR, 1))
+    cb("x1", _info(STRAY, 1))  # not in the graph yet: pending
+    cb("a2", _info(SENSOR, 2))
+    assert got == ["a1", "a2"]
+    g.endpoints.append(STRAY)
+    guard.poll()
+    assert got == ["a1", "a2"] and guard.counts() == {"foreign:/imu/data": 1}
+
+
+def test_the_graph_is_asked_only_for_writers_not_seen_yet():
+    g = _Graph(SENSOR, STRAY)
+    cb = g.guard().wrap(IMU, lambda m: None)
+    for k in range(100):
+        cb("a", _info(SENSOR, k + 1))
+        cb("s", _info(STRAY, k + 1))
+    assert g.asked == 1
+
+
+def test_poll_announces_a_foreign_publisher_once():
+    g = _Graph(SENSOR)
+    guard = g.guard()
+    guard.wrap(IMU, lambda m: None)("a1", _info(SENSOR))
+    guard.poll()
+    assert g.lines == []
+    g.endpoints += [STRAY, TWIN]
+    guard.poll()
+    guard.poll()
+    assert len(g.lines) == 2, g.lines
+    assert any("quad_test_1" in x for x in g.lines)
+    assert any("a second sensor_emulator" in x for x in g.lines)
+
+
+def test_a_message_without_a_gid_is_delivered_and_counted_unattributed():
+    g = _Graph(SENSOR)
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    cb("a1", {"publication_sequence_number": 1})
+    assert got == ["a1"] and guard.unattributed == 1
+
+
+# ------------------------------------------------------------------ the GID of a taken message
+@pytest.mark.integration
+def test_messages_are_taken_with_the_gid_the_graph_shows():
+    """Two publishers on one topic: every message carries its writer's GID, equal to the
+    graph's endpoint GID and to the publisher's own; sequence numbers count 1, 2, ... per
+    writer (the measurement behind docs/reliability.md)."""
+    import rclpy
+    from std_msgs.msg import Int32
+
+    from quad_control.nodes.common import CONTROL_QOS, TICK_QOS, make_executor
+    from quad_control.nodes.executor import attribute_writers, publisher_gid
+    from quad_control.ros.graph import claim_domain
+
+    claim = claim_domain()
+    ctx = rclpy.Context()
+    rclpy.init(context=ctx, domain_id=claim.domain_id,
+               signal_handler_options=rclpy.signals.SignalHandlerOptions.NO)
+    try:
+        a, b, r = (rclpy.create_node(n, context=ctx) for n in ("writer_a", "writer_b", "reader"))
+        got = []
+        sub = r.create_subscription(Int32, "/w/t", lambda m, i: got.append((m.data, i)),
+                                    TICK_QOS)
+        attribute_writers(sub)
+        pa = a.create_publisher(Int32, "/w/t", CONTROL_QOS)
+        pb = b.create_publisher(Int32, "/w/t", CONTROL_QOS)
+        ex = make_executor(context=ctx, kind="lean")
+        ex.add_node(r)
+        while r.count_publishers("/w/t") < 2:
+            ex.spin_once(0.05)
+        for k in range(3):
+            pa.publish(Int32(data=100 + k))
+        for k in range(2):
+            pb.publish(Int32(data=200 + k))
+        while len(got) < 5:
+            ex.spin_once(0.5)
+        graph = {i.node_name: bytes(i.endpoint_gid) for i in r.get_publishers_info_by_topic(
+            "/w/t")}
+        assert graph == {"writer_a": publisher_gid(pa), "writer_b": publisher_gid(pb)}
+        by_writer = {}
+        for data, info in got:
+            by_writer.setdefault(info["publisher_gid"], []).append(
+                (data, info["publication_sequence_number"]))
+        assert by_writer == {graph["writer_a"]: [(100, 1), (101, 2), (102, 3)],
+                             graph["writer_b"]: [(200, 1), (201, 2)]}
+    finally:
+        rclpy.try_shutdown(context=ctx)
+        claim.release()
