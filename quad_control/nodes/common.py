@@ -44,14 +44,14 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_control import schema, topics
 from quad_control.config import default_params
 from quad_control.nodes import convert, inputs, timing, writers
-from quad_control.nodes.executor import LeanExecutor, attribute_writers
+from quad_control.nodes.executor import LeanExecutor, StockExecutor, attribute_writers
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.topics import SETPOINT_POSE
 from quad_control.yaml_load import load_yaml_file
@@ -495,12 +495,13 @@ class QuadNode(Node):
 
 def make_executor(context=None, kind: str | None = None):
     """``kind`` ``"lean"``: :class:`~quad_control.nodes.executor.LeanExecutor`; ``"stock"``:
-    rclpy's SingleThreadedExecutor (to compare, or if a future rclpy breaks the fast path).
+    rclpy's SingleThreadedExecutor (:class:`~quad_control.nodes.executor.StockExecutor`: to
+    compare, or if a future rclpy breaks the fast path).
     Without ``kind``, ``QUAD_EXECUTOR`` in the environment chooses (default lean). Used by
     every node, the test harness and the bare ring."""
     kind = kind or os.environ.get(EXECUTOR_ENV, "lean")
     if kind == "stock":
-        return SingleThreadedExecutor(context=context)
+        return StockExecutor(context=context)
 
     return LeanExecutor(context=context)
 

@@ -27,8 +27,8 @@ is taken with ``rcl_take_serialized_message`` through ``ctypes`` instead (the sa
 ``librcl.so`` rclpy loaded), and deserialized with :func:`rclpy.serialization.
 deserialize_message`: its info then also holds ``publisher_gid`` (the 16 bytes of the
 writer's GID, equal to the ``endpoint_gid`` of the graph's ``TopicEndpointInfo``). The
-:class:`LeanExecutor` and :func:`drain` do this; the stock executor (``QUAD_EXECUTOR=stock``)
-does not, and the writer checks of :mod:`quad_control.nodes.writers` then see no GID.
+:class:`LeanExecutor` (on its fast path and in the stock ``spin_once`` it falls back on),
+:class:`StockExecutor` (``QUAD_EXECUTOR=stock``) and :func:`drain` all take this way.
 
 **Polled subscriptions** (:class:`PolledGroup`, :func:`drain`): a subscription in a
 ``PolledGroup`` is in no executor's wait set (the stock executor's ``can_execute`` is False
@@ -43,7 +43,7 @@ import ctypes
 
 from rclpy.callback_groups import CallbackGroup
 from rclpy.exceptions import InvalidHandle
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor, await_or_execute
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.serialization import deserialize_message
 from rclpy.subscription import Subscription
@@ -203,7 +203,30 @@ def drain(subscriptions, limit: int = 100_000) -> int:
     return n
 
 
-class LeanExecutor(SingleThreadedExecutor):
+class StockExecutor(SingleThreadedExecutor):
+    """rclpy's ``SingleThreadedExecutor``, taking messages with :func:`take_with_writer`."""
+
+    def _take_subscription(self, sub):
+        try:
+            with sub.handle:
+                msg_info = take_with_writer(sub)
+                if msg_info is None:
+                    return None
+                if sub._callback_type is Subscription.CallbackType.MessageOnly:
+                    msg_tuple = (msg_info[0],)
+                else:
+                    msg_tuple = msg_info
+
+                async def _execute():
+                    await await_or_execute(sub.callback, *msg_tuple)
+
+                return _execute
+        except InvalidHandle:  # destroyed meanwhile: nothing to do (as rclpy's)
+            pass
+        return None
+
+
+class LeanExecutor(StockExecutor):
     """Drop-in for ``SingleThreadedExecutor`` in :func:`quad_control.nodes.common.run_node`."""
 
     def __init__(self, *, context=None) -> None:

@@ -241,6 +241,14 @@ class StatusBoard:
         """Messages published on ``topic``, summed over the nodes that report it."""
         return sum(r.published.get(topic, 0) for r in self.latest.values())
 
+    def foreign(self) -> dict[str, int]:
+        """Foreign messages refused per topic, summed over the nodes (``foreign:<topic>``)."""
+        out: dict[str, int] = {}
+        for r in self.latest.values():
+            for t, n in r.foreign.items():
+                out[t] = out.get(t, 0) + n
+        return out
+
     def topics(self) -> list[str]:
         """Every topic some node reports a publish count of, sorted."""
         return sorted({t for r in self.latest.values() for t in r.published})

@@ -16,6 +16,15 @@ a per-topic reader (which would cost the chain a delivery per tick) nor on log l
    node's counts have stopped changing (two consecutive reports after ``done`` equal);
 3. only then it stops the chain nodes with SIGINT, then the recorder (which finalizes the bag).
 
+**Whose counts.** Only the reports of the runner's own node processes count (a report's
+``hardware_id`` is its process id): a second node of one name on the domain (a duplicated
+``mixer``) is reported, not summed. The chain topics' publishers are checked against the graph
+every :data:`WRITERS_CHECK_S` s: a publisher whose GID no node of the run reports
+(``writer:<topic>``) is a *foreign* writer, reported on stderr within a second, naming the
+node and topic (:attr:`PipelineRun.foreign_writers`); the chain's nodes refuse its messages
+(``foreign:<topic>``, :mod:`quad_control.nodes.writers`) and the recorder does not record
+them, so the bag's counts still equal the chain's.
+
 No fixed sleep: a slow machine just takes longer. :class:`PipelineError` (the recorder is still
 stopped with SIGINT, so the bag so far is finalized) names
 
@@ -50,8 +59,9 @@ from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario
 from quad_control.nodes.common import QuadNode
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC, NodeReport, StatusBoard
+from quad_control.nodes.writers import UNKNOWN_NODE, Endpoint, expected_writers, gid_text
 from quad_control.ros.graph import RosGraph
-from quad_control.topics import DEFAULT_STACK, TOPICS, graph_nodes, recorded_topics
+from quad_control.topics import DEFAULT_STACK, TOPICS, graph_nodes, graph_topics, recorded_topics
 
 
 def graph_of(params: dict[str, dict]) -> tuple[str, ...]:
@@ -104,6 +114,8 @@ STARTUP_S = 60.0
 DRAIN_TIMEOUT_S = 60.0
 #: Poll interval [s] of the wait loops (they wake at once on a new status).
 POLL_S = 0.1
+#: Wall time [s] between two checks of the chain topics' publishers against the graph.
+WRITERS_CHECK_S = 0.25
 
 
 class PipelineError(RuntimeError):
@@ -127,6 +139,15 @@ class PipelineRun:
     published: dict[str, int] = field(default_factory=dict)
     recorded: dict[str, int] = field(default_factory=dict)
     status: dict[str, NodeReport] = field(default_factory=dict)
+    #: per chain topic: the foreign publishers the runner saw (labels, see
+    #: :class:`quad_control.nodes.writers.Endpoint`)
+    foreign_writers: dict[str, list[str]] = field(default_factory=dict)
+    #: per topic: foreign messages the run's nodes refused (summed over the nodes)
+    foreign: dict[str, int] = field(default_factory=dict)
+    #: per foreign publisher (label): when the runner reported it (``time.monotonic()``)
+    foreign_writers_at: dict[str, float] = field(default_factory=dict)
+    #: ``name (pid N)`` of status reports of nodes that are not the run's own processes
+    foreign_nodes: list[str] = field(default_factory=list)
 
 
 def check_counts(recorded: dict[str, int], expected: dict[str, int]) -> dict[str, dict]:
@@ -194,6 +215,10 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        stall_s=stall_s, startup_s=startup_s)
         if during is not None:
             watch.during = lambda: during(g, watch.board)
+        watch.endpoints_of = lambda topic: [
+            Endpoint(i.node_name, i.node_namespace, bytes(i.endpoint_gid))
+            for i in g.node.get_publishers_info_by_topic(topic)]
+        watch.exact_pids = g.wrap is None
         try:
             if bag is not None:
                 rec = {"output": str(bag), "storage": storage, "topics": list(recorder_topics)}
@@ -230,7 +255,10 @@ def run_pipeline(scenario: Scenario, variant: str = "baseline", overrides: dict 
                        sim_time_s=round(sim.sim_time_s or 0.0, 9), node_logs=logs, bag=bag,
                        real_time_factor=sim.real_time_factor,
                        published={t: board.published(t) for t in board.topics()},
-                       recorded=dict(rec.recorded) if rec else {}, status=dict(board.latest))
+                       recorded=dict(rec.recorded) if rec else {}, status=dict(board.latest),
+                       foreign_writers={t: list(v) for t, v in watch.foreign_writers.items()},
+                       foreign_writers_at=dict(watch.foreign_writers_at),
+                       foreign=board.foreign(), foreign_nodes=sorted(watch.foreign_nodes))
 
 
 class Progress:
@@ -286,6 +314,17 @@ class RunWatch:
         self.started: dict[str, float] = {}
         self._seen = 0
         self.during: Callable[[], None] | None = None
+        #: the graph's publishers of a topic (set by run_pipeline; None: no writer check)
+        self.endpoints_of: Callable[[str], list[Endpoint]] | None = None
+        #: a report is the run's own when its pid is the started process's (False: a wrapper
+        #: such as ``ip netns exec`` may stand between, the first pid per name is taken)
+        self.exact_pids = True
+        self._pids: dict[str, str] = {}
+        self.foreign_writers: dict[str, list[str]] = {}
+        self.foreign_writers_at: dict[str, float] = {}
+        self.foreign_nodes: set[str] = set()
+        self._reported: set[tuple[str, bytes]] = set()
+        self._writers_checked = -math.inf
 
     def start(self, g: RosGraph, name: str, params: dict):
         p = self.procs[name] = g.start(name, params=params)
@@ -302,7 +341,17 @@ class RunWatch:
         new = self.sub.messages[self._seen:]
         self._seen += len(new)
         for m in new:
-            self.board.add(m)
+            if self.own(m.name, m.hardware_id):
+                self.board.add(m)
+            elif f"{m.name} (pid {m.hardware_id})" not in self.foreign_nodes:
+                self.foreign_nodes.add(f"{m.name} (pid {m.hardware_id})")
+                print(f"[quad experiment] warning: a node {m.name} (pid {m.hardware_id}) "
+                      f"that this run did not start reports on {STATUS_TOPIC}: a second "
+                      f"{m.name} or a stray node on the domain (its counts are not the run's)",
+                      file=sys.stderr, flush=True)
+        if time.monotonic() - self._writers_checked >= WRITERS_CHECK_S:
+            self._writers_checked = time.monotonic()
+            self.check_writers()
         for name, p in self.procs.items():
             if not p.alive():
                 raise node_failure(self.procs, name, f"exited with code {p.returncode} at t = "
@@ -310,6 +359,53 @@ class RunWatch:
         if time.monotonic() > self.deadline:
             raise node_failure(self.procs, "dynamics_sim",
                         f"stalled: timed out at t = {self.sim_time():.3f} s{self.waits()}")
+
+    def own(self, name: str, pid: str) -> bool:
+        """Whether a status report of ``name`` from process ``pid`` is one of the run's
+        nodes' (a report without a pid is taken as it is)."""
+        p = self.procs.get(name)
+        if not pid:
+            return True
+        if p is None:
+            return False
+        popen = getattr(p, "popen", None)
+        if popen is None or str(popen.pid) == pid:
+            return True
+        return not self.exact_pids and self._pids.setdefault(name, pid) == pid
+
+    def check_writers(self) -> list[tuple[str, Endpoint]]:
+        """Compare the publishers of every chain topic of the run's graph with the GIDs its
+        nodes report (``writer:<topic>``): print each foreign one once (node, namespace,
+        GID, why) and return those found by this check."""
+        if self.endpoints_of is None:
+            return []
+        b = self.board
+        own = {r.writers[t]: n for n, r in b.latest.items() for t in r.writers}
+        found = []
+        for t in graph_topics(self.chain):
+            expected = expected_writers(t.name) or ()
+            for e in self.endpoints_of(t.name):
+                key = (t.name, e.gid)
+                if key in self._reported or gid_text(e.gid) in own or e.node == UNKNOWN_NODE:
+                    continue  # (a node the graph does not name yet: looked at again later)
+                reported = b.latest.get(e.node)
+                if e.node in self.procs and (reported is None or t.name not in reported.writers):
+                    continue  # the run's node, before its first report names its GIDs
+                if e.node in self.procs:
+                    why = f"a second {e.node} (not the run's: its GID is not the one " \
+                          f"{e.node} reports)"
+                elif e.node in expected:
+                    why = f"a {e.node} that this run did not start"
+                else:
+                    why = "not a publisher of the topic in the topic table"
+                self._reported.add(key)
+                self.foreign_writers.setdefault(t.name, []).append(e.label)
+                self.foreign_writers_at.setdefault(e.label, time.monotonic())
+                found.append((t.name, e))
+                print(f"[quad experiment] warning: foreign publisher on {t.name}: {e.label}, "
+                      f"{why}; the chain's nodes refuse its messages (foreign:{t.name})",
+                      file=sys.stderr, flush=True)
+        return found
 
     def sim_time(self) -> float:
         r = self.board.latest.get("dynamics_sim")
@@ -341,12 +437,28 @@ class RunWatch:
                 refused = ", ".join(f"{t}: {n}" for t, n in r.refused.items())
                 return node, (f"{node} waits for nothing but publishes nothing more"
                               + (f" (refused messages: {refused})" if refused else ""))
+            for t in topics:  # it refused the input it waits for: that tick has none
+                if r.refused.get(t):
+                    pubs = [n for n in b.publishers_of(t) if n != node]
+                    return node, (f"{node} waits for {t} and refused {r.refused[t]} message(s)"
+                                  f" of it from {', '.join(pubs) or 'its publisher'} (its "
+                                  "log names the field and the bound): in lockstep a tick "
+                                  "whose input is refused gets no other")
             pubs = [n for n in b.publishers_of(topics[0]) if n != node]
             if not pubs:
                 return node, f"{node} waits for {topics[0]}, which no running node publishes"
             node = pubs[0]
         first = seen[0] if seen else "dynamics_sim"
         return first, "the nodes wait for each other: " + " -> ".join(seen)
+
+    def foreign_text(self) -> str:
+        """The foreign publishers seen and the foreign messages refused, for a stall report
+        ('' if none)."""
+        parts = [f"\n  foreign publisher on {t}: {', '.join(v)}"
+                 for t, v in self.foreign_writers.items()]
+        parts += [f"\n  {t}: {n} foreign messages refused" for t, n in
+                  self.board.foreign().items()]
+        return "".join(parts)
 
     def check_alive_reports(self) -> None:
         """Every node sends a status: within ``startup_s`` of its start, then at least every
@@ -388,7 +500,8 @@ class RunWatch:
                 raise node_failure(self.procs, who,
                             f"stopped the chain: {why}; the simulator stalled at t = {t:.3f} s "
                             f"({state}): the simulated time did not advance for "
-                            f"{self.stall_s:.0f} s of wall time{self.waits()}")
+                            f"{self.stall_s:.0f} s of wall time{self.waits()}"
+                            f"{self.foreign_text()}")
             progress.show(t)
 
     def wait_drained(self, topics, subs: dict, timeout_s: float) -> None:

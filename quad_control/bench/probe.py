@@ -1,0 +1,305 @@
+"""Live probes of the one-writer rule: a foreign burst or a duplicated node on the domain of a
+running five-node graph (``quad probe``).
+
+Each probe runs the paper-000 step (hover, step at 1 s, cut to ``duration`` s) through the
+ROS pipeline in ``lockstep`` or ``realtime`` mode while, from ``at`` s of simulated time on,
+
+- ``burst:<topic>``: a second publisher (this process's node, not the table's writer)
+  publishes ``n`` random but well-typed, plausible messages on a chain topic (values near
+  hover, the topic's frame, stamps up to 0.5 s ahead of the simulated time), as fast as it
+  can;
+- ``duplicate:<node>``: a second process of a chain node (same name, same parameters) is
+  started on the domain.
+
+Per probe it prints the foreign messages the chain's nodes refused (``foreign:<topic>`` on
+``/quad/status``, the most any one consumer refused) against those sent, the foreign
+publishers the runner reported (and how long after the first look at the graph that showed
+it), and the largest distance of the vehicle from the undisturbed run (lockstep: the
+in-process loop, which the run must equal bit for bit; realtime: an undisturbed realtime run
+of the same scenario, goal <= :data:`GOAL_M`).
+
+``python -m quad_control.bench.probe`` or ``quad probe [--mode lockstep|realtime|both]
+[--probe NAME ...] [--n N] [--duration S]``; :func:`run_probe` is what the tests call.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import sys
+import threading
+import time
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import numpy as np
+
+#: The probes of ``quad probe`` (default: all).
+PROBES = ("burst:/imu/data", "burst:/mocap/pose", "burst:/sim/imu", "burst:/sim/odom",
+          "burst:/motors/command", "burst:/control/vehicle_rates_setpoint",
+          "burst:/control/wrench_demand", "duplicate:mixer", "duplicate:dynamics_sim")
+MODES = ("lockstep", "realtime")
+#: The largest distance [m] from the undisturbed run a probe may leave the vehicle at.
+GOAL_M = 0.35
+
+
+@dataclass
+class ProbeResult:
+    """What one probe measured (see the module docstring)."""
+
+    probe: str
+    mode: str
+    sent: int = 0
+    #: per consumer node: foreign messages it refused on the probed topic
+    refused: dict[str, int] = field(default_factory=dict)
+    #: per chain topic: the foreign publishers the runner reported
+    reported: dict[str, list[str]] = field(default_factory=dict)
+    #: wall time [s] from the first look at the graph that showed the foreign publisher to
+    #: the runner's report (None: not measured)
+    report_delay_s: float | None = None
+    max_dev_m: float = math.nan
+    #: lockstep: the run equals the in-process loop bit for bit (None in realtime)
+    equal: bool | None = None
+    error: str = ""
+    foreign_nodes: list[str] = field(default_factory=list)
+
+    @property
+    def ok(self) -> bool:
+        if self.error or not self.reported:
+            return False
+        if self.mode == "lockstep":
+            return bool(self.equal) and (not self.sent or max(self.refused.values(), default=0)
+                                         == self.sent)
+        return self.max_dev_m <= GOAL_M and (not self.sent or sum(self.refused.values()) > 0)
+
+    def line(self) -> str:
+        refused = max(self.refused.values(), default=0)
+        what = (f"foreign refused {refused}/{self.sent} (per consumer: "
+                f"{', '.join(f'{n} {k}' for n, k in sorted(self.refused.items())) or '-'})"
+                if self.sent else
+                f"foreign refused {sum(self.refused.values())} (per consumer: "
+                f"{', '.join(f'{n} {k}' for n, k in sorted(self.refused.items())) or '-'})")
+        rep = "; ".join(f"{t}: {', '.join(v)}" for t, v in self.reported.items()) or "none"
+        delay = (f" ({self.report_delay_s:.2f} s after the graph showed it)"
+                 if self.report_delay_s is not None else "")
+        eq = "" if self.equal is None else f", lockstep equal: {'yes' if self.equal else 'NO'}"
+        err = f", ERROR: {self.error}" if self.error else ""
+        return (f"{self.mode:8s} {self.probe:40s} {what}; max deviation {self.max_dev_m:.3f} m"
+                f"{eq}; reported: {rep}{delay}{err} -> {'ok' if self.ok else 'FAIL'}")
+
+
+# ---------------------------------------------------------------------------- messages
+def plausible(topic: str, t: float, rng: np.random.Generator):
+    """A random but well-typed, plausible message of a chain topic near hover at simulated
+    time ``t`` (its stamp up to 0.5 s ahead)."""
+    from quad_control.loop.stages import CascadeCommand, ImuSample
+    from quad_control.nodes import convert
+    from quad_sim.dynamics import State
+
+    ts = t + float(rng.uniform(0.0, 0.5))
+    small = rng.normal(0.0, 0.2, 3)
+    q = np.array([*rng.normal(0.0, 0.05, 3), 1.0])
+    q /= np.linalg.norm(q)
+    if topic in ("/imu/data", "/sim/imu"):
+        m = convert.imu_msg(ImuSample(ts, small, np.array([0.0, 0.0, 9.81]) + small))
+        return m
+    if topic == "/mocap/pose":
+        return convert.pose_msg(ts, np.array([0.0, 0.0, 2.0]) + small, q)
+    if topic == "/sim/odom":
+        s = State(position=np.array([0.0, 0.0, 2.0]) + small, velocity=small.copy(),
+                  quaternion=q, angular_velocity=small.copy())
+        return convert.odometry(ts, s)
+    if topic == "/motors/command":
+        return convert.motor_msg(ts, 4.905 + rng.uniform(-1.0, 1.0, 4))
+    if topic == "/control/vehicle_rates_setpoint":
+        return convert.rates_setpoint_msg(CascadeCommand(ts, 19.62 + float(small[0]), small,
+                                                         q))
+    if topic == "/control/wrench_demand":
+        return convert.wrench_msg(ts, np.array([0.0, 0.0, 19.62, *(0.1 * small)]))
+    raise ValueError(f"no plausible messages of {topic}")
+
+
+# ---------------------------------------------------------------------------- one probe
+def _scenario(duration: float):
+    from quad_control.config import CONFIG_DIR
+    from quad_control.loop.scenario import load_scenario
+
+    sc = load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml")
+    return dataclasses.replace(sc, duration=duration)
+
+
+def _overrides(mode: str) -> dict | None:
+    return {"dynamics_sim": {"mode": "realtime"}} if mode == "realtime" else None
+
+
+def _positions(bag: Path) -> dict[int, np.ndarray]:
+    """The true positions of a run's bag by stamp [ns]."""
+    from quad_control.analysis.bag import load_topics
+    from quad_control.nodes import convert
+
+    topics, _, _ = load_topics(bag)
+    out = {}
+    for m in topics["/sim/odom"]:
+        ns = round(convert.seconds(m.header.stamp) * 1e9)
+        p = m.pose.pose.position
+        out[ns] = np.array([p.x, p.y, p.z])
+    return out
+
+
+def _deviation(run: dict[int, np.ndarray], ref: dict[int, np.ndarray]) -> float:
+    common = sorted(set(run) & set(ref))
+    if not common:
+        return math.inf
+    return float(max(np.linalg.norm(run[k] - ref[k]) for k in common))
+
+
+def reference(mode: str, duration: float, out: Path) -> dict[int, np.ndarray]:
+    """The undisturbed positions by stamp: the in-process loop (lockstep) or an undisturbed
+    realtime pipeline run (realtime)."""
+    from quad_control.loop.closed_loop import run_inprocess
+    from quad_control.ros.pipeline import run_pipeline
+
+    sc = _scenario(duration)
+    if mode == "lockstep":
+        ref = run_inprocess(sc)
+        return {round(t * 1e9): np.array(p) for t, p in zip(ref.t, ref.position, strict=True)}
+    run_pipeline(sc, overrides=_overrides(mode), progress=False, bag=out / "undisturbed")
+    return _positions(out / "undisturbed")
+
+
+def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
+              n: int = 10_000, duration: float = 4.0, at: float = 0.5,
+              seed: int = 0) -> ProbeResult:
+    """One probe (see the module docstring); ``ref``: :func:`reference` of the mode."""
+    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+    from quad_control.nodes.common import message_class
+    from quad_control.nodes.writers import expected_writers
+    from quad_control.ros.pipeline import PipelineError, run_pipeline
+    from quad_control.topics import TOPICS, graph_nodes
+
+    kind, _, what = probe.partition(":")
+    res = ProbeResult(probe, mode)
+    rng = np.random.default_rng(seed)
+    state: dict = {}
+    sc = _scenario(duration)
+
+    def burst(g) -> None:
+        cls = message_class(what)
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, depth=n + 10,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        pub = g.publisher(what, cls, qos, foreign=True)
+        g.wait_for_subscriber(what, 1)
+        t = state["t"]
+        for _ in range(n):
+            pub.publish(plausible(what, t, rng))
+        res.sent = n
+
+    def during(g, board) -> None:
+        t = board.latest["dynamics_sim"].sim_time_s or 0.0
+        if "started" in state or t < at:
+            if "started" in state and "shown" not in state:
+                _graph_shows(g)
+            return
+        state["started"] = time.monotonic()
+        state["t"] = t
+        if kind == "burst":
+            th = threading.Thread(target=burst, args=(g,), daemon=True)
+            th.start()
+            state["thread"] = th
+        else:
+            state["proc"] = g.start(what, params=state["params"][what])
+        _graph_shows(g)
+
+    def _graph_shows(g) -> None:
+        """Note when this process first sees a foreign publisher of the probed topics."""
+        names = expected_writers(what) if kind == "burst" else (what,)
+        for topic in watched:
+            infos = g.node.get_publishers_info_by_topic(topic)
+            count = sum(1 for i in infos if i.node_name in (names or ()))
+            if len(infos) > count or count > 1:
+                state.setdefault("shown", time.monotonic())
+                return
+
+    from quad_control.loop.configuration import node_parameters
+
+    state["params"] = node_parameters(sc, "baseline", _overrides(mode))
+    watched = ((what,) if kind == "burst" else
+               tuple(t.name for t in TOPICS if what in t.publishers))
+    bag = out / f"{mode}_{probe.replace(':', '_').replace('/', '_')}"
+    try:
+        run = run_pipeline(sc, overrides=_overrides(mode), progress=False, bag=bag,
+                           during=during, log_dir=bag.with_name(bag.name + "_logs"))
+    except PipelineError as exc:
+        res.error = str(exc).splitlines()[0]
+        return res
+    finally:
+        if "thread" in state:
+            state["thread"].join(30)
+        if "proc" in state:
+            state["proc"].stop()
+    consumers = (*graph_nodes(), "bag_recorder")
+    for topic in watched:
+        for node in consumers:
+            r = run.status.get(node)
+            if r is not None and r.foreign.get(topic):
+                res.refused[node] = res.refused.get(node, 0) + r.foreign[topic]
+    res.reported = run.foreign_writers
+    res.foreign_nodes = run.foreign_nodes
+    if "shown" in state and run.foreign_writers_at:
+        res.report_delay_s = max(0.0, min(run.foreign_writers_at.values()) - state["shown"])
+    pos = _positions(bag)
+    res.max_dev_m = _deviation(pos, ref)
+    if mode == "lockstep":
+        res.equal = set(pos) == set(ref) and all(np.array_equal(pos[k], ref[k]) for k in ref)
+    return res
+
+
+# ---------------------------------------------------------------------------- command line
+def add_subcommands(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("probe", help="foreign bursts and duplicated nodes against the "
+                                     "running graph (one writer per chain topic)")
+    _arguments(p)
+    p.set_defaults(func=_run)
+
+
+def _arguments(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--mode", choices=(*MODES, "both"), default="both")
+    p.add_argument("--probe", action="append", choices=PROBES,
+                   help="a probe to run (repeatable; default: all)")
+    p.add_argument("--n", type=int, default=10_000, help="messages per burst")
+    p.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    p.add_argument("--out", type=Path, default=None, help="folder for the bags (default: a "
+                                                          "temporary one)")
+
+
+def _run(args: argparse.Namespace) -> int:
+    import tempfile
+
+    modes = MODES if args.mode == "both" else (args.mode,)
+    probes = args.probe or PROBES
+    tmp = tempfile.TemporaryDirectory(prefix="quad_probe_")
+    out = args.out or Path(tmp.name)
+    out.mkdir(parents=True, exist_ok=True)
+    ok = True
+    for mode in modes:
+        ref = reference(mode, args.duration, out / mode)
+        for probe in probes:
+            r = run_probe(probe, mode, out / mode, ref, n=args.n, duration=args.duration)
+            ok &= r.ok
+            print(r.line(), flush=True)
+    tmp.cleanup()
+    return 0 if ok else 1
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(prog="python -m quad_control.bench.probe",
+                                description=__doc__.split("\n\n")[0])
+    _arguments(p)
+    return _run(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(main())
