@@ -13,6 +13,7 @@ from quad_sim.validation import InputError
 _TOOLS = (
     "quad_control.tools.experiment",
     "quad_control.bench.cli",
+    "quad_control.bench.probe",
     "quad_control.tools.analyze",
     "quad_control.bag.cli",
     "quad_control.aw.cli",

@@ -78,7 +78,8 @@ def _cmd(t, thrust=19.62, rate=(0.0, 0.0, 0.0)):
     return CascadeCommand(t, thrust, np.array(rate, float), np.array([0.0, 0.0, 0.0, 1.0]))
 
 
-#: (node, topic) -> bad messages of that topic the node must refuse
+#: (node, topic) -> bad messages of that topic the node must refuse (sent by this process, a
+#: second writer of each topic: refused as foreign before any check)
 EXPECTED = {
     ("rate_controller", "/imu/data"): 4, ("cascade_controller", "/imu/data"): 4,
     ("cascade_controller", "/mocap/pose"): 5,
@@ -119,7 +120,7 @@ def poisoned_run(tmp_path_factory):
         # until every node reports every refusal (the chain runs on meanwhile); the simulated
         # time then: the refusals happened while the chain ran
         seen = _wait_status(g, status, lambda b: all(
-            b.latest.get(n) is not None and b.latest[n].refused.get(tp) == k * COPIES
+            b.latest.get(n) is not None and b.latest[n].foreign.get(tp) == k * COPIES
             for (n, tp), k in EXPECTED.items()), timeout=120)
         sent.append((t, seen.latest["dynamics_sim"].sim_time_s))
 
@@ -140,22 +141,27 @@ def test_bad_inputs_are_refused_and_do_not_advance_the_lockstep_chain(poisoned_r
     np.testing.assert_array_equal(pos, ref.position)
 
 
-def test_each_refusal_is_counted_and_logged_naming_the_field(poisoned_run):
+def test_each_refusal_is_counted_and_logged_naming_the_writer(poisoned_run):
+    """The bad messages come from a second writer of each topic (this process, standing in
+    for the table's publisher): each node refuses them as foreign before any check, counts
+    them (foreign:<topic>) and logs once per second per foreign writer, naming it. (The
+    checks that name the field and the bound, on messages from a topic's one writer:
+    test_inputs.py and the single-node tests of test_nodes.py.)"""
+    from quad_control.nodes.writers import expected_writers
+
     _, run, _, _ = poisoned_run
     for (node, topic), n in EXPECTED.items():
-        assert run.status[node].refused.get(topic) == n * COPIES, (node, topic,
-                                                                   run.status[node].refused)
+        assert run.status[node].foreign.get(topic) == n * COPIES, (node, topic,
+                                                                   run.status[node].foreign)
+        assert not run.status[node].refused.get(topic), run.status[node].refused
     logs = run.node_logs
-    assert "/imu/data refused: /imu/data.angular_velocity.x" in logs["rate_controller"]
-    assert "older than the last accepted" in logs["cascade_controller"]  # past mo-cap
-    assert "ahead of the node's clock" in logs["cascade_controller"]  # future mo-cap
-    assert "/mixer/saturation.wrench.force.z" in logs["rate_controller"]
-    assert "must be 'base_link'" in logs["mixer"]
-    assert "/motors/command refused" in logs["dynamics_sim"]
-    # throttled: one line per kind of fault (4 kinds on /imu/data), not one per message
-    for node in ("rate_controller", "cascade_controller"):
-        lines = [ln for ln in logs[node].splitlines() if "/imu/data refused" in ln]
-        assert 4 <= len(lines) <= 8, lines
+    for (node, topic), _n in EXPECTED.items():
+        writer = expected_writers(topic)[0]
+        lines = [ln for ln in logs[node].splitlines()
+                 if f"{topic}: refused a message from /{writer} (gid" in ln]
+        assert lines and f"a second {writer}" in lines[0], (node, topic)
+        assert len(lines) <= 3, lines  # throttled: once per second per writer
+    assert set(run.foreign_writers) >= {t for _, t in EXPECTED}, run.foreign_writers
     assert "Traceback" not in "".join(logs.values())
 
 

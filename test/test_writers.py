@@ -227,3 +227,135 @@ def test_messages_are_taken_with_the_gid_the_graph_shows():
     finally:
         rclpy.try_shutdown(context=ctx)
         claim.release()
+
+
+# ------------------------------------------------------------------ the runner's view
+class _Proc:
+    def __init__(self, pid: int) -> None:
+        self.popen = type("P", (), {"pid": pid})()
+        self.returncode = None
+
+    def alive(self) -> bool:
+        return True
+
+    def log_tail(self, n: int = 20) -> str:
+        return "(log)"
+
+
+def _report(name: str, pid: int, **values):
+    from diagnostic_msgs.msg import DiagnosticStatus, KeyValue
+
+    return DiagnosticStatus(name=name, message="running", hardware_id=str(pid), values=[
+        KeyValue(key=k, value=str(v)) for k, v in values.items()])
+
+
+def _watch(endpoints: dict[str, list[Endpoint]]):
+    from quad_control.ros.pipeline import RunWatch
+
+    w = RunWatch(None, {"mixer": _Proc(10), "dynamics_sim": _Proc(11)},
+                 chain=("mixer", "dynamics_sim"), deadline=0.0, stall_s=1.0, startup_s=1.0)
+    w.endpoints_of = lambda topic: endpoints.get(topic, [])
+    return w
+
+
+def test_runner_counts_only_its_own_processes_reports():
+    w = _watch({})
+    assert w.own("mixer", "10") and not w.own("mixer", "99")
+    assert not w.own("bag_player", "12")  # a node the run did not start
+    assert w.own("mixer", "")  # no pid sent: taken as it is
+    w.exact_pids = False  # a wrapper process between: the first pid per name
+    assert w.own("mixer", "77") and not w.own("mixer", "78")
+
+
+def test_runner_reports_a_second_mixer_and_a_stray_publisher_once(capsys):
+    from quad_control.nodes.writers import gid_text
+
+    mixer = Endpoint("mixer", "/", bytes([1] * 16))
+    twin = Endpoint("mixer", "/", bytes([2] * 16))
+    stray = Endpoint("quad_test_5", "/", bytes([3] * 16))
+    unnamed = Endpoint(UNKNOWN_NODE, "/", bytes([4] * 16))
+    graph = {"/motors/command": [mixer]}
+    w = _watch(graph)
+    w.board.add(_report("mixer", 10, **{"writer:/motors/command": gid_text(mixer.gid)}))
+    assert w.check_writers() == []
+    graph["/motors/command"] = [mixer, twin, stray, unnamed]
+    found = w.check_writers()
+    assert [(t, e.node) for t, e in found] == [("/motors/command", "mixer"),
+                                               ("/motors/command", "quad_test_5")]
+    err = capsys.readouterr().err
+    assert "foreign publisher on /motors/command: /mixer (gid 02.02" in err
+    assert "a second mixer" in err and "/quad_test_5 (gid 03.03" in err
+    assert w.check_writers() == []  # once
+    assert w.foreign_writers == {"/motors/command": [twin.label, stray.label]}
+
+
+def test_runner_does_not_take_its_own_node_for_foreign_before_its_first_report():
+    w = _watch({"/motors/command": [Endpoint("mixer", "/", bytes([1] * 16))]})
+    assert w.check_writers() == []
+
+
+def test_stall_report_names_the_node_that_refused_the_input_it_waits_for():
+    w = _watch({})
+    w.board.add(_report("dynamics_sim", 11, waiting_for="/motors/command for t = 0.5 s",
+                        **{"published:/sim/odom": 7}))
+    w.board.add(_report("mixer", 10, waiting_for="/control/wrench_demand (1 publisher)",
+                        **{"published:/motors/command": 7, "refused:/control/wrench_demand": 1}))
+    w.board.add(_report("rate_controller", 12, **{"published:/control/wrench_demand": 8}))
+    node, why = w.culprit()
+    assert node == "mixer", why
+    assert why.startswith("mixer waits for /control/wrench_demand and refused 1 message(s) "
+                          "of it from rate_controller"), why
+
+
+# ------------------------------------------------------------------ live: the probes, short
+PROBE_S = 2.0
+PROBE_N = 2000
+
+
+@pytest.fixture(scope="module")
+def lockstep_reference(tmp_path_factory):
+    from quad_control.bench.probe import reference
+
+    return reference("lockstep", PROBE_S, tmp_path_factory.mktemp("ref"))
+
+
+@pytest.mark.integration
+@pytest.mark.parametrize("topic, consumers", [
+    ("/imu/data", ("rate_controller", "cascade_controller", "bag_recorder")),
+    ("/motors/command", ("dynamics_sim", "bag_recorder"))])
+def test_lockstep_burst_of_a_second_publisher_is_refused_and_changes_nothing(
+        tmp_path, lockstep_reference, topic, consumers):
+    """2000 random but plausible messages from a second publisher on a chain topic while the
+    lockstep graph flies: every consumer refuses all of them as foreign, the run equals the
+    in-process loop bit for bit, the bag holds exactly what the chain published, and the
+    runner names the foreign publisher."""
+    from quad_control.bench.probe import run_probe
+
+    r = run_probe(f"burst:{topic}", "lockstep", tmp_path, lockstep_reference, n=PROBE_N,
+                  duration=PROBE_S, at=0.3)
+    assert not r.error, r.error
+    assert r.equal, r.line()
+    assert r.counts_ok
+    assert {n: r.refused.get(n) for n in consumers} == dict.fromkeys(consumers, PROBE_N), r
+    assert list(r.reported) == [topic], r.reported
+    assert r.reported[topic][0].startswith("/quad_test_"), r.reported
+
+
+@pytest.mark.integration
+def test_a_duplicated_mixer_is_reported_by_name_within_a_second_and_changes_nothing(
+        tmp_path, lockstep_reference):
+    """A second mixer process started mid-run (same name and parameters; it replays the
+    wrench demands' history into old commands): the simulator refuses its commands as
+    foreign, the runner names it on both its topics at its next look at the graph (every
+    0.25 s) and does not count its status reports, and the run equals the in-process loop."""
+    from quad_control.bench.probe import run_probe
+
+    r = run_probe("duplicate:mixer", "lockstep", tmp_path, lockstep_reference,
+                  duration=PROBE_S, at=0.3)
+    assert not r.error, r.error
+    assert r.equal and r.counts_ok, r.line()
+    assert set(r.reported) == {"/motors/command", "/mixer/saturation"}, r.reported
+    assert all(x.startswith("/mixer (gid") for v in r.reported.values() for x in v)
+    assert r.refused.get("dynamics_sim", 0) > 0, r.refused
+    assert any(x.startswith("mixer (pid") for x in r.foreign_nodes), r.foreign_nodes
+    assert r.report_delay_s is not None and r.report_delay_s < 1.0, r.report_delay_s

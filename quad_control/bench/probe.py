@@ -62,11 +62,14 @@ class ProbeResult:
     #: lockstep: the run equals the in-process loop bit for bit (None in realtime)
     equal: bool | None = None
     error: str = ""
+    #: the bag holds exactly what the run's nodes published (:func:`~quad_control.ros.
+    #: pipeline.check_counts`)
+    counts_ok: bool = False
     foreign_nodes: list[str] = field(default_factory=list)
 
     @property
     def ok(self) -> bool:
-        if self.error or not self.reported:
+        if self.error or not self.reported or not self.counts_ok:
             return False
         if self.mode == "lockstep":
             return bool(self.equal) and (not self.sent or max(self.refused.values(), default=0)
@@ -176,7 +179,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
 
     from quad_control.nodes.common import message_class
     from quad_control.nodes.writers import expected_writers
-    from quad_control.ros.pipeline import PipelineError, run_pipeline
+    from quad_control.ros.pipeline import PipelineError, bag_topics, check_counts, run_pipeline
     from quad_control.topics import TOPICS, graph_nodes
 
     kind, _, what = probe.partition(":")
@@ -250,7 +253,16 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
     res.foreign_nodes = run.foreign_nodes
     if "shown" in state and run.foreign_writers_at:
         res.report_delay_s = max(0.0, min(run.foreign_writers_at.values()) - state["shown"])
+    from quad_control.bag import open_bag
+
+    with open_bag(bag) as b:
+        counts = {t: i.count for t, i in b.topics.items()}
     pos = _positions(bag)
+    try:  # the bag holds what the run's nodes published, however many foreign ones came
+        check_counts(counts, {t: run.published.get(t, 0) for t in bag_topics()})
+        res.counts_ok = True
+    except PipelineError as exc:
+        res.error = " ".join(str(exc).split())
     res.max_dev_m = _deviation(pos, ref)
     if mode == "lockstep":
         res.equal = set(pos) == set(ref) and all(np.array_equal(pos[k], ref[k]) for k in ref)
@@ -266,7 +278,8 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--mode", choices=(*MODES, "both"), default="both")
+    p.add_argument("--mode", choices=(*MODES, "both"), default="both",
+                   help="the pipeline mode of the runs (default: both)")
     p.add_argument("--probe", action="append", choices=PROBES,
                    help="a probe to run (repeatable; default: all)")
     p.add_argument("--n", type=int, default=10_000, help="messages per burst")
