@@ -180,6 +180,23 @@ def test_a_message_without_a_gid_is_delivered_and_counted_unattributed():
     assert got == ["a1"] and guard.unattributed == 1
 
 
+def test_newest_only_keeps_the_writers_newest_of_what_is_queued():
+    """Realtime reads take everything queued: a foreign message after the writer's newest
+    does not replace it (as it would in a shared depth-1 reader)."""
+    g = _Graph(SENSOR, STRAY)
+    guard = g.guard()
+    got = []
+    queued = [("s1", _info(STRAY, 1)), ("a2", _info(SENSOR, 2)), ("s2", _info(STRAY, 2))]
+    cb = guard.wrap(IMU, got.append, more=lambda: queued.pop(0) if queued else None)
+    cb("a1", _info(SENSOR, 1))
+    assert got == ["a2"] and guard.overtaken == 1
+    assert guard.counts() == {"foreign:/imu/data": 2}
+    cb("s3", _info(STRAY, 3))  # only foreign ones queued: nothing delivered
+    assert got == ["a2"]
+    cb("a3", _info(SENSOR, 3))
+    assert got == ["a2", "a3"]
+
+
 # ------------------------------------------------------------------ the GID of a taken message
 @pytest.mark.integration
 def test_messages_are_taken_with_the_gid_the_graph_shows():

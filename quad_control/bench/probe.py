@@ -172,7 +172,7 @@ def reference(mode: str, duration: float, out: Path) -> dict[int, np.ndarray]:
 
 
 def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
-              n: int = 10_000, duration: float = 4.0, at: float = 0.5,
+              n: int = 10_000, duration: float = 8.0, at: float = 0.5,
               seed: int = 0) -> ProbeResult:
     """One probe (see the module docstring); ``ref``: :func:`reference` of the mode."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
@@ -193,12 +193,14 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, depth=n + 10,
                          history=HistoryPolicy.KEEP_LAST,
                          durability=DurabilityPolicy.TRANSIENT_LOCAL)
-        pub = g.publisher(what, cls, qos, foreign=True)
-        g.wait_for_subscriber(what, 1)
-        t = state["t"]
-        for _ in range(n):
-            pub.publish(plausible(what, t, rng))
-        res.sent = n
+        try:
+            pub = g.publisher(what, cls, qos, foreign=True)
+            t = state["t"]
+            for _ in range(n):
+                pub.publish(plausible(what, t, rng))
+                res.sent += 1
+        except Exception as exc:  # the run ended (the graph closed) before the burst did
+            res.error = res.error or f"burst cut short after {res.sent} messages: {exc}"
 
     def during(g, board) -> None:
         t = board.latest["dynamics_sim"].sim_time_s or 0.0
@@ -283,7 +285,7 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--probe", action="append", choices=PROBES,
                    help="a probe to run (repeatable; default: all)")
     p.add_argument("--n", type=int, default=10_000, help="messages per burst")
-    p.add_argument("--duration", type=float, default=4.0, help="simulated seconds per run")
+    p.add_argument("--duration", type=float, default=8.0, help="simulated seconds per run")
     p.add_argument("--out", type=Path, default=None, help="folder for the bags (default: a "
                                                           "temporary one)")
 

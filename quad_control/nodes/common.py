@@ -51,7 +51,12 @@ from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPo
 from quad_control import schema, topics
 from quad_control.config import default_params
 from quad_control.nodes import convert, inputs, timing, writers
-from quad_control.nodes.executor import LeanExecutor, StockExecutor, attribute_writers
+from quad_control.nodes.executor import (
+    LeanExecutor,
+    StockExecutor,
+    attribute_writers,
+    take_with_writer,
+)
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.topics import SETPOINT_POSE
 from quad_control.yaml_load import load_yaml_file
@@ -121,6 +126,13 @@ def schedule_subscription(node: QuadNode, msg_type, topic: str, callback: Callab
 LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, depth=1,
                         durability=DurabilityPolicy.VOLATILE)
+#: What a :data:`LATEST_QOS` subscription of a chain topic really subscribes with: a reader's
+#: keep-last depth is shared by every writer of the topic, so at depth 1 a foreign message
+#: arriving after the writer's newest would overwrite it; the node takes everything queued
+#: instead and keeps the writer's newest (:meth:`QuadNode.create_subscription`).
+LATEST_GUARDED_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                                history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                durability=DurabilityPolicy.VOLATILE)
 #: Values of the ``sync`` parameter of the chain nodes (see :mod:`quad_control.nodes.sync`).
 SYNC_MODES = schema.SYNC_MODES
 #: Environment variable that selects the nodes' executor (see :func:`make_executor`).
@@ -284,14 +296,25 @@ class QuadNode(Node):
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
         """rclpy's, and for a chain topic (:func:`~quad_control.nodes.writers.
         expected_writers`) the callback is called only for the topic's one writer (the
-        messages are taken with their writer's GID)."""
+        messages are taken with their writer's GID). With :data:`LATEST_QOS` it subscribes
+        with :data:`LATEST_GUARDED_QOS` and each callback gets the writer's newest message of
+        all those queued when it runs (what depth 1 gives when there is one writer)."""
         if getattr(self, "_cb_timer", None) is not None:
             callback = self._cb_timer.wrap(topic, callback)
         guard = getattr(self, "writers", None)
         if guard is None or writers.expected_writers(topic) is None:
             return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
-        sub = super().create_subscription(msg_type, topic, guard.wrap(topic, callback),
+        made: list = []
+        more = None
+        if qos_profile == LATEST_QOS:  # newest only: take what is queued, keep the writer's
+            qos_profile = LATEST_GUARDED_QOS
+
+            def more():
+                return take_with_writer(made[0])
+
+        sub = super().create_subscription(msg_type, topic, guard.wrap(topic, callback, more),
                                           qos_profile, **kwargs)
+        made.append(sub)
         if self._writers_timer is None:
             self._writers_timer = self.create_timer(self.WRITERS_POLL_S, guard.poll)
         return attribute_writers(sub)

@@ -120,14 +120,19 @@ class WriterGuard:
         self.topics: dict[str, TopicWriters] = {}
         self._deliver: dict[str, list[Callable]] = {}
         self._announced: set[tuple[str, bytes]] = set()
-        #: messages taken without a writer GID (the stock executor): not attributed
+        #: messages taken without a writer GID (a node spun by rclpy's own executor)
         self.unattributed = 0
+        #: newest-only subscriptions: writer's messages a newer one of it overtook
+        self.overtaken = 0
 
     # ------------------------------------------------------------------ subscriptions
-    def wrap(self, topic: str, callback: Callable) -> Callable:
+    def wrap(self, topic: str, callback: Callable,
+             more: Callable[[], tuple | None] | None = None) -> Callable:
         """The callback to subscribe ``topic`` with: ``callback`` itself for an open topic,
         else ``(msg, info) -> None`` that calls ``callback`` (with or without the info, as its
-        signature takes) only for the topic's writer."""
+        signature takes) only for the topic's writer. ``more``: newest only; ``more()``
+        returns the next queued ``(msg, info)`` of the subscription (None: none left); each
+        call takes them all and ``callback`` gets the writer's newest of them."""
         expected = expected_writers(topic)
         if expected is None:
             return callback
@@ -140,7 +145,20 @@ class WriterGuard:
         def guarded(msg, info) -> None:
             self.admit(state, index, msg, info)
 
-        return guarded
+        def newest(msg, info) -> None:
+            batch: list = []
+            self._deliver[topic][index] = lambda m, i: batch.append((m, i))
+            try:
+                self.admit(state, index, msg, info)
+                while (nxt := more()) is not None:
+                    self.admit(state, index, *nxt)
+            finally:
+                self._deliver[topic][index] = deliver
+            if batch:
+                self.overtaken += len(batch) - 1
+                deliver(*batch[-1])
+
+        return guarded if more is None else newest
 
     def admit(self, state: TopicWriters, index: int, msg, info) -> None:
         """One message of ``state.topic`` for the ``index``-th subscription of the topic."""
