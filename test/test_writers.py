@@ -324,6 +324,26 @@ def test_stall_report_names_the_node_that_refused_the_input_it_waits_for():
                           "of it from rate_controller"), why
 
 
+def test_stall_report_follows_the_blocked_one_of_several_inputs():
+    """The rate controller waits for both its inputs: the chain is followed to the cascade,
+    which waits for the mo-cap it refused, not to the sensor emulator, which got its truth."""
+    w = _watch({})
+    w.board.add(_report("dynamics_sim", 11, waiting_for="/motors/command for t = 0.5 s"))
+    w.board.add(_report("mixer", 10, waiting_for="/control/wrench_demand (1 publisher)",
+                        **{"published:/motors/command": 7}))
+    w.board.add(_report("rate_controller", 12, **{
+        "waiting_for": "/imu/data (1 publisher), /control/vehicle_rates_setpoint (1 publisher)",
+        "published:/control/wrench_demand": 7}))
+    w.board.add(_report("sensor_emulator", 13, **{"published:/imu/data": 8,
+                                                  "published:/mocap/pose": 8}))
+    w.board.add(_report("cascade_controller", 14, **{
+        "waiting_for": "/mocap/pose (1 publisher)", "refused:/mocap/pose": 1,
+        "published:/control/vehicle_rates_setpoint": 7}))
+    node, why = w.culprit()
+    assert node == "cascade_controller", why
+    assert "waits for /mocap/pose and refused 1 message(s) of it from sensor_emulator" in why
+
+
 # ------------------------------------------------------------------ live: the probes, short
 PROBE_S = 2.0
 PROBE_N = 2000
@@ -376,3 +396,26 @@ def test_a_duplicated_mixer_is_reported_by_name_within_a_second_and_changes_noth
     assert r.refused.get("dynamics_sim", 0) > 0, r.refused
     assert any(x.startswith("mixer (pid") for x in r.foreign_nodes), r.foreign_nodes
     assert r.report_delay_s is not None and r.report_delay_s < 1.0, r.report_delay_s
+
+
+@pytest.fixture(scope="module")
+def realtime_reference(tmp_path_factory):
+    from quad_control.bench.probe import reference
+
+    return reference("realtime", 8.0, tmp_path_factory.mktemp("ref_rt"))
+
+
+@pytest.mark.integration
+@pytest.mark.realtime
+@pytest.mark.parametrize("probe", ["burst:/control/vehicle_rates_setpoint", "burst:/imu/data",
+                                   "duplicate:mixer"])
+def test_realtime_probe_keeps_the_vehicle_near_the_undisturbed_run(tmp_path, realtime_reference,
+                                                                  probe):
+    """Realtime at RTF 1: a 10 000-message foreign burst (or a second mixer) is refused, named
+    by the runner, and the vehicle stays within GOAL_M of an undisturbed realtime run."""
+    from quad_control.bench.probe import GOAL_M, run_probe
+
+    r = run_probe(probe, "realtime", tmp_path, realtime_reference, duration=8.0)
+    assert not r.error and r.counts_ok, r.line()
+    assert r.reported and sum(r.refused.values()) > 0, r.line()
+    assert r.max_dev_m <= GOAL_M, r.line()

@@ -420,9 +420,11 @@ class RunWatch:
 
     def culprit(self) -> tuple[str, str]:
         """(node, why) where the chain stopped: from the simulator, follow what each node
-        waits for to the node that publishes it, until a node waits for a topic nobody
-        publishes, or waits for nothing (it received its inputs but published no output:
-        it refused them, see its ``refused:<topic>`` counts)."""
+        waits for to the node that publishes it (of several topics, the first whose publisher
+        waits or refused messages itself), until a node refused the input it waits for,
+        waits for a topic nobody publishes, or waits for nothing (it received its inputs but
+        published no output: it refused them, see its ``refused:<topic>`` counts). Foreign
+        messages (``foreign:<topic>``) never stop the chain: they take no tick."""
         b = self.board
         node, seen = "dynamics_sim", []
         while node in b.latest and node not in seen:
@@ -444,9 +446,13 @@ class RunWatch:
                                   f" of it from {', '.join(pubs) or 'its publisher'} (its "
                                   "log names the field and the bound): in lockstep a tick "
                                   "whose input is refused gets no other")
-            pubs = [n for n in b.publishers_of(topics[0]) if n != node]
+            # of several: the first whose publisher is stuck too, or refused inputs
+            topic = next((t for t in topics if any(
+                b.latest[p].waiting_for or b.latest[p].refused
+                for p in b.publishers_of(t) if p != r.name)), topics[0])
+            pubs = [n for n in b.publishers_of(topic) if n != node]
             if not pubs:
-                return node, f"{node} waits for {topics[0]}, which no running node publishes"
+                return node, f"{node} waits for {topic}, which no running node publishes"
             node = pubs[0]
         first = seen[0] if seen else "dynamics_sim"
         return first, "the nodes wait for each other: " + " -> ".join(seen)
