@@ -19,7 +19,10 @@ Every node:
   (``use_sim_time``) or an environment (``ROS_DOMAIN_ID``) that rcl / rclpy refuse;
 - exits with code 0 and no traceback on SIGINT/SIGTERM;
 - reports its state and per-topic publish counts on ``/quad/status``
-  (:mod:`quad_control.nodes.status`): every publisher it creates counts its messages.
+  (:mod:`quad_control.nodes.status`): every publisher it creates counts its messages;
+- takes each chain topic only from its one writer (:mod:`quad_control.nodes.writers`): every
+  subscription of a topic the table names publishers for is guarded, the rest counted as
+  ``foreign:<topic>``.
 """
 
 from __future__ import annotations
@@ -40,14 +43,19 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_control import schema, topics
 from quad_control.config import default_params
-from quad_control.nodes import _startup_sigint, convert, inputs, timing
-from quad_control.nodes.executor import LeanExecutor
+from quad_control.nodes import _startup_sigint, convert, inputs, timing, writers
+from quad_control.nodes.executor import (
+    LeanExecutor,
+    StockExecutor,
+    attribute_writers,
+    take_with_writer,
+)
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.nodes.throttle import LogThrottle, kind_of
 from quad_control.topics import SETPOINT_POSE
@@ -118,6 +126,13 @@ def schedule_subscription(node: QuadNode, msg_type, topic: str, callback: Callab
 LATEST_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
                         history=HistoryPolicy.KEEP_LAST, depth=1,
                         durability=DurabilityPolicy.VOLATILE)
+#: What a :data:`LATEST_QOS` subscription of a chain topic really subscribes with: a reader's
+#: keep-last depth is shared by every writer of the topic, so at depth 1 a foreign message
+#: arriving after the writer's newest would overwrite it; the node takes everything queued
+#: instead and keeps the writer's newest (:meth:`QuadNode.create_subscription`).
+LATEST_GUARDED_QOS = QoSProfile(reliability=ReliabilityPolicy.BEST_EFFORT,
+                                history=HistoryPolicy.KEEP_LAST, depth=1000,
+                                durability=DurabilityPolicy.VOLATILE)
 #: Values of the ``sync`` parameter of the chain nodes (see :mod:`quad_control.nodes.sync`).
 SYNC_MODES = schema.SYNC_MODES
 #: Environment variable that selects the nodes' executor (see :func:`make_executor`).
@@ -216,6 +231,11 @@ class QuadNode(Node):
         #: every line the node may repeat goes through it (:mod:`quad_control.nodes.throttle`)
         self.throttle = LogThrottle(REFUSAL_LOG_PERIOD_S)
         self.status.add_source(lambda: {f"refused:{t}": n for t, n in self.refused.items()})
+        #: the writer check of the chain topics (foreign:<topic> on /quad/status)
+        self.writers = writers.WriterGuard(self.graph_writers, self.get_logger().warning,
+                                           node=self.NODE_NAME)
+        self.status.add_source(self.writers.counts)
+        self._writers_timer = None
         self.schema = schema.schema_of(self.NODE_NAME)
         # checked before declaring (raises InputError: main() reports and exits 2), so that a
         # bad value is refused with the schema's message, not rclpy's range exception
@@ -280,10 +300,39 @@ class QuadNode(Node):
         """QoS of the tick inputs: :data:`TICK_QOS` (lockstep) or :data:`LATEST_QOS`."""
         return LATEST_QOS if self.latest else TICK_QOS
 
+    #: Wall time [s] between two looks at the graph of the guarded topics
+    WRITERS_POLL_S = 0.25
+
     def create_subscription(self, msg_type, topic, callback, qos_profile, **kwargs):
+        """rclpy's, and for a chain topic (:func:`~quad_control.nodes.writers.
+        expected_writers`) the callback is called only for the topic's one writer (the
+        messages are taken with their writer's GID). With :data:`LATEST_QOS` it subscribes
+        with :data:`LATEST_GUARDED_QOS` and each callback gets the writer's newest message of
+        all those queued when it runs (what depth 1 gives when there is one writer)."""
         if getattr(self, "_cb_timer", None) is not None:
             callback = self._cb_timer.wrap(topic, callback)
-        return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+        guard = getattr(self, "writers", None)
+        if guard is None or writers.expected_writers(topic) is None:
+            return super().create_subscription(msg_type, topic, callback, qos_profile, **kwargs)
+        made: list = []
+        more = None
+        if qos_profile == LATEST_QOS:  # newest only: take what is queued, keep the writer's
+            qos_profile = LATEST_GUARDED_QOS
+
+            def more():
+                return take_with_writer(made[0])
+
+        sub = super().create_subscription(msg_type, topic, guard.wrap(topic, callback, more),
+                                          qos_profile, **kwargs)
+        made.append(sub)
+        if self._writers_timer is None:
+            self._writers_timer = self.create_timer(self.WRITERS_POLL_S, guard.poll)
+        return attribute_writers(sub)
+
+    def graph_writers(self, topic: str) -> list[writers.Endpoint]:
+        """The publishers of ``topic`` the graph shows (node, namespace, GID)."""
+        return [writers.Endpoint(i.node_name, i.node_namespace, bytes(i.endpoint_gid))
+                for i in self.get_publishers_info_by_topic(topic)]
 
     def create_publisher(self, msg_type, topic, qos_profile, **kwargs):
         """A :class:`~quad_control.nodes.status.CountingPublisher`, its count reported on
@@ -442,8 +491,16 @@ class QuadNode(Node):
         quiet = self.throttle.admit(f"{level}:{key}")
         if quiet is None:
             return
-        more = f" ({quiet} more since the last line)" if quiet else ""
-        getattr(self.get_logger(), level)(short(text) + more)
+        line = short(text) + (f" ({quiet} more since the last line)" if quiet else "")
+        # one call site per severity: rclpy refuses a call site whose severity changes
+        # ("Logger severity cannot be changed between calls")
+        log = self.get_logger()
+        if level == "error":
+            log.error(line)
+        elif level == "warning":
+            log.warning(line)
+        else:
+            log.info(line)
 
     def warn_throttled(self, key: str, text: str) -> None:
         """:meth:`log_throttled` at WARN."""
@@ -478,12 +535,13 @@ class QuadNode(Node):
 
 def make_executor(context=None, kind: str | None = None):
     """``kind`` ``"lean"``: :class:`~quad_control.nodes.executor.LeanExecutor`; ``"stock"``:
-    rclpy's SingleThreadedExecutor (to compare, or if a future rclpy breaks the fast path).
+    rclpy's SingleThreadedExecutor (:class:`~quad_control.nodes.executor.StockExecutor`: to
+    compare, or if a future rclpy breaks the fast path).
     Without ``kind``, ``QUAD_EXECUTOR`` in the environment chooses (default lean). Used by
     every node, the test harness and the bare ring."""
     kind = kind or os.environ.get(EXECUTOR_ENV, "lean")
     if kind == "stock":
-        return SingleThreadedExecutor(context=context)
+        return StockExecutor(context=context)
 
     return LeanExecutor(context=context)
 
