@@ -128,7 +128,10 @@ def test_a_writer_the_graph_never_names_is_refused_after_the_pending_time():
     cb("x1", _info(STRAY))
     guard.poll()
     assert got == [] and not guard.counts()
-    g.t += PENDING_S + 0.1
+    g.t += PENDING_S / 2
+    guard.poll()
+    assert not guard.counts()
+    g.t += PENDING_S / 2 + 0.1
     guard.poll()
     assert got == [] and guard.counts() == {"foreign:/imu/data": 1}
     assert "did not name its node" in g.lines[-1]
@@ -155,6 +158,25 @@ def test_the_graph_is_asked_only_for_writers_not_seen_yet():
         cb("a", _info(SENSOR, k + 1))
         cb("s", _info(STRAY, k + 1))
     assert g.asked == 1
+
+
+def test_a_writer_the_graph_does_not_know_costs_no_graph_query_per_message():
+    from quad_control.nodes.writers import ASK_PERIOD_S, PENDING_MAX
+
+    g = _Graph(SENSOR)
+    guard = g.guard()
+    got = []
+    cb = guard.wrap(IMU, got.append)
+    for k in range(PENDING_MAX + 5):  # a burst from a writer absent from the graph
+        cb("x", _info(STRAY, k + 1))
+        if k == 3:
+            cb("a1", _info(SENSOR, 1))  # the writer still gets through
+    assert g.asked == 1
+    assert got == ["a1"]
+    assert guard.counts() == {"foreign:/imu/data": 5}  # the oldest beyond PENDING_MAX
+    g.t += ASK_PERIOD_S
+    cb("a2", _info(SENSOR, 2))
+    assert got == ["a1", "a2"] and g.asked == 1  # a known writer: no question
 
 
 def test_poll_announces_a_foreign_publisher_once():

@@ -43,8 +43,12 @@ from quad_control import topics
 REPLAY_NODES = ("bag_player",)
 #: The node name rmw reports for an endpoint whose node it does not know (yet).
 UNKNOWN_NODE = "_NODE_NAME_UNKNOWN_"
-#: Wall time [s] a pending writer gets for the graph to name it.
-PENDING_S = 1.0
+#: Wall time [s] a pending writer gets for the graph to name it (discovery can take seconds on
+#: a loaded machine).
+PENDING_S = 5.0
+#: Wall time [s] between two questions to the graph about writers it does not know yet (one
+#: per message would cost a graph query each).
+ASK_PERIOD_S = 0.05
 #: Messages held per topic while their writer is pending (older ones are refused).
 PENDING_MAX = 10_000
 #: Wall time [s] between two log lines about one foreign writer of one topic.
@@ -94,8 +98,9 @@ class TopicWriters:
     by_writer: dict[str, int] = field(default_factory=dict)
     #: (gid, message, info, arrival time) of pending writers, in arrival order
     pending: deque = field(default_factory=deque)
-    #: the graph's publishers of the topic by GID, as last asked
+    #: the graph's publishers of the topic by GID, as last asked, and when
     known: dict = field(default_factory=dict)
+    asked: float = -math.inf
     #: per foreign label: (last log time, refusals since then)
     logged: dict[str, tuple[float, int]] = field(default_factory=dict)
 
@@ -171,8 +176,11 @@ class WriterGuard:
         if state.writer is not None and gid == state.writer.gid and not state.pending:
             deliver(msg, info)  # the fast path: the accepted writer
             return
-        if gid not in state.known:  # a writer not seen yet: ask the graph
+        now = self._clock()
+        if gid not in state.known and now - state.asked >= ASK_PERIOD_S:
+            # a writer not seen yet: ask the graph (at most every ASK_PERIOD_S)
             state.known = {e.gid: e for e in self._endpoints_of(state.topic)}
+            state.asked = now
         if not state.pending:
             verdict = self.classify(state, state.known, gid)
             if verdict == "accept":
@@ -181,8 +189,12 @@ class WriterGuard:
             if verdict == "foreign":
                 self._refuse(state, state.known.get(gid), gid)
                 return
-        state.pending.append((index, gid, msg, info, self._clock()))
-        self._settle(state, state.known)
+        state.pending.append((index, gid, msg, info, now))
+        if len(state.pending) == 1 or gid in state.known:
+            self._settle(state, state.known)
+        elif len(state.pending) > PENDING_MAX:  # the oldest of a writer the graph never names
+            _, old, _, _, _ = state.pending.popleft()
+            self._refuse(state, None, old)
 
     def _settle(self, state: TopicWriters, by_gid: dict[bytes, Endpoint]) -> None:
         """Deliver or refuse pending messages in order, as far as the graph ``by_gid`` allows
@@ -193,8 +205,7 @@ class WriterGuard:
         while state.pending:
             index, gid, msg, info, t = state.pending.popleft()
             verdict = self.classify(state, by_gid, gid)
-            if verdict == "pending" and (now - t > PENDING_S
-                                         or len(state.pending) + len(kept) >= PENDING_MAX):
+            if verdict == "pending" and now - t > PENDING_S:
                 verdict = "foreign"
             if verdict == "pending" or gid in waiting:
                 waiting.add(gid)
@@ -254,6 +265,7 @@ class WriterGuard:
         for topic, state in self.topics.items():
             endpoints = self._endpoints_of(topic)
             by_gid = state.known = {e.gid: e for e in endpoints}
+            state.asked = self._clock()
             if state.pending:
                 self._settle(state, by_gid)
             for e in endpoints:
