@@ -38,7 +38,6 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from quad_control import topics
-from quad_control.limits import QUAT_NORM_TOL
 from quad_control.loop import node_rules
 from quad_control.loop.stages import reference_pose
 from quad_control.nodes import convert, inputs
@@ -51,7 +50,6 @@ from quad_control.topics import (
     SETPOINT_POSE,
     WRENCH_DEMAND,
 )
-from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import InputError
 
 
@@ -85,20 +83,13 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         pass  # every parameter is read-only: nothing changes at run time
 
     def _on_reference(self, msg: PoseStamped) -> None:
-        t, p, q = convert.pose_parts(msg)
         if self.stage.outer is not None:
             self.refuse(SETPOINT_ATTITUDE, "position_loop is on: the attitude and altitude "
                         "references come from the position loop (send /setpoint/pose)")
             return
         try:
-            if msg.header.frame_id != convert.WORLD:
-                raise InputError(f"reference.header.frame_id: {msg.header.frame_id!r}, "
-                                 f"expected {convert.WORLD!r}")
-            n = float(np.linalg.norm(q))
-            if not abs(n - 1.0) <= QUAT_NORM_TOL:
-                raise InputError(f"reference.orientation: quaternion norm {n:.6g}, allowed "
-                                 f"1 +- {QUAT_NORM_TOL:g}")
-            stored = self.stage.references.add(t, np.array(euler_from_quat(q / n)), p[2])
+            t, euler, z = inputs.check_reference(msg)
+            stored = self.stage.references.add(t, euler, z)
         except InputError as exc:
             self.refuse(SETPOINT_ATTITUDE, exc, "keeping the current reference")
             return

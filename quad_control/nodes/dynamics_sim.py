@@ -178,11 +178,7 @@ class DynamicsSimNode(QuadNode):
     def _check_command(self, msg: JointState) -> tuple[float, np.ndarray]:
         """Lengths, finite entries, frame, and a stamp not after the simulated time (a command
         comes from a sensor sample the simulator already published) nor more than 1 s before."""
-        t, u = inputs.check_controls(msg, self.airframe)
-        if t > self.dyn.time + 1e-9 or t < self.dyn.time - 1.0:
-            raise InputError(f"/motors/command.header.stamp = {t:.6f} s: must lie in "
-                             f"[t - 1 s, t] of the simulated time t = {self.dyn.time:.6f} s")
-        return t, u
+        return inputs.check_command(msg, self.airframe, self.dyn.time)
 
     def _on_command(self, msg: JointState) -> None:
         c = self.checked(MOTORS_COMMAND, lambda: self._check_command(msg), self.gate,

@@ -34,16 +34,18 @@ import numpy as np
 from quad_control.limits import LEAD_S, LIMITS, MAX_GAP_S, QUAT_NORM_TOL, Limits
 from quad_control.limits import wrench_bounds as wrench_bounds  # (re-exported)
 from quad_control.loop.stages import CascadeCommand, ImuSample, MocapSample, from_ns
-from quad_control.nodes.convert import motor_controls  # the one place for the joint layout
+from quad_control.nodes.convert import motor_controls, seconds  # (the one place for layouts)
 from quad_control.topics import (
     IMU_DATA,
     MOCAP_POSE,
     MOTORS_COMMAND,
     RATE_SETPOINT,
+    SETPOINT_ATTITUDE,
     SIM_ODOM,
     THRUST_SETPOINT,
     VEHICLE_RATES_SETPOINT,
 )
+from quad_sim.rotation import euler_from_quat
 from quad_sim.validation import InputError
 
 WORLD = "world"
@@ -229,6 +231,54 @@ def check_controls(m, airframe, topic: str = MOTORS_COMMAND) -> tuple[float, np.
             raise _field(topic, name, x, f"beyond {LIMITS.wrench_factor:g} x its bound "
                          f"[{lo[i]:g}, {hi[i]:g}]")
     return t, u
+
+
+def check_command(m, airframe, now: float, topic: str = MOTORS_COMMAND
+                  ) -> tuple[float, np.ndarray]:
+    """:func:`check_controls`, and a stamp in [now - ``MAX_GAP_S``, now] of the simulated time
+    ``now`` [s] (a command comes from a sensor sample the simulator already published)."""
+    t, u = check_controls(m, airframe, topic)
+    if t > now + 1e-9 or t < now - MAX_GAP_S:
+        raise InputError(f"{topic}.header.stamp = {t:.6f} s: must lie in [t - {MAX_GAP_S:g} "
+                         f"s, t] of the simulated time t = {now:.6f} s")
+    return t, u
+
+
+def check_rate_input(stream: str, msg, clock: float | None, thrust_max: float,
+                     ahead_s: float = LEAD_S):
+    """The checked sample of a ``rate_controller`` tick input: ``imu`` (:func:`check_imu`),
+    ``sp`` (:func:`check_rates_setpoint`), ``thrust`` / ``rate`` (the split pair); a setpoint
+    stamp at most ``ahead_s`` [s] ahead of ``clock`` (the newest accepted IMU stamp) and at
+    most ``MAX_GAP_S`` behind it."""
+    if stream == "imu":
+        return check_imu(msg)
+    if stream == "sp":
+        out, topic = check_rates_setpoint(msg, thrust_max), VEHICLE_RATES_SETPOINT
+    elif stream == "thrust":
+        out, topic = check_thrust_setpoint(msg, thrust_max), THRUST_SETPOINT
+    else:
+        out, topic = check_rate_setpoint(msg), RATE_SETPOINT
+    check_near(topic, out[0], clock, ahead_s)
+    return out
+
+
+def check_reference(m, topic: str = SETPOINT_ATTITUDE) -> tuple[float, np.ndarray, float]:
+    """An attitude/altitude reference (``/setpoint/attitude``, frame ``world``): (stamp [s],
+    ZYX Euler angles [rad] of the unit quaternion, altitude position.z [m]); the schedule
+    checks the ranges."""
+    if m.header.frame_id != WORLD:
+        raise InputError(f"reference.header.frame_id: {m.header.frame_id!r}, expected {WORLD!r}")
+    if m.header.stamp.nanosec >= 1_000_000_000:
+        raise InputError(f"reference.header.stamp.nanosec: {m.header.stamp.nanosec}, allowed "
+                         "< 1e9")
+    t = seconds(m.header.stamp)
+    q = np.array([m.pose.orientation.x, m.pose.orientation.y, m.pose.orientation.z,
+                  m.pose.orientation.w], dtype=float)
+    n = float(np.linalg.norm(q))
+    if not abs(n - 1.0) <= QUAT_NORM_TOL:
+        raise InputError(f"reference.orientation: quaternion norm {n:.6g}, allowed 1 +- "
+                         f"{QUAT_NORM_TOL:g}")
+    return t, np.array(euler_from_quat(q / n)), float(m.pose.position.z)
 
 
 # ----------------------------------------------------------------------------- stamps

@@ -103,17 +103,8 @@ class RateControllerNode(ControllerNode):
         """The checked sample of a tick input (:mod:`quad_control.nodes.inputs`): fields, frame,
         stamp order, and for the setpoints a stamp at most the clock's lead ahead of the newest
         IMU sample and at most 1 s behind it."""
-        clock = self.gates["imu"].last
-        if stream == "imu":
-            return inputs.check_imu(msg)
-        if stream == "sp":
-            out = inputs.check_rates_setpoint(msg, self._force_max)
-        elif stream == "thrust":
-            out = inputs.check_thrust_setpoint(msg, self._force_max)
-        else:
-            out = inputs.check_rate_setpoint(msg)
-        inputs.check_near(self.gates[stream].topic, out[0], clock, self.lead_s)
-        return out
+        return inputs.check_rate_input(stream, msg, self.gates["imu"].last, self._force_max,
+                                       self.lead_s)
 
     def accepted(self, stream: str, sample) -> None:
         if stream == "imu":
