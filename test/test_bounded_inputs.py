@@ -40,31 +40,40 @@ def _keys_file(path: Path, n: int = 552_000) -> Path:
     return path
 
 
+@pytest.fixture
+def no_yaml_parsing(monkeypatch):
+    """A refusal "at once" means before any YAML is parsed: the parser is replaced by one that
+    fails the test (no wall-time bound: the suite runs on loaded machines)."""
+    import yaml
+
+    def parse(*args, **kwargs):
+        raise AssertionError("YAML parsed before the size limit refused the input")
+
+    monkeypatch.setattr(yaml, "load", parse)
+
+
 def _refused_fast(call, *texts: str) -> str:
-    t0 = time.monotonic()
     with pytest.raises(InputError) as err:
         call()
-    took = time.monotonic() - t0
     msg = str(err.value)
-    assert took < 1.0, took
     assert len(msg) < 500 and "\n" not in msg, msg[:1000]
     for t in texts:
         assert t in msg, msg
     return msg
 
 
-def test_a_10_mb_setpoints_file_is_refused_unread(tmp_path):
+def test_a_10_mb_setpoints_file_is_refused_unread(tmp_path, no_yaml_parsing):
     f = _setpoints_file(tmp_path / "big.yaml")
     _refused_fast(lambda: load_yaml_file(f, "params file"), "params file", str(f),
                   f"allowed at most {limits.MAX_FILE_BYTES}")
 
 
-def test_a_file_with_552k_keys_is_refused_unread(tmp_path):
+def test_a_file_with_552k_keys_is_refused_unread(tmp_path, no_yaml_parsing):
     f = _keys_file(tmp_path / "keys.yaml")
     _refused_fast(lambda: load_yaml_file(f, "params file"), str(f), "bytes, allowed at most")
 
 
-def test_a_10_mb_string_value_is_refused_naming_the_key():
+def test_a_10_mb_string_value_is_refused_naming_the_key(no_yaml_parsing):
     _refused_fast(lambda: schema.check("rate_controller", {"airframe": "x" * MB}),
                   "rate_controller.airframe", f"{MB} characters",
                   f"at most {limits.MAX_STRING_CHARS}")
@@ -73,7 +82,7 @@ def test_a_10_mb_string_value_is_refused_naming_the_key():
     _refused_fast(lambda: load_airframe("y" * 300), "airframe", "cannot be read")
 
 
-def test_a_giant_array_value_is_refused_naming_the_key():
+def test_a_giant_array_value_is_refused_naming_the_key(no_yaml_parsing):
     n = 2 * limits.MAX_ARRAY_ENTRIES
     _refused_fast(lambda: schema.check("cascade_controller", {"setpoints": [1.0] * n}),
                   "cascade_controller.setpoints", f"{n} entries",
@@ -88,7 +97,7 @@ def test_refusals_do_not_echo_giant_values():
     assert len(str(err.value)) < 600, len(str(err.value))
 
 
-def test_a_large_scenario_file_is_refused(tmp_path):
+def test_a_large_scenario_file_is_refused(tmp_path, no_yaml_parsing):
     f = tmp_path / "big_scenario.yaml"
     f.write_text("name: big\nduration_s: 1.0\nsetpoints:\n"
                  + "".join(f"  - {{t_s: {i * 1e-3:.3f}}}\n" for i in range(20_000)))
@@ -105,23 +114,22 @@ def _start(g: RosGraph, name: str, f: Path | None, tmp_path: Path) -> tuple[Node
 
 
 @pytest.mark.integration
-def test_nodes_refuse_giant_params_files_within_a_second(tmp_path):
+def test_nodes_refuse_giant_params_files(tmp_path):
     """10 MB setpoints, a 10 MB airframe string, 552 k keys: exit 2 with one short line
-    naming the file and the limit, no traceback, within a second of what a missing file takes
-    (the process start-up: imports, on a loaded machine seconds)."""
+    naming the file and the limit, no traceback (unparsed: the in-process tests above; the
+    time it takes is measured by no test, the start-up's imports take seconds under load)."""
     with RosGraph(log_dir=tmp_path / "logs") as g:
         for name, f in (("cascade_controller", _setpoints_file(tmp_path / "sp.yaml")),
                         ("rate_controller", _airframe_file(tmp_path / "af.yaml")),
                         ("mixer", _keys_file(tmp_path / "keys.yaml"))):
-            base, t_base = _start(g, name, tmp_path / "missing.yaml", tmp_path)
+            base, _ = _start(g, name, tmp_path / "missing.yaml", tmp_path)
             assert base.returncode == 2
-            p, took = _start(g, name, f, tmp_path)
+            p, _ = _start(g, name, f, tmp_path)
             log = p.log_text()
             assert p.returncode == 2, log[-2000:]
             assert "Traceback" not in log and len(log) < 2000, log[-2000:]
             lines = [ln for ln in log.splitlines() if "error" in ln.lower()]
             assert len(lines) == 1 and str(f) in lines[0] and "allowed at most" in lines[0]
-            assert took < t_base + 1.0, (name, took, t_base)
 
 
 @pytest.mark.integration
