@@ -92,7 +92,7 @@ def test_schedule_refusals_leave_it_unchanged():
     bad = [((0.1, [math.nan, 0, 0], Q0), "setpoint.position[0]: nan"),
            ((0.1, [0, 1e30, 0], Q0), "setpoint.position[1]: 1e+30 is outside the allowed range "
                                       "[-1000.0, 1000.0]"),
-           ((0.1, [0, 0, 0], [0, 0, 0, 0.99]), "quaternion norm 0.99, allowed 1 +- 1e-3"),
+           ((0.1, [0, 0, 0], [0, 0, 0, 0.99]), "quaternion norm 0.99, allowed 1 +- 0.001"),
            ((0.1, [0, 0, 0], [0, 0, math.inf, 1]), "setpoint.orientation[2]: inf"),
            ((-5.0, [0, 0, 0], Q0), "setpoint.stamp: -5.0"),
            ((math.nan, [0, 0, 0], Q0), "setpoint.stamp: nan")]
@@ -184,7 +184,7 @@ def test_cascade_refuses_bad_setpoints_and_keeps_the_current_one():
             (_setpoint(0, [5.0, 1e30, 5.0]),
              ["setpoint.position[1]: 1e+30 is outside the allowed range [-1000.0, 1000.0]"]),
             (_setpoint(0, [5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 0.9]),
-             ["setpoint.orientation: quaternion norm 0.9, allowed 1 +- 1e-3"]),
+             ["setpoint.orientation: quaternion norm 0.9, allowed 1 +- 0.001"]),
             (_setpoint(-5, [5.0, 5.0, 5.0]), ["setpoint.stamp: -5.0, allowed a finite time"]),
             (_setpoint(0, [5.0, 5.0, 5.0], nanosec=2_000_000_000),
              ["setpoint.header.stamp.nanosec: 2000000000, allowed < 1e9"]),
