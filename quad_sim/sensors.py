@@ -123,6 +123,13 @@ class MocapParams:
         s(self, "seed", _check_seed("mocap.seed", self.seed))
 
 
+#: full scale of the IMU model: +-2000 deg/s [rad/s] and +-16 g [m/s^2] (the ranges PX4 sets
+#: on the ICM-42688-P / BMI088 of Pixhawk boards); a reading beyond saturates (e.g. the
+#: impact of a hard touchdown on the ground)
+GYRO_FULL_SCALE = math.radians(2000.0)
+ACCEL_FULL_SCALE = 16.0 * 9.80665
+
+
 @dataclass(frozen=True)
 class ImuParams:
     """IMU model parameters (validated on construction).
@@ -355,6 +362,9 @@ class ImuModel(_SampledSensor):
         if p.accel_noise_std > 0.0:
             sd = p.accel_noise_std
             acc = [a + sd * b for a, b in zip(acc, nl[3:6], strict=True)]
+        # full scale: a reading saturates as a MEMS IMU's does (the identity within range)
+        gyro = [min(max(a, -GYRO_FULL_SCALE), GYRO_FULL_SCALE) for a in gyro]
+        acc = [min(max(a, -ACCEL_FULL_SCALE), ACCEL_FULL_SCALE) for a in acc]
         gyro, acc = np.array(gyro), np.array(acc)
         sq = math.sqrt(self.period)
         if p.gyro_bias_walk_std > 0.0:
