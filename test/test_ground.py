@@ -159,3 +159,15 @@ def test_refusals_and_defaults():
     data["landing_gear_m"] = [[0.1, 0.1, 0.2]] * 3
     with pytest.raises(InputError, match="landing_gear_m"):
         Airframe.from_dict(data)
+
+
+def test_imu_saturates_at_full_scale_on_impact():
+    """A hard touchdown's specific force exceeds +-16 g: the IMU model reads its full scale
+    (what the nodes accept), and within range the reading is the truth bitwise."""
+    from quad_sim.sensors import ACCEL_FULL_SCALE, GYRO_FULL_SCALE, ImuModel, ImuParams
+
+    m = ImuModel(ImuParams(rate_hz=1000.0), 1e-3)
+    s = m.sample(0.0, np.array([50.0, -1.0, 0.0]), np.array([0.0, -300.0, 9.81]))
+    assert s.angular_velocity.tolist() == [GYRO_FULL_SCALE, -1.0, 0.0]
+    assert s.linear_acceleration.tolist() == [0.0, -ACCEL_FULL_SCALE, 9.81]
+    assert ACCEL_FULL_SCALE < 16 * 9.81 and GYRO_FULL_SCALE < 35.0  # inside the node checks
