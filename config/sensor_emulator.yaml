@@ -57,3 +57,10 @@ sensor_emulator:
       latency: 0.0
       # [-] seed of the IMU generator (PCG64); experiments: 2 seed + 2; range [0, inf); read-only
       seed: 2
+      # [rad/s] gyro saturation per axis (0: none; a MEMS IMU: 34.9 = 2000 deg/s); the ground
+      # scenarios set it: an impact then reads full scale, not a value the nodes refuse; range
+      # [0, 35]; read-only
+      gyro_full_scale: 0.0
+      # [m/s^2] accelerometer saturation per axis (0: none; a MEMS IMU: 156.9 = 16 g); range
+      # [0, 156.96]; read-only
+      accel_full_scale: 0.0

@@ -299,6 +299,13 @@ bias walks [unit/sqrt(s)]; latency [s].""", (
           0.0, 10.0),
     Param("imu.seed", "int", 2, "-", "seed of the IMU generator (PCG64); experiments: "
           "2 seed + 2", True, lo=0),
+    Param("imu.gyro_full_scale", "float", 0.0, "rad/s",
+          "gyro saturation per axis (0: none; a MEMS IMU: 34.9 = 2000 deg/s); the ground "
+          "scenarios set it: an impact then reads full scale, not a value the nodes refuse",
+          True, 0.0, 35.0),
+    Param("imu.accel_full_scale", "float", 0.0, "m/s^2",
+          "accelerometer saturation per axis (0: none; a MEMS IMU: 156.9 = 16 g)", True,
+          0.0, 156.96),
 ), groups={"mocap": "Motion capture: world ENU position and attitude of the body.",
            "imu": "IMU: gyro and accelerometer (specific force), body FLU."})
 

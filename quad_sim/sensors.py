@@ -123,9 +123,9 @@ class MocapParams:
         s(self, "seed", _check_seed("mocap.seed", self.seed))
 
 
-#: full scale of the IMU model: +-2000 deg/s [rad/s] and +-16 g [m/s^2] (the ranges PX4 sets
-#: on the ICM-42688-P / BMI088 of Pixhawk boards); a reading beyond saturates (e.g. the
-#: impact of a hard touchdown on the ground)
+#: a typical full scale for ``ImuParams.gyro_full_scale`` / ``accel_full_scale``: +-2000 deg/s
+#: [rad/s] and +-16 g [m/s^2] (the ranges PX4 sets on the ICM-42688-P / BMI088 of Pixhawk
+#: boards); a reading beyond saturates (e.g. the impact of a hard touchdown on the ground)
 GYRO_FULL_SCALE = math.radians(2000.0)
 ACCEL_FULL_SCALE = 16.0 * 9.80665
 
@@ -143,6 +143,8 @@ class ImuParams:
     accel_bias_walk_std : accelerometer bias random walk [m/s^2/sqrt(s)] (0: constant bias).
     latency : delivery delay [s]; a whole number of physics steps.
     seed : seed of this sensor's PCG64 generator (integer >= 0).
+    gyro_full_scale : saturation of each gyro reading [rad/s] (0: none).
+    accel_full_scale : saturation of each accelerometer reading [m/s^2] (0: none).
     """
 
     rate_hz: float = 500.0
@@ -154,9 +156,15 @@ class ImuParams:
     accel_bias_walk_std: float = 0.0
     latency: float = 0.0
     seed: int = 2
+    gyro_full_scale: float = 0.0
+    accel_full_scale: float = 0.0
 
     def __post_init__(self) -> None:
         s = object.__setattr__
+        s(self, "gyro_full_scale",
+          check_range("imu.gyro_full_scale", self.gyro_full_scale, 0.0, 100.0))
+        s(self, "accel_full_scale",
+          check_range("imu.accel_full_scale", self.accel_full_scale, 0.0, 1000.0))
         s(self, "rate_hz", check_range("imu.rate_hz", self.rate_hz, 0.0, 1e5, lo_open=True))
         s(self, "gyro_noise_std", check_range("imu.gyro_noise_std", self.gyro_noise_std, 0.0, 10.0))
         s(self, "accel_noise_std",
@@ -362,9 +370,13 @@ class ImuModel(_SampledSensor):
         if p.accel_noise_std > 0.0:
             sd = p.accel_noise_std
             acc = [a + sd * b for a, b in zip(acc, nl[3:6], strict=True)]
-        # full scale: a reading saturates as a MEMS IMU's does (the identity within range)
-        gyro = [min(max(a, -GYRO_FULL_SCALE), GYRO_FULL_SCALE) for a in gyro]
-        acc = [min(max(a, -ACCEL_FULL_SCALE), ACCEL_FULL_SCALE) for a in acc]
+        # full scale (when set): a reading saturates as a MEMS IMU's does
+        if p.gyro_full_scale > 0.0:
+            fs = p.gyro_full_scale
+            gyro = [min(max(a, -fs), fs) for a in gyro]
+        if p.accel_full_scale > 0.0:
+            fs = p.accel_full_scale
+            acc = [min(max(a, -fs), fs) for a in acc]
         gyro, acc = np.array(gyro), np.array(acc)
         sq = math.sqrt(self.period)
         if p.gyro_bias_walk_std > 0.0:

@@ -162,12 +162,17 @@ def test_refusals_and_defaults():
 
 
 def test_imu_saturates_at_full_scale_on_impact():
-    """A hard touchdown's specific force exceeds +-16 g: the IMU model reads its full scale
-    (what the nodes accept), and within range the reading is the truth bitwise."""
+    """A hard touchdown's specific force exceeds +-16 g: with a full scale set the IMU model
+    reads it (what the nodes accept), within range the truth bitwise; by default no limit."""
     from quad_sim.sensors import ACCEL_FULL_SCALE, GYRO_FULL_SCALE, ImuModel, ImuParams
 
-    m = ImuModel(ImuParams(rate_hz=1000.0), 1e-3)
-    s = m.sample(0.0, np.array([50.0, -1.0, 0.0]), np.array([0.0, -300.0, 9.81]))
+    w, f = np.array([50.0, -1.0, 0.0]), np.array([0.0, -300.0, 9.81])
+    m = ImuModel(ImuParams(rate_hz=1000.0, gyro_full_scale=GYRO_FULL_SCALE,
+                           accel_full_scale=ACCEL_FULL_SCALE), 1e-3)
+    s = m.sample(0.0, w, f)
     assert s.angular_velocity.tolist() == [GYRO_FULL_SCALE, -1.0, 0.0]
     assert s.linear_acceleration.tolist() == [0.0, -ACCEL_FULL_SCALE, 9.81]
     assert ACCEL_FULL_SCALE < 16 * 9.81 and GYRO_FULL_SCALE < 35.0  # inside the node checks
+    s = ImuModel(ImuParams(rate_hz=1000.0), 1e-3).sample(0.0, w, f)  # default: no limit
+    assert s.angular_velocity.tolist() == w.tolist() and s.linear_acceleration.tolist() == \
+        f.tolist()

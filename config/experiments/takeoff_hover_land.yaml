@@ -17,3 +17,5 @@ setpoints:
   - {t_s: 0.0, position_m: [0.0, 0.0, 0.0], yaw_deg: 0.0}
   - {t_s: 1.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
 variants: [baseline]
+params:  # the IMU saturates at a MEMS IMU's full scale (2000 deg/s, 16 g): a hard impact reads so
+  sensor_emulator: {imu.gyro_full_scale: 34.9, imu.accel_full_scale: 156.9}

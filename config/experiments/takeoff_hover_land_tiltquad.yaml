@@ -18,7 +18,7 @@ setpoints:
 variants: [baseline]
 params:
   mixer: {method: inverse, effectiveness: paper001_29}
-  sensor_emulator: {imu.latency: 0.008}
+  sensor_emulator: {imu.latency: 0.008, imu.gyro_full_scale: 34.9, imu.accel_full_scale: 156.9}
   rate_controller:
     pid.kp: [0.40662, 0.93448, 0.10499]
     pid.ki: [1.7671, 1.1238, 0.093528]
