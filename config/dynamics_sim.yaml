@@ -52,3 +52,7 @@ dynamics_sim:
     # [s] realtime: simulated time a motor command is held without a newer valid one; then the
     # rotors are commanded to 0 (an ESC's signal-loss behaviour); 0 = hold for ever; range [0, 60]
     command_timeout_s: 0.5
+    # [s] also log the realtime quality (fresh ticks, sensor-to-actuator latency) of every window of
+    # this much simulated time ('realtime quality window [t0, t1) s: ...'; quad bench --soak); 0 =
+    # only the whole run's line; range [0, 1e+06]; read-only
+    quality_window_s: 0.0

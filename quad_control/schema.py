@@ -221,6 +221,10 @@ Units: rates [Hz]; position [m]; yaw [deg]; duration [s] (0: run until stopped).
           "realtime: simulated time a motor command is held without a newer valid one; then "
           "the rotors are commanded to 0 (an ESC's signal-loss behaviour); 0 = hold for ever",
           False, 0.0, 60.0),
+    Param("quality_window_s", "float", 0.0, "s",
+          "also log the realtime quality (fresh ticks, sensor-to-actuator latency) of every "
+          "window of this much simulated time ('realtime quality window [t0, t1) s: ...'; "
+          "quad bench --soak); 0 = only the whole run's line", True, 0.0, 1e6),
 ))
 
 SENSOR_EMULATOR = NodeSchema("sensor_emulator", """\

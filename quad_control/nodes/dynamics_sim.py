@@ -36,7 +36,7 @@ from quad_control.nodes.common import (
     main_for,
     schedule_subscription,
 )
-from quad_control.nodes.realtime import RealtimeQuality
+from quad_control.nodes.realtime import RealtimeQuality, window_line
 from quad_control.topics import (
     CLOCK,
     MOTORS_COMMAND,
@@ -83,8 +83,11 @@ class DynamicsSimNode(QuadNode):
         self.commands: deque = deque()
         self._ages: deque = deque(maxlen=AGES_KEPT)  # realtime: command ages [s]
         self._n_commands = 0
-        #: fresh ticks and sensor-to-actuator latency (both modes; logged at the end)
-        self.quality = RealtimeQuality()
+        #: fresh ticks and sensor-to-actuator latency (both modes; logged at the end and, with
+        #: quality_window_s > 0, for every window of that much simulated time)
+        self.window_s = float(p["quality_window_s"])
+        self.quality = RealtimeQuality(window=self.window_s > 0)
+        self._window_t0 = 0.0  # [s] simulated time at which the open window began
         #: messages refilled on every tick (publish serializes at once: reuse is safe)
         self._imu_msg, self._motors_msg = Imu(), JointState()
         self.gate = inputs.StampGate(MOTORS_COMMAND)
@@ -339,6 +342,11 @@ class DynamicsSimNode(QuadNode):
             msg = convert.truth_imu(t, s, sample.specific_force, out=self._imu_msg)
             self.quality.sample(to_ns(t), time.monotonic())
             self.pub_imu.publish(msg)
+            if self.window_s > 0 and t >= self._window_t0 + self.window_s - 1e-9:
+                # this tick's sample opens the next window: the one before it is closed now
+                self.get_logger().info(window_line(self.quality.close_window(),
+                                                   self._window_t0, t))
+                self._window_t0 = t
         if sample.truth:
             self.pub_odom.publish(convert.odometry(t, s))
             if self.params["publish_clock"]:
