@@ -2,7 +2,9 @@
 
 ``--inprocess`` (default): the in-process closed loop against the physics alone and, when it
 is installed, RotorPy (:mod:`quad_control.bench.inprocess`); ``--pipeline``: the five node
-processes against the bare ring, at two rate cases (:mod:`quad_control.bench.pipeline`). The AW
+processes against the bare ring, at two rate cases (:mod:`quad_control.bench.pipeline`);
+``--soak [--minutes N]``: a long realtime flight, figures per window
+(:mod:`quad_control.bench.soak`). The AW
 structure comparison is ``python -m quad_control.bench.aw_structure`` (needs cvxopt).
 """
 
@@ -10,7 +12,7 @@ from __future__ import annotations
 
 import argparse
 
-from quad_control.bench import pipeline
+from quad_control.bench import pipeline, soak
 from quad_control.bench.inprocess import bench_inprocess, print_inprocess
 from quad_control.config import CONFIG_DIR
 
@@ -33,10 +35,13 @@ def add_subcommands(sub: argparse._SubParsersAction) -> None:
                    help="runs per measurement; the fastest is reported (default 3)")
     p.add_argument("--ring-cycles", type=int, default=3000,
                    help="--pipeline: timed cycles of the bare ring (after 500 warm-up ones)")
+    soak.add_arguments(p)  # --soak [--minutes N] [--soak-keep DIR]
     p.set_defaults(func=run)
 
 
 def run(args: argparse.Namespace) -> int:
+    if getattr(args, "soak", False):
+        return soak.run(args)
     if not (args.inprocess or args.pipeline or args.ident or getattr(args, "robust", False)):
         args.inprocess = True
     if args.inprocess:
