@@ -18,7 +18,10 @@ shorter than :data:`LONG_RUN_S`), and for each window the script prints
   publication sequence numbers skipped), and at the end the publishers' counts against the
   recorder's (the runner waits for both to agree before it stops the recorder);
 - the simulated time over the wall time, the CPU time of the six processes and the load
-  average of the machine (1 min) in the window.
+  average of the machine (1 min) in the window;
+- how the vehicle flies (from the bag's ``/sim/odom``, the truth): the largest distance from the
+  setpoint over the last :data:`SETTLE_S` s of each setpoint hold ending in the window (a lost
+  vehicle shows here).
 
 Then it says whether each goal is met: RSS growth below :data:`RSS_GROWTH_GOAL` for every node,
 at least :data:`FRESH_GOAL` fresh ticks in every window (a goal for an idle machine: the load
@@ -43,6 +46,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from quad_control.bag import open_bag
 from quad_control.config import CONFIG_DIR
 from quad_control.loop.configuration import node_parameters
 from quad_control.loop.scenario import Scenario, scenario_from_dict
@@ -63,6 +67,8 @@ RSS_PERIOD_S = 2.0
 RSS_GROWTH_GOAL = 0.10
 FRESH_GOAL = 0.99
 LOST_GOAL = 0
+#: [s] The end of each setpoint hold over which the settled position error is taken.
+SETTLE_S = 5.0
 #: Process order of the tables: the chain as the ticks flow, then the recorder.
 NODES = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller", "mixer",
          "bag_recorder")
@@ -83,7 +89,7 @@ def soak_scenario(minutes: float = 30.0, path: str | Path = SOAK_SCENARIO) -> Sc
     data["duration_s"] = duration
     if isinstance(data.get("setpoints"), list):
         data["setpoints"] = [s for s in data["setpoints"]
-                             if not isinstance(s, dict) or float(s.get("t_s", 0.0)) <= duration]
+                             if not isinstance(s, dict) or float(s.get("t_s", 0.0)) < duration]
     return scenario_from_dict(data, str(path))
 
 
@@ -204,6 +210,39 @@ def soak_windows(samples: list[dict], quality: list[dict], duration_s: float,
     return out
 
 
+def flight_figures(bag: Path, sc: Scenario, window_s: float,
+                   settle_s: float = SETTLE_S) -> list[dict]:
+    """Per window of :func:`soak_windows`: ``settled_error_m``, the largest distance [m] of the
+    true position (the bag's ``/sim/odom``) from the setpoint over the last ``settle_s`` [s] of
+    every setpoint hold that ends in the window (the run's end closes the last hold), and
+    ``holds``, how many holds that is (nan and 0 for a window without one)."""
+    import numpy as np
+
+    ends = [sp.t for sp in sc.setpoints[1:]] + [sc.duration]
+    n = max(1, math.ceil(sc.duration / window_s - 1e-9))
+    worst = [math.nan] * n
+    holds = [0] * n
+    for end in ends:
+        holds[min(n - 1, int((end - 1e-9) // window_s))] += 1
+    t_list, p_list = [], []
+    with open_bag(bag) as b:
+        for _topic, msgtype, _ns, raw in b.messages(["/sim/odom"]):
+            m = b.deserialize(raw, msgtype)
+            st, pos = m.header.stamp, m.pose.pose.position
+            t_list.append(st.sec + st.nanosec * 1e-9)
+            p_list.append((pos.x, pos.y, pos.z))
+    t, p = np.asarray(t_list), np.asarray(p_list).reshape(-1, 3)
+    for end in ends:
+        sp = sc.setpoint_at(end - settle_s)
+        sel = (t >= end - settle_s - 1e-9) & (t < end - 1e-9)
+        if not sel.any():
+            continue
+        err = float(np.sqrt(((p[sel] - sp.position) ** 2).sum(axis=1)).max())
+        w = min(n - 1, int((end - 1e-9) // window_s))
+        worst[w] = err if worst[w] != worst[w] else max(worst[w], err)
+    return [{"settled_error_m": e, "holds": h} for e, h in zip(worst, holds, strict=True)]
+
+
 def soak_goals(windows: list[dict], lost: int, drained: bool) -> dict:
     """The three goals with their figures: ``rss`` (the largest growth of any node in the last
     window, and the node), ``fresh`` (the smallest fresh share of a window), ``lost`` (every
@@ -255,6 +294,14 @@ def run_soak(minutes: float = 30.0, scenario_path: str | Path = SOAK_SCENARIO,
         sim_log = logs[-1].read_text(errors="replace") if logs else ""
         windows = soak_windows(sampler.samples, parse_windows(sim_log), sc.duration, window_s,
                                control_hz)
+        flight = None
+        if (folder / "bag").exists():
+            try:
+                flight = flight_figures(folder / "bag", sc, window_s)
+            except Exception as exc:  # a damaged bag: the other figures still count
+                error = (error + "\n" if error else "") + f"flight figures: {exc}"
+        for w, f in zip(windows, flight or [{}] * len(windows), strict=True):
+            w["flight"] = f or None
         rec = run.status.get("bag_recorder") if run else None
         lost = lost_total(rec) if rec else (sampler.samples[-1]["lost"] if sampler.samples
                                             else 0)
@@ -315,6 +362,9 @@ def print_soak(r: dict, out=None) -> None:
     for k in ("median", "p99", "max"):
         row(f"sensor->actuator {k} [ms]",
             [f"{x['latency_ms'][k]:.2f}" if x else "-" for x in q])
+    row("settled position error [m]",
+        [f"{w['flight']['settled_error_m']:.3f}" if w.get("flight") and
+         w["flight"]["settled_error_m"] == w["flight"]["settled_error_m"] else "-" for w in ws])
     row("unmatched commands", [str(x.get("unmatched", "-")) for x in q])
     row("lost before the bag", [str(w["lost"]) for w in ws])
     row("sim / wall time", [f"{w['rtf']:.4f}" if w["rtf"] == w["rtf"] else "-" for w in ws])
