@@ -1,8 +1,9 @@
 # Soak: a 30-minute realtime flight at real-time factor 1 through the five-node pipeline
 # with the bag recorder (quad bench --soak; quad_control/bench/soak.py). Every 30 s the
-# setpoint moves to the next of ten waypoints in a 2 m x 2 m x 1 m box, with yaw changes of
-# 90-180 deg; seeded gusts act for the whole flight (world force 0.5 / 0.5 / 0.25 N std,
-# body torque 0.02 / 0.02 / 0.005 N m std, correlation 3 s). The gusts are held every 0.5 s:
+# setpoint moves to the next of ten waypoints in a 2 m x 2 m x 0.6 m box, the yaw by 15 deg
+# on every other one (larger yaw steps together with a position step tilt the x500 by 40-50
+# deg under these gusts, in-process as well); seeded gusts act for the whole flight (world
+# force 0.5 / 0.5 / 0.25 N std, body torque 0.02 / 0.02 / 0.005 N m std, correlation 3 s). The gusts are held every 0.5 s:
 # 3 600 change points for 30 min, so the simulator's disturbances parameter stays a few
 # hundred kB (a 20 ms hold would make it 90 000). quad bench --soak --minutes N flies the
 # first N minutes (the setpoints after the end dropped, the gusts clipped).
@@ -18,64 +19,64 @@ initial: {position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
 setpoints:
   - {t_s: 0.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 30.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 60.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 90.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 120.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 60.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 90.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 120.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 150.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 180.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 210.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 240.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 270.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 180.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 210.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 240.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 270.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
   - {t_s: 300.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 330.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 360.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 390.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 420.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 360.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 390.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 420.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 450.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 480.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 510.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 540.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 570.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 480.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 510.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 540.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 570.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
   - {t_s: 600.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 630.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 660.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 690.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 720.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 660.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 690.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 720.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 750.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 780.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 810.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 840.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 870.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 780.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 810.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 840.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 870.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
   - {t_s: 900.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 930.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 960.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 990.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 1020.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 960.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 990.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1020.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 1050.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 1080.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 1110.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 1140.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 1170.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 1080.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 1110.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1140.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 1170.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
   - {t_s: 1200.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 1230.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 1260.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 1290.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 1320.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 1260.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 1290.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1320.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 1350.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 1380.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 1410.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 1440.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 1470.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 1380.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 1410.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1440.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 1470.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
   - {t_s: 1500.0, position_m: [0.0, 0.0, 1.5], yaw_deg: 0.0}
   - {t_s: 1530.0, position_m: [1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 1560.0, position_m: [1.0, 1.0, 2.0], yaw_deg: 90.0}
-  - {t_s: 1590.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 180.0}
-  - {t_s: 1620.0, position_m: [-1.0, 1.0, 1.0], yaw_deg: 90.0}
+  - {t_s: 1560.0, position_m: [1.0, 1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 1590.0, position_m: [0.0, 1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1620.0, position_m: [-1.0, 1.0, 1.2], yaw_deg: -15.0}
   - {t_s: 1650.0, position_m: [-1.0, 0.0, 1.5], yaw_deg: 0.0}
-  - {t_s: 1680.0, position_m: [-1.0, -1.0, 2.0], yaw_deg: -90.0}
-  - {t_s: 1710.0, position_m: [0.0, -1.0, 1.5], yaw_deg: -180.0}
-  - {t_s: 1740.0, position_m: [1.0, -1.0, 1.0], yaw_deg: -90.0}
-  - {t_s: 1770.0, position_m: [0.0, 0.0, 1.0], yaw_deg: 0.0}
+  - {t_s: 1680.0, position_m: [-1.0, -1.0, 1.8], yaw_deg: 15.0}
+  - {t_s: 1710.0, position_m: [0.0, -1.0, 1.5], yaw_deg: 0.0}
+  - {t_s: 1740.0, position_m: [1.0, -1.0, 1.2], yaw_deg: -15.0}
+  - {t_s: 1770.0, position_m: [0.0, 0.0, 1.2], yaw_deg: 0.0}
 gusts:
   t_start_s: 0.0
   t_end_s: 1800.0

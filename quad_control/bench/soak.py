@@ -69,6 +69,8 @@ FRESH_GOAL = 0.99
 LOST_GOAL = 0
 #: [s] The end of each setpoint hold over which the settled position error is taken.
 SETTLE_S = 5.0
+#: [m] A settled position error beyond this: the vehicle is reported lost in that window.
+LOST_M = 2.0
 #: Process order of the tables: the chain as the ticks flow, then the recorder.
 NODES = ("dynamics_sim", "sensor_emulator", "cascade_controller", "rate_controller", "mixer",
          "bag_recorder")
@@ -82,8 +84,9 @@ def window_length(duration_s: float) -> float:
 
 
 def soak_scenario(minutes: float = 30.0, path: str | Path = SOAK_SCENARIO) -> Scenario:
-    """The soak scenario file cut to ``minutes`` [min] of simulated time: the setpoints after the
-    end dropped, the gusts clipped (raises InputError for a duration the format refuses)."""
+    """The soak scenario file cut to ``minutes`` [min] of simulated time: the setpoints at or
+    after the end dropped, the gusts clipped (raises InputError for a duration the format
+    refuses)."""
     data = load_yaml_file(path, "scenario")
     duration = float(minutes) * 60.0
     data["duration_s"] = duration
@@ -394,6 +397,15 @@ def print_soak(r: dict, out=None) -> None:
                             if codes else "-"), file=out)
     if r["error"]:
         print(f"the run did not end cleanly:\n{r['error']}", file=out)
+    errs = [(w["t0_s"], w["flight"]["settled_error_m"]) for w in ws if w.get("flight")
+            and w["flight"]["settled_error_m"] == w["flight"]["settled_error_m"]]
+    lost_at = next((t for t, e in errs if e > LOST_M), None)
+    print("flight: " + ("no figures (no bag)" if not errs else
+                        f"settled position error at most {max(e for _, e in errs):.3f} m"
+                        + (f"; the vehicle was LOST in the window from {lost_at / 60:g} min "
+                           f"(error > {LOST_M:g} m): the later figures are of a chain that "
+                           "no longer controls" if lost_at is not None else
+                           " (the chain controls in every window)")), file=out)
     g = r["goals"]
     verdict = {True: "met", False: "NOT met"}
     node = g["rss"]["node"] or "-"
