@@ -110,6 +110,7 @@ def test_windows_growth_losses_and_completeness():
     assert [w["lost"] for w in ws] == [0, 3, 0]
     assert ws[1]["rtf"] == pytest.approx(1.0) and ws[1]["cpu_share"] == pytest.approx(1.0)
     assert [w["complete"] for w in ws] == [True, True, False]  # one tick short
+    assert [w["max_sample_gap_s"] for w in ws] == [5, 5, 5]
     missing = soak.soak_windows(samples[:20], quality, 180.0, 60.0, 250.0, nodes=("a", "b"))
     assert not missing[2]["complete"] and missing[2]["samples"] == 0
     assert not soak.soak_windows(samples, quality, 180.0, 60.0, 250.0,

@@ -38,6 +38,7 @@ work and keeps up (99 % and more on a quiet machine, ``docs/time.md``).
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import math
 import os
@@ -169,7 +170,9 @@ def soak_windows(samples: list[dict], quality: list[dict], duration_s: float,
     RSS at the window's end over that at the end of the first window, minus 1), ``lost``
     (messages lost in the window), ``rtf`` (simulated over wall time between the window's
     first and last sample), ``cpu_share`` (CPU seconds of the processes per wall second) and
-    ``load1`` (mean 1-minute load average), ``ticks_expected`` (the window's length times
+    ``load1`` (mean 1-minute load average), ``max_sample_gap_s`` (the longest wall time
+    between two samples, from the previous window's last one: this process's own starvation
+    shows here), ``ticks_expected`` (the window's length times
     ``control_hz`` [Hz]); ``complete`` when it has its quality line with the expected ticks and
     an RSS sample of every node of ``nodes``."""
     n = max(1, math.ceil(duration_s / window_s - 1e-9))
@@ -196,7 +199,10 @@ def soak_windows(samples: list[dict], quality: list[dict], duration_s: float,
             cpu = sum(last["cpu_s"].get(p, 0.0) - first["cpu_s"].get(p, 0.0)
                       for p in last["cpu_s"] if p in first["cpu_s"]) / wall
         ticks_expected = round((t1 - t0) * control_hz)
+        walls = [x["wall_s"] for x in ([prev_last] if prev_last is not None else []) + ss]
+        gap = max((b - a for a, b in itertools.pairwise(walls)), default=math.nan)
         out.append({"t0_s": t0, "t1_s": t1, "quality": q, "samples": len(ss), "rss_kib": rss,
+                    "max_sample_gap_s": gap,
                     "lost": lost, "rtf": rtf, "cpu_share": cpu,
                     "load1": (sum(s["load1"] for s in ss) / len(ss)) if ss else math.nan,
                     "complete": bool(q is not None and ss and all(n_ in rss for n_ in nodes)
@@ -244,6 +250,16 @@ def flight_figures(bag: Path, sc: Scenario, window_s: float,
         w = min(n - 1, int((end - 1e-9) // window_s))
         worst[w] = err if worst[w] != worst[w] else max(worst[w], err)
     return [{"settled_error_m": e, "holds": h} for e, h in zip(worst, holds, strict=True)]
+
+
+def bag_counts(bag: Path) -> tuple[dict[str, int], int]:
+    """Messages per topic in a finalized bag and the losses its recorder stored
+    (``lost:<topic>`` of ``metadata.yaml``'s ``custom_data``, summed): what is left to report
+    when the run failed before the runner's final counts."""
+    with open_bag(bag) as b:
+        counts = {t: i.count for t, i in b.topics.items()}
+        lost = sum(int(v) for k, v in b.custom_data.items() if k.startswith("lost:"))
+    return counts, lost
 
 
 def soak_goals(windows: list[dict], lost: int, drained: bool) -> dict:
@@ -310,6 +326,12 @@ def run_soak(minutes: float = 30.0, scenario_path: str | Path = SOAK_SCENARIO,
                                             else 0)
         published = {t: run.published.get(t, 0) for t in topics} if run else {}
         recorded = {t: run.recorded.get(t, 0) for t in topics} if run else {}
+        if run is None and (folder / "bag").exists():  # the bag's own counts and losses
+            try:
+                recorded, bag_lost = bag_counts(folder / "bag")
+                lost = max(lost, bag_lost)
+            except Exception as exc:
+                error = (error or "") + f"\nbag counts: {exc}"
         drained = run is not None and all(recorded[t] == published[t] for t in topics)
         result = {"scenario": sc.name, "duration_s": sc.duration, "window_s": window_s,
                   "control_hz": control_hz, "windows": windows, "lost": lost,
@@ -376,6 +398,9 @@ def print_soak(r: dict, out=None) -> None:
     row("load average (1 min, mean)", [f"{w['load1']:.2f}" if w["load1"] == w["load1"] else "-"
                                        for w in ws])
     row("RSS samples", [str(w["samples"]) for w in ws])
+    row("longest sample gap [s]", [f"{w['max_sample_gap_s']:.1f}"
+                                   if w.get("max_sample_gap_s", math.nan) == w.get(
+                                       "max_sample_gap_s", math.nan) else "-" for w in ws])
     row("complete", ["yes" if w["complete"] else "NO" for w in ws])
     print("  RSS at the window's end [MiB]", file=out)
     for node in NODES:
@@ -390,6 +415,8 @@ def print_soak(r: dict, out=None) -> None:
              if r["recorded"].get(t, 0) != r["published"][t]}
     print(f"bag: {sum(r['recorded'].values())} messages on {len(r['recorded'])} topics, "
           + ("every published message recorded" if r["drained"] else
+             "the publishers' final counts are unknown (the run failed)" if not r["published"]
+             else
              "NOT every published message recorded: " + ", ".join(
                  f"{t} published {p}, recorded {n}" for t, (p, n) in short.items())), file=out)
     codes = r["exit_codes"]
