@@ -311,6 +311,11 @@ class DynamicsSimNode(QuadNode):
         if not self.started or getattr(self, "_reported", False):
             return
         self._reported = True
+        if self.window_s > 0 and self.dyn.time > self._window_t0 + 1e-9:
+            # the run ends inside a window: its ticks so far (the last sample opened none)
+            self.get_logger().info(window_line(self.quality.close_window(), self._window_t0,
+                                               self.dyn.time))
+            self._window_t0 = self.dyn.time
         q = self.quality.summary()
         self.get_logger().info(self.quality.line())
         self.status.update(fresh_share=q["fresh_share"],
