@@ -92,7 +92,7 @@ def test_schedule_refusals_leave_it_unchanged():
     bad = [((0.1, [math.nan, 0, 0], Q0), "setpoint.position[0]: nan"),
            ((0.1, [0, 1e30, 0], Q0), "setpoint.position[1]: 1e+30 is outside the allowed range "
                                       "[-1000.0, 1000.0]"),
-           ((0.1, [0, 0, 0], [0, 0, 0, 0.99]), "quaternion norm 0.99, allowed 1 +- 1e-3"),
+           ((0.1, [0, 0, 0], [0, 0, 0, 0.99]), "quaternion norm 0.99, allowed 1 +- 0.001"),
            ((0.1, [0, 0, 0], [0, 0, math.inf, 1]), "setpoint.orientation[2]: inf"),
            ((-5.0, [0, 0, 0], Q0), "setpoint.stamp: -5.0"),
            ((math.nan, [0, 0, 0], Q0), "setpoint.stamp: nan")]
@@ -184,7 +184,7 @@ def test_cascade_refuses_bad_setpoints_and_keeps_the_current_one():
             (_setpoint(0, [5.0, 1e30, 5.0]),
              ["setpoint.position[1]: 1e+30 is outside the allowed range [-1000.0, 1000.0]"]),
             (_setpoint(0, [5.0, 5.0, 5.0], [0.0, 0.0, 0.0, 0.9]),
-             ["setpoint.orientation: quaternion norm 0.9, allowed 1 +- 1e-3"]),
+             ["setpoint.orientation: quaternion norm 0.9, allowed 1 +- 0.001"]),
             (_setpoint(-5, [5.0, 5.0, 5.0]), ["setpoint.stamp: -5.0, allowed a finite time"]),
             (_setpoint(0, [5.0, 5.0, 5.0], nanosec=2_000_000_000),
              ["setpoint.header.stamp.nanosec: 2000000000, allowed < 1e9"]),
@@ -335,7 +335,9 @@ def test_flood_of_10000_setpoints_arrives_whole_with_schedule_qos():
     cascade (before: 1 305-1 562 of 10 000, silently, with keep-last 1000)."""
     received, lost, took, log = _flood(SCHEDULE_QOS)
     assert (received, lost) == (N_FLOOD, 0), (received, lost, took)
-    assert log.count("setpoint from t=") == N_FLOOD
+    # taken, and logged throttled (one line per second, saying how many more)
+    assert 1 <= log.count("setpoint from t=") < N_FLOOD / 10, log.count("setpoint from t=")
+    assert "more since the last line" in log
     assert "lost before delivery" not in log
 
 
@@ -348,6 +350,6 @@ def test_flood_from_a_keep_last_publisher_reports_what_was_lost():
                      depth=1000, durability=DurabilityPolicy.TRANSIENT_LOCAL)
     received, lost, took, log = _flood(qos)
     assert received + lost == N_FLOOD, (received, lost, took)
-    assert log.count("setpoint from t=") == received
+    assert 1 <= log.count("setpoint from t=") < N_FLOOD / 10  # throttled
     if lost:  # measured: about 6 200 received, 3 800 lost
         assert "messages lost before delivery" in log and f"({lost} in all" in log, log[-2000:]

@@ -39,8 +39,11 @@ from quad_control.cascade import Cascade
 from quad_control.estimation import Estimator, EstimatorParams
 from quad_control.failsafe import MocapFailsafe
 from quad_control.interfaces import YC_AXES, AntiWindup, RateController
+from quad_control.land import FlightManager
+from quad_control.limits import LIMITS, QUAT_NORM_TOL, clamp, clamp_vec, clamp_wrench
 from quad_sim.airframe import Airframe
 from quad_sim.dynamics import QuadrotorDynamics, State
+from quad_sim.ground import GroundParams
 from quad_sim.rotation import euler_from_quat, quat_from_euler, quat_from_yaw, yaw_from_quat
 from quad_sim.sensors import (
     ImuMeasurement,
@@ -199,11 +202,13 @@ class SetpointSchedule(_Schedule):
         out-of-range values with the field and the bound, leaving the schedule unchanged.
         Returns False when it is superseded on arrival (stamp older than the setpoint in force
         at the newest tick; not stored)."""
-        p = check_vector("setpoint.position", position, 3, -1000.0, 1000.0)
+        pmax = LIMITS.position_max
+        p = check_vector("setpoint.position", position, 3, -pmax, pmax)
         q = check_vector("setpoint.orientation", quaternion, 4, -1.0, 1.0)
         n = float(np.linalg.norm(q))
-        if abs(n - 1.0) > 1e-3:
-            raise InputError(f"setpoint.orientation: quaternion norm {n:.6g}, allowed 1 +- 1e-3")
+        if abs(n - 1.0) > QUAT_NORM_TOL:
+            raise InputError(f"setpoint.orientation: quaternion norm {n:.6g}, allowed 1 +- "
+                             f"{QUAT_NORM_TOL:g}")
         return self._insert("setpoint", stamp, (p, yaw_from_quat(q)))
 
     def at(self, t: float) -> tuple[np.ndarray, float] | None:
@@ -238,6 +243,13 @@ def references_to_flat(scenario) -> list[float]:
     for r in scenario.references:
         out += [float(r.t), *(float(x) for x in r.attitude_deg), float(r.altitude)]
     return out
+
+
+def events_to_flat(scenario) -> list[float]:
+    """The ``arming.events`` parameter of a scenario's events: [t [s], code] per entry
+    (codes: quad_control.land.ACTIONS; 1 arm, 0 disarm, 2 land)."""
+    codes = {"disarm": 0.0, "arm": 1.0, "land": 2.0}
+    return [x for t, a in getattr(scenario, "events", ()) for x in (float(t), codes[a])]
 
 
 def disturbances_to_flat(scenario) -> list[float]:
@@ -298,6 +310,24 @@ class TruthSample:
     truth: bool
     specific_force: np.ndarray | None
 
+    def bounded(self) -> TruthSample:
+        """The truth as the simulator publishes it to the sensors (``/sim/odom``,
+        ``/sim/imu``): saturated to what the sensor emulator accepts (:data:`quad_control.
+        limits.LIMITS`' ``truth_*`` bounds: position per axis, the speed, the body rate per
+        axis, the specific force per axis); ``self`` when within them."""
+        s, lim = self.state, LIMITS
+        pos = clamp_vec(s.position, lim.truth_position_max)
+        w = clamp_vec(s.angular_velocity, lim.truth_gyro_max)
+        speed = math.sqrt(s.velocity.dot(s.velocity))
+        vel = (s.velocity if not speed > lim.truth_position_max
+               else s.velocity * (lim.truth_position_max / speed))
+        sf = (self.specific_force if self.specific_force is None
+              else clamp_vec(self.specific_force, lim.truth_accel_max))
+        if pos is s.position and w is s.angular_velocity and vel is s.velocity \
+                and sf is self.specific_force:
+            return self
+        return TruthSample(self.t, State(pos, vel, s.quaternion, w), self.tick, self.truth, sf)
+
 
 class PlantStage:
     """The simulator's stepping schedule: what ``dynamics_sim`` runs, and the in-process loop.
@@ -310,8 +340,21 @@ class PlantStage:
     """
 
     def __init__(self, airframe: Airframe, physics_dt: float, n_tick: int, n_truth: int,
-                 initial: State, disturbances: WrenchSchedule | None = None) -> None:
-        self.dyn = QuadrotorDynamics(airframe, physics_dt, initial)
+                 initial: State, disturbances: WrenchSchedule | None = None,
+                 ground: GroundParams | None = None, start_landed: bool = False) -> None:
+        motors = None
+        if ground is not None and start_landed:  # at rest on the feet, motors off
+            plant = airframe.plant_model()
+            rest = ground.height_m - float(plant.feet[:, 2].min()) - ground.static_deflection_m
+            initial = State(np.array([initial.position[0], initial.position[1], rest]),
+                            np.zeros(3), initial.quaternion, np.zeros(3))
+            motors = np.zeros(airframe.n_rotors)
+        self.dyn = QuadrotorDynamics(airframe, physics_dt, initial, motor_thrusts=motors,
+                                     ground=ground)
+        #: the ground's events already handed out by :meth:`new_events`
+        self._events_seen = 0
+        #: stop at a crash (``ground.stop_at_crash``): :attr:`crashed` ends the run
+        self.stop_at_crash = False
         self.n_tick = n_tick
         self.n_truth = n_truth
         self.disturbances = disturbances if disturbances is not None else WrenchSchedule()
@@ -335,6 +378,21 @@ class PlantStage:
         return TruthSample(self.dyn.time, self.dyn.state, tick, truth,
                            self.dyn.linear_acceleration_body() if tick else None)
 
+    def new_events(self) -> list:
+        """The ground's :class:`~quad_sim.ground.ContactEvent` since the last call."""
+        g = self.dyn.ground
+        if g is None or len(g.events) == self._events_seen:
+            return []
+        out = g.events[self._events_seen:]
+        self._events_seen = len(g.events)
+        return out
+
+    @property
+    def crashed(self) -> bool:
+        """A crash happened and ``stop_at_crash`` is set (the run ends)."""
+        g = self.dyn.ground
+        return self.stop_at_crash and g is not None and g.crashed
+
     def apply(self, controls: np.ndarray) -> None:
         """The command of this tick (rotor thrusts [N], then servo angles [rad]), held."""
         self.dyn.set_actuator_commands(controls)
@@ -349,6 +407,28 @@ class PlantStage:
             s = self.sample()
             if s is not None:
                 on_truth(s)
+
+
+# ----------------------------------------------------------------------------- mixer
+class MixerStage:
+    """The mixer node's core: one allocation per demand (any :class:`~quad_control.
+    interfaces.Mixer`), with q_X saturated to the wrench ``bounds`` (force [N], torque [N m])
+    that the controllers accept (:func:`quad_control.limits.wrench_bounds`); every other
+    attribute is the mixer's."""
+
+    def __init__(self, mixer, bounds: tuple[float, float]) -> None:
+        self.mixer = mixer
+        self.bounds = bounds
+
+    def allocate(self, demand: np.ndarray, actuator_state: np.ndarray | None = None):
+        a = self.mixer.allocate(demand, actuator_state)
+        q = clamp_wrench(a.q_x, *self.bounds)
+        if q is not a.q_x:
+            a.q_x = q
+        return a
+
+    def __getattr__(self, name: str):
+        return getattr(self.__dict__["mixer"], name)
 
 
 # ----------------------------------------------------------------------------- sensors
@@ -366,6 +446,10 @@ class SensorStage:
     it; without (``sync: latest``, realtime) only ticks up to the truth sample itself. Either
     way the n-th mo-cap message is that of the n-th tick, so pairing the n-th of each stream
     gives the same numbers.
+
+    The samples are saturated to what the controllers accept (:data:`quad_control.limits.
+    LIMITS`): gyro and accelerometer at their full scale, as a real IMU saturates, the mo-cap
+    position within the plausible volume.
     """
 
     def __init__(self, mocap: MocapParams, imu: ImuParams, physics_dt: float,
@@ -400,7 +484,9 @@ class SensorStage:
         if not tick:
             return None
         i = self._imu
-        return ImuSample(canonical_time(i.stamp), i.angular_velocity, i.linear_acceleration)
+        # saturated at the sensors' full scale, what the controllers accept
+        return ImuSample(canonical_time(i.stamp), clamp_vec(i.angular_velocity, LIMITS.gyro_max),
+                         clamp_vec(i.linear_acceleration, LIMITS.accel_max))
 
     def mocap_step(self, t: float, state: State) -> list[MocapSample]:
         """Truth sample at ``t`` [s] (position, attitude, velocity): sample the mo-cap if due;
@@ -420,7 +506,9 @@ class SensorStage:
             if got:
                 self._mocap = got[-1]
             s = self._mocap
-            out.append(MocapSample(canonical_time(s.stamp), s.position, s.quaternion))
+            # (within the plausible volume the controllers accept)
+            out.append(MocapSample(canonical_time(s.stamp),
+                                   clamp_vec(s.position, LIMITS.position_max), s.quaternion))
             self._mocap_tick += period
         return out
 
@@ -430,13 +518,22 @@ class CascadeStage:
     """Estimator + position/attitude cascade + the v_x,pos / v_y,T slice of an AW filter.
 
     ``every`` is the number of control ticks per cascade sample (imu rate / cascade rate).
+    ``thrust_max`` [N]: the rate loop's bound of T_c^d (the force bound of
+    :func:`quad_control.limits.wrench_bounds`); the command is saturated to T_c^d in
+    [0, thrust_max] and omega^d within +-``LIMITS.rate_sp_max``, what the rate loop accepts
+    (None: not saturated).
     """
 
     def __init__(self, cascade: Cascade, estimator: EstimatorParams, every: int = 1,
                  aw: AntiWindup | None = None,
                  setpoints: SetpointSchedule | None = None,
-                 failsafe: MocapFailsafe | None = None) -> None:
+                 failsafe: MocapFailsafe | None = None,
+                 flight: FlightManager | None = None,
+                 thrust_max: float | None = None) -> None:
         self.cascade = cascade
+        #: arming, take-off, landing and the land detector (None: no ground, always flying)
+        self.flight = flight
+        self.thrust_max = thrust_max
         #: the mo-cap-lost failsafe (None: never); :attr:`failsafe_active` while it acts
         self.failsafe = failsafe
         self.failsafe_active = False
@@ -477,7 +574,9 @@ class CascadeStage:
         if lost != self.failsafe_active:
             self.failsafe_active = lost
             self._hold = None  # position control resumes where the vehicle is now
-        if self.updated and lost:
+        if self.updated and self.flight is not None:
+            self._flight_tick(imu, est, lost)
+        elif self.updated and lost:
             assert fs is not None
             yaw = yaw_from_quat(est.quaternion)
             self.setpoint = None
@@ -502,8 +601,50 @@ class CascadeStage:
                          np.zeros(3), self._raw[2] if np.isfinite(self._raw[2]).all()
                          else np.array([0.0, 0.0, 0.0, 1.0]))
         thrust = self._raw[0] + (float(self.aw.output()[0]) if self.aw is not None else 0.0)
-        self._cmd = CascadeCommand(imu.stamp, thrust, self._raw[1], self._raw[2])
+        if self.flight is not None and self._motors_off:
+            thrust = 0.0  # motors off: exactly 0, whatever the AW correction
+        rate_sp = self._raw[1]
+        if self.thrust_max is not None:  # what the rate loop accepts (one bound, shared)
+            thrust = clamp(thrust, 0.0, self.thrust_max)
+            rate_sp = clamp_vec(rate_sp, LIMITS.rate_sp_max)
+        self._cmd = CascadeCommand(imu.stamp, thrust, rate_sp, self._raw[2])
         return self._cmd
+
+    _motors_off = False
+
+    def _flight_tick(self, imu: ImuSample, est, lost: bool) -> None:
+        """A cascade sample under the :class:`~quad_control.land.FlightManager`: motors off
+        (disarmed, idle, maybe landed: thrust 0, the loops not updated, so their integrators
+        hold), the setpoint, a landing descent, or the mo-cap-lost descent, with the ground
+        contact's thrust ramp."""
+        fm = self.flight
+        assert fm is not None
+        yaw = yaw_from_quat(est.quaternion)
+        sp = self.setpoints.at(imu.stamp)
+        if sp is None:  # no setpoint yet: hold where we are
+            if self._hold is None:
+                self._hold = (est.position.copy(), yaw)
+            sp = self._hold
+        d = fm.update(imu.stamp, est.position, est.velocity, yaw, imu.gyro, sp, lost)
+        if d.reset:
+            self.cascade.reset()
+        self._motors_off = d.motors_off
+        if d.motors_off:
+            self.setpoint = None if lost else sp
+            self._raw = (0.0, np.zeros(3), quat_from_yaw(yaw))
+            fm.commanded(0.0)
+            return
+        if lost:
+            self.setpoint = None
+            out = self.cascade.descend(est.velocity, est.quaternion,
+                                       self.failsafe.descend_speed, yaw)
+        else:
+            self.setpoint = d.setpoint
+            out = self.cascade.update(est.position, est.velocity, est.quaternion,
+                                      d.setpoint[0], d.setpoint[1])
+        thrust = out.thrust if d.thrust_cap is None else min(out.thrust, d.thrust_cap)
+        self._raw = (thrust, out.rate_sp, out.attitude_sp)
+        fm.commanded(thrust)
 
     def _reset(self, why: str) -> None:
         self.cascade.reset()
@@ -540,11 +681,19 @@ class RateStage:
 
     ``excitation`` (:class:`quad_control.ident.multisine.Excitation`, None: off): its value
     at the IMU stamp is added to omega^d (paper 001's r2); :attr:`excitation_value` holds the
-    value of the last tick (what the node publishes on ``/ident/excitation``)."""
+    value of the last tick (what the node publishes on ``/ident/excitation``). ``bounds``
+    (force [N], torque [N m]): the mixer's bounds of a demand
+    (:func:`quad_control.limits.wrench_bounds`), to which the demand is saturated (None:
+    not saturated)."""
 
     def __init__(self, controller: RateController, aw: AntiWindup | None = None,
-                 excitation=None) -> None:
+                 excitation=None, idle_at_zero_thrust: bool = False,
+                 bounds: tuple[float, float] | None = None) -> None:
         self.controller = controller
+        #: with a ground (``ground.enabled``): a thrust setpoint of exactly 0 means motors off
+        #: (disarmed or landed): a zero demand, the controller not updated (integrators held)
+        self.idle_at_zero_thrust = idle_at_zero_thrust
+        self.bounds = bounds
         self.aw = aw
         self.excitation = excitation
         self.excitation_value: np.ndarray | None = None
@@ -557,6 +706,8 @@ class RateStage:
     def on_tick(self, imu: ImuSample, cmd: CascadeCommand) -> Demand:
         dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
         self._last = imu.stamp
+        if self.idle_at_zero_thrust and cmd.thrust == 0.0:
+            return Demand(imu.stamp, np.zeros(6))
         tau = self._torque(cmd, imu, dt)
         if not (_finite(tau) and _finite(self.controller.state)):
             self._reset(f"torque {np.asarray(tau).tolist()} or controller state not finite")
@@ -564,7 +715,8 @@ class RateStage:
             if not np.isfinite(tau).all():
                 raise InputError(f"rate controller: torque {np.asarray(tau).tolist()} not "
                                  "finite after a reset")
-        return Demand(imu.stamp, np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]]))
+        w = np.array([0.0, 0.0, cmd.thrust, tau[0], tau[1], tau[2]])
+        return Demand(imu.stamp, w if self.bounds is None else clamp_wrench(w, *self.bounds))
 
     def _torque(self, cmd: CascadeCommand, imu: ImuSample, dt: float) -> np.ndarray:
         rate_sp = cmd.rate_sp
@@ -644,10 +796,17 @@ class AttitudeAltitudeStage:
     Before the first reference takes effect the vehicle holds level attitude, its current
     heading and altitude (the reference of the first tick). A controller built with
     ``anti_windup`` (:attr:`needs_saturation`) gets the mixer's q_X of every tick through
-    :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep)."""
+    :meth:`on_saturation`, before the next tick (the node then waits for it in lockstep).
+    ``bounds`` (force [N], torque [N m]): the mixer's bounds of a demand, to which the demand
+    is saturated (None: not saturated)."""
 
     def __init__(self, controller: AttitudeAltitudeController, estimator: EstimatorParams,
-                 references: AttitudeSchedule | None = None, outer=None) -> None:
+                 references: AttitudeSchedule | None = None, outer=None,
+                 flight: FlightManager | None = None,
+                 bounds: tuple[float, float] | None = None) -> None:
+        self.bounds = bounds
+        #: arming, take-off, landing (None: no ground); needs the position loop ``outer``
+        self.flight = flight
         #: optional position loop above the controller (an object with
         #: ``reference(t, position, velocity) -> AttAltReference | None``, e.g.
         #: :class:`quad_control.attitude_altitude.position_outer.PositionOuterLoop`); it
@@ -674,6 +833,8 @@ class AttitudeAltitudeStage:
             self._last_imu = imu.stamp
         est = estimate_from(self.estimator.estimate, imu.gyro)
         self.estimate = est
+        if self.flight is not None and self.outer is not None:
+            return self._flight_tick(imu, est)
         if self.outer is not None:
             e = self.estimator.estimate
             ref = self.outer.reference(imu.stamp, e.position, e.velocity)
@@ -695,7 +856,47 @@ class AttitudeAltitudeStage:
             if not np.all(np.isfinite(u)):
                 raise InputError(f"attitude/altitude controller: U {u.tolist()} not finite "
                                  "after a reset")
-        return Demand(imu.stamp, np.array([0.0, 0.0, u[0], u[1], u[2], u[3]]))
+        w = np.array([0.0, 0.0, u[0], u[1], u[2], u[3]])
+        return Demand(imu.stamp, w if self.bounds is None else clamp_wrench(w, *self.bounds))
+
+    def _flight_tick(self, imu: ImuSample, est: AttAltEstimate) -> Demand:
+        """A tick under the :class:`~quad_control.land.FlightManager` (as
+        :meth:`CascadeStage._flight_tick`): motors off (a zero demand, the controller and the
+        position loop not updated: their integrators hold), the setpoint, or a landing
+        descent, U1 capped by the ground contact's ramp."""
+        fm = self.flight
+        e = self.estimator.estimate
+        yaw = float(est.euler[2])
+        sp = self.outer.setpoints.at(imu.stamp)
+        if sp is None:
+            if self._hold_sp is None:
+                self._hold_sp = (e.position.copy(), yaw)
+            sp = self._hold_sp
+        d = fm.update(imu.stamp, e.position, e.velocity, yaw, imu.gyro, sp)
+        dt = elapsed_periods(imu.stamp, self._last, self.controller.ts)
+        self._last = imu.stamp
+        if d.reset:
+            self.controller.reset()
+            self.outer.position.reset()
+        if d.motors_off:
+            self.reference = AttAltReference(np.array([0.0, 0.0, yaw]), est.z)
+            fm.commanded(0.0)
+            return Demand(imu.stamp, np.zeros(6))
+        ref = self.outer.reference(imu.stamp, e.position, e.velocity, d.setpoint)
+        self.reference = ref
+        u = np.array(self.controller.update(ref, est, dt), float)
+        if not (np.all(np.isfinite(u)) and np.all(np.isfinite(self.controller.state))):
+            self.controller.reset()
+            self.resets += 1
+            self.reset_reason = f"U {u.tolist()} or controller state not finite"
+            u = np.array(self.controller.update(ref, est, dt), float)
+        if d.thrust_cap is not None:
+            u[0] = min(u[0], d.thrust_cap)
+        fm.commanded(float(u[0]))
+        w = np.array([0.0, 0.0, u[0], u[1], u[2], u[3]])
+        return Demand(imu.stamp, w if self.bounds is None else clamp_wrench(w, *self.bounds))
+
+    _hold_sp: tuple | None = None
 
     @property
     def needs_saturation(self) -> bool:

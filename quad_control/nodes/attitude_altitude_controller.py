@@ -38,6 +38,7 @@ import numpy as np
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 
 from quad_control import topics
+from quad_control.limits import QUAT_NORM_TOL
 from quad_control.loop import node_rules
 from quad_control.loop.stages import reference_pose
 from quad_control.nodes import convert, inputs
@@ -73,6 +74,7 @@ class AttitudeAltitudeControllerNode(ControllerNode):
         if self.stage.outer is not None:
             schedule_subscription(self, PoseStamped, SETPOINT_POSE,
                                   lambda m: self.take_setpoint(self.stage.outer.setpoints, m))
+        self.setup_flight(self.stage.flight if self.stage.outer is not None else None)
 
     def validate(self, params: dict):
         """The airframe, its gains file and the controller section build; the estimator
@@ -94,9 +96,9 @@ class AttitudeAltitudeControllerNode(ControllerNode):
                 raise InputError(f"reference.header.frame_id: {msg.header.frame_id!r}, "
                                  f"expected {convert.WORLD!r}")
             n = float(np.linalg.norm(q))
-            if not abs(n - 1.0) <= 1e-3:
+            if not abs(n - 1.0) <= QUAT_NORM_TOL:
                 raise InputError(f"reference.orientation: quaternion norm {n:.6g}, allowed "
-                                 "1 +- 1e-3")
+                                 f"1 +- {QUAT_NORM_TOL:g}")
             stored = self.stage.references.add(t, np.array(euler_from_quat(q / n)), p[2])
         except InputError as exc:
             self.refuse(SETPOINT_ATTITUDE, exc, "keeping the current reference")
@@ -108,16 +110,18 @@ class AttitudeAltitudeControllerNode(ControllerNode):
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
-        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last, self.lead_s)
 
     def on_tick_inputs(self, item: dict) -> None:
         resets = self.stage.resets
+        self.flight_requests(item["imu"].stamp)
         try:
             demand = self.stage.on_tick(item["imu"], item["mocap"])
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
+        self.flight_report(demand.stamp)
         self.pub.publish(convert.wrench_msg(demand.stamp, demand.wrench, out=self._msg))
         ref = self.stage.reference
         if self._sent is None or not (ref.z == self._sent[1]

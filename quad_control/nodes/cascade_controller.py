@@ -9,6 +9,13 @@ vehicle_rates_setpoint), then the records /control/thrust_setpoint, /control/rat
 (the same values, for bags and the analysis), /control/position_setpoint,
 /control/attitude_setpoint (R_p) and /estimate/odom (the estimate the cascade used).
 
+With a ground (``ground.enabled``, the scenario's ``ground`` key) the node owns the arming
+state and the land detector (:mod:`quad_control.land`): services ``~/arm``
+(``std_srvs/srv/SetBool``: true arms, false disarms) and ``~/land`` (``std_srvs/srv/Trigger``),
+applied at the next cascade sample; every stage, phase and arming change and every refused
+request is logged and reported on ``/quad/status`` (``land_detector``, ``flight_phase``,
+``armed``).
+
 Core: :class:`quad_control.loop.stages.CascadeStage`, built by
 :func:`quad_control.loop.node_rules.cascade_stage` (as the in-process loop builds it); the gates,
 the saturation feedback and the reset log are :class:`quad_control.nodes.controller.
@@ -63,6 +70,7 @@ class CascadeControllerNode(ControllerNode):
                          saturation=self.stage.aw is not None)
         schedule_subscription(self, PoseStamped, SETPOINT_POSE, self._on_setpoint)
         self._truth: State | None = None
+        self.setup_flight(self.stage.flight)
         if self.ground_truth:  # (an idle reader of /sim/odom would cost the simulator a send)
             self.create_subscription(Odometry, SIM_ODOM, self._on_truth, self.tick_qos())
 
@@ -91,7 +99,7 @@ class CascadeControllerNode(ControllerNode):
 
     def check_input(self, stream: str, msg):
         """The checked sample (:func:`quad_control.nodes.inputs.check_estimator_input`)."""
-        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last)
+        return inputs.check_estimator_input(stream, msg, self.gates["imu"].last, self.lead_s)
 
     def _report_failsafe(self, was: bool) -> None:
         st = self.stage
@@ -99,14 +107,14 @@ class CascadeControllerNode(ControllerNode):
             return
         fs = st.failsafe
         if st.failsafe_active:
-            self.get_logger().warning(
+            self.warn_throttled("mocap lost",
                 f"/mocap/pose lost: newest sample {st.mocap_age:.3f} s old at t = "
                 f"{st.estimate.stamp:.3f} s (limit "
                 f"failsafe.mocap_timeout_s = {fs.mocap_timeout_s:g} s): failsafe {MOCAP_LOST}, "
                 f"level attitude, descending at {fs.descend_speed:g} m/s on the IMU")
             self.status.update(failsafe=MOCAP_LOST)  # (after the log line: tests read both)
         else:
-            self.get_logger().warning("/mocap/pose back: position control resumes")
+            self.warn_throttled("mocap back", "/mocap/pose back: position control resumes")
             self.status.update(failsafe="")
 
     def on_tick_inputs(self, item: dict) -> None:
@@ -116,13 +124,16 @@ class CascadeControllerNode(ControllerNode):
             imu = ImuSample(imu.stamp, s.angular_velocity, imu.accel)
             mocap = MocapSample(imu.stamp, s.position, s.quaternion)
         resets, was = self.stage.resets, self.stage.failsafe_active
+        if self.stage._ticks % self.stage.every == 0:  # a cascade sample
+            self.flight_requests(imu.stamp)
         try:
             cmd = self.stage.on_tick(imu, mocap)
         except InputError as exc:
-            self.get_logger().error(f"tick refused: {exc}")
+            self.error_throttled("tick refused", f"tick refused: {exc}")
             return
         self.log_reset(resets)
         self._report_failsafe(was)
+        self.flight_report(cmd.stamp)
         if self.stage.updated:  # a cascade tick (in between, the rate loop holds it)
             # the rate loop's input first: it can start while the records are sent
             self.pub_fused.publish(convert.rates_setpoint_msg(cmd, self._fused_msg))

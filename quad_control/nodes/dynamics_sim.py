@@ -14,7 +14,6 @@ runs too) around :class:`quad_sim.dynamics.QuadrotorDynamics`.
 
 from __future__ import annotations
 
-import math
 import time
 from collections import deque
 
@@ -27,7 +26,7 @@ from quad_control import topics
 from quad_control.config import load_airframe
 from quad_control.failsafe import COMMAND_LOST
 from quad_control.loop import node_rules
-from quad_control.loop.stages import PlantStage, TruthSample, WrenchSchedule, to_ns
+from quad_control.loop.stages import TruthSample, WrenchSchedule, to_ns
 from quad_control.nodes import convert, inputs
 from quad_control.nodes.common import (
     LATEST_QOS,
@@ -46,8 +45,7 @@ from quad_control.topics import (
     SIM_ODOM,
     graph_nodes,
 )
-from quad_sim.dynamics import State
-from quad_sim.validation import InputError, check_vector
+from quad_sim.validation import InputError
 
 #: realtime: command ages kept for the end-of-run report (the last ones; 400 s at 250 Hz)
 AGES_KEPT = 100_000
@@ -67,12 +65,14 @@ class DynamicsSimNode(QuadNode):
         self.dt = 1.0 / float(p["physics_rate_hz"])
         self.n_tick = round(float(p["physics_rate_hz"]) / float(p["control_rate_hz"]))
         self.n_truth = round(float(p["physics_rate_hz"]) / float(p["truth_rate_hz"]))
-        pos = check_vector("initial_position", p["initial_position"], 3, -1000, 1000)
         self.wrench = WrenchSchedule.from_flat(p["disturbances"])
-        self.plant = PlantStage(self.airframe, self.dt, self.n_tick, self.n_truth,
-                                State.hover(pos, math.radians(float(p["initial_yaw_deg"]))),
-                                self.wrench)
+        # (the ground and the resting start: node_rules.plant_stage, as the in-process loop)
+        self.plant = node_rules.plant_stage(p, self.airframe, self.wrench)
         self.dyn = self.plant.dyn
+        self.pub_contact = None
+        if self.dyn.ground is not None:
+            self.status.update(contact="", crash="")
+            self.pub_contact = self.publisher_for(topics.SIM_CONTACT)
         self.lockstep = p["mode"] == "lockstep"
         #: (topic, publishers >=, subscribers >=) of the graph of the stack ``start_graph``
         #: (the recorded topics with ``extra_subscribers`` more: a recorder, test collectors;
@@ -90,7 +90,8 @@ class DynamicsSimNode(QuadNode):
         self._window_t0 = 0.0  # [s] simulated time at which the open window began
         #: messages refilled on every tick (publish serializes at once: reuse is safe)
         self._imu_msg, self._motors_msg = Imu(), JointState()
-        self.gate = inputs.StampGate(MOTORS_COMMAND)
+        # (anchored: a command's stamp must lie in [t - 1 s, t] of the simulated time)
+        self.gate = inputs.StampGate(MOTORS_COMMAND, lead_s=inputs.MAX_GAP_S)
         self._cmd_time = 0.0  # simulated time of the newest valid command (or the start)
         self.command_lost = False
         self.started = False
@@ -203,7 +204,8 @@ class DynamicsSimNode(QuadNode):
         if self.command_lost:
             self.command_lost = False
             self.status.update(failsafe="")
-            self.get_logger().warning(f"/motors/command back at t = {self.dyn.time:.3f} s")
+            self.warn_throttled("command back",
+                                f"/motors/command back at t = {self.dyn.time:.3f} s")
         self._cmd_time = self.dyn.time
         if self.lockstep:
             self.commands.append(clipped)
@@ -228,7 +230,7 @@ class DynamicsSimNode(QuadNode):
         hold = np.array(self.dyn.actuator_state, dtype=float)
         hold[:af.n_rotors] = 0.0
         self.plant.apply(hold)
-        self.get_logger().error(
+        self.error_throttled("command lost",
             f"/motors/command lost: the newest valid command is {age:.3f} s old at t = "
             f"{self.dyn.time:.3f} s (limit command_timeout_s = {limit:g} s): failsafe "
             f"{COMMAND_LOST}, rotors commanded to 0")
@@ -256,9 +258,9 @@ class DynamicsSimNode(QuadNode):
                 f"/sim/disturbance: change point stamped t={t:.3f} s arrived after a newer one "
                 f"took effect (t={self.wrench.now:.3f} s): superseded, not applied"))
             return
-        self.get_logger().info(f"disturbance from t={t:.3f} s: force "
-                               f"{[w.force.x, w.force.y, w.force.z]} N, torque "
-                               f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
+        self.log_throttled("info", "disturbance", f"disturbance from t={t:.3f} s: force "
+                           f"{[w.force.x, w.force.y, w.force.z]} N, torque "
+                           f"{[w.torque.x, w.torque.y, w.torque.z]} N m")
 
     # ------------------------------------------------------------------ stepping
     def _advance(self) -> None:
@@ -292,7 +294,16 @@ class DynamicsSimNode(QuadNode):
         self.pub_motors.publish(applied)  # a record: after the truth the chain waits for
         now = time.monotonic()
         self.status.values["sim_time_s"] = self.dyn.time  # /quad/status (read on its timer)
-        if self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
+        for ev in self.plant.new_events():
+            self._report_contact(ev)
+        if self.plant.crashed and not self.finished:  # ground.stop_at_crash
+            self.finished = True
+            self.get_logger().error(f"stopping at the crash (ground.stop_at_crash), t = "
+                                    f"{self.dyn.time:.3f} s")
+            self.status.update(state="done", real_time_factor=self.dyn.time / max(
+                now - self._wall_start, 1e-9))
+            self._report_realtime()
+        elif self.duration > 0 and self.dyn.time >= self.duration - 1e-9:
             self.finished = True
             wall = now - self._wall_start
             self.get_logger().info(
@@ -303,6 +314,20 @@ class DynamicsSimNode(QuadNode):
         elif now - self._wall_progress >= PROGRESS_PERIOD_S:
             self._wall_progress = now
             self.get_logger().info(f"progress: t = {self.dyn.time:.3f} s")
+
+    def _report_contact(self, ev) -> None:
+        """A ground event (:class:`quad_sim.ground.ContactEvent`): logged (a crash at ERROR)
+        and on ``/quad/status`` (``contact``, ``touchdown_speed_m_s``, ``crash``), and a
+        ``/sim/contact`` record."""
+        self.pub_contact.publish(convert.contact_msg(ev))
+        if ev.kind == "crash":
+            self.get_logger().error(f"ground: {ev.text()}")
+            self.status.update(crash=ev.text(), contact=ev.kind)
+            return
+        self.get_logger().info(f"ground: {ev.text()}")
+        if ev.kind == "touchdown":
+            self.status.values.update(touchdown_speed_m_s=ev.speed, touchdown_t_s=ev.t)
+        self.status.update(contact=ev.kind)
 
     def _report_realtime(self) -> None:
         """The share of ticks whose command was computed from that tick's sample and the
@@ -341,7 +366,9 @@ class DynamicsSimNode(QuadNode):
 
     def _publish_truth(self, sample: TruthSample) -> None:
         """A tick's or truth instant's truth: /sim/imu at a control tick (first: it is all the
-        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant."""
+        rate loop's next tick waits for), then /sim/odom and /clock at a truth instant, within
+        what the sensor emulator accepts (:meth:`TruthSample.bounded`, as in process)."""
+        sample = sample.bounded()
         t, s = sample.t, sample.state
         if sample.tick:
             msg = convert.truth_imu(t, s, sample.specific_force, out=self._imu_msg)
