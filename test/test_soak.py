@@ -145,6 +145,22 @@ def test_scenario_cut_and_window_length():
     assert soak.window_length(120.0) == 60.0 and soak.window_length(1800.0) == 300.0
 
 
+def test_the_30_minute_soak_parameter_files_pass_the_size_limits(tmp_path):
+    """The gusts of 30 min are the simulator's largest parameter: its file must stay under
+    :data:`quad_control.limits.MAX_FILE_BYTES`, which every node checks before rcl reads it."""
+    from quad_control.limits import MAX_FILE_BYTES
+    from quad_control.loop.configuration import node_parameters
+    from quad_control.nodes.common import check_params_file
+    from quad_control.ros.graph import write_params_file
+
+    sc = soak.soak_scenario(30)
+    params = node_parameters(sc, "baseline", {"dynamics_sim": {"quality_window_s": 300.0}})
+    for node, p in params.items():
+        f = write_params_file(tmp_path / f"{node}.yaml", node, p)
+        assert f.stat().st_size < MAX_FILE_BYTES, (node, f.stat().st_size)
+        check_params_file(node, str(f))
+
+
 def test_proc_readers():
     assert soak.read_rss_kib(os.getpid()) > 0
     assert soak.read_cpu_s(os.getpid()) > 0

@@ -2,11 +2,12 @@
 # with the bag recorder (quad bench --soak; quad_control/bench/soak.py). Every 30 s the
 # setpoint moves to the next of ten waypoints in a 2 m x 2 m x 0.6 m box, the yaw by 15 deg
 # on every other one (larger yaw steps together with a position step tilt the x500 by 40-50
-# deg under these gusts, in-process as well); seeded gusts act for the whole flight (world
-# force 0.5 / 0.5 / 0.25 N std, body torque 0.02 / 0.02 / 0.005 N m std, correlation 3 s). The gusts are held every 0.5 s:
-# 3 600 change points for 30 min, so the simulator's disturbances parameter stays a few
-# hundred kB (a 20 ms hold would make it 90 000). quad bench --soak --minutes N flies the
-# first N minutes (the setpoints after the end dropped, the gusts clipped).
+# deg under gusts, in-process as well); seeded gusts act for the whole flight: a horizontal
+# world force of 0.5 N std per axis, correlation 5 s, held 1 s. 1 800 change points for
+# 30 min keep the simulator's parameter file at about 190 kB, under the 256 KiB limit of
+# parameter files (quad_control.limits.MAX_FILE_BYTES); torques and a vertical force, or a
+# shorter hold, would pass it. quad bench --soak --minutes N flies the first N minutes (the
+# setpoints from the end on dropped, the gusts clipped).
 #   quad bench --soak                  # 30 min, figures per 5-minute window
 #   quad experiment config/experiments/soak.yaml --out out/soak   # the flight alone
 name: soak
@@ -80,10 +81,10 @@ setpoints:
 gusts:
   t_start_s: 0.0
   t_end_s: 1800.0
-  hold_s: 0.5
-  correlation_s: 3.0
-  force_std_n: [0.5, 0.5, 0.25]
-  torque_std_nm: [0.02, 0.02, 0.005]
+  hold_s: 1.0
+  correlation_s: 5.0
+  force_std_n: [0.5, 0.5, 0.0]
+  torque_std_nm: [0.0, 0.0, 0.0]
   seed: 7
 variants: [baseline]
 params:
