@@ -180,5 +180,12 @@ def test_sigint_at_any_time_during_start_up_exits_0_without_a_traceback(tmp_path
         assert p.alive, p.log_text()[-2000:]
         code = p.stop(signal.SIGINT, timeout=60)
         log = p.log_text()
-    assert code == 0 or (stage == "spawned" and code == -signal.SIGINT), (code, log[-3000:])
+    if stage == "spawned" and code != 0:
+        # before any of the package's code runs, the interpreter itself handles SIGINT: killed
+        # by the signal, or (in its own start-up and site import, slow without .pyc files
+        # under load) its own KeyboardInterrupt, exit 1 (docs/reliability.md)
+        python_own = code == -signal.SIGINT or (code == 1 and "KeyboardInterrupt" in log)
+        assert python_own and "quad_control/" not in log, (code, log[-3000:])
+        return
+    assert code == 0, (code, log[-3000:])
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log[-3000:]

@@ -19,8 +19,11 @@ CHAIN_NODES = graph_nodes("cascade_rate")
 def _startup_sigint(signum, frame) -> None:
     """SIGINT while a node executable imports its modules: exit 0 at once, without a
     KeyboardInterrupt traceback (:func:`quad_control.nodes.common.run_node` puts Python's own
-    handler back before it starts the node)."""
-    raise SystemExit(0)
+    handler back before it starts the node). ``os._exit``: an exception raised here would
+    unwind through whatever import runs (numpy turns it into an ImportError traceback), and
+    nothing needs cleaning up before the node exists."""
+    sys.stderr.flush()
+    os._exit(0)
 
 
 def _node_executable() -> bool:
