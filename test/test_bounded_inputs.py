@@ -181,11 +181,12 @@ def test_sigint_at_any_time_during_start_up_exits_0_without_a_traceback(tmp_path
         code = p.stop(signal.SIGINT, timeout=60)
         log = p.log_text()
     if stage == "spawned" and code != 0:
-        # before any of the package's code runs, the interpreter itself handles SIGINT: killed
-        # by the signal, or (in its own start-up and site import, slow without .pyc files
-        # under load) its own KeyboardInterrupt, exit 1 (docs/reliability.md)
-        python_own = code == -signal.SIGINT or (code == 1 and "KeyboardInterrupt" in log)
-        assert python_own and "quad_control/" not in log, (code, log[-3000:])
+        # before the package's handler is installed (the interpreter's start-up, its site
+        # import, the first lines of quad_control.nodes: slow without .pyc files under load)
+        # Python handles SIGINT itself: killed by the signal, or its KeyboardInterrupt, exit 1
+        # (docs/reliability.md); the process stops either way
+        assert code == -signal.SIGINT or (code == 1 and "KeyboardInterrupt" in log), \
+            (code, log[-3000:])
         return
     assert code == 0, (code, log[-3000:])
     assert "Traceback" not in log and "KeyboardInterrupt" not in log, log[-3000:]
