@@ -38,13 +38,13 @@ class AttitudeAltitudeControl:
 
     def __init__(self, stage: AttitudeAltitudeStage) -> None:
         self.stage = stage
+        self.reference: np.ndarray | None = None
 
     @property
     def flight(self):
         """The stage's :class:`~quad_control.land.FlightManager` (None without a ground or
         without the position loop)."""
         return self.stage.flight if self.stage.outer is not None else None
-        self.reference: np.ndarray | None = None
 
     @property
     def estimate(self):
