@@ -169,6 +169,15 @@ def write_params_file(path: Path, node_name: str, params: dict) -> Path:
     return path
 
 
+def _default_stop_signals() -> None:
+    """In the child before exec: SIGINT and SIGTERM unblocked and at their default action. A
+    signal mask or an ignored disposition is inherited across exec (a test process whose
+    thread blocked SIGINT gave nodes that never saw their SIGINT), and the nodes rely on it."""
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, {signal.SIGINT, signal.SIGTERM})
+    signal.signal(signal.SIGINT, signal.SIG_DFL)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+
+
 class NodeProcess:
     """One node process (``python -m quad_control.nodes.<name> --ros-args ...``)."""
 
@@ -181,7 +190,7 @@ class NodeProcess:
         self.popen = subprocess.Popen([*cmd, "--ros-args", *args], env=env,
                                       stdout=self._log, stderr=subprocess.STDOUT,
                                       stdin=subprocess.DEVNULL, start_new_session=True,
-                                      pass_fds=pass_fds)
+                                      pass_fds=pass_fds, preexec_fn=_default_stop_signals)
 
     @property
     def returncode(self) -> int | None:
