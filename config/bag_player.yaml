@@ -10,12 +10,13 @@
 # rate: playback speed factor (1.0 = original timing); as_fast_as_possible ignores it.
 # publish_clock: publish /clock with the bag time of each message (unless the bag's own /clock
 # is played). wait_for_subscribers: before playing, wait until every played topic has at least
-# this many matched subscriptions (the DDS matched event; 0: start at once); match_timeout_s:
-# give up after this long (exit 2, naming the topics short of subscribers). start_delay_s: wall
-# time [s] to wait after that. Each topic's publisher holds the whole topic (keep-last, depth =
-# its message count), so nothing is overwritten however fast it plays. ack_timeout_s: after the
-# last message, wait this long at most until every reliable subscriber acknowledged everything.
-# exit_when_done: stop the node when the bag is played out (exit 0; 2 if not acknowledged).
+# this many matched subscriptions (the DDS matched event) whose nodes the graph names (0:
+# start at once); match_timeout_s: give up after this long (exit 2, naming the topics short of
+# subscribers). start_delay_s: wall time [s] to wait after that. Each topic's publisher holds
+# the whole topic (keep-last, depth = its message count), so nothing is overwritten however
+# fast it plays. ack_timeout_s: after the last message, wait this long at most until every
+# reliable subscriber acknowledged everything. exit_when_done: stop the node when the bag is
+# played out (exit 0; 2 if not acknowledged).
 bag_player:
   ros__parameters:
     # bag folder, metadata.yaml, .mcap or .db3 (required); read-only

@@ -130,10 +130,6 @@ def test_replay_pipeline_bag_into_recorder(pipeline_bags: list[Path], tmp_path: 
 
 
 @pytest.mark.integration
-@pytest.mark.xfail(reason="known regression of the one-writer guard: the fresh mixer refuses "
-                   "the player's messages ('the graph did not name its node within 5 s'), so it "
-                   "publishes no /motors/command; replay into the other nodes works",
-                   strict=False)
 def test_replay_wrench_demand_into_mixer(pipeline_bags: list[Path], tmp_path: Path) -> None:
     """/control/wrench_demand replayed at full speed into a fresh mixer with the run's
     parameters: exactly one /motors/command per demand, in order (the demand's stamp),

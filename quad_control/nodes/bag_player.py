@@ -6,9 +6,12 @@ the stored serialized CDR unchanged, message by message in bag-time order, one p
 topic (so the order within each topic is the recorded order).
 
 - **Start**: with ``wait_for_subscribers`` = n > 0 the player waits until n subscriptions have
-  *matched* (the DDS ``matched`` event of each publisher, not the graph cache) on every played
-  topic, then ``start_delay_s``; after ``match_timeout_s`` without that it stops with exit code
-  2 and an error naming each topic short of subscribers (and any incompatible QoS requested).
+  *matched* (the DDS ``matched`` event of each publisher) on every played topic and the graph
+  names the node of n of them (the node names come on ROS's discovery topic, beside the match
+  and sometimes after it; a chain node takes a chain topic only from a writer its graph names,
+  and the exchange of names is mutual), then ``start_delay_s``; after ``match_timeout_s``
+  without that it stops with exit code 2 and an error naming each topic short of subscribers
+  (and any incompatible QoS requested).
 - **Timing**: ``rate`` times the original speed (message ``i`` is published at wall time
   ``start + (t_i - t_0) / rate``), or, with ``as_fast_as_possible``, back to back with no wait
   at all between messages.
@@ -55,6 +58,7 @@ from quad_control.bag import open_bag
 from quad_control.bag.reader import BagReader
 from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
+from quad_control.nodes.writers import UNKNOWN_NODE
 from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
 
@@ -195,11 +199,24 @@ class BagPlayerNode(QuadNode):
         need = int(self.params["wait_for_subscribers"])
         out = []
         for t, m in self.matched.items():
+            name = self.remap.get(t, t)
             if m < need:
                 bad = self.incompatible.get(t)
                 why = f"; incompatible QoS requested: {', '.join(sorted(bad))}" if bad else ""
-                out.append(f"{self.remap.get(t, t)} ({m} of {need} subscribers matched{why})")
+                out.append(f"{name} ({m} of {need} subscribers matched{why})")
+            elif need and (named := self._named_subscribers(name)) < need:
+                out.append(f"{name} ({m} of {need} subscribers matched, {named} named by the "
+                           "graph)")
         return out
+
+    def _named_subscribers(self, topic: str) -> int:
+        """Subscriptions of ``topic`` whose node the graph names. A chain node takes a topic
+        from a writer its graph has named (``quad_control.nodes.writers``); the node names
+        travel on ROS's discovery topic, beside the DDS match and sometimes after it. Waiting
+        until this side of the exchange has the subscribers' names keeps a fresh node from
+        seeing the whole replay (it can take a few ms) from a writer it cannot name yet."""
+        return sum(1 for i in self.get_subscriptions_info_by_topic(topic)
+                   if i.node_name != UNKNOWN_NODE)
 
     # ------------------------------------------------------------------ playback
     def _try_start(self) -> None:
