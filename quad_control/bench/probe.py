@@ -1,5 +1,5 @@
-"""Live probes of the one-writer rule: a foreign burst or a duplicated node on the domain of a
-running five-node graph (``quad probe``).
+"""Live probes of the running five-node graph (``quad probe``): a foreign burst or a duplicated
+node on its domain (the one-writer rule), and a stalled node (recovery).
 
 Each probe runs the paper-000 step (hover, step at 1 s, cut to ``duration`` s) through the
 ROS pipeline in ``lockstep`` or ``realtime`` mode while, from ``at`` s of simulated time on,
@@ -9,7 +9,15 @@ ROS pipeline in ``lockstep`` or ``realtime`` mode while, from ``at`` s of simula
   hover, the topic's frame, stamps up to 0.5 s ahead of the simulated time), as fast as it
   can;
 - ``duplicate:<node>``: a second process of a chain node (same name, same parameters) is
-  started on the domain.
+  started on the domain;
+- ``stall:<node>:<seconds>``: the node's process is stopped (SIGSTOP) at :data:`STALL_AT` s
+  of simulated time of ``config/experiments/stall_hover.yaml`` (a hover at 3 m over the
+  ground) and resumed (SIGCONT) that many seconds of wall time later. It prints the failsafes
+  the nodes reported, any crash ``dynamics_sim`` reported, the largest and the final distance
+  (over the last second) from the undisturbed run. In lockstep a stopped node stops the chain:
+  the run must still equal the in-process loop bit for bit. In realtime the vehicle must be
+  back within :data:`GOAL_M` of the undisturbed run by the end, or have crashed with the
+  crash reported and a failsafe having acted (a fall longer than the height allows).
 
 Per probe it prints the foreign messages the chain's nodes refused (``foreign:<topic>`` on
 ``/quad/status``, the most any one consumer refused) against those sent, the foreign
@@ -27,6 +35,8 @@ from __future__ import annotations
 import argparse
 import dataclasses
 import math
+import os
+import signal
 import sys
 import threading
 import time
@@ -36,9 +46,15 @@ from pathlib import Path
 import numpy as np
 
 #: The probes of ``quad probe`` (default: all).
+STALLED = ("sensor_emulator", "cascade_controller", "rate_controller", "mixer", "dynamics_sim")
 PROBES = ("burst:/imu/data", "burst:/mocap/pose", "burst:/sim/imu", "burst:/sim/odom",
           "burst:/motors/command", "burst:/control/vehicle_rates_setpoint",
-          "burst:/control/wrench_demand", "duplicate:mixer", "duplicate:dynamics_sim")
+          "burst:/control/wrench_demand", "duplicate:mixer", "duplicate:dynamics_sim",
+          *(f"stall:{n}:{s}" for s in ("0.3", "2") for n in STALLED))
+#: Simulated time [s] at which a stall probe stops its node.
+STALL_AT = 3.0
+#: The scenario of the stall probes.
+STALL_SCENARIO = "stall_hover"
 MODES = ("lockstep", "realtime")
 #: The largest distance [m] from the undisturbed run a probe may leave the vehicle at.
 GOAL_M = 0.35
@@ -66,9 +82,27 @@ class ProbeResult:
     #: pipeline.check_counts`)
     counts_ok: bool = False
     foreign_nodes: list[str] = field(default_factory=list)
+    #: stall probes: wall time [s] the node was stopped (0: not a stall probe)
+    stalled_s: float = 0.0
+    #: stall probes: per node, the failsafes it reported (in order)
+    failsafes: dict[str, list[str]] = field(default_factory=dict)
+    #: stall probes: the crash dynamics_sim reported ('' none)
+    crash: str = ""
+    #: stall probes: largest distance [m] from the undisturbed run over the last second
+    final_dev_m: float = math.nan
+    #: stall probes: the cascade's flight phase and land detector state at the end ('' unknown)
+    end_state: str = ""
 
     @property
     def ok(self) -> bool:
+        if self.stalled_s:
+            if self.error or not self.counts_ok:
+                return False
+            if self.mode == "lockstep":
+                return bool(self.equal)
+            if self.crash:  # physically lost: the failsafe acted and the crash is reported
+                return bool(self.failsafes)
+            return self.final_dev_m <= GOAL_M
         if self.error or not self.reported or not self.counts_ok:
             return False
         if self.mode == "lockstep":
@@ -77,6 +111,8 @@ class ProbeResult:
         return self.max_dev_m <= GOAL_M and (not self.sent or sum(self.refused.values()) > 0)
 
     def line(self) -> str:
+        if self.stalled_s:
+            return self._stall_line()
         refused = max(self.refused.values(), default=0)
         what = (f"foreign refused {refused}/{self.sent} (per consumer: "
                 f"{', '.join(f'{n} {k}' for n, k in sorted(self.refused.items())) or '-'})"
@@ -90,6 +126,18 @@ class ProbeResult:
         err = f", ERROR: {self.error}" if self.error else ""
         return (f"{self.mode:8s} {self.probe:40s} {what}; max deviation {self.max_dev_m:.3f} m"
                 f"{eq}; reported: {rep}{delay}{err} -> {'ok' if self.ok else 'FAIL'}")
+
+
+    def _stall_line(self) -> str:
+        fs = "; ".join(f"{n}: {', '.join(v)}" for n, v in sorted(self.failsafes.items()))
+        eq = "" if self.equal is None else f", lockstep equal: {'yes' if self.equal else 'NO'}"
+        crash = f", crash: {self.crash}" if self.crash else ""
+        end = f", at the end: {self.end_state}" if self.end_state else ""
+        err = f", ERROR: {self.error}" if self.error else ""
+        return (f"{self.mode:8s} {self.probe:40s} stopped {self.stalled_s:.2f} s; failsafes: "
+                f"{fs or 'none'}; max deviation {self.max_dev_m:.3f} m, over the last second "
+                f"{self.final_dev_m:.3f} m{eq}{crash}{end}{err} -> "
+                f"{'ok' if self.ok else 'FAIL'}")
 
 
 # ---------------------------------------------------------------------------- messages
@@ -124,12 +172,18 @@ def plausible(topic: str, t: float, rng: np.random.Generator):
 
 
 # ---------------------------------------------------------------------------- one probe
-def _scenario(duration: float):
+def scenario_of(probe: str) -> str:
+    """The scenario a probe flies: ``stall_hover`` for stall probes, else ``paper000_step``."""
+    return STALL_SCENARIO if probe.startswith("stall:") else "paper000_step"
+
+
+def _scenario(duration: float | None, name: str = "paper000_step"):
+    """The scenario ``name`` of ``config/experiments``, cut to ``duration`` s (None: as is)."""
     from quad_control.config import CONFIG_DIR
     from quad_control.loop.scenario import load_scenario
 
-    sc = load_scenario(CONFIG_DIR / "experiments" / "paper000_step.yaml")
-    return dataclasses.replace(sc, duration=duration)
+    sc = load_scenario(CONFIG_DIR / "experiments" / f"{name}.yaml")
+    return sc if duration is None else dataclasses.replace(sc, duration=duration)
 
 
 def _overrides(mode: str) -> dict | None:
@@ -157,24 +211,28 @@ def _deviation(run: dict[int, np.ndarray], ref: dict[int, np.ndarray]) -> float:
     return float(max(np.linalg.norm(run[k] - ref[k]) for k in common))
 
 
-def reference(mode: str, duration: float, out: Path) -> dict[int, np.ndarray]:
-    """The undisturbed positions by stamp: the in-process loop (lockstep) or an undisturbed
-    realtime pipeline run (realtime)."""
+def reference(mode: str, duration: float | None, out: Path,
+              scenario: str = "paper000_step") -> dict[int, np.ndarray]:
+    """The undisturbed positions by stamp of ``scenario`` (:func:`scenario_of` a probe): the
+    in-process loop (lockstep) or an undisturbed realtime pipeline run (realtime)."""
     from quad_control.loop.closed_loop import run_inprocess
     from quad_control.ros.pipeline import run_pipeline
 
-    sc = _scenario(duration)
+    sc = _scenario(duration, scenario)
     if mode == "lockstep":
         ref = run_inprocess(sc)
         return {round(t * 1e9): np.array(p) for t, p in zip(ref.t, ref.position, strict=True)}
-    run_pipeline(sc, overrides=_overrides(mode), progress=False, bag=out / "undisturbed")
-    return _positions(out / "undisturbed")
+    bag = out / f"undisturbed_{scenario}"
+    run_pipeline(sc, overrides=_overrides(mode), progress=False, bag=bag)
+    return _positions(bag)
 
 
 def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
-              n: int = 10_000, duration: float = 8.0, at: float = 0.5,
+              n: int = 10_000, duration: float | None = 8.0, at: float = 0.5,
               seed: int = 0) -> ProbeResult:
-    """One probe (see the module docstring); ``ref``: :func:`reference` of the mode."""
+    """One probe (see the module docstring); ``ref``: :func:`reference` of the mode and of the
+    probe's scenario (:func:`scenario_of`), cut to the same ``duration`` [s] (None: the
+    scenario's own)."""
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
     from quad_control.nodes.common import message_class
@@ -186,7 +244,11 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
     res = ProbeResult(probe, mode)
     rng = np.random.default_rng(seed)
     state: dict = {}
-    sc = _scenario(duration)
+    sc = _scenario(duration, scenario_of(probe))
+    if kind == "stall":
+        what, _, secs = what.partition(":")
+        res.stalled_s = float(secs)
+        at = STALL_AT
 
     def burst(g) -> None:
         cls = message_class(what)
@@ -204,6 +266,9 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
 
     def during(g, board) -> None:
         t = board.latest["dynamics_sim"].sim_time_s or 0.0
+        if kind == "stall":
+            stall(g, board, t)
+            return
         if "started" in state or t < at:
             if "started" in state and "shown" not in state:
                 _graph_shows(g)
@@ -218,6 +283,28 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             state["proc"] = g.start(what, params=state["params"][what])
         _graph_shows(g)
 
+    def stall(g, board, t: float) -> None:
+        for name, r in board.latest.items():  # every failsafe any node reported, in order
+            fs = r.values.get("failsafe", "")
+            seen = res.failsafes.setdefault(name, []) if fs else None
+            if fs and (not seen or seen[-1] != fs):
+                seen.append(fs)
+        if "started" in state or t < at:
+            return
+        proc = next(p for p in reversed(g.processes) if p.name == what and p.alive())
+        state["started"] = time.monotonic()
+        state["stopped"] = proc
+        os.kill(proc.popen.pid, signal.SIGSTOP)
+        timer = threading.Timer(res.stalled_s, resume)
+        timer.daemon = True
+        state["timer"] = timer
+        timer.start()
+
+    def resume() -> None:
+        proc = state.get("stopped")
+        if proc is not None and proc.alive():
+            os.kill(proc.popen.pid, signal.SIGCONT)
+
     def _graph_shows(g) -> None:
         """Note when this process first sees a foreign publisher of the probed topics."""
         names = expected_writers(what) if kind == "burst" else (what,)
@@ -231,7 +318,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
     from quad_control.loop.configuration import node_parameters
 
     state["params"] = node_parameters(sc, "baseline", _overrides(mode))
-    watched = ((what,) if kind == "burst" else
+    watched = ((what,) if kind == "burst" else () if kind == "stall" else
                tuple(t.name for t in TOPICS if what in t.publishers))
     bag = out / f"{mode}_{probe.replace(':', '_').replace('/', '_')}"
     try:
@@ -241,6 +328,9 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         res.error = str(exc).splitlines()[0]
         return res
     finally:
+        if "timer" in state:  # never leave a node stopped
+            state["timer"].cancel()
+            resume()
         if "thread" in state:
             state["thread"].join(30)
         if "proc" in state:
@@ -266,6 +356,16 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
     except PipelineError as exc:
         res.error = " ".join(str(exc).split())
     res.max_dev_m = _deviation(pos, ref)
+    if kind == "stall":
+        last = max(pos, default=0) - 1_000_000_000
+        res.final_dev_m = _deviation({k: v for k, v in pos.items() if k >= last}, ref)
+        sim = run.status.get("dynamics_sim")
+        res.crash = sim.values.get("crash", "") if sim is not None else ""
+        cascade = run.status.get("cascade_controller")
+        if cascade is not None:
+            res.end_state = ", ".join(f"{k} {cascade.values[k]}" for k in
+                                      ("flight_phase", "land_detector") if cascade.values.get(k))
+        res.failsafes = {k: v for k, v in res.failsafes.items() if v}
     if mode == "lockstep":
         res.equal = set(pos) == set(ref) and all(np.array_equal(pos[k], ref[k]) for k in ref)
     return res
@@ -273,8 +373,9 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
 
 # ---------------------------------------------------------------------------- command line
 def add_subcommands(sub: argparse._SubParsersAction) -> None:
-    p = sub.add_parser("probe", help="foreign bursts and duplicated nodes against the "
-                                     "running graph (one writer per chain topic)")
+    p = sub.add_parser("probe", help="foreign bursts, duplicated nodes and stalled nodes "
+                                     "against the running graph (one writer per chain topic, "
+                                     "recovery)")
     _arguments(p)
     p.set_defaults(func=_run)
 
@@ -285,7 +386,9 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--probe", action="append", choices=PROBES,
                    help="a probe to run (repeatable; default: all)")
     p.add_argument("--n", type=int, default=10_000, help="messages per burst")
-    p.add_argument("--duration", type=float, default=8.0, help="simulated seconds per run")
+    p.add_argument("--duration", type=float, default=None,
+                   help="simulated seconds per run (default: 8 for bursts and duplicates, the "
+                        "stall scenario's 12)")
     p.add_argument("--out", type=Path, default=None, help="folder for the bags (default: a "
                                                           "temporary one)")
 
@@ -300,9 +403,13 @@ def _run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     ok = True
     for mode in modes:
-        ref = reference(mode, args.duration, out / mode)
+        refs: dict[str, dict] = {}
         for probe in probes:
-            r = run_probe(probe, mode, out / mode, ref, n=args.n, duration=args.duration)
+            name = scenario_of(probe)
+            duration = args.duration or (None if probe.startswith("stall:") else 8.0)
+            if name not in refs:
+                refs[name] = reference(mode, duration, out / mode, name)
+            r = run_probe(probe, mode, out / mode, refs[name], n=args.n, duration=duration)
             ok &= r.ok
             print(r.line(), flush=True)
     tmp.cleanup()
