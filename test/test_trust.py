@@ -219,9 +219,15 @@ def test_realtime_failsafes_when_the_imu_and_then_the_commands_stop():
         assert "/motors/command lost" in procs["dynamics_sim"].log_text()
 
 
+@pytest.mark.realtime
 def test_realtime_mocap_lost_failsafe_descends_and_says_so():
     """Finding 5, mo-cap: realtime, the mo-cap dropout probability set to 1 at run time: the
-    cascade reports mocap_lost with the age and the vehicle descends slowly, level."""
+    cascade reports mocap_lost with the age and the vehicle descends slowly, level.
+
+    Marked ``realtime``: the descent is flown on the IMU-propagated estimate of the IMU samples
+    the cascade gets in time, so its speed depends on the machine's (in a fresh-clone suite with
+    two busy loops beside it the vehicle once climbed at 0.20 m/s instead). The failsafe's logic
+    is checked on simulated time by test_lockstep_mocap_loss_reproduces_inprocess_failsafe."""
     params = _realtime_params()
     with RosGraph() as g:
         status = g.subscribe(STATUS_TOPIC, __import__("diagnostic_msgs.msg").msg.DiagnosticStatus,

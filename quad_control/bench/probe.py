@@ -9,7 +9,9 @@ ROS pipeline in ``lockstep`` or ``realtime`` mode while, from ``at`` s of simula
   hover, the topic's frame, stamps up to 0.5 s ahead of the simulated time), as fast as it
   can;
 - ``duplicate:<node>``: a second process of a chain node (same name, same parameters) is
-  started on the domain;
+  started on the domain (lockstep: the chain is held, its simulator stopped, until this
+  process's graph shows the duplicate's publishers, at most :data:`HOLD_S` s, so that the
+  duplicate joins mid-run however long its start-up takes);
 - ``stall:<node>:<seconds>``: the node's process is stopped (SIGSTOP) at :data:`STALL_AT` s
   of simulated time of ``config/experiments/stall_hover.yaml`` (a hover at 3 m over the
   ground) and resumed (SIGCONT) that many seconds of wall time later. It prints the failsafes
@@ -51,6 +53,10 @@ PROBES = ("burst:/imu/data", "burst:/mocap/pose", "burst:/sim/imu", "burst:/sim/
           "burst:/motors/command", "burst:/control/vehicle_rates_setpoint",
           "burst:/control/wrench_demand", "duplicate:mixer", "duplicate:dynamics_sim",
           *(f"stall:{n}:{s}" for s in ("0.3", "2") for n in STALLED))
+#: Lockstep duplicate probes: the longest wall time [s] the chain is held (its simulator
+#: stopped) after the duplicate was started, until the graph shows it (a start-up on a loaded
+#: machine takes seconds, more than a short run lasts). Below the runner's ``stall_s`` (20 s).
+HOLD_S = 15.0
 #: Simulated time [s] at which a stall probe stops its node.
 STALL_AT = 3.0
 #: The scenario of the stall probes.
@@ -272,6 +278,9 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         if "started" in state or t < at:
             if "started" in state and "shown" not in state:
                 _graph_shows(g)
+            if "held" in state and ("shown" in state or
+                                    time.monotonic() - state["started"] > HOLD_S):
+                release()
             return
         state["started"] = time.monotonic()
         state["t"] = t
@@ -281,7 +290,16 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             state["thread"] = th
         else:
             state["proc"] = g.start(what, params=state["params"][what])
+            if mode == "lockstep":  # hold the chain until the duplicate is in the graph
+                sim = next(p for p in g.processes if p.name == "dynamics_sim" and p.alive())
+                os.kill(sim.popen.pid, signal.SIGSTOP)
+                state["held"] = sim
         _graph_shows(g)
+
+    def release() -> None:
+        sim = state.pop("held", None)
+        if sim is not None and sim.alive():
+            os.kill(sim.popen.pid, signal.SIGCONT)
 
     def stall(g, board, t: float) -> None:
         for name, r in board.latest.items():  # every failsafe any node reported, in order
@@ -331,6 +349,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         if "timer" in state:  # never leave a node stopped
             state["timer"].cancel()
             resume()
+        release()
         if "thread" in state:
             state["thread"].join(30)
         if "proc" in state:
