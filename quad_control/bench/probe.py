@@ -280,7 +280,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
                 _graph_shows(g)
             if "held" in state and ("shown" in state or
                                     time.monotonic() - state["started"] > HOLD_S):
-                release()
+                resume("held")
             return
         state["started"] = time.monotonic()
         state["t"] = t
@@ -296,10 +296,6 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
                 state["held"] = sim
         _graph_shows(g)
 
-    def release() -> None:
-        sim = state.pop("held", None)
-        if sim is not None and sim.alive():
-            os.kill(sim.popen.pid, signal.SIGCONT)
 
     def stall(g, board, t: float) -> None:
         for name, r in board.latest.items():  # every failsafe any node reported, in order
@@ -313,13 +309,15 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         state["started"] = time.monotonic()
         state["stopped"] = proc
         os.kill(proc.popen.pid, signal.SIGSTOP)
-        timer = threading.Timer(res.stalled_s, resume)
+        timer = threading.Timer(res.stalled_s, resume, args=("stopped",))
         timer.daemon = True
         state["timer"] = timer
         timer.start()
 
-    def resume() -> None:
-        proc = state.get("stopped")
+    def resume(key: str) -> None:
+        """Continue the process stopped under ``key`` ('stopped': a stall probe's node,
+        'held': the simulator a lockstep duplicate probe holds), if any and still alive."""
+        proc = state.pop(key, None)
         if proc is not None and proc.alive():
             os.kill(proc.popen.pid, signal.SIGCONT)
 
@@ -346,10 +344,10 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         res.error = str(exc).splitlines()[0]
         return res
     finally:
-        if "timer" in state:  # never leave a node stopped
+        if "timer" in state:
             state["timer"].cancel()
-            resume()
-        release()
+        resume("stopped")  # never leave a node stopped
+        resume("held")
         if "thread" in state:
             state["thread"].join(30)
         if "proc" in state:
