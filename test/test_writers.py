@@ -422,9 +422,10 @@ def test_a_duplicated_mixer_is_reported_by_name_within_a_second_and_changes_noth
 
 @pytest.fixture(scope="module")
 def realtime_reference(tmp_path_factory):
-    from quad_control.bench.probe import reference
+    from quad_control.bench.probe import REALTIME_DUPLICATE_S, reference
 
-    return reference("realtime", 8.0, tmp_path_factory.mktemp("ref_rt"))
+    # the longest of the runs below; a shorter run is compared over its own stamps
+    return reference("realtime", REALTIME_DUPLICATE_S, tmp_path_factory.mktemp("ref_rt"))
 
 
 @pytest.mark.integration
@@ -433,11 +434,16 @@ def realtime_reference(tmp_path_factory):
                                    "duplicate:mixer"])
 def test_realtime_probe_keeps_the_vehicle_near_the_undisturbed_run(tmp_path, realtime_reference,
                                                                   probe):
-    """Realtime at RTF 1: a 10 000-message foreign burst (or a second mixer) is refused, named
-    by the runner, and the vehicle stays within GOAL_M of an undisturbed realtime run."""
-    from quad_control.bench.probe import GOAL_M, run_probe
+    """Realtime at RTF 1: a 10 000-message foreign burst (or a second mixer, flown with the
+    chain for at least MIN_OVERLAP_S) is refused, named by the runner, and the vehicle stays
+    within GOAL_M of an undisturbed realtime run."""
+    from quad_control.bench.probe import GOAL_M, MIN_OVERLAP_S, default_duration, run_probe
 
-    r = run_probe(probe, "realtime", tmp_path, realtime_reference, duration=8.0)
+    r = run_probe(probe, "realtime", tmp_path, realtime_reference,
+                  duration=default_duration(probe, "realtime"))
     assert not r.error and r.counts_ok, r.line()
     assert r.reported and sum(r.refused.values()) > 0, r.line()
     assert r.max_dev_m <= GOAL_M, r.line()
+    if probe.startswith("duplicate:"):
+        assert r.overlap_s >= MIN_OVERLAP_S, r.line()
+    assert r.ok, r.line()

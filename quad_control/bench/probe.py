@@ -38,6 +38,7 @@ import argparse
 import dataclasses
 import math
 import os
+import shutil
 import signal
 import sys
 import threading
@@ -57,6 +58,19 @@ PROBES = ("burst:/imu/data", "burst:/mocap/pose", "burst:/sim/imu", "burst:/sim/
 #: stopped) after the duplicate was started, until the graph shows it (a start-up on a loaded
 #: machine takes seconds, more than a short run lasts). Below the runner's ``stall_s`` (20 s).
 HOLD_S = 15.0
+#: Realtime duplicate probes: the duplicate runs at this niceness (``nice -n``), so that its
+#: start-up (interpreter, imports: about a CPU-second) takes idle CPU only instead of the
+#: realtime chain's: at normal priority on two cores it stalled the chain for 0.4 s, and the
+#: failsafes (``imu_lost``) acted. CPU contention is outside what the one-writer rule guards.
+DUPLICATE_NICE = 19
+#: Realtime duplicate probes: simulated time [s] the duplicate must be in the graph before the
+#: run ends for the probe to count (a start-up can outlast a short run).
+MIN_OVERLAP_S = 1.0
+#: Simulated seconds of a probe run: bursts and lockstep duplicates; realtime duplicates (the
+#: niced start-up takes 4-8 s of a realtime run here, and the duplicate must fly with the
+#: chain for a while); stall probes fly their scenario's own duration (None).
+RUN_S = 8.0
+REALTIME_DUPLICATE_S = 16.0
 #: Simulated time [s] at which a stall probe stops its node.
 STALL_AT = 3.0
 #: The scenario of the stall probes.
@@ -88,6 +102,11 @@ class ProbeResult:
     #: pipeline.check_counts`)
     counts_ok: bool = False
     foreign_nodes: list[str] = field(default_factory=list)
+    #: duplicate probes: simulated time [s] at which this process's graph first showed the
+    #: duplicate (None: it did not join within the run)
+    joined_at_s: float | None = None
+    #: duplicate probes: simulated time [s] the duplicate was in the graph before the end
+    overlap_s: float = 0.0
     #: stall probes: wall time [s] the node was stopped (0: not a stall probe)
     stalled_s: float = 0.0
     #: stall probes: per node, the failsafes it reported (in order)
@@ -114,7 +133,9 @@ class ProbeResult:
         if self.mode == "lockstep":
             return bool(self.equal) and (not self.sent or max(self.refused.values(), default=0)
                                          == self.sent)
-        return self.max_dev_m <= GOAL_M and (not self.sent or sum(self.refused.values()) > 0)
+        if self.probe.startswith("duplicate:") and self.overlap_s < MIN_OVERLAP_S:
+            return False
+        return self.max_dev_m <= GOAL_M and sum(self.refused.values()) > 0
 
     def line(self) -> str:
         if self.stalled_s:
@@ -130,8 +151,12 @@ class ProbeResult:
                  if self.report_delay_s is not None else "")
         eq = "" if self.equal is None else f", lockstep equal: {'yes' if self.equal else 'NO'}"
         err = f", ERROR: {self.error}" if self.error else ""
+        joined = ("" if not self.probe.startswith("duplicate:") else
+                  "; the duplicate never joined the graph" if self.joined_at_s is None else
+                  f"; joined at t = {self.joined_at_s:.2f} s ({self.overlap_s:.2f} s before "
+                  "the end)")
         return (f"{self.mode:8s} {self.probe:40s} {what}; max deviation {self.max_dev_m:.3f} m"
-                f"{eq}; reported: {rep}{delay}{err} -> {'ok' if self.ok else 'FAIL'}")
+                f"{eq}{joined}; reported: {rep}{delay}{err} -> {'ok' if self.ok else 'FAIL'}")
 
 
     def _stall_line(self) -> str:
@@ -178,6 +203,23 @@ def plausible(topic: str, t: float, rng: np.random.Generator):
 
 
 # ---------------------------------------------------------------------------- one probe
+def default_duration(probe: str, mode: str) -> float | None:
+    """Simulated seconds a probe flies by default (:data:`RUN_S`,
+    :data:`REALTIME_DUPLICATE_S`, None: the stall scenario's own)."""
+    if probe.startswith("stall:"):
+        return None
+    return REALTIME_DUPLICATE_S if (mode == "realtime" and probe.startswith("duplicate:")
+                                    ) else RUN_S
+
+
+def _niced(node: str) -> list[str] | None:
+    """The command of a realtime duplicate of ``node``: at :data:`DUPLICATE_NICE` (None:
+    no ``nice`` on this machine, normal priority)."""
+    nice = shutil.which("nice")
+    return None if nice is None else [nice, "-n", str(DUPLICATE_NICE), sys.executable, "-m",
+                                      f"quad_control.nodes.{node}"]
+
+
 def scenario_of(probe: str) -> str:
     """The scenario a probe flies: ``stall_hover`` for stall probes, else ``paper000_step``."""
     return STALL_SCENARIO if probe.startswith("stall:") else "paper000_step"
@@ -228,7 +270,7 @@ def reference(mode: str, duration: float | None, out: Path,
     if mode == "lockstep":
         ref = run_inprocess(sc)
         return {round(t * 1e9): np.array(p) for t, p in zip(ref.t, ref.position, strict=True)}
-    bag = out / f"undisturbed_{scenario}"
+    bag = out / (f"undisturbed_{scenario}" + ("" if duration is None else f"_{duration:g}s"))
     run_pipeline(sc, overrides=_overrides(mode), progress=False, bag=bag)
     return _positions(bag)
 
@@ -272,6 +314,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
 
     def during(g, board) -> None:
         t = board.latest["dynamics_sim"].sim_time_s or 0.0
+        state["now"] = t
         if kind == "stall":
             stall(g, board, t)
             return
@@ -289,7 +332,8 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             th.start()
             state["thread"] = th
         else:
-            state["proc"] = g.start(what, params=state["params"][what])
+            state["proc"] = g.start(what, params=state["params"][what],
+                                    command=None if mode == "lockstep" else _niced(what))
             if mode == "lockstep":  # hold the chain until the duplicate is in the graph
                 sim = next(p for p in g.processes if p.name == "dynamics_sim" and p.alive())
                 os.kill(sim.popen.pid, signal.SIGSTOP)
@@ -329,6 +373,8 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             count = sum(1 for i in infos if i.node_name in (names or ()))
             if len(infos) > count or count > 1:
                 state.setdefault("shown", time.monotonic())
+                if res.joined_at_s is None:
+                    res.joined_at_s = state.get("now", math.nan)
                 return
 
     from quad_control.loop.configuration import node_parameters
@@ -359,6 +405,9 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             if r is not None and r.foreign.get(topic):
                 res.refused[node] = res.refused.get(node, 0) + r.foreign[topic]
     res.reported = run.foreign_writers
+    if kind == "duplicate":
+        res.overlap_s = (0.0 if res.joined_at_s is None else
+                         max(0.0, float(sc.duration) - res.joined_at_s))
     res.foreign_nodes = run.foreign_nodes
     if "shown" in state and run.foreign_writers_at:
         res.report_delay_s = max(0.0, min(run.foreign_writers_at.values()) - state["shown"])
@@ -404,8 +453,8 @@ def _arguments(p: argparse.ArgumentParser) -> None:
                    help="a probe to run (repeatable; default: all)")
     p.add_argument("--n", type=int, default=10_000, help="messages per burst")
     p.add_argument("--duration", type=float, default=None,
-                   help="simulated seconds per run (default: 8 for bursts and duplicates, the "
-                        "stall scenario's 12)")
+                   help="simulated seconds per run (default: 8 for bursts and lockstep "
+                        "duplicates, 16 for realtime duplicates, the stall scenario's 12)")
     p.add_argument("--out", type=Path, default=None, help="folder for the bags (default: a "
                                                           "temporary one)")
 
@@ -420,13 +469,14 @@ def _run(args: argparse.Namespace) -> int:
     out.mkdir(parents=True, exist_ok=True)
     ok = True
     for mode in modes:
-        refs: dict[str, dict] = {}
+        refs: dict[tuple, dict] = {}
         for probe in probes:
             name = scenario_of(probe)
-            duration = args.duration or (None if probe.startswith("stall:") else 8.0)
-            if name not in refs:
-                refs[name] = reference(mode, duration, out / mode, name)
-            r = run_probe(probe, mode, out / mode, refs[name], n=args.n, duration=duration)
+            duration = args.duration or default_duration(probe, mode)
+            if (name, duration) not in refs:
+                refs[name, duration] = reference(mode, duration, out / mode, name)
+            r = run_probe(probe, mode, out / mode, refs[name, duration], n=args.n,
+                          duration=duration)
             ok &= r.ok
             print(r.line(), flush=True)
     tmp.cleanup()
