@@ -212,12 +212,11 @@ def default_duration(probe: str, mode: str) -> float | None:
                                     ) else RUN_S
 
 
-def _niced(node: str) -> list[str] | None:
-    """The command of a realtime duplicate of ``node``: at :data:`DUPLICATE_NICE` (None:
-    no ``nice`` on this machine, normal priority)."""
+def _niced() -> list[str]:
+    """The command prefix of a realtime duplicate: :data:`DUPLICATE_NICE` (none: no ``nice``
+    on this machine, normal priority)."""
     nice = shutil.which("nice")
-    return None if nice is None else [nice, "-n", str(DUPLICATE_NICE), sys.executable, "-m",
-                                      f"quad_control.nodes.{node}"]
+    return [] if nice is None else [nice, "-n", str(DUPLICATE_NICE)]
 
 
 def scenario_of(probe: str) -> str:
@@ -281,8 +280,6 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
     """One probe (see the module docstring); ``ref``: :func:`reference` of the mode and of the
     probe's scenario (:func:`scenario_of`), cut to the same ``duration`` [s] (None: the
     scenario's own)."""
-    from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
-
     from quad_control.nodes.common import message_class
     from quad_control.nodes.writers import expected_writers
     from quad_control.ros.pipeline import PipelineError, bag_topics, check_counts, run_pipeline
@@ -299,12 +296,8 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
         at = STALL_AT
 
     def burst(g) -> None:
-        cls = message_class(what)
-        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, depth=n + 10,
-                         history=HistoryPolicy.KEEP_LAST,
-                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
         try:
-            pub = g.publisher(what, cls, qos, foreign=True)
+            pub = g.deep_publisher(what, message_class(what), n + 10)
             t = state["t"]
             for _ in range(n):
                 pub.publish(plausible(what, t, rng))
@@ -333,7 +326,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             state["thread"] = th
         else:
             state["proc"] = g.start(what, params=state["params"][what],
-                                    command=None if mode == "lockstep" else _niced(what))
+                                    prefix=[] if mode == "lockstep" else _niced())
             if mode == "lockstep":  # hold the chain until the duplicate is in the graph
                 sim = next(p for p in g.processes if p.name == "dynamics_sim" and p.alive())
                 os.kill(sim.popen.pid, signal.SIGSTOP)
@@ -374,7 +367,7 @@ def run_probe(probe: str, mode: str, out: Path, ref: dict[int, np.ndarray], *,
             if len(infos) > count or count > 1:
                 state.setdefault("shown", time.monotonic())
                 if res.joined_at_s is None:
-                    res.joined_at_s = state.get("now", math.nan)
+                    res.joined_at_s = state["now"]
                 return
 
     from quad_control.loop.configuration import node_parameters

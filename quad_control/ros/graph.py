@@ -28,6 +28,7 @@ import rclpy
 import yaml
 from rcl_interfaces.srv import SetParameters
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
 from quad_control.nodes import writers
 from quad_control.nodes.common import CONTROL_QOS, make_executor
@@ -358,9 +359,11 @@ class RosGraph:
 
     # ------------------------------------------------------------------ processes
     def start(self, name: str, params: dict | None = None, params_file: str | Path | None = None,
-              extra_args: list[str] | None = None, command: list[str] | None = None
-              ) -> NodeProcess:
-        """Start node ``name`` (a node of :mod:`quad_control.nodes`, or any with ``command``)."""
+              extra_args: list[str] | None = None, command: list[str] | None = None,
+              prefix: list[str] | None = None) -> NodeProcess:
+        """Start node ``name`` (a node of :mod:`quad_control.nodes`, or any with ``command``);
+        ``prefix``: a command prefix for this process alone (``["nice", "-n", "19"]``), after
+        the graph's ``wrap``."""
         args: list[str] = []
         if params_file is not None:
             args += ["--params-file", str(params_file)]
@@ -369,8 +372,9 @@ class RosGraph:
                                   params)
             args += ["--params-file", str(f)]
         args += extra_args or []
-        if self.wrap is not None:
-            command = [*self.wrap(name),
+        before = [*(self.wrap(name) if self.wrap is not None else ()), *(prefix or ())]
+        if before:
+            command = [*before,
                        *(command or [sys.executable, "-m", f"quad_control.nodes.{name}"])]
         fd = self._claim.fileno()  # the domain stays claimed while the process lives
         p = NodeProcess(name, args, self.env, self.log_dir / f"{name}_{len(self.processes)}.log",
@@ -388,6 +392,15 @@ class RosGraph:
         sub = Subscription()
         self._node.create_subscription(msg_type, topic, sub._on, qos or CONTROL_QOS)
         return sub
+
+    def deep_publisher(self, topic: str, msg_type, depth: int):
+        """A foreign publisher (:meth:`publisher`) of ``topic`` that keeps ``depth`` messages
+        for late subscribers (reliable, transient local): a burst published faster than DDS
+        delivers it loses nothing."""
+        qos = QoSProfile(reliability=ReliabilityPolicy.RELIABLE, depth=depth,
+                         history=HistoryPolicy.KEEP_LAST,
+                         durability=DurabilityPolicy.TRANSIENT_LOCAL)
+        return self.publisher(topic, msg_type, qos, foreign=True)
 
     def publisher(self, topic: str, msg_type, qos=None, *, foreign: bool = False):
         """A publisher of ``topic`` in this process. On a chain topic it stands in for the
