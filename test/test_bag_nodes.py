@@ -20,7 +20,8 @@ from conftest import short_scenario as _short_scenario
 
 from quad_control.bag import open_bag
 from quad_control.nodes.bag_player import parse_remap
-from quad_control.nodes.bag_recorder import SequenceCheck, cdr_stamp_ns, stamp_offset
+from quad_control.nodes.bag_recorder import cdr_stamp_ns, stamp_offset
+from quad_control.nodes.sequence import SequenceCheck
 from quad_sim.validation import InputError
 
 FIXTURES = Path(os.environ.get("QUAD_FIXTURES", Path(__file__).resolve().parent / "fixtures"))
@@ -69,6 +70,23 @@ def test_sequence_check_counts_skipped_numbers() -> None:
     c.add(1)
     c.publishers(2)
     assert "2 publishers" in c.unchecked and c.add(5) == 0 and c.lost == 0
+    c = SequenceCheck()
+    c.publishers(2)                       # before any message, no GIDs: unchecked at once
+    assert "2 publishers" in c.unchecked
+
+
+def test_sequence_check_per_writer_gid() -> None:
+    """With the writer's GID each writer's numbers are checked on their own: two writers
+    interleaved are not 'numbers going back', and a skip of either one is counted."""
+    c = SequenceCheck()
+    a, b = b"A" * 16, b"B" * 16
+    got = [c.add(n, w) for n, w in ((1, a), (1, b), (2, a), (4, b), (3, a), (5, b), (7, a))]
+    assert got == [0, 0, 0, 2, 0, 0, 3]
+    assert (c.lost, c.missed_before_first, c.unchecked) == (5, 0, "")
+    c.add(9, b"C" * 16)                   # a third writer joining late
+    assert c.missed_before_first == 8 and c.unchecked == ""
+    c.add(3, b)                           # one writer's numbers going back ends the check
+    assert "the same writer numbered back" in c.unchecked
 
 
 def test_parse_remap() -> None:

@@ -316,7 +316,14 @@ def _flood(pub_qos) -> tuple[int, int, float, str]:
             return (_value(ms, "cascade_controller", "received:/setpoint/pose")
                     + _value(ms, "cascade_controller", "lost:/setpoint/pose"))
 
-        ms = status.wait_for(until=lambda ms: total(ms) >= N_FLOOD, timeout=120)
+        try:
+            ms = status.wait_for(until=lambda ms: total(ms) >= N_FLOOD, timeout=120)
+        except TimeoutError:
+            ms = status.messages
+            raise AssertionError(
+                f"received {_value(ms, 'cascade_controller', 'received:/setpoint/pose')} + lost "
+                f"{_value(ms, 'cascade_controller', 'lost:/setpoint/pose')} of {N_FLOOD} after "
+                f"120 s (published in {took:.2f} s)") from None
         received = _value(ms, "cascade_controller", "received:/setpoint/pose")
         lost = _value(ms, "cascade_controller", "lost:/setpoint/pose")
         if lost:  # the ERROR line with the final total comes within a second

@@ -78,6 +78,7 @@ from rosgraph_msgs.msg import Clock
 from quad_control.bag import BagWriter
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
 from quad_control.nodes.executor import PolledGroup, drain
+from quad_control.nodes.sequence import SequenceCheck
 from quad_control.nodes.status import RECORDED
 from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
@@ -132,50 +133,6 @@ def import_msg_type(msgtype: str) -> Any:
     except (ValueError, ImportError, AttributeError):
         raise InputError(f"message type {msgtype!r} is not installed (no Python module "
                          f"{msgtype.rsplit('/', 1)[0].replace('/', '.')})") from None
-
-
-class SequenceCheck:
-    """Messages of one topic that reached the graph but not the recorder, from the publication
-    sequence numbers rmw gives every taken message (``MessageInfo``; Fast DDS numbers each
-    writer's messages 1, 2, ...).
-
-    ``lost``: numbers skipped between two taken messages. ``missed_before_first``: the first
-    taken message's number minus one (published before the subscription existed, or dropped:
-    not told apart). ``unchecked``: why the topic is no longer checked ('' while it is): no
-    sequence numbers, several publishers, or numbers going back. rclpy gives no publisher
-    id, so the numbers of two publishers of one topic cannot be told apart.
-    """
-
-    def __init__(self) -> None:
-        self.last: int | None = None
-        self.lost = 0
-        self.missed_before_first = 0
-        self.unchecked = ""
-
-    def add(self, seq: Any) -> int:
-        """Account for one taken message of sequence number ``seq``; the number of messages
-        lost just before it."""
-        if self.unchecked:
-            return 0
-        if isinstance(seq, bool) or not isinstance(seq, int) or seq <= 0:
-            self.unchecked = "the middleware gives no publication sequence numbers"
-            return 0
-        last, self.last = self.last, seq
-        if last is None:
-            self.missed_before_first = seq - 1
-            return 0
-        if seq <= last:
-            self.unchecked = (f"publication sequence number {seq} after {last}: several "
-                              "publishers, or one restarted")
-            return 0
-        self.lost += seq - last - 1
-        return seq - last - 1
-
-    def publishers(self, n: int) -> None:
-        """The graph shows ``n`` publishers of the topic: more than one ends the check."""
-        if n > 1 and not self.unchecked:
-            self.unchecked = (f"{n} publishers (rclpy gives no publisher id to tell their "
-                              "sequence numbers apart)")
 
 
 def matching_qos(profiles: list[Any], depth: int) -> QoSProfile:
@@ -352,7 +309,8 @@ class BagRecorderNode(QuadNode):
         self.writer.write(topic, self._log_time(topic, raw), raw)
         self.counts[topic] += 1
         check = self.checks[topic]
-        if check.add(info.get("publication_sequence_number") if info else None):
+        if check.add(*((info.get("publication_sequence_number"), info.get("publisher_gid"))
+                       if info else (None,))):
             if not self._closing and time.monotonic() - self._lost_logged_at >= 1.0:
                 self._log_lost()  # else the 1 s timer logs the rest, or close() all of it
         elif check.unchecked and not self._closing:

@@ -88,15 +88,20 @@ SCHEDULE_QOS = QoSProfile(reliability=ReliabilityPolicy.RELIABLE,
 def schedule_subscription(node: QuadNode, msg_type, topic: str, callback: Callable):
     """Subscribe ``node`` to a schedule topic with :data:`SCHEDULE_QOS`, counting what arrives
     (``received:<topic>`` on /quad/status) and what the publisher's history overwrote before
-    delivery (the ``message_lost`` QoS event: ``lost:<topic>`` on /quad/status and an ERROR
-    line with the number, at most one per second, the last one with the final total)."""
+    delivery (``lost:<topic>`` on /quad/status and an ERROR line with the number, at most one
+    per second, the last one with the final total).
+
+    Lost messages are counted from each writer's publication sequence numbers
+    (:class:`~quad_control.nodes.sequence.SequenceCheck`, messages taken with their writer's
+    GID): a number skipped is a message lost. The DDS ``message_lost`` event alone undercounts
+    (under load most losses reach the reader as GAPs, which it does not count); the count is
+    the larger of the two, so a middleware without sequence numbers still reports the event's."""
     from rclpy.event_handler import SubscriptionEventCallbacks
 
-    counts = {"received": 0, "lost": 0, "logged_lost": 0, "logged_at": -math.inf}
+    from quad_control.nodes.sequence import SequenceCheck
 
-    def on_message(msg) -> None:
-        counts["received"] += 1
-        callback(msg)
+    counts = {"received": 0, "lost": 0, "event": 0, "logged_lost": 0, "logged_at": -math.inf}
+    check = SequenceCheck()
 
     def log_lost() -> None:
         new = counts["lost"] - counts["logged_lost"]
@@ -108,17 +113,33 @@ def schedule_subscription(node: QuadNode, msg_type, topic: str, callback: Callab
             f"{counts['received']} received): the publisher's history overwrote them before "
             "this node acknowledged them; publish schedules reliable and keep-all (SCHEDULE_QOS)")
 
+    def update_lost() -> None:
+        lost = max(counts["event"], check.lost)
+        if lost > counts["lost"]:
+            counts["lost"] = lost
+            if time.monotonic() - counts["logged_at"] >= 1.0:
+                log_lost()  # else the timer logs the rest within a second
+
+    def on_message(msg, info) -> None:
+        counts["received"] += 1
+        if isinstance(info, dict):
+            check.add(info.get("publication_sequence_number"), info.get("publisher_gid"))
+            update_lost()
+        callback(msg)
+
     def on_lost(status) -> None:
-        counts["lost"] = int(status.total_count)
-        if time.monotonic() - counts["logged_at"] >= 1.0:
-            log_lost()  # else the timer logs the rest within a second
+        counts["event"] = int(status.total_count)
+        update_lost()
 
     node.create_timer(1.0, log_lost)
     node.status.add_source(lambda: {f"received:{topic}": counts["received"],
                                     f"lost:{topic}": counts["lost"]})
-    return node.create_subscription(msg_type, topic, on_message, SCHEDULE_QOS,
-                                    event_callbacks=SubscriptionEventCallbacks(
-                                        message_lost=on_lost))
+    sub = node.create_subscription(msg_type, topic, on_message, SCHEDULE_QOS,
+                                   event_callbacks=SubscriptionEventCallbacks(
+                                       message_lost=on_lost))
+    return attribute_writers(sub)
+
+
 #: Tick inputs under ``sync: latest`` (the simulator in realtime mode): only the newest sample
 #: matters, so a slow node reads it instead of working through a backlog in its DDS reader.
 #: Best effort and volatile (compatible with the reliable, transient-local publishers, so a

@@ -41,9 +41,10 @@ key                         value
 ``received:<topic>``        schedule topics (``/setpoint/pose``, ``/sim/disturbance``): messages
                             received
 ``lost:<topic>``            schedule topics: messages the publisher's history overwrote before
-                            delivery (the ``message_lost`` event); ``bag_recorder``: messages
-                            of ``<topic>`` that reached the graph but not the bag (publication
-                            sequence numbers skipped)
+                            delivery (each writer's publication sequence numbers skipped, at
+                            least the ``message_lost`` event's count); ``bag_recorder``:
+                            messages of ``<topic>`` that reached the graph but not the bag
+                            (publication sequence numbers skipped)
 ==========================  ===================================================================
 
 QoS (:data:`STATUS_QOS`): reliable, transient local, keep-last 10 (a late subscriber still gets
