@@ -112,45 +112,80 @@ def _pad4(raw: bytes) -> bytes:
     return bytes(raw) + b"\0" * (-len(raw) % 4)
 
 
-def _publish_known(g, n_pose: int = 30, n_str: int = 7, recorders: int = 1
-                   ) -> dict[str, list[bytes]]:
+def _recorder_values(status, rec) -> dict[str, str]:
+    """The newest /quad/status values of recorder process ``rec`` ({} before any)."""
+    for m in reversed(status.messages):
+        if m.name == "bag_recorder" and m.hardware_id == str(rec.popen.pid):
+            return {kv.key: kv.value for kv in m.values}
+    return {}
+
+
+def _wait_recorded(status, recs, counts: dict[str, int], key: str | None = None,
+                   timeout: float = 60.0) -> None:
+    """Wait until every recorder process of ``recs`` reports ``recorded:<topic>`` of at least
+    ``counts[topic]`` on /quad/status (and, with ``key``, its value ``key`` at least the sum)."""
+    def done(_msgs) -> bool:
+        for rec in recs:
+            v = _recorder_values(status, rec)
+            if any(int(v.get(f"recorded:{t}", 0)) < n for t, n in counts.items()):
+                return False
+            if key is not None and int(v.get(key, 0)) < sum(counts.values()):
+                return False
+        return True
+
+    try:
+        status.wait_for(until=done, timeout=timeout)
+    except TimeoutError:
+        raise AssertionError(f"recorders did not report {counts} ({key}): "
+                             f"{[_recorder_values(status, r) for r in recs]}") from None
+
+
+def _publish_known(g, recs, n_pose: int = 30, n_str: int = 7):
     """Publish PoseStamped on /rec/pose (transient local) and String on /rec/chat (best effort
-    volatile) after /clock; returns the serialized bytes per topic.
+    volatile) after /clock, to the recorder processes ``recs`` (each recording /clock too);
+    returns the serialized bytes per topic and the /quad/status subscription, once every
+    recorder reports them recorded.
 
     The messages go out pre-serialized (``publish(bytes)``): rclpy's own serializer leaves
     uninitialised padding bytes, so only raw publishing fixes every byte on the wire. DDS
     pads the payload with zeros to a multiple of 4 bytes (what a subscriber, hence the bag,
     receives): the returned bytes include that padding."""
+    from diagnostic_msgs.msg import DiagnosticStatus
     from rclpy.qos import QoSProfile, ReliabilityPolicy
     from rclpy.serialization import serialize_message
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import String
 
     from quad_control.nodes.common import CLOCK_QOS, CONTROL_QOS
+    from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC
 
+    status = g.subscribe(STATUS_TOPIC, DiagnosticStatus, STATUS_QOS)
     best = QoSProfile(depth=100, reliability=ReliabilityPolicy.BEST_EFFORT)
-    pose_pub = g.publisher("/rec/pose", type(_pose(0)), CONTROL_QOS)
-    chat_pub = g.publisher("/rec/chat", String, best)
-    clock_pub = g.publisher("/clock", Clock, CLOCK_QOS)
-    # a recorder subscribes once it has discovered the publisher: wait for all of them
-    for topic in ("/rec/pose", "/rec/chat", "/clock"):
-        g.wait_for_subscriber(topic, recorders, timeout=30)
-    time.sleep(0.5)  # let the matching settle (best effort has no repair)
+    pubs = {"/rec/pose": g.publisher("/rec/pose", type(_pose(0)), CONTROL_QOS),
+            "/rec/chat": g.publisher("/rec/chat", String, best),
+            "/clock": g.publisher("/clock", Clock, CLOCK_QOS)}
+    # a recorder subscribes once it has discovered the publisher; best effort has no repair,
+    # so wait for the DDS match of every publisher (not only the graph's view)
+    deadline = time.monotonic() + 30
+    for topic, pub in pubs.items():
+        while pub.get_subscription_count() < len(recs):
+            assert time.monotonic() < deadline, f"{topic}: {len(recs)} recorders not matched"
+            time.sleep(0.01)
     sent: dict[str, list[bytes]] = {"/rec/pose": [], "/rec/chat": []}
     c = Clock()
     c.clock.sec = 42
-    clock_pub.publish(c)
-    time.sleep(0.2)
+    pubs["/clock"].publish(c)
+    _wait_recorded(status, recs, {"/clock": 1})  # the log time of what follows: 42 s
     for i in range(n_pose):
         raw = serialize_message(_pose(i))
-        pose_pub.publish(raw)
+        pubs["/rec/pose"].publish(raw)
         sent["/rec/pose"].append(_pad4(raw))
     for i in range(n_str):
         raw = serialize_message(String(data="x" * i))
-        chat_pub.publish(raw)
+        pubs["/rec/chat"].publish(raw)
         sent["/rec/chat"].append(_pad4(raw))
-        time.sleep(0.01)
-    return sent
+    _wait_recorded(status, recs, {"/clock": 1, "/rec/pose": n_pose, "/rec/chat": n_str})
+    return sent, status
 
 
 @pytest.mark.integration
@@ -161,19 +196,21 @@ def test_recorder_sigint_counts_raw_qos(tmp_path: Path, storage: str) -> None:
     bag = tmp_path / "rec"
     with RosGraph(log_dir=tmp_path / "logs") as g:
         rec = g.start("bag_recorder", params={
-            "output": str(bag), "storage": storage, "topics": ["/rec/pose", "/rec/chat"]})
-        sent = _publish_known(g)
-        time.sleep(0.5)
+            "output": str(bag), "storage": storage,
+            "topics": ["/rec/pose", "/rec/chat", "/clock"]})
+        sent, _ = _publish_known(g, [rec])
         code = rec.stop(signal.SIGINT)
         log = rec.log_text()
     assert code == 0, log
-    assert "closed, 37 messages" in log
+    assert "closed, 38 messages" in log
     with open_bag(bag) as b:
         assert b.storage_id == storage and b.metadata_version == 9 and b.mode == "folder"
-        assert {t: i.count for t, i in b.topics.items()} == {"/rec/pose": 30, "/rec/chat": 7}
+        assert {t: i.count for t, i in b.topics.items()} == {"/rec/pose": 30, "/rec/chat": 7,
+                                                              "/clock": 1}
         got: dict[str, list[tuple[int, bytes]]] = {"/rec/pose": [], "/rec/chat": []}
         for topic, _t, ns, raw in b.messages():
-            got[topic].append((ns, bytes(raw)))
+            if topic != "/clock":
+                got[topic].append((ns, bytes(raw)))
         # raw CDR exactly as published, in order
         assert [r for _, r in got["/rec/pose"]] == sent["/rec/pose"]
         assert [r for _, r in got["/rec/chat"]] == sent["/rec/chat"]
@@ -306,8 +343,9 @@ def test_recorder_reports_what_its_full_queue_dropped(tmp_path: Path) -> None:
 @pytest.mark.integration
 def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> None:
     """SIGKILL: everything received before the last timer flush (flush_period_s = 0.2 s) is
-    recovered from the footer-less MCAP; here all 30 + 7 messages, which were flushed > 0.2 s
-    before the kill. Then a cleanly closed recorder bag read by mcap + mcap_ros2."""
+    recovered from the footer-less MCAP; here all 30 + 7 messages and the /clock, killed once
+    the recorder reports them flushed (``flushed`` on /quad/status). Then a cleanly closed
+    recorder bag read by mcap + mcap_ros2."""
     from mcap.reader import make_reader
     from mcap_ros2.decoder import DecoderFactory
 
@@ -316,18 +354,19 @@ def test_recorder_sigkill_recovery_and_independent_reader(tmp_path: Path) -> Non
     killed, clean = tmp_path / "killed", tmp_path / "clean"
     with RosGraph(log_dir=tmp_path / "logs") as g:
         rec_k = g.start("bag_recorder", params={"output": str(killed), "flush_period_s": 0.2,
-                                                "topics": ["/rec/pose", "/rec/chat"]})
+                                                "topics": ["/rec/pose", "/rec/chat", "/clock"]})
         rec_c = g.start("bag_recorder", params={"output": str(clean), "topics": []})
-        sent = _publish_known(g, recorders=2)
-        time.sleep(1.0)
+        sent, status = _publish_known(g, [rec_k, rec_c])
+        _wait_recorded(status, [rec_k], {"/clock": 1, "/rec/pose": 30, "/rec/chat": 7},
+                       key="flushed")  # all 38 written before a timer flush
         assert rec_k.stop(signal.SIGKILL) == -signal.SIGKILL
         assert rec_c.stop(signal.SIGTERM) == 0, rec_c.log_text()
     assert not (killed / "metadata.yaml").exists()
     with open_bag(killed) as b:
         assert b.mode == "recovered"
-        assert b.recovered_messages == 37
+        assert b.recovered_messages == 38
         got = Counter(t for t, *_ in b.messages())
-        assert got == {"/rec/pose": 30, "/rec/chat": 7}
+        assert got == {"/rec/pose": 30, "/rec/chat": 7, "/clock": 1}
         raws = [bytes(r) for t, _, _, r in b.messages("/rec/pose")]
         assert raws == sent["/rec/pose"]
     # independent reader on the cleanly closed bag ("all topics" mode: /clock too)

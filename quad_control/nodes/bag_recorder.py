@@ -54,6 +54,7 @@ or sqlite3, metadata version 9, ROS 2 Jazzy type store.
   pending MCAP chunk is closed and written to the OS, sqlite3 commits). After a SIGKILL every
   message received up to the last flush is readable with :func:`quad_control.bag.open_bag`
   (it streams an MCAP file without footer); at most ``flush_period_s`` s of messages are lost.
+  ``flushed`` on ``/quad/status``: the messages written before the last timer flush.
 
 The recorder publishes nothing but its log, parameter events and ``/quad/status``
 (:mod:`quad_control.nodes.status`), which carries ``recorded:<topic>``: the messages written
@@ -169,6 +170,8 @@ class BagRecorderNode(QuadNode):
         self.subscribed: dict[str, str] = {}   # topic -> type
         self.added: set[str] = set()
         self.counts: dict[str, int] = {}
+        #: messages written before the last timer flush (readable after a SIGKILL)
+        self.flushed = 0
         #: per recorded topic: messages lost before the bag (see SequenceCheck)
         self.checks: dict[str, SequenceCheck] = {}
         #: per subscribed topic: the offered QoS profiles last seen in the graph (stored with
@@ -208,7 +211,9 @@ class BagRecorderNode(QuadNode):
         self._discover()
         # /quad/status: recorded:<topic> = messages written per subscribed topic
         # and lost:<topic> = messages lost before the bag (SequenceCheck)
+        # and flushed = messages written before the last timer flush (what SIGKILL keeps)
         self.status.add_source(lambda: {
+            "flushed": self.flushed,
             **{f"{RECORDED}{t}": self.counts.get(t, 0) for t in self.subscribed},
             **{f"lost:{t}": c.lost for t, c in self.checks.items()}})
         self.status.update(state="running")
@@ -372,6 +377,7 @@ class BagRecorderNode(QuadNode):
     def _flush(self) -> None:
         if self.writer is not None:
             self.writer.flush()
+            self.flushed = sum(self.counts.values())
 
     def close(self) -> None:
         """Take what the subscriptions still hold, finalize the bag (idempotent), print the

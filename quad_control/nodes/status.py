@@ -40,6 +40,8 @@ key                         value
                             (:mod:`quad_sim.ground`)
 ``received:<topic>``        schedule topics (``/setpoint/pose``, ``/sim/disturbance``): messages
                             received
+``flushed``                 ``bag_recorder``: messages written before its last timer flush
+                            (what a SIGKILL leaves readable)
 ``lost:<topic>``            schedule topics: messages the publisher's history overwrote before
                             delivery (each writer's publication sequence numbers skipped, at
                             least the ``message_lost`` event's count); ``bag_recorder``:
