@@ -15,8 +15,10 @@
 # subscribers). start_delay_s: wall time [s] to wait after that. Each topic's publisher holds
 # the whole topic (keep-last, depth = its message count), so nothing is overwritten however
 # fast it plays. ack_timeout_s: after the last message, wait this long at most until every
-# reliable subscriber acknowledged everything. exit_when_done: stop the node when the bag is
-# played out (exit 0; 2 if not acknowledged).
+# reliable subscriber acknowledged everything. handover_timeout_s: then wait this long at most
+# until every package node subscribed to a played chain topic reports (from:<topic> on
+# /quad/status) that it takes the topic from this player. exit_when_done: stop the node when
+# the bag is played out (exit 0; 2 if not acknowledged).
 bag_player:
   ros__parameters:
     # bag folder, metadata.yaml, .mcap or .db3 (required); read-only
@@ -42,5 +44,8 @@ bag_player:
     # [s] longest wait after the last message for the reliable subscribers' acknowledgements; range
     # [0, 3600]; read-only
     ack_timeout_s: 30.0
+    # [s] longest wait after the acknowledgements until the package nodes subscribed to a played
+    # chain topic report taking it from this player (0: exit at once); range [0, 3600]; read-only
+    handover_timeout_s: 8.0
     # exit when the bag is played out and acknowledged (0; 2 if not)
     exit_when_done: true

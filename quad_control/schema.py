@@ -536,8 +536,10 @@ start at once); match_timeout_s: give up after this long (exit 2, naming the top
 subscribers). start_delay_s: wall time [s] to wait after that. Each topic's publisher holds
 the whole topic (keep-last, depth = its message count), so nothing is overwritten however
 fast it plays. ack_timeout_s: after the last message, wait this long at most until every
-reliable subscriber acknowledged everything. exit_when_done: stop the node when the bag is
-played out (exit 0; 2 if not acknowledged).""", (
+reliable subscriber acknowledged everything. handover_timeout_s: then wait this long at most
+until every package node subscribed to a played chain topic reports (from:<topic> on
+/quad/status) that it takes the topic from this player. exit_when_done: stop the node when
+the bag is played out (exit 0; 2 if not acknowledged).""", (
     Param("bag", "str", "", read_only=True,
           description="bag folder, metadata.yaml, .mcap or .db3 (required)"),
     Param("topics", "str_array", [], read_only=True, description="topics to play, [] = all"),
@@ -560,6 +562,10 @@ played out (exit 0; 2 if not acknowledged).""", (
     Param("ack_timeout_s", "float", 30.0, "s",
           "longest wait after the last message for the reliable subscribers' "
           "acknowledgements", True, 0.0, 3600.0),
+    Param("handover_timeout_s", "float", 8.0, "s",
+          "longest wait after the acknowledgements until the package nodes subscribed to a "
+          "played chain topic report taking it from this player (0: exit at once)",
+          True, 0.0, 3600.0),
     Param("exit_when_done", "bool", True,
           description="exit when the bag is played out and acknowledged (0; 2 if not)"),
 ))

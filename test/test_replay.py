@@ -159,6 +159,8 @@ def test_replay_wrench_demand_into_mixer(pipeline_bags: list[Path], tmp_path: Pa
         board.wait(lambda b: b.published("/motors/command") >= n, 60,
                    f"the mixer to report {n} /motors/command", (player, mixer))
         assert player.popen.wait(60) == 0, player.log_text()
+        # it left the graph only once the mixer reported taking the topic from it
+        assert "taken from this player by: mixer (/control/wrench_demand)" in player.log_text()
         got = sub.wait_for(n, timeout=30)
         assert mixer.alive(), mixer.log_text()
         assert board.board.published("/motors/command") == n

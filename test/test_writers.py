@@ -11,6 +11,7 @@ from quad_control.nodes.writers import (
     Endpoint,
     WriterGuard,
     expected_writers,
+    gid_text,
 )
 
 IMU = "/imu/data"
@@ -78,6 +79,40 @@ def test_only_the_first_expected_writer_is_taken_and_the_rest_counted():
     g.t += 1.5
     cb("s9", _info(STRAY, 9))
     assert len(g.lines) == 2 and "(5 more since the last line)" in g.lines[1]
+
+
+def test_the_writer_taken_from_is_reported_per_topic():
+    """``from:<topic>`` on /quad/status: '' until the first accepted message, then its
+    writer's GID, not a foreign one's (what the bag player waits for before it exits)."""
+    g = _Graph(SENSOR, STRAY)
+    guard = g.guard()
+    cb = guard.wrap(IMU, lambda msg: None)
+    assert guard.taken_from() == {"from:/imu/data": ""}
+    cb("s1", _info(STRAY, 1))
+    assert guard.taken_from() == {"from:/imu/data": ""}
+    cb("a1", _info(SENSOR, 1))
+    assert guard.taken_from() == {"from:/imu/data": gid_text(SENSOR.gid)}
+
+
+def test_player_hand_over_waits_for_each_guarding_subscriber():
+    """The bag player's hand-over (:func:`not_taken`): a package node subscribed to a played
+    chain topic is waited for until its report names the player's writer; a report without
+    ``from:<topic>`` (the recorder) is not waited for."""
+    from quad_control.nodes.bag_player import not_taken
+
+    me, other = gid_text(SENSOR.gid), gid_text(TWIN.gid)
+    subs = {IMU: {"cascade_controller", "rate_controller", "bag_recorder"}}
+    gids = {IMU: me}
+    reports = {"bag_recorder": {"recorded:/imu/data": "3"}}
+    assert not_taken(subs, reports, gids) == ["cascade_controller (/imu/data)",
+                                              "rate_controller (/imu/data)"]
+    reports["cascade_controller"] = {"from:/imu/data": ""}          # not taken yet
+    reports["rate_controller"] = {"from:/imu/data": other}          # taken from another one
+    assert not_taken(subs, reports, gids) == ["cascade_controller (/imu/data)",
+                                              "rate_controller (/imu/data)"]
+    reports["cascade_controller"] = {"from:/imu/data": me}
+    reports["rate_controller"] = {"from:/imu/data": me}
+    assert not_taken(subs, reports, gids) == []
 
 
 def test_a_callback_with_message_info_gets_it():

@@ -28,7 +28,11 @@ topic (so the order within each topic is the recorded order).
   messages, under the remapped names) and, with ``exit_when_done``, exits 0. Unacknowledged
   topics are named in an error and the exit code is 2. (Fast DDS acknowledges on its
   heartbeat period, 3 s, so this final wait takes up to about 3 s; the old per-100-message
-  wait cost those 3 s every 100 messages.)
+  wait cost those 3 s every 100 messages.) Then, for at most ``handover_timeout_s``, it
+  stays in the graph until every package node subscribed to a played chain topic reports
+  ``from:<topic>`` = this player's writer on ``/quad/status`` (such a node takes the topic
+  only from a writer its graph names, and the names can come seconds after the data on a
+  loaded machine); a node that does not is named in a warning.
 - **/clock**: with ``publish_clock`` the player publishes ``rosgraph_msgs/Clock`` = the bag
   time [ns] of each message before it (when the time advanced), unless the bag's own ``/clock``
   topic is played.
@@ -49,16 +53,20 @@ import time
 from typing import Any
 
 from builtin_interfaces.msg import Time
+from diagnostic_msgs.msg import DiagnosticStatus
 from rclpy.duration import Duration
 from rclpy.event_handler import PublisherEventCallbacks
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 from rosgraph_msgs.msg import Clock
 
+from quad_control import schema
 from quad_control.bag import open_bag
 from quad_control.bag.reader import BagReader
 from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
-from quad_control.nodes.writers import UNKNOWN_NODE
+from quad_control.nodes.executor import publisher_gid
+from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC
+from quad_control.nodes.writers import FROM, UNKNOWN_NODE, expected_writers, gid_text
 from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
 
@@ -71,6 +79,24 @@ def parse_remap(entries: list[str]) -> dict[str, str]:
         if not sep or not src.startswith("/") or not dst.startswith("/") or dst == "/":
             raise InputError(f"remap: {e!r} is not 'from:=to' with absolute topic names")
         out[src] = dst
+    return out
+
+
+def not_taken(subscribers: dict[str, set[str]], reports: dict[str, dict[str, str]],
+              gids: dict[str, str]) -> list[str]:
+    """The hand-over still missing: ``node (topic)`` for each package node subscribed to a
+    played chain topic that does not report taking it from this player yet.
+
+    ``subscribers``: published topic -> the package nodes subscribed to it (graph names);
+    ``reports``: node -> its newest ``/quad/status`` values; ``gids``: published topic -> the
+    player's writer GID (dotted hex). A node not heard from yet is missing; a node whose report
+    has no ``from:<topic>`` does not guard the topic (the recorder) and is not waited for."""
+    out = []
+    for topic, nodes in sorted(subscribers.items()):
+        for node in sorted(nodes):
+            values = reports.get(node)
+            if values is None or values.get(FROM + topic, gids[topic]) != gids[topic]:
+                out.append(f"{node} ({topic})")
     return out
 
 
@@ -155,6 +181,10 @@ class BagPlayerNode(QuadNode):
         self._thread: threading.Thread | None = None
         self._t_created = time.monotonic()
         self._ready_since: float | None = None
+        #: node -> its newest /quad/status values (the hand-over at the end, :func:`not_taken`)
+        self._reports: dict[str, dict[str, str]] = {}
+        self._reports_cv = threading.Condition()
+        self.create_subscription(DiagnosticStatus, STATUS_TOPIC, self._on_status, STATUS_QOS)
         self._start_timer = self.create_timer(0.05, self._try_start)
         self._end_timer = self.create_timer(0.05, self._check_done)
         self.waiting_log(self._short_of_subscribers)
@@ -240,6 +270,44 @@ class BagPlayerNode(QuadNode):
         self._thread = threading.Thread(target=self._play, name="bag_player", daemon=True)
         self._thread.start()
 
+    def _on_status(self, msg: DiagnosticStatus) -> None:
+        with self._reports_cv:
+            self._reports[msg.name] = {kv.key: kv.value for kv in msg.values}
+            self._reports_cv.notify_all()
+
+    def _hand_over(self, timeout_s: float) -> None:
+        """After the acknowledgements: wait (at most ``timeout_s``) until every package node
+        subscribed to a played chain topic reports on ``/quad/status`` that it takes the topic
+        from this player (``from:<topic>``). A chain node takes a chain topic only from a
+        writer its graph names (``quad_control.nodes.writers``); a player that leaves the graph
+        at once, before that node's graph has named it (seen on a loaded machine: discovery
+        seconds behind the data), would leave its whole replay refused as foreign."""
+        subscribers: dict[str, set[str]] = {}
+        gids: dict[str, str] = {}
+        for pub in self.pubs.values():
+            name = pub.topic_name
+            if expected_writers(name) is None:
+                continue
+            nodes = {i.node_name for i in self.get_subscriptions_info_by_topic(name)
+                     if i.node_name in schema.SCHEMAS and i.node_name != self.NODE_NAME}
+            if nodes:
+                subscribers[name], gids[name] = nodes, gid_text(publisher_gid(pub))
+        if not subscribers:
+            return
+        deadline = time.monotonic() + timeout_s
+        with self._reports_cv:
+            while missing := not_taken(subscribers, self._reports, gids):
+                left = deadline - time.monotonic()
+                if left <= 0 or self._stop.is_set():
+                    self.get_logger().warning(
+                        f"after {timeout_s:g} s not taken from this player by: "
+                        f"{', '.join(missing)} (its /quad/status from:<topic> names another "
+                        "writer or none; its log names the refused messages)")
+                    return
+                self._reports_cv.wait(min(left, 0.1))
+        self.get_logger().info("taken from this player by: " + ", ".join(
+            f"{', '.join(sorted(n))} ({t})" for t, n in sorted(subscribers.items())))
+
     def _wait_acked(self, timeout_s: float) -> list[str]:
         """Wait (at most ``timeout_s`` in all) until every reliable publisher's subscribers
         acknowledged everything; the topics that did not, with their subscriber counts."""
@@ -289,6 +357,8 @@ class BagPlayerNode(QuadNode):
             if late:
                 self.failure = (f"not acknowledged within {self.params['ack_timeout_s']} s "
                                 f"after the last message on: {', '.join(late)}")
+            else:
+                self._hand_over(float(self.params["handover_timeout_s"]))
         except Exception as exc:  # a failing bag read must not hang the node
             if not stop.is_set() and self.context.ok():
                 self.failure = f"playback stopped after {played} messages: {exc}"

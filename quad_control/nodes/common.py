@@ -256,6 +256,7 @@ class QuadNode(Node):
         self.writers = writers.WriterGuard(self.graph_writers, self.get_logger().warning,
                                            node=self.NODE_NAME)
         self.status.add_source(self.writers.counts)
+        self.status.add_source(self.writers.taken_from)
         self._writers_timer = None
         self.schema = schema.schema_of(self.NODE_NAME)
         # checked before declaring (raises InputError: main() reports and exits 2), so that a

@@ -28,6 +28,9 @@ key                         value
 ``writer:<topic>``          the GID of the node's publisher of ``<topic>`` (dotted hex, as the
                             graph's ``endpoint_gid``): what the runner tells its nodes'
                             publishers from foreign ones by
+``from:<topic>``            each chain topic the node subscribes to: the GID of the writer it
+                            takes ``<topic>`` from ('' before the first message): what the bag
+                            player waits for before it exits
 ``failsafe``                the active failsafe ('' in normal operation; README, Reliability)
 ``land_detector``           ``cascade_controller`` with a ground: ``flying``, ``ground_contact``,
                             ``maybe_landed``, ``landed`` (:mod:`quad_control.land`)

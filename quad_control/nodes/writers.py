@@ -54,6 +54,8 @@ PENDING_MAX = 10_000
 #: Wall time [s] between two log lines about one foreign writer of one topic.
 LOG_PERIOD_S = 1.0
 FOREIGN = "foreign:"
+#: /quad/status key prefix of the writer a guarded topic is taken from
+FROM = "from:"
 
 
 def expected_writers(topic: str) -> tuple[str, ...] | None:
@@ -283,6 +285,13 @@ class WriterGuard:
     def counts(self) -> dict[str, int]:
         """``{"foreign:<topic>": n}`` of every guarded topic with a foreign message."""
         return {FOREIGN + t: s.foreign for t, s in self.topics.items() if s.foreign}
+
+    def taken_from(self) -> dict[str, str]:
+        """``{"from:<topic>": gid}`` of every guarded topic: the GID (:func:`gid_text`) of the
+        writer its messages are taken from, '' before the first one (what ``/quad/status``
+        reports; the bag player waits for it before it exits)."""
+        return {FROM + t: gid_text(s.writer.gid) if s.writer is not None else ""
+                for t, s in self.topics.items()}
 
     def writer_of(self, topic: str) -> Endpoint | None:
         s = self.topics.get(topic)
