@@ -285,6 +285,7 @@ class RosGraph:
         self._context = None
         self._executor = None
         self._thread = None
+        self._stop_spin = threading.Event()
 
     # ------------------------------------------------------------------ lifecycle
     def __enter__(self) -> RosGraph:
@@ -300,6 +301,13 @@ class RosGraph:
     def close(self) -> dict[str, int]:
         """Stop every process (SIGINT, then SIGKILL) and the local node; return exit codes."""
         codes = {p.name: p.stop() for p in self.processes}
+        # the spin thread ends first, so that no node is destroyed while it waits on it (seen
+        # once beside two busy loops: "terminate called without an active exception", exit
+        # -6, at the exit of a process whose graph had closed)
+        self._stop_spin.set()
+        if self._thread is not None:
+            self._thread.join(timeout=10.0)
+            self._thread = None
         if self._executor is not None:
             self._executor.shutdown(timeout_sec=1.0)
         for n in self._writer_nodes.values():
@@ -347,12 +355,14 @@ class RosGraph:
         self._node = rclpy.create_node(f"quad_test_{os.getpid()}", context=self._context)
         self._executor = make_executor(context=self._context)
         self._executor.add_node(self._node)
+        self._stop_spin.clear()
         self._thread = threading.Thread(target=self._spin, daemon=True)
         self._thread.start()
 
     def _spin(self) -> None:
         try:
-            while self._context is not None and self._context.ok():
+            while (not self._stop_spin.is_set() and self._context is not None
+                   and self._context.ok()):
                 self._executor.spin_once(timeout_sec=0.05)
         except Exception:  # the context went down under us: the graph is closing
             pass
