@@ -12,6 +12,7 @@ from quad_control.nodes.writers import (
     WriterGuard,
     expected_writers,
     gid_text,
+    not_taken,
 )
 
 IMU = "/imu/data"
@@ -98,8 +99,6 @@ def test_player_hand_over_waits_for_each_guarding_subscriber():
     """The bag player's hand-over (:func:`not_taken`): a package node subscribed to a played
     chain topic is waited for until its report names the player's writer; a report without
     ``from:<topic>`` (the recorder) is not waited for."""
-    from quad_control.nodes.bag_player import not_taken
-
     me, other = gid_text(SENSOR.gid), gid_text(TWIN.gid)
     subs = {IMU: {"cascade_controller", "rate_controller", "bag_recorder"}}
     gids = {IMU: me}

@@ -66,7 +66,7 @@ from quad_control.nodes.bag_recorder import import_msg_type, str_list
 from quad_control.nodes.common import CLOCK_QOS, QuadNode, main_for
 from quad_control.nodes.executor import publisher_gid
 from quad_control.nodes.status import STATUS_QOS, STATUS_TOPIC
-from quad_control.nodes.writers import FROM, UNKNOWN_NODE, expected_writers, gid_text
+from quad_control.nodes.writers import UNKNOWN_NODE, expected_writers, gid_text, not_taken
 from quad_control.topics import CLOCK
 from quad_sim.validation import InputError
 
@@ -79,24 +79,6 @@ def parse_remap(entries: list[str]) -> dict[str, str]:
         if not sep or not src.startswith("/") or not dst.startswith("/") or dst == "/":
             raise InputError(f"remap: {e!r} is not 'from:=to' with absolute topic names")
         out[src] = dst
-    return out
-
-
-def not_taken(subscribers: dict[str, set[str]], reports: dict[str, dict[str, str]],
-              gids: dict[str, str]) -> list[str]:
-    """The hand-over still missing: ``node (topic)`` for each package node subscribed to a
-    played chain topic that does not report taking it from this player yet.
-
-    ``subscribers``: published topic -> the package nodes subscribed to it (graph names);
-    ``reports``: node -> its newest ``/quad/status`` values; ``gids``: published topic -> the
-    player's writer GID (dotted hex). A node not heard from yet is missing; a node whose report
-    has no ``from:<topic>`` does not guard the topic (the recorder) and is not waited for."""
-    out = []
-    for topic, nodes in sorted(subscribers.items()):
-        for node in sorted(nodes):
-            values = reports.get(node)
-            if values is None or values.get(FROM + topic, gids[topic]) != gids[topic]:
-                out.append(f"{node} ({topic})")
     return out
 
 

@@ -314,8 +314,8 @@ class BagRecorderNode(QuadNode):
         self.writer.write(topic, self._log_time(topic, raw), raw)
         self.counts[topic] += 1
         check = self.checks[topic]
-        if check.add(*((info.get("publication_sequence_number"), info.get("publisher_gid"))
-                       if info else (None,))):
+        info = info or {}
+        if check.add(info.get("publication_sequence_number"), info.get("publisher_gid")):
             if not self._closing and time.monotonic() - self._lost_logged_at >= 1.0:
                 self._log_lost()  # else the 1 s timer logs the rest, or close() all of it
         elif check.unchecked and not self._closing:

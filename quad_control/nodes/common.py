@@ -56,6 +56,7 @@ from quad_control.nodes.executor import (
     attribute_writers,
     take_with_writer,
 )
+from quad_control.nodes.sequence import SequenceCheck
 from quad_control.nodes.status import STATUS_QOS, CountingPublisher, NodeStatus
 from quad_control.nodes.throttle import LogThrottle, kind_of
 from quad_control.topics import SETPOINT_POSE
@@ -97,8 +98,6 @@ def schedule_subscription(node: QuadNode, msg_type, topic: str, callback: Callab
     (under load most losses reach the reader as GAPs, which it does not count); the count is
     the larger of the two, so a middleware without sequence numbers still reports the event's."""
     from rclpy.event_handler import SubscriptionEventCallbacks
-
-    from quad_control.nodes.sequence import SequenceCheck
 
     counts = {"received": 0, "lost": 0, "event": 0, "logged_lost": 0, "logged_at": -math.inf}
     check = SequenceCheck()

@@ -298,6 +298,24 @@ class WriterGuard:
         return s.writer if s else None
 
 
+def not_taken(subscribers: dict[str, set[str]], reports: dict[str, dict[str, str]],
+              gids: dict[str, str]) -> list[str]:
+    """The hand-over still missing: ``node (topic)`` for each package node subscribed to a
+    played chain topic that does not report taking it from this player yet.
+
+    ``subscribers``: published topic -> the package nodes subscribed to it (graph names);
+    ``reports``: node -> its newest ``/quad/status`` values; ``gids``: published topic -> the
+    player's writer GID (dotted hex). A node not heard from yet is missing; a node whose report
+    has no ``from:<topic>`` does not guard the topic (the recorder) and is not waited for."""
+    out = []
+    for topic, nodes in sorted(subscribers.items()):
+        for node in sorted(nodes):
+            values = reports.get(node)
+            if values is None or values.get(FROM + topic, gids[topic]) != gids[topic]:
+                out.append(f"{node} ({topic})")
+    return out
+
+
 def _takes_info(callback: Callable) -> bool:
     """Whether a subscription callback takes ``(msg, info)`` (as rclpy decides it)."""
     try:
