@@ -346,12 +346,11 @@ def test_runner_reports_a_second_mixer_and_a_stray_publisher_once(capsys):
     mixer = Endpoint("mixer", "/", bytes([1] * 16))
     twin = Endpoint("mixer", "/", bytes([2] * 16))
     stray = Endpoint("quad_test_5", "/", bytes([3] * 16))
-    unnamed = Endpoint(UNKNOWN_NODE, "/", bytes([4] * 16))
     graph = {"/motors/command": [mixer]}
     w = _watch(graph)
     w.board.add(_report("mixer", 10, **{"writer:/motors/command": gid_text(mixer.gid)}))
     assert w.check_writers() == []
-    graph["/motors/command"] = [mixer, twin, stray, unnamed]
+    graph["/motors/command"] = [mixer, twin, stray]
     found = w.check_writers()
     assert [(t, e.node) for t, e in found] == [("/motors/command", "mixer"),
                                                ("/motors/command", "quad_test_5")]
@@ -360,6 +359,32 @@ def test_runner_reports_a_second_mixer_and_a_stray_publisher_once(capsys):
     assert "a second mixer" in err and "/quad_test_5 (gid 03.03" in err
     assert w.check_writers() == []  # once
     assert w.foreign_writers == {"/motors/command": [twin.label, stray.label]}
+
+
+def test_runner_reports_an_unnamed_writer_by_gid_then_names_it(capsys):
+    """Discovery can name an endpoint's node a second or more after the endpoint appears:
+    once the run's mixer has reported its GID, any other writer of its topic is foreign at
+    the runner's first look, and a second line names it when the graph does."""
+    from quad_control.nodes.writers import gid_text
+
+    mixer = Endpoint("mixer", "/", bytes([1] * 16))
+    unnamed = Endpoint(UNKNOWN_NODE, "_NODE_NAMESPACE_UNKNOWN_", bytes([4] * 16))
+    graph = {"/motors/command": [mixer, unnamed]}
+    w = _watch(graph)
+    assert w.check_writers() == []  # the mixer has not reported yet: nothing is known
+    w.board.add(_report("mixer", 10, **{"writer:/motors/command": gid_text(mixer.gid)}))
+    assert [e.gid for _, e in w.check_writers()] == [unnamed.gid]
+    err = capsys.readouterr().err
+    assert "a node the graph does not name yet (gid 04.04" in err
+    assert "its GID is not the one mixer reports" in err
+    first = w.foreign_writers_at[unnamed.label]
+    twin = Endpoint("mixer", "/", unnamed.gid)
+    graph["/motors/command"] = [mixer, twin]
+    assert w.check_writers() == []  # reported once, now named
+    assert "gid 04.04.04.04.04.04.04.04.04.04.04.04.04.04.04.04 is /mixer (gid 04.04" in \
+        capsys.readouterr().err
+    assert w.foreign_writers == {"/motors/command": [twin.label]}
+    assert w.foreign_writers_at == {twin.label: first}
 
 
 def test_runner_does_not_take_its_own_node_for_foreign_before_its_first_report():
@@ -439,8 +464,9 @@ def test_a_duplicated_mixer_is_reported_by_name_within_a_second_and_changes_noth
         tmp_path, lockstep_reference):
     """A second mixer process started mid-run (same name and parameters; it replays the
     wrench demands' history into old commands): the simulator refuses its commands as
-    foreign, the runner names it on both its topics at its next look at the graph (every
-    0.25 s) and does not count its status reports, and the run equals the in-process loop."""
+    foreign, the runner reports it on both its topics at its next look at the graph (every
+    0.25 s; by GID if discovery has not named it yet, then by name) and does not count its
+    status reports, and the run equals the in-process loop."""
     from quad_control.bench.probe import run_probe
 
     r = run_probe("duplicate:mixer", "lockstep", tmp_path, lockstep_reference,

@@ -78,7 +78,10 @@ class Endpoint:
 
     @property
     def label(self) -> str:
-        """``/namespace/node (gid 01.0f.78.fd...)``: how logs name a writer."""
+        """``/namespace/node (gid 01.0f.78.fd...)``: how logs name a writer (``a node the
+        graph does not name yet (gid ...)`` before discovery names it)."""
+        if self.node == UNKNOWN_NODE:
+            return f"a node the graph does not name yet (gid {gid_text(self.gid)})"
         ns = self.namespace.rstrip("/")
         return f"{ns}/{self.node} (gid {gid_text(self.gid)})"
 

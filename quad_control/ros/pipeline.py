@@ -21,7 +21,9 @@ a per-topic reader (which would cost the chain a delivery per tick) nor on log l
 ``mixer``) is reported, not summed. The chain topics' publishers are checked against the graph
 every :data:`WRITERS_CHECK_S` s: a publisher whose GID no node of the run reports
 (``writer:<topic>``) is a *foreign* writer, reported on stderr within a second, naming the
-node and topic (:attr:`PipelineRun.foreign_writers`); the chain's nodes refuse its messages
+node and topic (:attr:`PipelineRun.foreign_writers`; a writer the graph does not name yet is
+reported by its GID once the run's own writers of the topic have reported theirs, and named by
+a second line when discovery names it); the chain's nodes refuse its messages
 (``foreign:<topic>``, :mod:`quad_control.nodes.writers`) and the recorder does not record
 them, so the bag's counts still equal the chain's.
 
@@ -324,6 +326,8 @@ class RunWatch:
         self.foreign_writers_at: dict[str, float] = {}
         self.foreign_nodes: set[str] = set()
         self._reported: set[tuple[str, bytes]] = set()
+        #: (topic, gid) of foreign writers reported before the graph named them
+        self._unnamed: set[tuple[str, bytes]] = set()
         self._writers_checked = -math.inf
 
     def start(self, g: RosGraph, name: str, params: dict):
@@ -376,7 +380,12 @@ class RunWatch:
     def check_writers(self) -> list[tuple[str, Endpoint]]:
         """Compare the publishers of every chain topic of the run's graph with the GIDs its
         nodes report (``writer:<topic>``): print each foreign one once (node, namespace,
-        GID, why) and return those found by this check."""
+        GID, why) and return those found by this check.
+
+        A publisher the graph does not name yet (its node name comes with discovery data
+        that can lag its endpoint by a second or more on a loaded machine) is foreign as soon
+        as every node of the run that writes the topic has reported its own GID: it is
+        reported then, by GID, and named by a second line once the graph names it."""
         if self.endpoints_of is None:
             return []
         b = self.board
@@ -386,18 +395,23 @@ class RunWatch:
             expected = expected_writers(t.name) or ()
             for e in self.endpoints_of(t.name):
                 key = (t.name, e.gid)
-                if key in self._reported or gid_text(e.gid) in own or e.node == UNKNOWN_NODE:
-                    continue  # (a node the graph does not name yet: looked at again later)
-                reported = b.latest.get(e.node)
-                if e.node in self.procs and (reported is None or t.name not in reported.writers):
-                    continue  # the run's node, before its first report names its GIDs
-                if e.node in self.procs:
-                    why = f"a second {e.node} (not the run's: its GID is not the one " \
-                          f"{e.node} reports)"
-                elif e.node in expected:
-                    why = f"a {e.node} that this run did not start"
+                if key in self._unnamed and e.node != UNKNOWN_NODE:
+                    self._unnamed.discard(key)
+                    self._name_writer(t.name, e)
+                if key in self._reported or gid_text(e.gid) in own:
+                    continue
+                if e.node == UNKNOWN_NODE:
+                    writers = self.own_writers(t.name, expected)
+                    if not writers:
+                        continue  # not known to be foreign yet: looked at again later
+                    why = f"its GID is not the one {' or '.join(writers)} reports"
+                    self._unnamed.add(key)
                 else:
-                    why = "not a publisher of the topic in the topic table"
+                    reported = b.latest.get(e.node)
+                    if e.node in self.procs and (reported is None
+                                                 or t.name not in reported.writers):
+                        continue  # the run's node, before its first report names its GIDs
+                    why = self._why(e.node, expected)
                 self._reported.add(key)
                 self.foreign_writers.setdefault(t.name, []).append(e.label)
                 self.foreign_writers_at.setdefault(e.label, time.monotonic())
@@ -406,6 +420,33 @@ class RunWatch:
                       f"{why}; the chain's nodes refuse its messages (foreign:{t.name})",
                       file=sys.stderr, flush=True)
         return found
+
+    def own_writers(self, topic: str, expected: tuple[str, ...]) -> list[str]:
+        """The run's nodes that write ``topic``, once every one of them has reported its
+        GID for it (empty before, or when no node of the run writes it)."""
+        mine = [n for n in expected if n in self.procs]
+        reported = [n for n in mine if n in self.board.latest
+                    and topic in self.board.latest[n].writers]
+        return mine if mine and reported == mine else []
+
+    def _why(self, node: str, expected: tuple[str, ...]) -> str:
+        if node in self.procs:
+            return f"a second {node} (not the run's: its GID is not the one {node} reports)"
+        if node in expected:
+            return f"a {node} that this run did not start"
+        return "not a publisher of the topic in the topic table"
+
+    def _name_writer(self, topic: str, e: Endpoint) -> None:
+        """The graph now names a writer reported by GID only: relabel it and say who."""
+        unnamed = Endpoint(UNKNOWN_NODE, e.namespace, e.gid).label
+        labels = self.foreign_writers.get(topic, [])
+        if unnamed in labels:
+            labels[labels.index(unnamed)] = e.label
+        if unnamed in self.foreign_writers_at:
+            self.foreign_writers_at.setdefault(e.label, self.foreign_writers_at.pop(unnamed))
+        print(f"[quad experiment] warning: the foreign publisher on {topic} with gid "
+              f"{gid_text(e.gid)} is {e.label}: {self._why(e.node, expected_writers(topic) or ())}",
+              file=sys.stderr, flush=True)
 
     def sim_time(self) -> float:
         r = self.board.latest.get("dynamics_sim")
