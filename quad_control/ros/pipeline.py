@@ -397,7 +397,7 @@ class RunWatch:
                 key = (t.name, e.gid)
                 if key in self._unnamed and e.node != UNKNOWN_NODE:
                     self._unnamed.discard(key)
-                    self._name_writer(t.name, e)
+                    self._name_writer(t.name, e, expected)
                 if key in self._reported or gid_text(e.gid) in own:
                     continue
                 if e.node == UNKNOWN_NODE:
@@ -425,9 +425,9 @@ class RunWatch:
         """The run's nodes that write ``topic``, once every one of them has reported its
         GID for it (empty before, or when no node of the run writes it)."""
         mine = [n for n in expected if n in self.procs]
-        reported = [n for n in mine if n in self.board.latest
-                    and topic in self.board.latest[n].writers]
-        return mine if mine and reported == mine else []
+        latest = self.board.latest
+        done = all(n in latest and topic in latest[n].writers for n in mine)
+        return mine if done else []
 
     def _why(self, node: str, expected: tuple[str, ...]) -> str:
         if node in self.procs:
@@ -436,16 +436,16 @@ class RunWatch:
             return f"a {node} that this run did not start"
         return "not a publisher of the topic in the topic table"
 
-    def _name_writer(self, topic: str, e: Endpoint) -> None:
+    def _name_writer(self, topic: str, e: Endpoint, expected: tuple[str, ...]) -> None:
         """The graph now names a writer reported by GID only: relabel it and say who."""
-        unnamed = Endpoint(UNKNOWN_NODE, e.namespace, e.gid).label
+        unnamed = Endpoint(UNKNOWN_NODE, "", e.gid).label
         labels = self.foreign_writers.get(topic, [])
         if unnamed in labels:
             labels[labels.index(unnamed)] = e.label
         if unnamed in self.foreign_writers_at:
             self.foreign_writers_at.setdefault(e.label, self.foreign_writers_at.pop(unnamed))
         print(f"[quad experiment] warning: the foreign publisher on {topic} with gid "
-              f"{gid_text(e.gid)} is {e.label}: {self._why(e.node, expected_writers(topic) or ())}",
+              f"{gid_text(e.gid)} is {e.label}: {self._why(e.node, expected)}",
               file=sys.stderr, flush=True)
 
     def sim_time(self) -> float:
